@@ -1,0 +1,20 @@
+//! sonarmatch-core: everything sonarmatch needs that is not a neural network.
+//!
+//! - [`data`]: labelled sonar frames (water-tank layout, Pascal VOC, crop folders, pair CSVs).
+//! - [`patch`]: 96x96 patches cut from frames, and the sonar fan they must lie in.
+//! - [`pairs`]: the paper's Algorithm 1, the splits D and S, and the pair-set file format.
+//! - [`scorer`]: the one trait every matcher implements (CNNs, keypoints, forests, SVMs).
+
+pub mod data;
+pub mod error;
+pub mod fan;
+pub mod geometry;
+pub mod io;
+pub mod pairs;
+pub mod patch;
+pub mod progress;
+pub mod scorer;
+
+pub use error::{Error, Result};
+pub use patch::{Patch, PATCH_PIXELS, PATCH_SIZE};
+pub use scorer::Scorer;

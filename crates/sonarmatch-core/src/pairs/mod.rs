@@ -1,0 +1,179 @@
+//! Patch pairs: the paper's Algorithm 1 ([`generate`]), the splits D and S ([`split`]),
+//! and the pair-set file ([`format`]).
+
+pub mod format;
+pub mod generate;
+pub mod split;
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::BBox;
+use crate::{Error, Patch, Result};
+
+/// What kind of pair this is (the paper's Table 1 columns).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
+pub enum PairKind {
+    /// Two objects of the same class: a match.
+    #[serde(rename = "obj-obj+")]
+    ObjObjPos,
+    /// Two objects of different classes: not a match.
+    #[serde(rename = "obj-obj-")]
+    ObjObjNeg,
+    /// An object and background: not a match.
+    #[serde(rename = "obj-bg-")]
+    ObjBgNeg,
+    /// Imported pairs whose kind was not given.
+    #[serde(rename = "unknown")]
+    Unknown,
+}
+
+impl PairKind {
+    pub const ALL: [PairKind; 4] = [
+        PairKind::ObjObjPos,
+        PairKind::ObjObjNeg,
+        PairKind::ObjBgNeg,
+        PairKind::Unknown,
+    ];
+
+    pub fn as_str(&self) -> &'static str {
+        match self {
+            PairKind::ObjObjPos => "obj-obj+",
+            PairKind::ObjObjNeg => "obj-obj-",
+            PairKind::ObjBgNeg => "obj-bg-",
+            PairKind::Unknown => "unknown",
+        }
+    }
+
+    /// The code stored in pair-set files.
+    pub fn code(&self) -> u8 {
+        match self {
+            PairKind::ObjObjPos => 0,
+            PairKind::ObjObjNeg => 1,
+            PairKind::ObjBgNeg => 2,
+            PairKind::Unknown => 3,
+        }
+    }
+
+    pub fn from_code(code: u8) -> Option<PairKind> {
+        PairKind::ALL.get(code as usize).copied()
+    }
+}
+
+impl std::fmt::Display for PairKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+impl std::str::FromStr for PairKind {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        PairKind::ALL
+            .iter()
+            .find(|k| k.as_str() == s)
+            .copied()
+            .ok_or_else(|| {
+                Error::Config(format!(
+                    "unknown pair kind {s:?} (expected obj-obj+, obj-obj-, obj-bg- or unknown)"
+                ))
+            })
+    }
+}
+
+/// Where a patch came from.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PatchInfo {
+    /// Frame (or image) file name, relative to the data set.
+    pub source: String,
+    /// Object class; `None` for a background patch.
+    pub class: Option<String>,
+    /// The box in the frame, when cut from a frame.
+    pub bbox: Option<BBox>,
+    /// Index of the box among its frame's annotations (objects only).
+    pub box_index: Option<u32>,
+}
+
+/// One pair: two patch indices into [`PairSet::patches`], its label and kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Pair {
+    pub a: u32,
+    pub b: u32,
+    /// True for a match.
+    pub label: bool,
+    pub kind: PairKind,
+}
+
+/// A set of labelled patch pairs. Patches are stored once and shared by the pairs that use
+/// them (an object takes part in about 20 pairs), which keeps files and memory small.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PairSet {
+    pub patches: Vec<Patch>,
+    pub patch_info: Vec<PatchInfo>,
+    pub pairs: Vec<Pair>,
+    /// How the set was made: configuration, seed, split and side (free-form JSON).
+    pub meta: serde_json::Value,
+}
+
+impl PairSet {
+    /// Checks that every pair points at a patch and every patch has its provenance.
+    pub fn validate(&self) -> Result<()> {
+        if self.patches.len() != self.patch_info.len() {
+            return Err(Error::Dataset(format!(
+                "pair set has {} patches but {} provenance entries",
+                self.patches.len(),
+                self.patch_info.len()
+            )));
+        }
+        let n = self.patches.len() as u32;
+        if let Some((i, p)) = self
+            .pairs
+            .iter()
+            .enumerate()
+            .find(|(_, p)| p.a >= n || p.b >= n)
+        {
+            return Err(Error::Dataset(format!(
+                "pair {i} refers to patch {} but the set has {n} patches",
+                p.a.max(p.b)
+            )));
+        }
+        Ok(())
+    }
+
+    pub fn len(&self) -> usize {
+        self.pairs.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.pairs.is_empty()
+    }
+
+    /// The two patches of pair `i`.
+    pub fn patches_of(&self, i: usize) -> (&Patch, &Patch) {
+        let p = &self.pairs[i];
+        (&self.patches[p.a as usize], &self.patches[p.b as usize])
+    }
+
+    pub fn positives(&self) -> usize {
+        self.pairs.iter().filter(|p| p.label).count()
+    }
+
+    /// Pairs per kind, in [`PairKind::ALL`] order, kinds with no pair left out.
+    pub fn kind_counts(&self) -> Vec<(PairKind, usize)> {
+        PairKind::ALL
+            .iter()
+            .map(|&k| (k, self.pairs.iter().filter(|p| p.kind == k).count()))
+            .filter(|&(_, n)| n > 0)
+            .collect()
+    }
+
+    /// Distinct objects per class (background patches not counted), sorted by class.
+    pub fn class_counts(&self) -> Vec<(String, usize)> {
+        let mut counts = std::collections::BTreeMap::<String, usize>::new();
+        for info in &self.patch_info {
+            if let Some(c) = &info.class {
+                *counts.entry(c.clone()).or_default() += 1;
+            }
+        }
+        counts.into_iter().collect()
+    }
+}

@@ -1,0 +1,1 @@
+//! Splits D and S.
