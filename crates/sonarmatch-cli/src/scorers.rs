@@ -1,2 +1,52 @@
 //! Turns a `--scorer`/`--model` argument (a run directory or a built-in matcher name) into
 //! a scorer, so that every command accepts every kind of scorer.
+//!
+//! A run directory holds `config.json` whose top-level `"scorer_kind"` says what trained
+//! it: `"network"` (sonarmatch-nets) or `"learned-baseline"` (random forest, SVM).
+//! Keypoint matchers (`sift`, `surf`, `orb`, `akaze`) need no training and go by name.
+
+use std::path::Path;
+
+use anyhow::{bail, Context};
+use sonarmatch_core::Scorer;
+
+/// The scorer named by `spec`: a built-in matcher name or a run directory.
+#[allow(dead_code)]
+pub fn load(spec: &str) -> anyhow::Result<Box<dyn Scorer>> {
+    if let Some(scorer) = builtin(spec)? {
+        return Ok(scorer);
+    }
+    let dir = Path::new(spec);
+    let config_path = dir.join("config.json");
+    if !dir.is_dir() {
+        bail!(
+            "{spec:?} is neither a built-in matcher (sift, surf, orb, akaze) nor a run directory"
+        );
+    }
+    let text = std::fs::read_to_string(&config_path)
+        .with_context(|| format!("{}: cannot read the run's config", config_path.display()))?;
+    let config: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not valid JSON", config_path.display()))?;
+    match config.get("scorer_kind").and_then(|k| k.as_str()) {
+        Some("network") => network(dir),
+        Some("learned-baseline") => learned(dir),
+        Some(other) => bail!("{}: unknown scorer_kind {other:?}", config_path.display()),
+        None => bail!(
+            "{}: no \"scorer_kind\" field; not a sonarmatch run directory",
+            config_path.display()
+        ),
+    }
+}
+
+/// Keypoint matchers by name; `None` when `spec` names none.
+fn builtin(_spec: &str) -> anyhow::Result<Option<Box<dyn Scorer>>> {
+    Ok(None)
+}
+
+fn network(dir: &Path) -> anyhow::Result<Box<dyn Scorer>> {
+    bail!("{}: networks are not wired in yet", dir.display())
+}
+
+fn learned(dir: &Path) -> anyhow::Result<Box<dyn Scorer>> {
+    bail!("{}: learned baselines are not wired in yet", dir.display())
+}

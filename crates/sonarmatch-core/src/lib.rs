@@ -4,9 +4,14 @@
 //! - [`patch`]: 96x96 patches cut from frames, and the sonar fan they must lie in.
 //! - [`pairs`]: the paper's Algorithm 1, the splits D and S, and the pair-set file format.
 //! - [`scorer`]: the one trait every matcher implements (CNNs, keypoints, forests, SVMs).
+//! - [`baselines`]: keypoint matchers (SIFT, SURF, ORB, AKAZE), forests and SVMs.
+//! - [`eval`]: ROC, AUC, FPR95, accuracy per pair kind, plots and reports.
+//! - [`synth`]: a synthetic forward-looking sonar, the built-in default data.
 
+pub mod baselines;
 pub mod data;
 pub mod error;
+pub mod eval;
 pub mod fan;
 pub mod geometry;
 pub mod io;
@@ -14,6 +19,7 @@ pub mod pairs;
 pub mod patch;
 pub mod progress;
 pub mod scorer;
+pub mod synth;
 
 pub use error::{Error, Result};
 pub use patch::{Patch, PATCH_PIXELS, PATCH_SIZE};

@@ -163,8 +163,8 @@ fn resample(frame: &GrayImage, region: Region) -> Patch {
             let x0 = sx.floor();
             let fx = sx - x0;
             let (x0, y0i) = (x0 as i64, y0 as i64);
-            let top = pixel_or_zero(frame, x0, y0i) * (1.0 - fx)
-                + pixel_or_zero(frame, x0 + 1, y0i) * fx;
+            let top =
+                pixel_or_zero(frame, x0, y0i) * (1.0 - fx) + pixel_or_zero(frame, x0 + 1, y0i) * fx;
             let bottom = pixel_or_zero(frame, x0, y0i + 1) * (1.0 - fx)
                 + pixel_or_zero(frame, x0 + 1, y0i + 1) * fx;
             let value = top * (1.0 - fy) + bottom * fy;
@@ -230,7 +230,10 @@ mod tests {
     #[test]
     fn from_pixels_checks_the_size() {
         assert!(Patch::from_pixels(vec![0; 10]).is_err());
-        assert_eq!(Patch::from_pixels(vec![7; PATCH_PIXELS]).unwrap().get(5, 5), 7);
+        assert_eq!(
+            Patch::from_pixels(vec![7; PATCH_PIXELS]).unwrap().get(5, 5),
+            7
+        );
         assert_eq!(Patch::zeros().to_f32().iter().sum::<f32>(), 0.0);
     }
 }

@@ -3,9 +3,15 @@
 
 use clap::{Parser, Subcommand};
 
+mod baseline;
+mod demo;
+mod evaluate;
 mod inspect;
 mod pairs;
+mod reproduce;
+mod score;
 mod synth;
+mod train;
 
 /// Learn and measure sonar image patch matching.
 ///
@@ -30,6 +36,18 @@ pub enum Command {
     Inspect(inspect::Args),
     /// Make patch pairs from labelled frames (Algorithm 1), or work with pair files.
     Pairs(pairs::Args),
+    /// Train one of the paper's four networks on a pair file.
+    Train(train::Args),
+    /// Score patch pairs with a trained model or a built-in matcher.
+    Score(score::Args),
+    /// Train a learned baseline (random forest, SVM).
+    Baseline(baseline::Args),
+    /// Evaluate scorers on a pair file: ROC, AUC, FPR95, accuracy per pair kind.
+    Evaluate(evaluate::Args),
+    /// Regenerate the paper's tables and figures on a labelled data set.
+    Reproduce(reproduce::Args),
+    /// Run the whole pipeline on built-in synthetic sonar and print the headline table.
+    Demo(demo::Args),
 }
 
 pub fn run(cli: Cli) -> anyhow::Result<()> {
@@ -37,5 +55,11 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Synth(args) => synth::run(args),
         Command::Inspect(args) => inspect::run(args),
         Command::Pairs(args) => pairs::run(args),
+        Command::Train(args) => train::run(args),
+        Command::Score(args) => score::run(args),
+        Command::Baseline(args) => baseline::run(args),
+        Command::Evaluate(args) => evaluate::run(args),
+        Command::Reproduce(args) => reproduce::run(args),
+        Command::Demo(args) => demo::run(args),
     }
 }

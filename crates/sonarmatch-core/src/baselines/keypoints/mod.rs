@@ -1,0 +1,1 @@
+//! Keypoint matchers with Lowe's ratio test.

@@ -1,0 +1,1 @@
+//! Random forests and support vector machines on downsampled pixels.
