@@ -1,6 +1,301 @@
-#[derive(Debug, clap::Args)]
-pub struct Args {}
+//! `sonarmatch pairs`: make pair files from labelled frames (Algorithm 1), import CSV
+//! pairs, summarise a pair file, draw a contact sheet.
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::{Subcommand, ValueEnum};
+use sonarmatch_core::data::{crops, csv_pairs, Dataset};
+use sonarmatch_core::pairs::generate::{NegativePool, PairCounts};
+use sonarmatch_core::pairs::make::{self, PairParams};
+use sonarmatch_core::pairs::split::SplitKind;
+use sonarmatch_core::pairs::{format, sheet, PairSet};
+use sonarmatch_core::patch::CropMode;
+
+/// Make patch pairs from box-labelled frames, or work with pair files.
+///
+/// With --data: cuts 96x96 patches from every labelled object and pairs each with 10 other
+/// objects of its class (match), 5 objects of other classes and 5 background patches (no
+/// match), the paper's Algorithm 1. Split d writes OUT/train.pairs, OUT/val.pairs and
+/// OUT/test.pairs (test = classes never seen in training); split s writes OUT/test.pairs
+/// (a held-out 15% of the frames).
+///
+/// Examples:
+///   sonarmatch pairs --data watertank --split d --out d/
+///   sonarmatch pairs info d/test.pairs --json
+///   sonarmatch pairs sheet d/test.pairs --out sheet.png
+#[derive(Debug, clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+pub struct Args {
+    #[command(subcommand)]
+    command: Option<PairsCommand>,
+    #[command(flatten)]
+    make: MakeArgs,
+}
+
+#[derive(Debug, Subcommand)]
+enum PairsCommand {
+    /// Turn a CSV of image pairs (a,b,label[,kind], paths relative to the CSV) into a pair file.
+    ImportCsv {
+        /// The CSV file.
+        csv: PathBuf,
+        /// The pair file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
+    /// Summarise a pair file: pairs, positives, kinds, classes, how it was made.
+    Info {
+        /// The pair file.
+        file: PathBuf,
+        /// Print one JSON object instead of text.
+        #[arg(long)]
+        json: bool,
+    },
+    /// Draw a contact sheet of sample pairs of each kind (like the paper's Fig. 1).
+    Sheet {
+        /// The pair file.
+        file: PathBuf,
+        /// The PNG to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// Pairs shown per kind.
+        #[arg(long, default_value_t = 6)]
+        per_kind: usize,
+        /// Seed for picking the pairs shown.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+    },
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum SplitArg {
+    /// Unseen objects: train classes vs. test classes.
+    D,
+    /// Same objects: 15% of the frames held out.
+    S,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum CropArg {
+    /// A square of side max(w,h) centred on the box; the object keeps its aspect.
+    Square,
+    /// The box itself, stretched to 96x96.
+    Stretch,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum PoolArg {
+    /// Partners from the same side of the split only.
+    Side,
+    /// Partners from any class of the data set (Algorithm 1 read literally).
+    Any,
+}
+
+#[derive(Debug, clap::Args)]
+struct MakeArgs {
+    /// Data set folder: Images/ + BoxAnnotations/ (water-tank or Pascal VOC XML), or a
+    /// crop set (one folder per class of PNG crops, optional background/ folder).
+    #[arg(long, required = true)]
+    data: Option<PathBuf>,
+    /// Which split to make.
+    #[arg(long, value_enum, default_value = "d")]
+    split: SplitArg,
+    /// Folder for the pair files (created if missing).
+    #[arg(long, required = true)]
+    out: Option<PathBuf>,
+    /// Seed for every random choice (split, partners, background boxes).
+    #[arg(long, default_value_t = 42)]
+    seed: u64,
+    /// Matching pairs per object.
+    #[arg(long, default_value_t = 10)]
+    positives: usize,
+    /// Object-object non-matching pairs per object.
+    #[arg(long, default_value_t = 5)]
+    object_negatives: usize,
+    /// Object-background non-matching pairs per object.
+    #[arg(long, default_value_t = 5)]
+    background_negatives: usize,
+    /// How a box becomes a patch.
+    #[arg(long, value_enum, default_value = "square")]
+    crop: CropArg,
+    /// Where object-object negatives find their partner.
+    #[arg(long, value_enum, default_value = "side")]
+    negatives_from: PoolArg,
+    /// Split D's train classes, comma-separated (default: the water-tank protocol's).
+    #[arg(long, value_delimiter = ',')]
+    train_classes: Option<Vec<String>>,
+    /// Split D's test (unseen) classes, comma-separated (default: Valve, Shampoo-bottle,
+    /// Standing-bottle).
+    #[arg(long, value_delimiter = ',')]
+    test_classes: Option<Vec<String>>,
+    /// Classes that are not objects but still count as ground truth for background overlap.
+    #[arg(long, value_delimiter = ',', default_value = "Wall")]
+    ignore_classes: Vec<String>,
+    /// Share of D's train objects held out for validation (early stopping).
+    #[arg(long, default_value_t = 0.1)]
+    val_fraction: f64,
+    /// Share of frames in S's test side.
+    #[arg(long, default_value_t = 0.15)]
+    s_test_fraction: f64,
+}
+
+/// Turns the command line into the core's validated parameters.
+fn params(args: &MakeArgs) -> anyhow::Result<PairParams> {
+    let split = match args.split {
+        SplitArg::D => SplitKind::D,
+        SplitArg::S => SplitKind::S,
+    };
+    let mut p = PairParams::watertank(split, args.seed);
+    p.counts = PairCounts {
+        positives: args.positives,
+        object_negatives: args.object_negatives,
+        background_negatives: args.background_negatives,
+    };
+    p.crop = match args.crop {
+        CropArg::Square => CropMode::Square,
+        CropArg::Stretch => CropMode::Stretch,
+    };
+    p.negatives_from = match args.negatives_from {
+        PoolArg::Side => NegativePool::Side,
+        PoolArg::Any => NegativePool::Any,
+    };
+    if let Some(c) = &args.train_classes {
+        p.train_classes = c.clone();
+    }
+    if let Some(c) = &args.test_classes {
+        p.test_classes = c.clone();
+    }
+    p.ignored_classes = args.ignore_classes.clone();
+    p.val_fraction = args.val_fraction;
+    p.s_test_fraction = args.s_test_fraction;
+    Ok(p.check()?)
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    match args.command {
+        Some(PairsCommand::ImportCsv { csv, out }) => {
+            let set = csv_pairs::import(&csv)?;
+            format::write(&set, &out)?;
+            println!("{}: {} pairs, {} patches", out.display(), set.len(), set.patches.len());
+            Ok(())
+        }
+        Some(PairsCommand::Info { file, json }) => info(&file, json),
+        Some(PairsCommand::Sheet {
+            file,
+            out,
+            per_kind,
+            seed,
+        }) => {
+            let set = format::read(&file)?;
+            sheet::write_sheet(&set, per_kind, seed, &out)?;
+            println!("wrote {}", out.display());
+            Ok(())
+        }
+        None => make_pairs(&args.make),
+    }
+}
+
+fn make_pairs(args: &MakeArgs) -> anyhow::Result<()> {
+    let (Some(data), Some(out)) = (&args.data, &args.out) else {
+        anyhow::bail!("--data and --out are required");
+    };
+    let params = params(args)?;
+    let started = std::time::Instant::now();
+    let sets = if crops::is_crop_set(data) {
+        let set = crops::load(data)?;
+        eprintln!(
+            "crop set {}: {} objects, {} background crops",
+            data.display(),
+            set.objects.len(),
+            set.backgrounds.len()
+        );
+        make::make_from_crops(&set, &params)?
+    } else {
+        let (dataset, report) = Dataset::load(data)?;
+        print_warnings(&report.warnings);
+        let (sets, warnings) = make::make_from_frames(&dataset, &params)?;
+        print_warnings(&warnings);
+        sets
+    };
+    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
+    for (side, set) in &sets {
+        let path = out.join(format!("{side}.pairs"));
+        format::write(set, &path)?;
+        println!(
+            "{}: {} pairs ({} positive) from {} objects",
+            path.display(),
+            set.len(),
+            set.positives(),
+            set.class_counts().iter().map(|(_, n)| n).sum::<usize>()
+        );
+    }
+    let total: usize = sets.iter().map(|(_, s)| s.len()).sum();
+    let secs = started.elapsed().as_secs_f64();
+    eprintln!("{total} pairs in {secs:.1} s ({:.0} pairs/s)", total as f64 / secs.max(1e-9));
+    Ok(())
+}
+
+/// Warnings are counted and shown, a few in full, so that nothing is dropped silently.
+pub fn print_warnings(warnings: &[String]) {
+    const SHOWN: usize = 10;
+    if warnings.is_empty() {
+        return;
+    }
+    eprintln!("{} warning(s):", warnings.len());
+    for w in warnings.iter().take(SHOWN) {
+        eprintln!("  {w}");
+    }
+    if warnings.len() > SHOWN {
+        eprintln!("  ... and {} more", warnings.len() - SHOWN);
+    }
+}
+
+fn info(file: &Path, json: bool) -> anyhow::Result<()> {
+    let set: PairSet = format::read(file)?;
+    let kinds: serde_json::Map<String, serde_json::Value> = set
+        .kind_counts()
+        .into_iter()
+        .map(|(k, n)| (k.as_str().to_string(), n.into()))
+        .collect();
+    let classes: serde_json::Map<String, serde_json::Value> = set
+        .class_counts()
+        .into_iter()
+        .map(|(c, n)| (c, n.into()))
+        .collect();
+    let background = set.patch_info.iter().filter(|i| i.class.is_none()).count();
+    if json {
+        let value = serde_json::json!({
+            "file": file.display().to_string(),
+            "pairs": set.len(),
+            "positives": set.positives(),
+            "patches": set.patches.len(),
+            "background_patches": background,
+            "kinds": kinds,
+            "classes": classes,
+            "meta": set.meta,
+        });
+        println!("{}", serde_json::to_string_pretty(&value)?);
+        return Ok(());
+    }
+    println!("{}", file.display());
+    println!(
+        "  pairs      {} ({} positive, {:.1}%)",
+        set.len(),
+        set.positives(),
+        100.0 * set.positives() as f64 / set.len().max(1) as f64
+    );
+    println!("  patches    {} ({background} background)", set.patches.len());
+    for (k, n) in set.kind_counts() {
+        println!("  {:<10} {n}", k.as_str());
+    }
+    println!("  classes (objects):");
+    for (c, n) in set.class_counts() {
+        println!("    {c:<18} {n}");
+    }
+    for key in ["split", "side", "seed", "dataset"] {
+        if let Some(v) = set.meta.get(key) {
+            println!("  {key:<10} {v}");
+        }
+    }
+    Ok(())
 }

@@ -2,6 +2,8 @@
 //! and the pair-set file ([`format`]).
 
 pub mod format;
+pub mod make;
+pub mod sheet;
 pub mod generate;
 pub mod split;
 

@@ -1,1 +1,235 @@
-//! Splits D and S.
+//! Which objects and frames belong to which side of a split (PROTOCOL.md, "Splits").
+//!
+//! - **D** (unseen objects): train classes on one side, test classes on the other; frames
+//!   that hold any test-class object give no background to the train side.
+//! - **S** (same objects): a seeded share of the frames forms the test side.
+//! - Validation: a seeded 10% of D's train-side objects, per class, for early stopping.
+
+use std::collections::{BTreeMap, BTreeSet};
+
+use rand::seq::SliceRandom;
+use rand::Rng;
+use serde::{Deserialize, Serialize};
+
+use crate::{Error, Result};
+
+/// PROTOCOL.md's train classes for split D on the water-tank data.
+pub const WATERTANK_D_TRAIN: &[&str] = &[
+    "Bottle",
+    "Can",
+    "Chain",
+    "Drink-carton",
+    "Hook",
+    "Propeller",
+    "Tire",
+];
+/// PROTOCOL.md's test (unseen) classes for split D on the water-tank data.
+pub const WATERTANK_D_TEST: &[&str] = &["Valve", "Shampoo-bottle", "Standing-bottle"];
+/// Classes that are ground truth for background overlap but never objects.
+pub const DEFAULT_IGNORED: &[&str] = &["Wall"];
+/// Share of frames in S's test side.
+pub const DEFAULT_S_TEST_FRACTION: f64 = 0.15;
+/// Share of D's train-side objects held out for validation.
+pub const DEFAULT_VAL_FRACTION: f64 = 0.10;
+
+/// Which split to make.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SplitKind {
+    D,
+    S,
+}
+
+/// One side of a split: the objects whose pairs it holds, and the frames it may take
+/// background patches from. Both hold indices into the caller's object and frame lists.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Side {
+    pub name: &'static str,
+    pub objects: Vec<usize>,
+    pub background_frames: Vec<usize>,
+}
+
+/// The minimal view of an object that splitting needs.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ObjectKey {
+    pub class: String,
+    pub frame: usize,
+}
+
+/// Split D: train side (less the validation objects), validation side, test side.
+///
+/// Every class in either list must exist; objects of classes in neither list are left out
+/// (and counted by the caller). Validation takes `round(val_fraction * n)` objects of each
+/// train class, at least 2 where the class has 4 or more, so each keeps positives on both
+/// sides.
+pub fn split_d(
+    objects: &[ObjectKey],
+    frame_count: usize,
+    train_classes: &[String],
+    test_classes: &[String],
+    val_fraction: f64,
+    rng: &mut impl Rng,
+) -> Result<Vec<Side>> {
+    if !(0.0..1.0).contains(&val_fraction) {
+        return Err(Error::Config(format!(
+            "validation fraction must be in [0, 1), got {val_fraction}"
+        )));
+    }
+    let present: BTreeSet<&str> = objects.iter().map(|o| o.class.as_str()).collect();
+    for class in train_classes.iter().chain(test_classes) {
+        if !present.contains(class.as_str()) {
+            return Err(Error::Config(format!(
+                "class {class:?} in the split lists has no object in the data (classes: {})",
+                present.iter().copied().collect::<Vec<_>>().join(", ")
+            )));
+        }
+    }
+    if let Some(c) = train_classes.iter().find(|c| test_classes.contains(c)) {
+        return Err(Error::Config(format!(
+            "class {c:?} is in both the train and the test list"
+        )));
+    }
+    let test_frames: BTreeSet<usize> = objects
+        .iter()
+        .filter(|o| test_classes.contains(&o.class))
+        .map(|o| o.frame)
+        .collect();
+
+    let mut by_class: BTreeMap<&str, Vec<usize>> = BTreeMap::new();
+    for (i, o) in objects.iter().enumerate() {
+        if train_classes.contains(&o.class) {
+            by_class.entry(o.class.as_str()).or_default().push(i);
+        }
+    }
+    let mut train = Vec::new();
+    let mut val = Vec::new();
+    for members in by_class.values() {
+        let mut members = members.clone();
+        members.shuffle(rng);
+        let mut n_val = (val_fraction * members.len() as f64).round() as usize;
+        if val_fraction > 0.0 && members.len() >= 4 {
+            n_val = n_val.max(2);
+        }
+        val.extend_from_slice(&members[..n_val]);
+        train.extend_from_slice(&members[n_val..]);
+    }
+    train.sort_unstable();
+    val.sort_unstable();
+    let test: Vec<usize> = (0..objects.len())
+        .filter(|&i| test_classes.contains(&objects[i].class))
+        .collect();
+    let train_frames: Vec<usize> = (0..frame_count)
+        .filter(|f| !test_frames.contains(f))
+        .collect();
+    let mut sides = vec![Side {
+        name: "train",
+        objects: train,
+        background_frames: train_frames.clone(),
+    }];
+    if !val.is_empty() {
+        sides.push(Side {
+            name: "val",
+            objects: val,
+            background_frames: train_frames,
+        });
+    }
+    sides.push(Side {
+        name: "test",
+        objects: test,
+        background_frames: test_frames.into_iter().collect(),
+    });
+    Ok(sides)
+}
+
+/// Split S: a seeded `test_fraction` of the frames; only the test side is returned.
+pub fn split_s(
+    objects: &[ObjectKey],
+    frame_count: usize,
+    test_fraction: f64,
+    rng: &mut impl Rng,
+) -> Result<Vec<Side>> {
+    if !(test_fraction > 0.0 && test_fraction <= 1.0) {
+        return Err(Error::Config(format!(
+            "S test fraction must be in (0, 1], got {test_fraction}"
+        )));
+    }
+    let mut frames: Vec<usize> = (0..frame_count).collect();
+    frames.shuffle(rng);
+    let n_test = ((test_fraction * frame_count as f64).round() as usize).clamp(1, frame_count);
+    let mut test_frames = frames[..n_test].to_vec();
+    test_frames.sort_unstable();
+    let chosen: BTreeSet<usize> = test_frames.iter().copied().collect();
+    let test = (0..objects.len())
+        .filter(|&i| chosen.contains(&objects[i].frame))
+        .collect();
+    Ok(vec![Side {
+        name: "test",
+        objects: test,
+        background_frames: test_frames,
+    }])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+    use rand_chacha::ChaCha8Rng;
+
+    fn objects() -> Vec<ObjectKey> {
+        // Frames 0..10 hold 2 "A" each, frames 10..15 hold one "B" each, frame 15 one "C".
+        let mut v = Vec::new();
+        for f in 0..10 {
+            v.push(ObjectKey { class: "A".into(), frame: f });
+            v.push(ObjectKey { class: "A".into(), frame: f });
+        }
+        for f in 10..15 {
+            v.push(ObjectKey { class: "B".into(), frame: f });
+        }
+        v.push(ObjectKey { class: "C".into(), frame: 15 });
+        v
+    }
+
+    fn names(list: &[&str]) -> Vec<String> {
+        list.iter().map(|s| s.to_string()).collect()
+    }
+
+    #[test]
+    fn d_separates_classes_and_frames() {
+        let objs = objects();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let sides = split_d(&objs, 17, &names(&["A"]), &names(&["B"]), 0.1, &mut rng).unwrap();
+        let (train, val, test) = (&sides[0], &sides[1], &sides[2]);
+        // 20 A objects: round(0.1 * 20) = 2 to validation, 18 stay.
+        assert_eq!((train.objects.len(), val.objects.len()), (18, 2));
+        assert_eq!(test.objects.len(), 5);
+        // C is in neither list: left out.
+        assert!(!train.objects.contains(&25) && !test.objects.contains(&25));
+        // Frames 10..15 hold B: they give no background to train; 17 - 5 = 12 remain.
+        assert_eq!(train.background_frames.len(), 12);
+        assert!(train.background_frames.iter().all(|f| !(10..15).contains(f)));
+        assert_eq!(test.background_frames, vec![10, 11, 12, 13, 14]);
+    }
+
+    #[test]
+    fn d_rejects_unknown_and_overlapping_classes() {
+        let objs = objects();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let e = split_d(&objs, 17, &names(&["A"]), &names(&["Z"]), 0.1, &mut rng)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("\"Z\""), "{e}");
+        assert!(split_d(&objs, 17, &names(&["A"]), &names(&["A"]), 0.1, &mut rng).is_err());
+    }
+
+    #[test]
+    fn s_takes_a_share_of_frames() {
+        let objs = objects();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let sides = split_s(&objs, 20, 0.15, &mut rng).unwrap();
+        // round(0.15 * 20) = 3 frames.
+        assert_eq!(sides[0].background_frames.len(), 3);
+        for &o in &sides[0].objects {
+            assert!(sides[0].background_frames.contains(&objs[o].frame));
+        }
+    }
+}

@@ -1,0 +1,439 @@
+//! From a labelled data set to the pair files of a split: objects, split sides, background
+//! sampling in the fan, then Algorithm 1 on each side.
+
+use image::GrayImage;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+
+use super::generate::{algorithm1, NegativePool, PairCounts, PatchSource};
+use super::split::{self, ObjectKey, Side, SplitKind};
+use super::{PairSet, PatchInfo};
+use crate::data::crops::CropSet;
+use crate::data::Dataset;
+use crate::fan::FanMask;
+use crate::geometry::BBox;
+use crate::patch::{extract_patch, CropMode};
+use crate::{Error, Patch, Result};
+
+/// A background box may overlap no ground-truth box by this much or more (IoU).
+pub const DEFAULT_MAX_BACKGROUND_IOU: f32 = 0.1;
+/// Draws per background patch before giving up: the fan and the boxes leave room in any
+/// sane frame, so running out means the data cannot give background at all.
+const MAX_BACKGROUND_ATTEMPTS: usize = 100_000;
+
+/// Everything that decides which pairs are made, as given by the user.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairParams {
+    pub split: SplitKind,
+    pub counts: PairCounts,
+    pub crop: CropMode,
+    pub negatives_from: NegativePool,
+    /// D's train classes.
+    pub train_classes: Vec<String>,
+    /// D's test (unseen) classes.
+    pub test_classes: Vec<String>,
+    /// Classes that are not objects (but still ground truth for background overlap).
+    pub ignored_classes: Vec<String>,
+    pub val_fraction: f64,
+    pub s_test_fraction: f64,
+    pub max_background_iou: f32,
+    pub seed: u64,
+}
+
+impl PairParams {
+    /// PROTOCOL.md's defaults for the water-tank data.
+    pub fn watertank(split: SplitKind, seed: u64) -> PairParams {
+        let owned = |v: &[&str]| v.iter().map(|s| s.to_string()).collect();
+        PairParams {
+            split,
+            counts: PairCounts::default(),
+            crop: CropMode::Square,
+            negatives_from: NegativePool::Side,
+            train_classes: owned(split::WATERTANK_D_TRAIN),
+            test_classes: owned(split::WATERTANK_D_TEST),
+            ignored_classes: owned(split::DEFAULT_IGNORED),
+            val_fraction: split::DEFAULT_VAL_FRACTION,
+            s_test_fraction: split::DEFAULT_S_TEST_FRACTION,
+            max_background_iou: DEFAULT_MAX_BACKGROUND_IOU,
+            seed,
+        }
+    }
+
+    /// Checks ranges once, so generation can trust them.
+    pub fn check(self) -> Result<PairParams> {
+        if self.counts.per_object() == 0 {
+            return Err(Error::Config("all pair counts are 0: no pair to make".into()));
+        }
+        if !(self.max_background_iou > 0.0 && self.max_background_iou <= 1.0) {
+            return Err(Error::Config(format!(
+                "maximum background IoU must be in (0, 1], got {}",
+                self.max_background_iou
+            )));
+        }
+        if self.split == SplitKind::D && (self.train_classes.is_empty() || self.test_classes.is_empty())
+        {
+            return Err(Error::Config(
+                "split D needs at least one train class and one test class".into(),
+            ));
+        }
+        Ok(self)
+    }
+}
+
+/// An object: a box of a frame.
+#[derive(Debug, Clone)]
+struct Object {
+    frame: usize,
+    box_index: usize,
+    class: String,
+    bbox: BBox,
+}
+
+/// A decoded frame with its fan.
+struct LoadedFrame {
+    image: GrayImage,
+    fan: FanMask,
+}
+
+/// Random stream for each purpose, so that adding a side never changes another side.
+fn stream(seed: u64, stream: u64) -> ChaCha8Rng {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(stream);
+    rng
+}
+const SPLIT_STREAM: u64 = 1;
+const SIDE_STREAM_BASE: u64 = 16;
+
+fn split_sides(keys: &[ObjectKey], frame_count: usize, params: &PairParams) -> Result<Vec<Side>> {
+    let mut rng = stream(params.seed, SPLIT_STREAM);
+    match params.split {
+        SplitKind::D => split::split_d(
+            keys,
+            frame_count,
+            &params.train_classes,
+            &params.test_classes,
+            params.val_fraction,
+            &mut rng,
+        ),
+        SplitKind::S => split::split_s(keys, frame_count, params.s_test_fraction, &mut rng),
+    }
+}
+
+fn side_meta(params: &PairParams, side: &Side, dataset: &str) -> serde_json::Value {
+    serde_json::json!({
+        "source": "sonarmatch pairs",
+        "dataset": dataset,
+        "split": params.split,
+        "side": side.name,
+        "seed": params.seed,
+        "params": params,
+        "sonarmatch_version": env!("CARGO_PKG_VERSION"),
+    })
+}
+
+struct FrameSource<'a> {
+    dataset: &'a Dataset,
+    objects: &'a [Object],
+    frames: &'a [Option<LoadedFrame>],
+    crop: CropMode,
+    background_frames: &'a [usize],
+    /// Widths and heights of the side's object boxes, drawn from for background boxes.
+    sizes: Vec<(f32, f32)>,
+    max_iou: f32,
+}
+
+impl FrameSource<'_> {
+    fn loaded(&self, frame: usize) -> Result<&LoadedFrame> {
+        self.frames[frame].as_ref().ok_or_else(|| {
+            Error::Dataset(format!(
+                "internal: frame {} was not loaded",
+                self.dataset.frames[frame].name
+            ))
+        })
+    }
+}
+
+impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
+    fn class(&self, i: usize) -> &str {
+        &self.objects[i].class
+    }
+
+    fn object_patch(&mut self, i: usize) -> Result<(Patch, PatchInfo)> {
+        let o = &self.objects[i];
+        let patch = extract_patch(&self.loaded(o.frame)?.image, &o.bbox, self.crop);
+        Ok((
+            patch,
+            PatchInfo {
+                source: self.dataset.frames[o.frame].name.clone(),
+                class: Some(o.class.clone()),
+                bbox: Some(o.bbox),
+                box_index: Some(o.box_index as u32),
+            },
+        ))
+    }
+
+    fn background_patch(&mut self, rng: &mut ChaCha8Rng) -> Result<(Patch, PatchInfo)> {
+        if self.background_frames.is_empty() || self.sizes.is_empty() {
+            return Err(Error::Dataset(
+                "no frame on this side can give a background patch".into(),
+            ));
+        }
+        for _ in 0..MAX_BACKGROUND_ATTEMPTS {
+            let f = self.background_frames[rng.random_range(0..self.background_frames.len())];
+            let (w, h) = self.sizes[rng.random_range(0..self.sizes.len())];
+            let frame = &self.dataset.frames[f];
+            let (fw, fh) = (frame.width as f32, frame.height as f32);
+            if w > fw || h > fh {
+                continue;
+            }
+            let x = rng.random_range(0.0..=(fw - w)).floor();
+            let y = rng.random_range(0.0..=(fh - h)).floor();
+            let bbox = BBox::new(x, y, w, h);
+            let loaded = self.loaded(f)?;
+            if !bbox.corners().iter().all(|&(cx, cy)| loaded.fan.contains(cx, cy)) {
+                continue;
+            }
+            if frame.objects.iter().any(|a| a.bbox.iou(&bbox) >= self.max_iou) {
+                continue;
+            }
+            let patch = extract_patch(&loaded.image, &bbox, self.crop);
+            return Ok((
+                patch,
+                PatchInfo {
+                    source: frame.name.clone(),
+                    class: None,
+                    bbox: Some(bbox),
+                    box_index: None,
+                },
+            ));
+        }
+        Err(Error::Dataset(format!(
+            "found no background box inside the fan with IoU < {} after {MAX_BACKGROUND_ATTEMPTS} \
+             tries; are the frames' fans empty?",
+            self.max_iou
+        )))
+    }
+}
+
+/// Makes the pair sets of a split from a frame data set: `[("train", ..), ("val", ..),
+/// ("test", ..)]` for D, `[("test", ..)]` for S. Also returns warnings (classes left out).
+pub fn make_from_frames(
+    dataset: &Dataset,
+    params: &PairParams,
+) -> Result<(Vec<(String, PairSet)>, Vec<String>)> {
+    let objects: Vec<Object> = dataset
+        .frames
+        .iter()
+        .enumerate()
+        .flat_map(|(f, frame)| {
+            frame.objects.iter().enumerate().map(move |(b, a)| Object {
+                frame: f,
+                box_index: b,
+                class: a.class.clone(),
+                bbox: a.bbox,
+            })
+        })
+        .filter(|o| !params.ignored_classes.contains(&o.class))
+        .collect();
+    if objects.is_empty() {
+        return Err(Error::Dataset(format!(
+            "{}: no object boxes (ignoring classes {:?})",
+            dataset.root.display(),
+            params.ignored_classes
+        )));
+    }
+    let keys: Vec<ObjectKey> = objects
+        .iter()
+        .map(|o| ObjectKey {
+            class: o.class.clone(),
+            frame: o.frame,
+        })
+        .collect();
+    let sides = split_sides(&keys, dataset.frames.len(), params)?;
+    let mut warnings = Vec::new();
+    if params.split == SplitKind::D {
+        let used: usize = sides.iter().map(|s| s.objects.len()).sum();
+        if used < objects.len() {
+            let mut left: Vec<&str> = objects
+                .iter()
+                .map(|o| o.class.as_str())
+                .filter(|c| {
+                    !params.train_classes.iter().any(|t| t == c)
+                        && !params.test_classes.iter().any(|t| t == c)
+                })
+                .collect();
+            left.sort_unstable();
+            left.dedup();
+            warnings.push(format!(
+                "{} objects of classes in neither split list left out: {}",
+                objects.len() - used,
+                left.join(", ")
+            ));
+        }
+    }
+
+    // Decode only the frames some side needs.
+    let mut needed = vec![false; dataset.frames.len()];
+    for side in &sides {
+        for &o in &side.objects {
+            needed[objects[o].frame] = true;
+        }
+        for &f in &side.background_frames {
+            needed[f] = true;
+        }
+    }
+    let frames = load_frames(dataset, &needed)?;
+
+    let dataset_name = dataset
+        .root
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let all_objects: Vec<usize> = (0..objects.len()).collect();
+    let total: usize = sides.iter().map(|s| s.objects.len()).sum();
+    let bar = crate::progress::bar(total as u64, "pairs");
+    let mut out = Vec::with_capacity(sides.len());
+    for (i, side) in sides.iter().enumerate() {
+        let mut source = FrameSource {
+            dataset,
+            objects: &objects,
+            frames: &frames,
+            crop: params.crop,
+            background_frames: &side.background_frames,
+            sizes: side
+                .objects
+                .iter()
+                .map(|&o| (objects[o].bbox.w, objects[o].bbox.h))
+                .collect(),
+            max_iou: params.max_background_iou,
+        };
+        let pool = match params.negatives_from {
+            NegativePool::Side => &side.objects,
+            NegativePool::Any => &all_objects,
+        };
+        let mut rng = stream(params.seed, SIDE_STREAM_BASE + i as u64);
+        let mut set = algorithm1(
+            side.name,
+            &side.objects,
+            pool,
+            &params.counts,
+            &mut source,
+            &mut rng,
+            || bar.inc(1),
+        )?;
+        set.meta = side_meta(params, side, &dataset_name);
+        out.push((side.name.to_string(), set));
+    }
+    bar.finish_and_clear();
+    Ok((out, warnings))
+}
+
+fn load_frames(dataset: &Dataset, needed: &[bool]) -> Result<Vec<Option<LoadedFrame>>> {
+    use rayon::prelude::*;
+    let bar = crate::progress::bar(needed.iter().filter(|&&n| n).count() as u64, "frames");
+    let frames = dataset
+        .frames
+        .par_iter()
+        .zip(needed.par_iter())
+        .map(|(frame, &need)| {
+            if !need {
+                return Ok(None);
+            }
+            let image = frame.load_image()?;
+            let fan = FanMask::from_frame(&image);
+            bar.inc(1);
+            Ok(Some(LoadedFrame { image, fan }))
+        })
+        .collect::<Result<Vec<_>>>();
+    bar.finish_and_clear();
+    frames
+}
+
+struct CropSource<'a> {
+    crops: &'a CropSet,
+    backgrounds: &'a [usize],
+}
+
+impl PatchSource<ChaCha8Rng> for CropSource<'_> {
+    fn class(&self, i: usize) -> &str {
+        self.crops.objects[i].info.class.as_deref().unwrap_or("")
+    }
+    fn object_patch(&mut self, i: usize) -> Result<(Patch, PatchInfo)> {
+        let c = &self.crops.objects[i];
+        Ok((c.patch.clone(), c.info.clone()))
+    }
+    fn background_patch(&mut self, rng: &mut ChaCha8Rng) -> Result<(Patch, PatchInfo)> {
+        if self.backgrounds.is_empty() {
+            return Err(Error::Dataset(
+                "the crop set has no background/ folder crops for this side; add some or \
+                 set the background pair count to 0"
+                    .into(),
+            ));
+        }
+        let c = &self.crops.backgrounds[self.backgrounds[rng.random_range(0..self.backgrounds.len())]];
+        Ok((c.patch.clone(), c.info.clone()))
+    }
+}
+
+/// Makes the pair sets of a split from a crop set. Each crop counts as its own frame for
+/// split S; background crops are shared out between the sides by the same seeded draw.
+pub fn make_from_crops(crops: &CropSet, params: &PairParams) -> Result<Vec<(String, PairSet)>> {
+    if crops.objects.is_empty() {
+        return Err(Error::Dataset("the crop set holds no object crop".into()));
+    }
+    let keys: Vec<ObjectKey> = crops
+        .objects
+        .iter()
+        .enumerate()
+        .map(|(i, c)| ObjectKey {
+            class: c.info.class.clone().unwrap_or_default(),
+            frame: i,
+        })
+        .collect();
+    let sides = split_sides(&keys, crops.objects.len(), params)?;
+    // Background crops: test sides get a share equal to their share of objects.
+    let mut rng = stream(params.seed, SPLIT_STREAM + 1);
+    let n_objects: usize = sides.iter().map(|s| s.objects.len()).sum::<usize>().max(1);
+    let test_share = sides
+        .iter()
+        .filter(|s| s.name == "test")
+        .map(|s| s.objects.len())
+        .sum::<usize>() as f64
+        / n_objects as f64;
+    let mut test_bg = Vec::new();
+    let mut train_bg = Vec::new();
+    for i in 0..crops.backgrounds.len() {
+        if rng.random_bool(test_share.clamp(0.0, 1.0)) {
+            test_bg.push(i);
+        } else {
+            train_bg.push(i);
+        }
+    }
+    let all: Vec<usize> = (0..crops.objects.len()).collect();
+    let mut out = Vec::new();
+    for (i, side) in sides.iter().enumerate() {
+        let backgrounds = if side.name == "test" && params.split == SplitKind::D {
+            &test_bg
+        } else if params.split == SplitKind::S {
+            // S uses only its test side; every background crop may serve it.
+            &all_backgrounds(crops)
+        } else {
+            &train_bg
+        };
+        let mut source = CropSource { crops, backgrounds };
+        let pool = match params.negatives_from {
+            NegativePool::Side => &side.objects,
+            NegativePool::Any => &all,
+        };
+        let mut rng = stream(params.seed, SIDE_STREAM_BASE + i as u64);
+        let mut set = algorithm1(side.name, &side.objects, pool, &params.counts, &mut source, &mut rng, || {})?;
+        set.meta = side_meta(params, side, "crops");
+        out.push((side.name.to_string(), set));
+    }
+    Ok(out)
+}
+
+fn all_backgrounds(crops: &CropSet) -> Vec<usize> {
+    (0..crops.backgrounds.len()).collect()
+}
