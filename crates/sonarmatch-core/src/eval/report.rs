@@ -1,0 +1,595 @@
+//! Report building blocks: the paper's Tables 1 to 4 in Markdown with its figures beside
+//! ours, the ROC figures like its Fig. 2 and 3, `results.json`, and a plain-text table
+//! for the terminal.
+//!
+//! Every function takes the evaluations of one test split as a map scorer name ->
+//! [`Evaluation`] ([`Results`]); names are those of [`paper::METHODS`] (`two-chan-class`,
+//! `sift`, ...). A paper method that was not run still gets its row, with the paper's
+//! figures and "not run" for ours; a scorer the paper does not have gets a row without
+//! the paper's figures.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use super::paper::{self, PaperFigures, TestSplit};
+use super::{plot, Evaluation, RocCurve};
+use crate::pairs::PairKind;
+use crate::{io, Error, Result};
+
+/// Evaluations of one test split, by scorer name.
+pub type Results = BTreeMap<String, Evaluation>;
+
+/// The three kinds of the paper's tables, in its column order.
+const KINDS: [PairKind; 3] = [PairKind::ObjObjPos, PairKind::ObjObjNeg, PairKind::ObjBgNeg];
+/// Column headers of [`KINDS`], as the paper writes them.
+const KIND_HEADERS: [&str; 3] = ["Obj-Obj+", "Obj-Obj-", "Obj-Bg-"];
+/// What a cell shows when there is no figure.
+const NONE: &str = "—";
+const NOT_RUN: &str = "not run";
+
+/// One row of a comparison table: what to call it, our evaluation, the paper's figures.
+struct Row<'a> {
+    labels: Vec<String>,
+    ours: Option<&'a Evaluation>,
+    paper: Option<&'static PaperFigures>,
+}
+
+/// The rows for `scorers` on `split`: the paper's methods first, in its order, then any
+/// other scorer of `results` in name order (only when `with_extras`).
+fn rows<'a>(
+    results: &'a Results,
+    split: TestSplit,
+    networks_only: bool,
+    with_extras: bool,
+) -> Vec<Row<'a>> {
+    let mut rows = Vec::new();
+    for m in paper::METHODS.iter() {
+        if networks_only && m.network.is_none() {
+            continue;
+        }
+        let paper = paper::figures(m.scorer, split);
+        let ours = results.get(m.scorer);
+        if paper.is_none() && ours.is_none() {
+            continue;
+        }
+        let labels = match (networks_only, m.network) {
+            (true, Some((kind, output))) => vec![kind.into(), output.into()],
+            _ => vec![m.label.into()],
+        };
+        rows.push(Row {
+            labels,
+            ours,
+            paper,
+        });
+    }
+    if with_extras {
+        for (name, e) in results {
+            if paper::method(name).is_none() {
+                let mut labels = vec![name.clone()];
+                if networks_only {
+                    labels.push(NONE.into());
+                }
+                rows.push(Row {
+                    labels,
+                    ours: Some(e),
+                    paper: None,
+                });
+            }
+        }
+    }
+    rows
+}
+
+fn auc_cell(v: Option<f64>) -> String {
+    v.map_or(NONE.into(), |v| format!("{v:.3}"))
+}
+
+fn percent_cell(v: Option<f64>) -> String {
+    v.map_or(NONE.into(), |v| format!("{v:.1}"))
+}
+
+fn delta_auc(ours: Option<f64>, paper: Option<f64>) -> String {
+    match (ours, paper) {
+        (Some(o), Some(p)) => format!("{:+.3}", o - p),
+        _ => NONE.into(),
+    }
+}
+
+/// Difference in percentage points; `ours` a fraction, `paper` in percent.
+fn delta_points(ours: Option<f64>, paper: Option<f64>) -> String {
+    match (ours, paper) {
+        (Some(o), Some(p)) => format!("{:+.1}", 100.0 * o - p),
+        _ => NONE.into(),
+    }
+}
+
+/// The AUC cells: ours, its interval, the paper's, the difference, and FPR95.
+fn auc_cells(row: &Row) -> Vec<String> {
+    let ours = row.ours.map(|e| e.auc);
+    let paper = row.paper.map(|p| p.auc);
+    vec![
+        row.ours.map_or(NOT_RUN.into(), |e| format!("{:.3}", e.auc)),
+        row.ours.map_or(NONE.into(), |e| {
+            format!("{:.3}–{:.3}", e.auc_ci[0], e.auc_ci[1])
+        }),
+        auc_cell(paper),
+        delta_auc(ours, paper),
+        row.ours
+            .map_or(NONE.into(), |e| format!("{:.1}", 100.0 * e.fpr95)),
+    ]
+}
+
+fn mean_accuracy_cells(row: &Row) -> Vec<String> {
+    let ours = row.ours.and_then(|e| e.mean_accuracy);
+    let paper = row.paper.map(|p| p.mean_accuracy);
+    vec![
+        percent_cell(ours.map(|v| 100.0 * v)),
+        percent_cell(paper),
+        delta_points(ours, paper),
+    ]
+}
+
+fn kind_cells(row: &Row) -> Vec<String> {
+    KINDS
+        .iter()
+        .enumerate()
+        .flat_map(|(i, &k)| {
+            let ours = row.ours.and_then(|e| e.kind_accuracy(k));
+            let paper = row.paper.map(|p| p.per_kind[i]);
+            [
+                percent_cell(ours.map(|v| 100.0 * v)),
+                percent_cell(paper),
+                delta_points(ours, paper),
+            ]
+        })
+        .collect()
+}
+
+/// A Markdown table; every cell but those of the first `left` columns right-aligned.
+fn markdown(header: &[&str], left: usize, body: &[Vec<String>]) -> String {
+    let mut out = String::new();
+    let line = |cells: &[String]| format!("| {} |\n", cells.join(" | "));
+    out += &line(&header.iter().map(|h| h.to_string()).collect::<Vec<_>>());
+    let rule: Vec<String> = (0..header.len())
+        .map(|i| {
+            if i < left {
+                "---".into()
+            } else {
+                "---:".into()
+            }
+        })
+        .collect();
+    out += &line(&rule);
+    for cells in body {
+        out += &line(cells);
+    }
+    out
+}
+
+const AUC_HEADERS: [&str; 5] = ["AUC", "95% CI", "Paper", "Δ", "FPR95 %"];
+const MEAN_HEADERS: [&str; 3] = ["Mean acc. %", "Paper", "Δ"];
+
+/// The paper's Table 1: every method on test split D, AUC, mean accuracy and accuracy per
+/// kind (in percent), ours beside the paper's with the difference (ours minus paper).
+pub fn table1(d: &Results) -> String {
+    let mut header = vec!["Method"];
+    header.extend(AUC_HEADERS);
+    header.extend(MEAN_HEADERS);
+    for h in KIND_HEADERS {
+        header.extend([h, "Paper", "Δ"]);
+    }
+    let body: Vec<Vec<String>> = rows(d, TestSplit::D, false, true)
+        .iter()
+        .map(|r| {
+            let mut cells = r.labels.clone();
+            cells.extend(auc_cells(r));
+            cells.extend(mean_accuracy_cells(r));
+            cells.extend(kind_cells(r));
+            cells
+        })
+        .collect();
+    markdown(&header, 1, &body)
+}
+
+/// The paper's Tables 2 (D) and 3 (S): the networks' AUC and mean accuracy.
+pub fn network_table(results: &Results, split: TestSplit) -> String {
+    let mut header = vec!["Network Type", "Output", "Test Objects"];
+    header.extend(AUC_HEADERS);
+    header.extend(MEAN_HEADERS);
+    let body: Vec<Vec<String>> = rows(results, split, true, true)
+        .iter()
+        .map(|r| {
+            let mut cells = r.labels.clone();
+            cells.push(split.objects().into());
+            cells.extend(auc_cells(r));
+            cells.extend(mean_accuracy_cells(r));
+            cells
+        })
+        .collect();
+    markdown(&header, 3, &body)
+}
+
+/// The paper's Table 2: networks on test split D.
+pub fn table2(d: &Results) -> String {
+    network_table(d, TestSplit::D)
+}
+
+/// The paper's Table 3: networks on test split S.
+pub fn table3(s: &Results) -> String {
+    network_table(s, TestSplit::S)
+}
+
+/// The paper's Table 4: the networks' accuracy per kind on D and on S (one row each).
+pub fn table4(d: &Results, s: &Results) -> String {
+    let mut header = vec!["Network Type", "Output", "Test Objects"];
+    for h in KIND_HEADERS {
+        header.extend([h, "Paper", "Δ"]);
+    }
+    let d_rows = rows(d, TestSplit::D, true, true);
+    let s_rows = rows(s, TestSplit::S, true, true);
+    let mut body = Vec::new();
+    // Interleave by network, D before S, as the paper puts them side by side.
+    let mut names: Vec<&Vec<String>> = d_rows.iter().map(|r| &r.labels).collect();
+    for r in &s_rows {
+        if !names.contains(&&r.labels) {
+            names.push(&r.labels);
+        }
+    }
+    for labels in names {
+        for (split, split_rows) in [(TestSplit::D, &d_rows), (TestSplit::S, &s_rows)] {
+            if let Some(r) = split_rows.iter().find(|r| &r.labels == labels) {
+                let mut cells = labels.clone();
+                cells.push(split.objects().into());
+                cells.extend(kind_cells(r));
+                body.push(cells);
+            }
+        }
+    }
+    markdown(&header, 3, &body)
+}
+
+/// All four tables with headings and the definitions a reader needs, as one Markdown
+/// section (headings at level `##`).
+pub fn tables_markdown(d: &Results, s: &Results) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "## Table 1: keypoint matchers, learned baselines and networks, test split D\n\n{}",
+        table1(d)
+    );
+    let _ = writeln!(out, "## Table 2: networks, test split D\n\n{}", table2(d));
+    let _ = writeln!(out, "## Table 3: networks, test split S\n\n{}", table3(s));
+    let _ = writeln!(
+        out,
+        "## Table 4: networks' accuracy by pair kind, D and S\n\n{}",
+        table4(d, s)
+    );
+    out += NOTES;
+    out
+}
+
+/// How to read the tables.
+const NOTES: &str = "\
+How to read these tables:
+- *Paper* is the figure printed in Valdenegro-Toro (2017); *Δ* is ours minus the paper's
+  (AUC in AUC units, accuracies in percentage points).
+- AUC is the exact area under the ROC curve (tied scores count one half); *95% CI* is a
+  stratified percentile bootstrap interval of it. *FPR95* is the false positive rate at the
+  first threshold reaching 95% true positive rate (lower is better); the paper has none.
+- Accuracies are at each scorer's decision: match probability or score above 0.5, or for
+  keypoint matchers at least one good match after Lowe's ratio test.
+- *Mean acc.* is the unweighted mean of the three per-kind accuracies, which is how the
+  paper computed 13 of its 16 rows (its ORB, RF-Score and SVM-Class rows are not).
+";
+
+/// A ROC figure of the report: a file stem, its caption and which curves it shows.
+struct FigureSpec {
+    stem: &'static str,
+    /// Short enough to fit above the chart.
+    title: &'static str,
+    caption: &'static str,
+    /// (scorer, split) of each curve, in legend order.
+    curves: &'static [(&'static str, TestSplit)],
+}
+
+const FIGURES: [FigureSpec; 3] = [
+    FigureSpec {
+        stem: "roc-d-all",
+        title: "Test split D: every method",
+        caption: "ROC curves of the networks, learned baselines and keypoint matchers on test split D (the paper's Fig. 2)",
+        curves: &[
+            ("two-chan-class", TestSplit::D),
+            ("two-chan-score", TestSplit::D),
+            ("siamese-class", TestSplit::D),
+            ("siamese-score", TestSplit::D),
+            ("svm-class", TestSplit::D),
+            ("svr-score", TestSplit::D),
+            ("rf-class", TestSplit::D),
+            ("rf-score", TestSplit::D),
+            ("sift", TestSplit::D),
+            ("surf", TestSplit::D),
+            ("orb", TestSplit::D),
+            ("akaze", TestSplit::D),
+        ],
+    },
+    FigureSpec {
+        stem: "roc-two-chan",
+        title: "2-channel networks on S and D",
+        caption: "ROC curves of the 2-channel networks on test splits S and D (the paper's Fig. 3a)",
+        curves: &[
+            ("two-chan-class", TestSplit::S),
+            ("two-chan-score", TestSplit::S),
+            ("two-chan-class", TestSplit::D),
+            ("two-chan-score", TestSplit::D),
+        ],
+    },
+    FigureSpec {
+        stem: "roc-siamese",
+        title: "Siamese networks on S and D",
+        caption: "ROC curves of the Siamese networks on test splits S and D (the paper's Fig. 3b)",
+        curves: &[
+            ("siamese-class", TestSplit::S),
+            ("siamese-score", TestSplit::S),
+            ("siamese-class", TestSplit::D),
+            ("siamese-score", TestSplit::D),
+        ],
+    },
+];
+
+/// A figure written by [`write_roc_figures`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Figure {
+    pub caption: String,
+    pub png: PathBuf,
+    pub svg: PathBuf,
+}
+
+/// Writes the paper's ROC figures (Fig. 2: everything on D; Fig. 3a and 3b: the 2-channel
+/// and Siamese networks on S and D), each as PNG and SVG, into `dir`. A figure none of
+/// whose scorers was evaluated (or whose evaluations carry no curve) is left out.
+pub fn write_roc_figures(dir: &Path, d: &Results, s: &Results) -> Result<Vec<Figure>> {
+    let mut written = Vec::new();
+    for spec in &FIGURES {
+        let mut curves: Vec<(String, &RocCurve)> = Vec::new();
+        for &(scorer, split) in spec.curves {
+            let results = match split {
+                TestSplit::D => d,
+                TestSplit::S => s,
+            };
+            if let Some(e) = results.get(scorer).filter(|e| !e.roc.is_empty()) {
+                let label = paper::method(scorer).map_or(scorer, |m| m.label);
+                curves.push((format!("{label} {split}"), &e.roc));
+            }
+        }
+        if curves.is_empty() {
+            continue;
+        }
+        let named: Vec<(&str, &RocCurve)> = curves.iter().map(|(n, c)| (n.as_str(), *c)).collect();
+        let figure = Figure {
+            caption: spec.caption.to_string(),
+            png: dir.join(format!("{}.png", spec.stem)),
+            svg: dir.join(format!("{}.svg", spec.stem)),
+        };
+        plot::roc_figure(&named, spec.title, &figure.png)?;
+        plot::roc_figure(&named, spec.title, &figure.svg)?;
+        written.push(figure);
+    }
+    Ok(written)
+}
+
+/// Markdown that shows `figures`, with links relative to `report_dir` (where README.md is).
+pub fn figures_markdown(figures: &[Figure], report_dir: &Path) -> String {
+    let relative = |p: &Path| {
+        p.strip_prefix(report_dir)
+            .unwrap_or(p)
+            .to_string_lossy()
+            .replace('\\', "/")
+    };
+    let mut out = String::new();
+    for f in figures {
+        let _ = writeln!(
+            out,
+            "![{}]({})\n\n*{}.* ([SVG]({}))\n",
+            f.caption,
+            relative(&f.png),
+            f.caption,
+            relative(&f.svg)
+        );
+    }
+    out
+}
+
+/// `results.json`: `{"d": {scorer: evaluation}, "s": {...}}`, each evaluation with the
+/// keys of `evaluate --json` but without its ROC points (they are in the figures).
+pub fn results_json(d: &Results, s: &Results) -> Result<serde_json::Value> {
+    let strip = |r: &Results| -> BTreeMap<String, Evaluation> {
+        r.iter()
+            .map(|(k, e)| (k.clone(), e.without_roc()))
+            .collect()
+    };
+    let value = serde_json::json!({
+        TestSplit::D.key(): strip(d),
+        TestSplit::S.key(): strip(s),
+    });
+    // `json!` serialises through `to_value`, which cannot fail for these plain types, but
+    // a NaN would become null: refuse it rather than write a silently wrong file.
+    for (split, r) in [(TestSplit::D, d), (TestSplit::S, s)] {
+        if let Some((name, _)) = r.iter().find(|(_, e)| e.auc.is_nan() || e.fpr95.is_nan()) {
+            return Err(Error::Config(format!(
+                "results of {name} on split {split} hold NaN"
+            )));
+        }
+    }
+    Ok(value)
+}
+
+/// Writes [`results_json`] to `path`, atomically.
+pub fn write_results_json(path: &Path, d: &Results, s: &Results) -> Result<()> {
+    io::write_json_atomic(path, &results_json(d, s)?)
+}
+
+/// A plain-text table of `evaluations` for the terminal: one row a scorer.
+pub fn text_table(evaluations: &[Evaluation]) -> String {
+    let mut header: Vec<String> = ["scorer", "pairs", "AUC", "95% CI", "FPR95", "acc"]
+        .map(String::from)
+        .to_vec();
+    header.extend(KINDS.iter().map(|k| k.as_str().to_string()));
+    header.push("mean".into());
+    let pct = |v: Option<f64>| v.map_or(NONE.to_string(), |v| format!("{:.1}%", 100.0 * v));
+    let mut rows = vec![header];
+    for e in evaluations {
+        let mut row = vec![
+            e.scorer.clone(),
+            e.pairs.to_string(),
+            format!("{:.3}", e.auc),
+            format!("[{:.3}, {:.3}]", e.auc_ci[0], e.auc_ci[1]),
+            pct(Some(e.fpr95)),
+            pct(Some(e.accuracy)),
+        ];
+        row.extend(KINDS.iter().map(|&k| pct(e.kind_accuracy(k))));
+        row.push(pct(e.mean_accuracy));
+        rows.push(row);
+    }
+    let columns = rows[0].len();
+    let widths: Vec<usize> = (0..columns)
+        .map(|c| rows.iter().map(|r| r[c].chars().count()).max().unwrap_or(0))
+        .collect();
+    let mut out = String::new();
+    for row in &rows {
+        let cells: Vec<String> = row
+            .iter()
+            .zip(&widths)
+            .enumerate()
+            .map(|(c, (cell, &w))| {
+                if c == 0 {
+                    format!("{cell:<w$}")
+                } else {
+                    format!("{cell:>w$}")
+                }
+            })
+            .collect();
+        out += cells.join("  ").trim_end();
+        out.push('\n');
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::{evaluate_scores, EvalOptions};
+    use PairKind::*;
+
+    /// An evaluation whose AUC is 0.75 and whose accuracies are worked out below.
+    fn toy(name: &str) -> Evaluation {
+        // scores 0.9+ 0.4+ | 0.6- 0.2- (obj-obj-) | 0.5- 0.1- (obj-bg-), decided at > 0.5:
+        // obj-obj+ 1/2, obj-obj- 1/2, obj-bg- 2/2; mean of kinds 2/3 = 66.7%.
+        // AUC (4 + 2) / 8 = 0.75.
+        let scores = [0.9, 0.4, 0.6, 0.2, 0.5, 0.1];
+        let labels = [true, true, false, false, false, false];
+        let kinds = [
+            ObjObjPos, ObjObjPos, ObjObjNeg, ObjObjNeg, ObjBgNeg, ObjBgNeg,
+        ];
+        evaluate_scores(name, &scores, &labels, &kinds, 0.5, &EvalOptions::default()).unwrap()
+    }
+
+    fn line_of<'a>(table: &'a str, start: &str) -> &'a str {
+        table
+            .lines()
+            .find(|l| l.starts_with(start))
+            .unwrap_or_else(|| panic!("no row {start:?} in\n{table}"))
+    }
+
+    #[test]
+    fn table1_puts_the_paper_beside_ours_with_the_difference() {
+        let d: Results = [("sift".to_string(), toy("sift"))].into();
+        let t = table1(&d);
+        // SIFT: ours 0.750, paper 0.610, delta +0.140; mean 66.7 vs 54.0: +12.7;
+        // obj-obj+ 50.0 vs 74.5: -24.5; obj-obj- 50.0 vs 43.6: +6.4; obj-bg- 100 vs 44: +56.
+        let sift = line_of(&t, "| SIFT |");
+        assert!(sift.contains("| 0.750 |"), "{sift}");
+        assert!(sift.contains("| 0.610 | +0.140 |"), "{sift}");
+        assert!(sift.contains("| 66.7 | 54.0 | +12.7 |"), "{sift}");
+        assert!(sift.contains("| 50.0 | 74.5 | -24.5 |"), "{sift}");
+        assert!(sift.contains("| 50.0 | 43.6 | +6.4 |"), "{sift}");
+        assert!(sift.ends_with("| 100.0 | 44.0 | +56.0 |"), "{sift}");
+        // A method not run keeps the paper's figures.
+        let orb = line_of(&t, "| ORB |");
+        assert!(
+            orb.starts_with("| ORB | not run | — | 0.682 | — |"),
+            "{orb}"
+        );
+        // Header, rule, and the paper's 12 methods.
+        assert_eq!(t.lines().count(), 2 + 12);
+    }
+
+    #[test]
+    fn scorers_the_paper_lacks_get_rows_without_its_figures() {
+        let d: Results = [("densenet".to_string(), toy("densenet"))].into();
+        let t = table1(&d);
+        assert!(line_of(&t, "| densenet | 0.750 |").contains("| — | — |"));
+        let t2 = table2(&d);
+        assert!(line_of(&t2, "| densenet | — | Different | 0.750 |").len() > 10);
+    }
+
+    #[test]
+    fn network_tables_and_table4_cover_both_splits() {
+        let d: Results = [("two-chan-class".to_string(), toy("two-chan-class"))].into();
+        let s: Results = [("two-chan-class".to_string(), toy("two-chan-class"))].into();
+        let t3 = table3(&s);
+        // Paper S: AUC 0.944, mean 86.7: deltas -0.194 and -20.0.
+        let row = line_of(&t3, "| 2-Chan CNN | 2 Class | Same | 0.750 |");
+        assert!(row.contains("| 0.944 | -0.194 |"), "{row}");
+        assert!(row.ends_with("| 66.7 | 86.7 | -20.0 |"), "{row}");
+        // Siamese rows are there with the paper's figures even though not run.
+        assert!(line_of(&t3, "| Siamese CNN | Score | Same | not run |").contains("0.895"));
+        let t4 = table4(&d, &s);
+        let rows: Vec<&str> = t4.lines().skip(2).collect();
+        // Four networks, each on D then S.
+        assert_eq!(rows.len(), 8, "{t4}");
+        assert!(rows[0].starts_with("| 2-Chan CNN | 2 Class | Different | 50.0 | 67.3 | -17.3 |"));
+        assert!(rows[1].starts_with("| 2-Chan CNN | 2 Class | Same | 50.0 | 86.6 | -36.6 |"));
+        let all = tables_markdown(&d, &s);
+        assert_eq!(all.matches("\n## Table").count() + 1, 4);
+    }
+
+    #[test]
+    fn results_json_has_both_splits_without_curves() {
+        let d: Results = [("sift".to_string(), toy("sift"))].into();
+        let s = Results::new();
+        let v = results_json(&d, &s).unwrap();
+        assert_eq!(v["d"]["sift"]["auc"], 0.75);
+        assert!(v["d"]["sift"].get("roc").is_none());
+        assert_eq!(v["d"]["sift"]["per_kind"]["obj-bg-"], 1.0);
+        assert!(v["s"].as_object().unwrap().is_empty());
+    }
+
+    #[test]
+    fn figures_are_written_for_the_scorers_present() {
+        let dir = std::env::temp_dir().join(format!("sm-report-{}", std::process::id()));
+        let d: Results = [
+            ("two-chan-class".to_string(), toy("two-chan-class")),
+            ("sift".to_string(), toy("sift")),
+        ]
+        .into();
+        let figures = write_roc_figures(&dir, &d, &Results::new()).unwrap();
+        // Fig. 2 (two curves) and Fig. 3a (D only); no Siamese curve, so no Fig. 3b.
+        assert_eq!(figures.len(), 2);
+        assert!(figures.iter().all(|f| f.png.is_file() && f.svg.is_file()));
+        let svg = std::fs::read_to_string(&figures[0].svg).unwrap();
+        assert!(svg.contains("2-Chan CNN Class D (AUC 0.750)"));
+        let md = figures_markdown(&figures, &dir);
+        assert!(md.contains("](roc-d-all.png)"), "{md}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn text_table_aligns_one_row_a_scorer() {
+        let t = text_table(&[toy("sift"), toy("a-longer-name")]);
+        let lines: Vec<&str> = t.lines().collect();
+        assert_eq!(lines.len(), 3);
+        assert!(lines[1].starts_with("sift               6  0.750"), "{t}");
+        assert!(lines[2].ends_with("50.0%     50.0%   100.0%  66.7%"), "{t}");
+    }
+}
