@@ -1,6 +1,210 @@
-#[derive(Debug, clap::Args)]
-pub struct Args {}
+//! `sonarmatch evaluate`: score a pair file with one or more scorers and report the
+//! paper's measures (AUC, accuracy per pair kind) plus FPR95 and a bootstrap interval.
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+use std::path::PathBuf;
+
+use anyhow::Context;
+use sonarmatch_core::eval::{self, plot, report, EvalOptions, Evaluation};
+use sonarmatch_core::pairs::{format, PairKind};
+use sonarmatch_core::{io, Scorer};
+
+use crate::scorers;
+
+/// Evaluate scorers on a pair file.
+///
+/// Prints one row a scorer: AUC (exact, ties count one half) with its 95% bootstrap
+/// interval, FPR95 (false positive rate at 95% true positive rate), accuracy at the
+/// scorer's decision overall and per pair kind (obj-obj+, obj-obj-, obj-bg-), and the
+/// paper's "mean accuracy" (the mean of the three kinds).
+///
+/// Example: sonarmatch evaluate --scorer runs/two-chan-class --scorer orb
+/// --pairs d/test.pairs --roc roc.png --roc roc.svg --json eval.json
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// What to evaluate: a run directory written by `sonarmatch train` or
+    /// `sonarmatch baseline`, or a built-in keypoint matcher (sift, surf, orb, akaze).
+    /// Repeat the flag to compare several scorers in one table and one ROC figure.
+    #[arg(
+        long = "scorer",
+        required = true,
+        value_name = "RUN_DIR|sift|surf|orb|akaze"
+    )]
+    scorers: Vec<String>,
+
+    /// The pairs to evaluate on: a `.pairs` file from `sonarmatch pairs`, e.g.
+    /// `d/test.pairs` for the paper's test split D. Never a training file, if the numbers
+    /// are to mean anything.
+    #[arg(long, value_name = "FILE.pairs")]
+    pairs: PathBuf,
+
+    /// Also write the results as JSON: one object for one scorer (keys scorer, pairs,
+    /// auc, auc_ci, fpr95, accuracy, mean_accuracy, per_kind, threshold, roc, ...), an
+    /// array of such objects, in flag order, for several.
+    #[arg(long, value_name = "OUT.json")]
+    json: Option<PathBuf>,
+
+    /// Draw the ROC curves of all scorers on one figure. The extension picks the format:
+    /// `.png` or `.svg`. Repeat the flag to write both.
+    #[arg(long, value_name = "OUT.png|OUT.svg")]
+    roc: Vec<PathBuf>,
+
+    /// Title of the ROC figure [default: the pair file's name].
+    #[arg(long)]
+    title: Option<String>,
+
+    /// Also save every pair's score as CSV, columns `scorer,index,label,kind,score`
+    /// (index into the pair file, label 1 for a match), to plot or test them elsewhere.
+    #[arg(long, value_name = "OUT.csv")]
+    scores: Option<PathBuf>,
+
+    /// Bootstrap replicates behind the AUC's 95% interval. More gives a steadier
+    /// interval; 1000 takes well under a second on 10,000 pairs.
+    #[arg(long, value_name = "N", default_value_t = eval::bootstrap::DEFAULT_RESAMPLES,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    bootstrap: usize,
+
+    /// Seed of the bootstrap: the same seed gives the same interval.
+    #[arg(long, default_value_t = eval::bootstrap::DEFAULT_SEED)]
+    seed: u64,
+
+    /// Pairs handed to a scorer at once. Larger batches make networks faster and use
+    /// more memory; keypoint matchers do not care.
+    #[arg(long, value_name = "N", default_value_t = eval::DEFAULT_BATCH_SIZE,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    batch_size: usize,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    // Refuse bad output names, pair files and scorer specs before minutes of scoring.
+    for path in &args.roc {
+        plot::figure_format(path)?;
+    }
+    let pairs = format::read(&args.pairs)?;
+    let loaded: Vec<Box<dyn Scorer>> = args
+        .scorers
+        .iter()
+        .map(|spec| scorers::load(spec).with_context(|| format!("--scorer {spec}")))
+        .collect::<anyhow::Result<_>>()?;
+    let labels: Vec<bool> = pairs.pairs.iter().map(|p| p.label).collect();
+    let kinds: Vec<PairKind> = pairs.pairs.iter().map(|p| p.kind).collect();
+    let opts = EvalOptions {
+        bootstrap_resamples: args.bootstrap,
+        seed: args.seed,
+        batch_size: args.batch_size,
+    };
+
+    let mut evaluations = Vec::with_capacity(loaded.len());
+    let mut all_scores = Vec::with_capacity(loaded.len());
+    for (spec, scorer) in args.scorers.iter().zip(&loaded) {
+        let scores = eval::score_pairs(scorer.as_ref(), &pairs, &opts)
+            .with_context(|| format!("scoring {} with --scorer {spec}", args.pairs.display()))?;
+        let evaluation = eval::evaluate_scores(
+            &scorer.name(),
+            &scores,
+            &labels,
+            &kinds,
+            scorer.threshold(),
+            &opts,
+        )
+        .with_context(|| format!("evaluating --scorer {spec} on {}", args.pairs.display()))?;
+        evaluations.push(evaluation);
+        all_scores.push(scores);
+    }
+
+    println!(
+        "{}: {} pairs, {} matches",
+        args.pairs.display(),
+        pairs.len(),
+        pairs.positives()
+    );
+    print!("{}", report::text_table(&evaluations));
+
+    if let Some(path) = &args.json {
+        match evaluations.as_slice() {
+            [one] => io::write_json_atomic(path, one)?,
+            many => io::write_json_atomic(path, &many)?,
+        }
+        eprintln!("wrote {}", path.display());
+    }
+    if !args.roc.is_empty() {
+        let labels = legend_labels(&evaluations, &args.scorers);
+        let curves: Vec<(&str, &eval::RocCurve)> = labels
+            .iter()
+            .zip(&evaluations)
+            .map(|(l, e)| (l.as_str(), &e.roc))
+            .collect();
+        let title = args.title.clone().unwrap_or_else(|| {
+            args.pairs.file_name().map_or_else(
+                || args.pairs.display().to_string(),
+                |n| n.to_string_lossy().into(),
+            )
+        });
+        for path in &args.roc {
+            plot::roc_figure(&curves, &title, path)?;
+            eprintln!("wrote {}", path.display());
+        }
+    }
+    if let Some(path) = &args.scores {
+        write_scores_csv(path, &evaluations, &all_scores, &labels, &kinds)?;
+        eprintln!("wrote {}", path.display());
+    }
+    Ok(())
+}
+
+/// Legend labels: the scorer names, or where two scorers share a name, the name with the
+/// `--scorer` argument that loaded it, so that every curve can be told apart.
+fn legend_labels(evaluations: &[Evaluation], specs: &[String]) -> Vec<String> {
+    evaluations
+        .iter()
+        .zip(specs)
+        .map(|(e, spec)| {
+            let shared = evaluations.iter().filter(|o| o.scorer == e.scorer).count() > 1;
+            if shared {
+                format!("{} [{spec}]", e.scorer)
+            } else {
+                e.scorer.clone()
+            }
+        })
+        .collect()
+}
+
+/// A CSV field, quoted when it holds a comma, a quote or a line break.
+fn csv_field(text: &str) -> String {
+    if text.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", text.replace('"', "\"\""))
+    } else {
+        text.to_string()
+    }
+}
+
+fn write_scores_csv(
+    path: &std::path::Path,
+    evaluations: &[Evaluation],
+    scores: &[Vec<f32>],
+    labels: &[bool],
+    kinds: &[PairKind],
+) -> anyhow::Result<()> {
+    io::write_atomic(path, |w| {
+        writeln!(w, "scorer,index,label,kind,score")?;
+        for (e, scores) in evaluations.iter().zip(scores) {
+            let name = csv_field(&e.scorer);
+            for (i, ((score, &label), kind)) in scores.iter().zip(labels).zip(kinds).enumerate() {
+                writeln!(w, "{name},{i},{},{kind},{score}", u8::from(label))?;
+            }
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn csv_fields_are_quoted_only_when_needed() {
+        assert_eq!(csv_field("sift"), "sift");
+        assert_eq!(csv_field("a,b"), "\"a,b\"");
+        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
+    }
 }
