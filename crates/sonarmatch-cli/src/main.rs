@@ -7,6 +7,7 @@ mod scorers;
 use clap::Parser;
 
 fn main() {
+    restore_default_sigpipe();
     let cli = commands::Cli::parse();
     if let Err(err) = commands::run(cli) {
         eprintln!("error: {err}");
@@ -14,5 +15,16 @@ fn main() {
             eprintln!("  caused by: {cause}");
         }
         std::process::exit(1);
+    }
+}
+
+/// Rust ignores SIGPIPE, so `sonarmatch pairs info x.pairs | head` would panic on the closed
+/// pipe; the default action ends the process quietly, as every Unix tool does.
+fn restore_default_sigpipe() {
+    #[cfg(unix)]
+    // SAFETY: called first thing in `main`, before any thread exists; only resets the
+    // disposition of one signal to its default.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
 }
