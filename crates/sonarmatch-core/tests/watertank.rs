@@ -47,7 +47,12 @@ fn watertank_split_d_matches_the_protocol() {
         assert_eq!(2 * set.positives(), set.len());
     }
     // The test side holds only the unseen classes, and the train side none of them.
-    let test_classes: Vec<String> = sets[2].1.class_counts().into_iter().map(|(c, _)| c).collect();
+    let test_classes: Vec<String> = sets[2]
+        .1
+        .class_counts()
+        .into_iter()
+        .map(|(c, _)| c)
+        .collect();
     assert_eq!(test_classes, ["Shampoo-bottle", "Standing-bottle", "Valve"]);
 
     let frame_of = |name: &str| dataset.frames.iter().position(|f| f.name == name).unwrap();
@@ -55,7 +60,11 @@ fn watertank_split_d_matches_the_protocol() {
         .frames
         .iter()
         .enumerate()
-        .filter(|(_, f)| f.objects.iter().any(|o| params.test_classes.contains(&o.class)))
+        .filter(|(_, f)| {
+            f.objects
+                .iter()
+                .any(|o| params.test_classes.contains(&o.class))
+        })
         .map(|(i, _)| i)
         .collect();
     let mut fans = std::collections::HashMap::new();
@@ -65,21 +74,36 @@ fn watertank_split_d_matches_the_protocol() {
                 continue;
             }
             let info = &set.patch_info[pair.b as usize];
-            assert!(info.class.is_none(), "pair {i}: background patch has a class");
+            assert!(
+                info.class.is_none(),
+                "pair {i}: background patch has a class"
+            );
             let f = frame_of(&info.source);
             if *side != "test" {
-                assert!(!test_frames.contains(&f), "train-side background from a test frame");
+                assert!(
+                    !test_frames.contains(&f),
+                    "train-side background from a test frame"
+                );
             }
             let bbox = info.bbox.unwrap();
             let frame = &dataset.frames[f];
             for gt in &frame.objects {
-                assert!(gt.bbox.iou(&bbox) < 0.1, "{}: background overlaps {}", frame.name, gt.class);
+                assert!(
+                    gt.bbox.iou(&bbox) < 0.1,
+                    "{}: background overlaps {}",
+                    frame.name,
+                    gt.class
+                );
             }
             let fan = fans
                 .entry(f)
                 .or_insert_with(|| FanMask::from_frame(&frame.load_image().unwrap()));
             for (x, y) in bbox.corners() {
-                assert!(fan.contains(x, y), "{}: background corner outside the fan", frame.name);
+                assert!(
+                    fan.contains(x, y),
+                    "{}: background corner outside the fan",
+                    frame.name
+                );
             }
         }
     }
@@ -96,6 +120,9 @@ fn watertank_split_s_holds_out_frames() {
     // round(0.15 * 1868) = 280 frames; about 15% of the 2,826 objects, 20 pairs each.
     let objects: usize = test.class_counts().iter().map(|(_, n)| n).sum();
     assert_eq!(test.len(), 20 * objects);
-    assert!((300..560).contains(&objects), "{objects} objects on S's test side");
+    assert!(
+        (300..560).contains(&objects),
+        "{objects} objects on S's test side"
+    );
     assert_eq!(test.class_counts().len(), 10, "S keeps every object class");
 }

@@ -28,7 +28,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let set = crops::load(&args.dir)?;
         let mut counts = std::collections::BTreeMap::<String, usize>::new();
         for c in &set.objects {
-            *counts.entry(c.info.class.clone().unwrap_or_default()).or_default() += 1;
+            *counts
+                .entry(c.info.class.clone().unwrap_or_default())
+                .or_default() += 1;
         }
         println!("{} (crop set)", args.dir.display());
         println!("  objects     {}", set.objects.len());
@@ -44,7 +46,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     println!("{}", args.dir.display());
     println!("  frames      {}", dataset.frames.len());
     println!("  boxes       {boxes} in {} classes", counts.len());
-    let empty = dataset.frames.iter().filter(|f| f.objects.is_empty()).count();
+    let empty = dataset
+        .frames
+        .iter()
+        .filter(|f| f.objects.is_empty())
+        .count();
     println!("  frames without boxes {empty}");
     let mut sizes: Vec<(String, u32, u32)> = dataset
         .frames
@@ -55,7 +61,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     sizes.dedup();
     println!(
         "  frame sizes {}",
-        sizes.iter().map(|s| s.0.as_str()).collect::<Vec<_>>().join(", ")
+        sizes
+            .iter()
+            .map(|s| s.0.as_str())
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     println!("  boxes per class:");
     for (c, n) in &counts {

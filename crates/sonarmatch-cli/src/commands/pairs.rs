@@ -176,7 +176,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         Some(PairsCommand::ImportCsv { csv, out }) => {
             let set = csv_pairs::import(&csv)?;
             format::write(&set, &out)?;
-            println!("{}: {} pairs, {} patches", out.display(), set.len(), set.patches.len());
+            println!(
+                "{}: {} pairs, {} patches",
+                out.display(),
+                set.len(),
+                set.patches.len()
+            );
             Ok(())
         }
         Some(PairsCommand::Info { file, json }) => info(&file, json),
@@ -231,7 +236,10 @@ fn make_pairs(args: &MakeArgs) -> anyhow::Result<()> {
     }
     let total: usize = sets.iter().map(|(_, s)| s.len()).sum();
     let secs = started.elapsed().as_secs_f64();
-    eprintln!("{total} pairs in {secs:.1} s ({:.0} pairs/s)", total as f64 / secs.max(1e-9));
+    eprintln!(
+        "{total} pairs in {secs:.1} s ({:.0} pairs/s)",
+        total as f64 / secs.max(1e-9)
+    );
     Ok(())
 }
 
@@ -284,7 +292,10 @@ fn info(file: &Path, json: bool) -> anyhow::Result<()> {
         set.positives(),
         100.0 * set.positives() as f64 / set.len().max(1) as f64
     );
-    println!("  patches    {} ({background} background)", set.patches.len());
+    println!(
+        "  patches    {} ({background} background)",
+        set.patches.len()
+    );
     for (k, n) in set.kind_counts() {
         println!("  {:<10} {n}", k.as_str());
     }

@@ -59,8 +59,8 @@ pub fn parse(text: &str, path: &Path) -> Result<FrameAnnotation> {
         None => None,
         Some(size) => {
             let dim = |name: &str| -> Result<u32> {
-                let text = child_text(size, name)
-                    .ok_or_else(|| err(format!("<size> has no <{name}>")))?;
+                let text =
+                    child_text(size, name).ok_or_else(|| err(format!("<size> has no <{name}>")))?;
                 text.parse::<u32>()
                     .map_err(|_| err(format!("<size><{name}> is {text:?}, not a whole number")))
             };
@@ -68,7 +68,11 @@ pub fn parse(text: &str, path: &Path) -> Result<FrameAnnotation> {
         }
     };
     let mut objects = Vec::new();
-    for (index, object) in root.children().filter(|c| c.has_tag_name("object")).enumerate() {
+    for (index, object) in root
+        .children()
+        .filter(|c| c.has_tag_name("object"))
+        .enumerate()
+    {
         let class = child_text(object, "name")
             .filter(|n| !n.is_empty())
             .ok_or_else(|| err(format!("object {index} has no <name>")))?
@@ -102,8 +106,7 @@ pub fn parse(text: &str, path: &Path) -> Result<FrameAnnotation> {
                 }
             },
         };
-        if !(bbox.x.is_finite() && bbox.y.is_finite() && bbox.w.is_finite() && bbox.h.is_finite())
-        {
+        if !(bbox.x.is_finite() && bbox.y.is_finite() && bbox.w.is_finite() && bbox.h.is_finite()) {
             return Err(err(format!("object {index} ({class}): non-finite box")));
         }
         objects.push(Annotation { class, bbox });
@@ -154,7 +157,8 @@ mod tests {
         let bad = WATERTANK.replace("<w>37</w>", "<w>wide</w>");
         let e = parse(&bad, Path::new("bad.xml")).unwrap_err().to_string();
         assert!(e.contains("bad.xml") && e.contains("\"wide\""), "{e}");
-        let nobox = "<annotation><filename>c.png</filename><object><name>Can</name></object></annotation>";
+        let nobox =
+            "<annotation><filename>c.png</filename><object><name>Can</name></object></annotation>";
         assert!(parse(nobox, Path::new("c.xml")).is_err());
     }
 }

@@ -45,7 +45,9 @@ pub fn import(csv: &Path) -> Result<PairSet> {
         };
         let kind = match fields.get(3) {
             None | Some(&"") => PairKind::Unknown,
-            Some(k) => k.parse::<PairKind>().map_err(|e| err(line_no, e.to_string()))?,
+            Some(k) => k
+                .parse::<PairKind>()
+                .map_err(|e| err(line_no, e.to_string()))?,
         };
         let mut index = |rel: &str| -> Result<u32> {
             let path = base.join(rel);
@@ -53,7 +55,10 @@ pub fn import(csv: &Path) -> Result<PairSet> {
                 return Ok(i);
             }
             if !path.is_file() {
-                return Err(err(line_no, format!("image {} does not exist", path.display())));
+                return Err(err(
+                    line_no,
+                    format!("image {} does not exist", path.display()),
+                ));
             }
             let image = image_io::read_gray(&path)?;
             let i = patches.len() as u32;
@@ -100,7 +105,11 @@ mod tests {
             .save(dir.join("img/b.png"))
             .unwrap();
         let csv = dir.join("pairs.csv");
-        std::fs::write(&csv, "a,b,label,kind\nimg/a.png,img/b.png,0,obj-obj-\nimg/a.png,img/a.png,1\n").unwrap();
+        std::fs::write(
+            &csv,
+            "a,b,label,kind\nimg/a.png,img/b.png,0,obj-obj-\nimg/a.png,img/a.png,1\n",
+        )
+        .unwrap();
         let set = import(&csv).unwrap();
         assert_eq!(set.len(), 2);
         assert_eq!(set.patches.len(), 2, "each file read once");

@@ -68,7 +68,10 @@ pub fn algorithm1<R: Rng, S: PatchSource<R>>(
 ) -> Result<PairSet> {
     let mut by_class: BTreeMap<String, Vec<usize>> = BTreeMap::new();
     for &o in side_objects {
-        by_class.entry(source.class(o).to_string()).or_default().push(o);
+        by_class
+            .entry(source.class(o).to_string())
+            .or_default()
+            .push(o);
     }
     if counts.positives > 0 {
         if let Some((class, _)) = by_class.iter().find(|(_, m)| m.len() < 2) {
@@ -240,9 +243,15 @@ mod tests {
         assert_eq!(set.patches.len(), 36);
         for (i, p) in set.pairs.iter().enumerate() {
             let (a, b) = set.patches_of(i);
-            let (ca, cb) = (&set.patch_info[p.a as usize].class, &set.patch_info[p.b as usize].class);
+            let (ca, cb) = (
+                &set.patch_info[p.a as usize].class,
+                &set.patch_info[p.b as usize].class,
+            );
             match p.kind {
-                PairKind::ObjObjPos => assert!(ca == cb && a != b, "positive pairs two different objects of a class"),
+                PairKind::ObjObjPos => assert!(
+                    ca == cb && a != b,
+                    "positive pairs two different objects of a class"
+                ),
                 PairKind::ObjObjNeg => assert!(ca != cb && cb.is_some()),
                 PairKind::ObjBgNeg => assert!(cb.is_none() && b.get(0, 0) == 255),
                 PairKind::Unknown => unreachable!(),

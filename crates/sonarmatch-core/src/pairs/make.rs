@@ -63,7 +63,9 @@ impl PairParams {
     /// Checks ranges once, so generation can trust them.
     pub fn check(self) -> Result<PairParams> {
         if self.counts.per_object() == 0 {
-            return Err(Error::Config("all pair counts are 0: no pair to make".into()));
+            return Err(Error::Config(
+                "all pair counts are 0: no pair to make".into(),
+            ));
         }
         if !(self.max_background_iou > 0.0 && self.max_background_iou <= 1.0) {
             return Err(Error::Config(format!(
@@ -71,7 +73,8 @@ impl PairParams {
                 self.max_background_iou
             )));
         }
-        if self.split == SplitKind::D && (self.train_classes.is_empty() || self.test_classes.is_empty())
+        if self.split == SplitKind::D
+            && (self.train_classes.is_empty() || self.test_classes.is_empty())
         {
             return Err(Error::Config(
                 "split D needs at least one train class and one test class".into(),
@@ -191,10 +194,18 @@ impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
             let y = rng.random_range(0.0..=(fh - h)).floor();
             let bbox = BBox::new(x, y, w, h);
             let loaded = self.loaded(f)?;
-            if !bbox.corners().iter().all(|&(cx, cy)| loaded.fan.contains(cx, cy)) {
+            if !bbox
+                .corners()
+                .iter()
+                .all(|&(cx, cy)| loaded.fan.contains(cx, cy))
+            {
                 continue;
             }
-            if frame.objects.iter().any(|a| a.bbox.iou(&bbox) >= self.max_iou) {
+            if frame
+                .objects
+                .iter()
+                .any(|a| a.bbox.iou(&bbox) >= self.max_iou)
+            {
                 continue;
             }
             let patch = extract_patch(&loaded.image, &bbox, self.crop);
@@ -371,7 +382,8 @@ impl PatchSource<ChaCha8Rng> for CropSource<'_> {
                     .into(),
             ));
         }
-        let c = &self.crops.backgrounds[self.backgrounds[rng.random_range(0..self.backgrounds.len())]];
+        let c =
+            &self.crops.backgrounds[self.backgrounds[rng.random_range(0..self.backgrounds.len())]];
         Ok((c.patch.clone(), c.info.clone()))
     }
 }
@@ -427,7 +439,15 @@ pub fn make_from_crops(crops: &CropSet, params: &PairParams) -> Result<Vec<(Stri
             NegativePool::Any => &all,
         };
         let mut rng = stream(params.seed, SIDE_STREAM_BASE + i as u64);
-        let mut set = algorithm1(side.name, &side.objects, pool, &params.counts, &mut source, &mut rng, || {})?;
+        let mut set = algorithm1(
+            side.name,
+            &side.objects,
+            pool,
+            &params.counts,
+            &mut source,
+            &mut rng,
+            || {},
+        )?;
         set.meta = side_meta(params, side, "crops");
         out.push((side.name.to_string(), set));
     }

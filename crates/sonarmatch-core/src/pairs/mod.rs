@@ -2,9 +2,9 @@
 //! and the pair-set file ([`format`]).
 
 pub mod format;
+pub mod generate;
 pub mod make;
 pub mod sheet;
-pub mod generate;
 pub mod split;
 
 use serde::{Deserialize, Serialize};

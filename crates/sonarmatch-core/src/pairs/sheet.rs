@@ -23,7 +23,9 @@ const PAPER: Rgb<u8> = Rgb([255, 255, 255]);
 /// Renders `per_kind` randomly chosen pairs of each kind present in `set`.
 pub fn render(set: &PairSet, per_kind: usize, seed: u64) -> Result<RgbImage> {
     if set.is_empty() || per_kind == 0 {
-        return Err(Error::Config("nothing to draw: no pairs or per_kind = 0".into()));
+        return Err(Error::Config(
+            "nothing to draw: no pairs or per_kind = 0".into(),
+        ));
     }
     let kinds: Vec<PairKind> = set.kind_counts().into_iter().map(|(k, _)| k).collect();
     let p = PATCH_SIZE as u32;
@@ -34,8 +36,13 @@ pub fn render(set: &PairSet, per_kind: usize, seed: u64) -> Result<RgbImage> {
     let mut sheet = RgbImage::from_pixel(width, height, PAPER);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for (row, kind) in kinds.iter().enumerate() {
-        let members: Vec<usize> = (0..set.len()).filter(|&i| set.pairs[i].kind == *kind).collect();
-        let chosen: Vec<usize> = members.choose_multiple(&mut rng, per_kind).copied().collect();
+        let members: Vec<usize> = (0..set.len())
+            .filter(|&i| set.pairs[i].kind == *kind)
+            .collect();
+        let chosen: Vec<usize> = members
+            .choose_multiple(&mut rng, per_kind)
+            .copied()
+            .collect();
         for (col, &i) in chosen.iter().enumerate() {
             let x0 = GAP + col as u32 * (cell_w + GAP);
             let y0 = GAP + row as u32 * (cell_h + GAP);
@@ -65,7 +72,10 @@ pub fn write_sheet(set: &PairSet, per_kind: usize, seed: u64, path: &Path) -> Re
     let sheet = render(set, per_kind, seed)?;
     let mut bytes = Vec::new();
     sheet
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
         .map_err(|source| Error::Image {
             path: path.to_path_buf(),
             source,

@@ -179,13 +179,25 @@ mod tests {
         // Frames 0..10 hold 2 "A" each, frames 10..15 hold one "B" each, frame 15 one "C".
         let mut v = Vec::new();
         for f in 0..10 {
-            v.push(ObjectKey { class: "A".into(), frame: f });
-            v.push(ObjectKey { class: "A".into(), frame: f });
+            v.push(ObjectKey {
+                class: "A".into(),
+                frame: f,
+            });
+            v.push(ObjectKey {
+                class: "A".into(),
+                frame: f,
+            });
         }
         for f in 10..15 {
-            v.push(ObjectKey { class: "B".into(), frame: f });
+            v.push(ObjectKey {
+                class: "B".into(),
+                frame: f,
+            });
         }
-        v.push(ObjectKey { class: "C".into(), frame: 15 });
+        v.push(ObjectKey {
+            class: "C".into(),
+            frame: 15,
+        });
         v
     }
 
@@ -206,7 +218,10 @@ mod tests {
         assert!(!train.objects.contains(&25) && !test.objects.contains(&25));
         // Frames 10..15 hold B: they give no background to train; 17 - 5 = 12 remain.
         assert_eq!(train.background_frames.len(), 12);
-        assert!(train.background_frames.iter().all(|f| !(10..15).contains(f)));
+        assert!(train
+            .background_frames
+            .iter()
+            .all(|f| !(10..15).contains(f)));
         assert_eq!(test.background_frames, vec![10, 11, 12, 13, 14]);
     }
 
