@@ -226,21 +226,21 @@ mod tests {
 
     #[test]
     fn counts_balance_and_kinds() {
-        let (set, fake) = run(vec!["A", "A", "A", "B", "B", "C"], 5).unwrap();
-        // 6 objects x 20 pairs; half positive; 6 x 5 background patches drawn.
-        assert_eq!(set.len(), 120);
-        assert_eq!(set.positives(), 60);
-        assert_eq!(fake.backgrounds, 30);
+        let (set, fake) = run(vec!["A", "A", "A", "B", "B", "C", "C"], 5).unwrap();
+        // 7 objects x 20 pairs; half positive; 7 x 5 background patches drawn.
+        assert_eq!(set.len(), 140);
+        assert_eq!(set.positives(), 70);
+        assert_eq!(fake.backgrounds, 35);
         assert_eq!(
             set.kind_counts(),
             vec![
-                (PairKind::ObjObjPos, 60),
-                (PairKind::ObjObjNeg, 30),
-                (PairKind::ObjBgNeg, 30)
+                (PairKind::ObjObjPos, 70),
+                (PairKind::ObjObjNeg, 35),
+                (PairKind::ObjBgNeg, 35)
             ]
         );
-        // Six object patches stored once each, plus 30 backgrounds.
-        assert_eq!(set.patches.len(), 36);
+        // Seven object patches stored once each, plus 35 backgrounds.
+        assert_eq!(set.patches.len(), 42);
         for (i, p) in set.pairs.iter().enumerate() {
             let (a, b) = set.patches_of(i);
             let (ca, cb) = (

@@ -168,6 +168,59 @@ impl PairSet {
             .collect()
     }
 
+    /// The pairs at `indices` (in that order), keeping only the patches they use.
+    pub fn subset(&self, indices: &[usize]) -> Result<PairSet> {
+        let mut remap: Vec<Option<u32>> = vec![None; self.patches.len()];
+        let mut patches = Vec::new();
+        let mut patch_info = Vec::new();
+        let mut pairs = Vec::with_capacity(indices.len());
+        for &i in indices {
+            let pair = self.pairs.get(i).ok_or_else(|| {
+                Error::Config(format!(
+                    "pair {i} asked for, but the set has {}",
+                    self.len()
+                ))
+            })?;
+            let mut keep = |p: u32| -> u32 {
+                *remap[p as usize].get_or_insert_with(|| {
+                    patches.push(self.patches[p as usize].clone());
+                    patch_info.push(self.patch_info[p as usize].clone());
+                    (patches.len() - 1) as u32
+                })
+            };
+            let (a, b) = (keep(pair.a), keep(pair.b));
+            pairs.push(Pair { a, b, ..*pair });
+        }
+        Ok(PairSet {
+            patches,
+            patch_info,
+            pairs,
+            meta: self.meta.clone(),
+        })
+    }
+
+    /// A seeded random sample of at most `max` pairs, stratified so that every kind keeps
+    /// its share (the whole set, in order, when it is no larger).
+    pub fn sample(&self, max: usize, seed: u64) -> Result<PairSet> {
+        use rand::seq::SliceRandom;
+        use rand::SeedableRng;
+        if self.len() <= max {
+            return Ok(self.clone());
+        }
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut chosen = Vec::with_capacity(max);
+        for (kind, n) in self.kind_counts() {
+            let mut members: Vec<usize> = (0..self.len())
+                .filter(|&i| self.pairs[i].kind == kind)
+                .collect();
+            members.shuffle(&mut rng);
+            let take = ((n as f64 * max as f64 / self.len() as f64).round() as usize).max(1);
+            chosen.extend(members.into_iter().take(take));
+        }
+        chosen.sort_unstable();
+        self.subset(&chosen)
+    }
+
     /// Distinct objects per class (background patches not counted), sorted by class.
     pub fn class_counts(&self) -> Vec<(String, usize)> {
         let mut counts = std::collections::BTreeMap::<String, usize>::new();
@@ -177,5 +230,58 @@ impl PairSet {
             }
         }
         counts.into_iter().collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::PATCH_PIXELS;
+
+    fn set() -> PairSet {
+        let patches: Vec<Patch> = (0..4u8)
+            .map(|v| Patch::from_pixels(vec![v; PATCH_PIXELS]).unwrap())
+            .collect();
+        let info = PatchInfo {
+            source: "f".into(),
+            class: Some("A".into()),
+            bbox: None,
+            box_index: None,
+        };
+        let pair = |a, b, label, kind| Pair { a, b, label, kind };
+        PairSet {
+            patches,
+            patch_info: vec![info; 4],
+            pairs: vec![
+                pair(0, 1, true, PairKind::ObjObjPos),
+                pair(0, 2, false, PairKind::ObjObjNeg),
+                pair(3, 1, true, PairKind::ObjObjPos),
+                pair(3, 2, false, PairKind::ObjBgNeg),
+            ],
+            meta: serde_json::Value::Null,
+        }
+    }
+
+    #[test]
+    fn subset_keeps_only_used_patches() {
+        let s = set().subset(&[2, 1]).unwrap();
+        // Pair 2 uses patches 3 and 1, pair 1 uses 0 and 2: four patches, renumbered in use order.
+        assert_eq!(s.len(), 2);
+        assert_eq!(s.patches.len(), 4);
+        assert_eq!(s.patches_of(0).0.get(0, 0), 3);
+        assert_eq!(s.patches_of(1).1.get(0, 0), 2);
+        let one = set().subset(&[0]).unwrap();
+        assert_eq!(one.patches.len(), 2);
+        assert!(set().subset(&[9]).is_err());
+    }
+
+    #[test]
+    fn sample_is_stratified_and_seeded() {
+        // 2 positives, 1 obj-obj-, 1 obj-bg- sampled down to 2: round(2 * 2 / 4) = 1
+        // positive, round(1 * 2 / 4) = 1 (at least one) of each negative kind.
+        let s = set().sample(2, 7).unwrap();
+        assert_eq!(s.kind_counts().len(), 3);
+        assert_eq!(s, set().sample(2, 7).unwrap());
+        assert_eq!(set().sample(10, 7).unwrap(), set());
     }
 }
