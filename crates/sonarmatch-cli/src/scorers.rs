@@ -48,5 +48,7 @@ fn network(dir: &Path) -> anyhow::Result<Box<dyn Scorer>> {
 }
 
 fn learned(dir: &Path) -> anyhow::Result<Box<dyn Scorer>> {
-    bail!("{}: learned baselines are not wired in yet", dir.display())
+    let model = sonarmatch_core::baselines::learned::load(dir)
+        .with_context(|| format!("{}: cannot load the learned baseline", dir.display()))?;
+    Ok(Box::new(model))
 }

@@ -1,5 +1,6 @@
 //! Area under the ROC curve, for the validation figure saved with a trained baseline.
-//! (A small local helper: the evaluation module has the full ROC machinery.)
+//! (A small local helper, used by `sonarmatch baseline train --test`; the evaluation module
+//! has the full ROC machinery.)
 
 /// AUC of `scores` against 0/1 `labels`: the probability that a random match scores above a
 /// random non-match, ties counting one half (Mann-Whitney U with mid-ranks).

@@ -62,7 +62,8 @@ impl FeatureParams {
                 // Integer sum first: exact, so the mean does not depend on summation order.
                 let mut sum = 0u32;
                 for y in by * block..(by + 1) * block {
-                    let row = &pixels[y * PATCH_SIZE + bx * block..y * PATCH_SIZE + (bx + 1) * block];
+                    let row =
+                        &pixels[y * PATCH_SIZE + bx * block..y * PATCH_SIZE + (bx + 1) * block];
                     sum += row.iter().map(|&p| p as u32).sum::<u32>();
                 }
                 out.push(sum as f32 * scale);

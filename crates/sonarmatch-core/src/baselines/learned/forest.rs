@@ -63,10 +63,14 @@ impl ForestParams {
             )));
         }
         if self.max_depth == Some(0) {
-            return Err(Error::Config("forest max depth 0 gives no tree; use at least 1".into()));
+            return Err(Error::Config(
+                "forest max depth 0 gives no tree; use at least 1".into(),
+            ));
         }
         if self.min_samples_leaf == 0 {
-            return Err(Error::Config("min samples per leaf must be at least 1".into()));
+            return Err(Error::Config(
+                "min samples per leaf must be at least 1".into(),
+            ));
         }
         if let Some(m) = self.max_features {
             if m == 0 || m > dim {
@@ -93,7 +97,7 @@ type ScoreTree = RandomForestRegressor<f32, f32, Matrix, Vec<f32>>;
 
 /// The rows of `x` (row-major, `dim` wide) as a smartcore matrix.
 pub(crate) fn matrix(x: Vec<f32>, dim: usize) -> Result<Matrix> {
-    let rows = if dim == 0 { 0 } else { x.len() / dim };
+    let rows = x.len().checked_div(dim).unwrap_or(0);
     DenseMatrix::new(rows, dim, x, false)
         .map_err(|e| Error::Config(format!("feature matrix {rows}x{dim}: {e}")))
 }

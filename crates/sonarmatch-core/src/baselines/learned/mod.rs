@@ -9,7 +9,7 @@
 //! - [`LearnedModel::save`] and [`load`] keep it in a run directory (`config.json` plus
 //!   `model.postcard`), like the networks.
 
-mod auc;
+pub mod auc;
 pub mod features;
 pub mod forest;
 mod persist;
@@ -306,7 +306,9 @@ pub fn train(
     params.validate()?;
     train.validate()?;
     if train.is_empty() {
-        return Err(Error::Dataset(format!("{method}: the training set has no pairs")));
+        return Err(Error::Dataset(format!(
+            "{method}: the training set has no pairs"
+        )));
     }
     let started = Instant::now();
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -343,7 +345,10 @@ pub fn train(
                     Some(v) => {
                         let mut idx = shuffled(v.len(), &mut rng);
                         idx.truncate(params.calibration_max);
-                        (Table::from_indices(v, &idx, features, false)?, "validation pairs")
+                        (
+                            Table::from_indices(v, &idx, features, false)?,
+                            "validation pairs",
+                        )
                     }
                     None => (
                         Table::from_indices(train, &held_out, features, false)?,

@@ -63,7 +63,9 @@ impl SvmParams {
             if v.is_finite() && v > 0.0 {
                 Ok(())
             } else {
-                Err(Error::Config(format!("SVM {name} must be positive, got {v}")))
+                Err(Error::Config(format!(
+                    "SVM {name} must be positive, got {v}"
+                )))
             }
         };
         // Two rows are the fewest with which both classes can appear.
@@ -134,8 +136,11 @@ impl KernelExpansion {
             scorer: what.to_string(),
             message,
         };
-        let parts: FittedParts = serde_json::from_value(fitted)
-            .map_err(|e| fail(format!("cannot read the fitted model's support vectors: {e}")))?;
+        let parts: FittedParts = serde_json::from_value(fitted).map_err(|e| {
+            fail(format!(
+                "cannot read the fitted model's support vectors: {e}"
+            ))
+        })?;
         let (Some(instances), Some(weights)) = (parts.instances, parts.w) else {
             return Err(fail("the fitted model has no support vectors".into()));
         };

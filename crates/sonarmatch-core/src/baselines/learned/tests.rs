@@ -146,7 +146,10 @@ fn training_is_seeded() {
     let test_set = easy_set(50, 3);
     let a = train(LearnedMethod::RfClass, &fast_params(), &train_set, None, 9).unwrap();
     let b = train(LearnedMethod::RfClass, &fast_params(), &train_set, None, 9).unwrap();
-    assert_eq!(a.score_set(&test_set).unwrap(), b.score_set(&test_set).unwrap());
+    assert_eq!(
+        a.score_set(&test_set).unwrap(),
+        b.score_set(&test_set).unwrap()
+    );
 }
 
 #[test]
@@ -195,7 +198,10 @@ fn bad_run_directories_give_clear_errors() {
     )
     .unwrap();
     let e = load(&dir).unwrap_err().to_string();
-    assert!(e.contains(MODEL_FILE) && e.contains("rf-score model"), "{e}");
+    assert!(
+        e.contains(MODEL_FILE) && e.contains("rf-score model"),
+        "{e}"
+    );
 
     // A newer format version.
     let newer = good_config.replace(
