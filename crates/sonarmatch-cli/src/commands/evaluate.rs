@@ -10,20 +10,14 @@ use sonarmatch_core::{io, Scorer};
 
 use crate::scorers;
 
-/// Evaluate scorers on a pair file.
-///
-/// Prints one row a scorer: AUC (exact, ties count one half) with its 95% bootstrap
-/// interval, FPR95 (false positive rate at 95% true positive rate), accuracy at the
-/// scorer's decision overall and per pair kind (obj-obj+, obj-obj-, obj-bg-), and the
-/// paper's "mean accuracy" (the mean of the three kinds).
-///
-/// Example: sonarmatch evaluate --scorer runs/two-chan-class --scorer orb
-/// --pairs d/test.pairs --roc roc.png --roc roc.svg --json eval.json
+/// Arguments of `sonarmatch evaluate`.
 #[derive(Debug, clap::Args)]
+#[command(after_help = AFTER_HELP)]
 pub struct Args {
     /// What to evaluate: a run directory written by `sonarmatch train` or
-    /// `sonarmatch baseline`, or a built-in keypoint matcher (sift, surf, orb, akaze).
-    /// Repeat the flag to compare several scorers in one table and one ROC figure.
+    /// `sonarmatch baseline`, or a built-in keypoint matcher (sift, surf, orb, akaze;
+    /// `NAME:THRESHOLD` such as `akaze:0.0001` sets its detector threshold). Repeat the
+    /// flag to compare several scorers in one table and one ROC figure.
     #[arg(
         long = "scorer",
         required = true,
@@ -73,6 +67,19 @@ pub struct Args {
           value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     batch_size: usize,
 }
+
+/// What each column means, and an example; shown under the options.
+const AFTER_HELP: &str = "\
+Prints one row a scorer: AUC (exact; tied scores count one half) with its 95% bootstrap
+interval, FPR95 (false positive rate at the first threshold reaching 95% true positive
+rate; 100% when more than 5% of the matches share the lowest score, as keypoint matchers'
+zero counts do), accuracy at the scorer's decision (probability above 0.5, or at least one
+good keypoint match) overall and per pair kind, and the paper's mean accuracy (the mean of
+the three kinds).
+
+Example:
+  sonarmatch evaluate --scorer runs/two-chan-class --scorer orb --pairs d/test.pairs \\
+    --roc roc.png --roc roc.svg --json eval.json";
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     // Refuse bad output names, pair files and scorer specs before minutes of scoring.

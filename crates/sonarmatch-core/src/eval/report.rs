@@ -266,7 +266,43 @@ pub fn tables_markdown(d: &Results, s: &Results) -> String {
         table4(d, s)
     );
     out += NOTES;
+    out += &later_work_markdown();
     out
+}
+
+/// One line naming the later results on the same data that sonarmatch aims past.
+fn later_work_markdown() -> String {
+    let items: Vec<String> = paper::LATER_WORK
+        .iter()
+        .map(|(name, auc)| format!("{name} {auc:.3}"))
+        .collect();
+    format!(
+        "- Later work on the same data (Mallick, Ploeger and Valdenegro-Toro 2021), AUC on D: {}.\n",
+        items.join(", ")
+    )
+}
+
+/// The file names [`write_report`] writes inside the report folder.
+pub const README_NAME: &str = "README.md";
+pub const RESULTS_NAME: &str = "results.json";
+
+/// Writes a whole report into `dir`: `README.md` (`intro`, then the four tables, then
+/// the ROC figures), `results.json`, and the figures as PNG and SVG. `intro` is Markdown
+/// the caller writes: title, data, configuration, which options were used. Returns the
+/// README's path.
+pub fn write_report(dir: &Path, intro: &str, d: &Results, s: &Results) -> Result<PathBuf> {
+    let figures = write_roc_figures(dir, d, s)?;
+    let mut readme = intro.trim_end().to_string();
+    readme += "\n\n";
+    readme += &tables_markdown(d, s);
+    if !figures.is_empty() {
+        readme += "\n## ROC curves\n\n";
+        readme += &figures_markdown(&figures, dir);
+    }
+    write_results_json(&dir.join(RESULTS_NAME), d, s)?;
+    let path = dir.join(README_NAME);
+    io::write_bytes_atomic(&path, readme.as_bytes())?;
+    Ok(path)
 }
 
 /// How to read the tables.
@@ -581,6 +617,28 @@ mod tests {
         assert!(svg.contains("2-Chan CNN Class D (AUC 0.750)"));
         let md = figures_markdown(&figures, &dir);
         assert!(md.contains("](roc-d-all.png)"), "{md}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn write_report_assembles_readme_results_and_figures() {
+        let dir = std::env::temp_dir().join(format!("sm-report-all-{}", std::process::id()));
+        let d: Results = [("siamese-score".to_string(), toy("siamese-score"))].into();
+        let s: Results = [("siamese-score".to_string(), toy("siamese-score"))].into();
+        let readme = write_report(&dir, "# Report\n\nIntro.\n", &d, &s).unwrap();
+        let text = std::fs::read_to_string(&readme).unwrap();
+        assert!(
+            text.starts_with("# Report\n\nIntro.\n\n## Table 1"),
+            "{text}"
+        );
+        assert!(text.contains("DenseNet two-channel 0.955"));
+        // Fig. 2 and Fig. 3b have a Siamese curve; Fig. 3a has none.
+        assert!(text.contains("](roc-d-all.png)") && text.contains("](roc-siamese.svg)"));
+        assert!(!text.contains("roc-two-chan"));
+        let results: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(dir.join(RESULTS_NAME)).unwrap())
+                .unwrap();
+        assert_eq!(results["s"]["siamese-score"]["pairs"], 6);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
