@@ -14,8 +14,9 @@ use crate::{Error, Result};
 /// AUC's bootstrap interval and the curve itself. Accuracies are fractions in [0, 1].
 ///
 /// Serialised (the `evaluate --json` object) with the keys `scorer`, `pairs`,
-/// `positives`, `threshold`, `auc`, `auc_ci`, `fpr95`, `accuracy`, `mean_accuracy`,
-/// `per_kind`, `per_kind_pairs` and `roc` (left out when empty, see [`Self::without_roc`]).
+/// `positives`, `threshold`, `auc`, `auc_ci`, `bootstrap_resamples`, `bootstrap_seed`,
+/// `fpr95`, `accuracy`, `mean_accuracy`, `per_kind`, `per_kind_pairs` and `roc` (left
+/// out when empty, see [`Self::without_roc`]).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Evaluation {
     /// The scorer's name, e.g. `two-chan-class` or `sift`.
@@ -30,6 +31,10 @@ pub struct Evaluation {
     pub auc: f64,
     /// Stratified percentile bootstrap 95% interval of the AUC, `[low, high]`.
     pub auc_ci: [f64; 2],
+    /// Bootstrap replicates behind `auc_ci`.
+    pub bootstrap_resamples: usize,
+    /// Seed of those replicates: the same seed and pairs give the same interval.
+    pub bootstrap_seed: u64,
     /// False positive rate at 95% true positive rate.
     pub fpr95: f64,
     /// Fraction of all pairs decided right at the threshold.
@@ -118,6 +123,8 @@ pub fn evaluate_scores(
         threshold,
         auc: auc_of_counts(&groups.positives, &groups.negatives),
         auc_ci: interval_of_groups(&groups, labels, opts.bootstrap_resamples, opts.seed)?,
+        bootstrap_resamples: opts.bootstrap_resamples,
+        bootstrap_seed: opts.seed,
         fpr95: roc.fpr95(),
         accuracy: total_right as f64 / scores.len() as f64,
         mean_accuracy,
@@ -184,6 +191,7 @@ mod tests {
         }
         assert_eq!(json["per_kind"]["obj-obj+"], 1.0);
         assert_eq!(json["auc_ci"].as_array().unwrap().len(), 2);
+        assert_eq!(json["bootstrap_seed"], super::super::bootstrap::DEFAULT_SEED);
         let summary = serde_json::to_value(e.without_roc()).unwrap();
         assert!(summary.get("roc").is_none());
         let back: Evaluation = serde_json::from_value(json).unwrap();
