@@ -191,7 +191,10 @@ mod tests {
         }
         assert_eq!(json["per_kind"]["obj-obj+"], 1.0);
         assert_eq!(json["auc_ci"].as_array().unwrap().len(), 2);
-        assert_eq!(json["bootstrap_seed"], super::super::bootstrap::DEFAULT_SEED);
+        assert_eq!(
+            json["bootstrap_seed"],
+            super::super::bootstrap::DEFAULT_SEED
+        );
         let summary = serde_json::to_value(e.without_roc()).unwrap();
         assert!(summary.get("roc").is_none());
         let back: Evaluation = serde_json::from_value(json).unwrap();
