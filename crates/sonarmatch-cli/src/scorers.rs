@@ -39,8 +39,30 @@ pub fn load(spec: &str) -> anyhow::Result<Box<dyn Scorer>> {
 }
 
 /// Keypoint matchers by name; `None` when `spec` names none.
-fn builtin(_spec: &str) -> anyhow::Result<Option<Box<dyn Scorer>>> {
-    Ok(None)
+///
+/// `sift`, `surf`, `orb`, `akaze` run with the library defaults (OpenCV's thresholds,
+/// ratio 0.75); `NAME:THRESHOLD` (e.g. `akaze:0.0001`) sets the detector threshold,
+/// as tuned on validation pairs, since the defaults find few keypoints on 96x96 patches.
+fn builtin(spec: &str) -> anyhow::Result<Option<Box<dyn Scorer>>> {
+    use sonarmatch_core::baselines::keypoints::{KeypointMatcher, KeypointMethod, KeypointParams};
+    let (name, threshold) = match spec.split_once(':') {
+        Some((name, t)) => (name, Some(t)),
+        None => (spec, None),
+    };
+    let Some(method) = KeypointMethod::from_name(name) else {
+        return Ok(None);
+    };
+    let mut params = KeypointParams::default_for(method);
+    if let Some(t) = threshold {
+        params.detector_threshold = t.parse().with_context(|| {
+            format!(
+                "{spec:?}: {t:?} is not a number (the {})",
+                method.threshold_meaning()
+            )
+        })?;
+    }
+    let matcher = KeypointMatcher::new(method, params).with_context(|| format!("{spec:?}"))?;
+    Ok(Some(Box::new(matcher)))
 }
 
 fn network(dir: &Path) -> anyhow::Result<Box<dyn Scorer>> {
