@@ -4,14 +4,15 @@
 # both sides with the ratios (sklearn time / sonarmatch time: above 1 is sonarmatch faster).
 # Writes target/bench/learned/{sonarmatch,sklearn}-METHOD.json and time-*-METHOD.
 #
-# Usage: bench/learned-vs-sklearn.sh PAIRS_DIR [TREES (100)] [SVM_ROWS (2000)] [SEED (1)]
+# Usage: bench/learned-vs-sklearn.sh PAIRS_DIR [TREES (10)] [SVM_ROWS (1200)] [SEED (1)]
 #   PAIRS_DIR holds train.pairs, val.pairs, test.pairs (`sonarmatch pairs --split d --out DIR`).
+# METHODS="svm-class svr-score" runs only those (results already in the folder still print).
 # Creates bench/.venv with numpy, scikit-learn and safetensors from PyPI on first use.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DIR="${1:?usage: bench/learned-vs-sklearn.sh PAIRS_DIR [TREES] [SVM_ROWS] [SEED]}"
-TREES="${2:-100}"
-SVM_ROWS="${3:-2000}"
+TREES="${2:-10}"
+SVM_ROWS="${3:-1200}"
 SEED="${4:-1}"
 SIDE=24
 OUT=target/bench/learned
@@ -29,7 +30,7 @@ export SONARMATCH_NO_PROGRESS=1 RAYON_NUM_THREADS=2
 
 # Each method is one process on each side; /usr/bin/time records its CPU seconds (user +
 # system), which stay meaningful on a shared, loaded machine where wall time does not.
-for METHOD in rf-class rf-score svm-class svr-score; do
+for METHOD in ${METHODS:-rf-class svm-class rf-score svr-score}; do
     echo "sonarmatch $METHOD:" >&2
     /usr/bin/time -f "%U %S %e" -o "$OUT/time-sonarmatch-$METHOD" \
         "$BIN" baseline train --method "$METHOD" --train "$DIR/train.pairs" --val "$DIR/val.pairs" \
@@ -54,6 +55,8 @@ print("| Method | sonarmatch CPU s (wall s) | scikit-learn CPU s (wall s) | CPU 
       "| acc. sonarmatch | acc. scikit-learn |")
 print("|---|---|---|---|---|---|---|---|---|---|")
 for m in ["rf-class", "rf-score", "svm-class", "svr-score"]:
+    if not os.path.exists(os.path.join(out, f"sklearn-{m}.json")):
+        continue
     s = json.load(open(os.path.join(out, f"sonarmatch-{m}.json")))
     k = json.load(open(os.path.join(out, f"sklearn-{m}.json")))
     sc, sw = cpu("sonarmatch", m)

@@ -37,9 +37,11 @@ pub struct ForestParams {
     pub max_features: Option<usize>,
 }
 
-/// Default number of trees: scikit-learn's default, and past about 100 the validation AUC of
-/// a forest no longer moves by more than a few thousandths.
-pub const DEFAULT_TREES: usize = 100;
+/// Default number of trees. scikit-learn's default is 100, but a smartcore tree grown on D's
+/// 86,720 training rows (with swaps) of 1,152 features costs over 20 s of CPU (measured:
+/// 10 trees had taken 3.5 CPU minutes and were not done), so 100 trees would take over half
+/// an hour a forest on 2 cores; 10 keep a forest to minutes. `--trees` raises it.
+pub const DEFAULT_TREES: usize = 10;
 
 impl Default for ForestParams {
     fn default() -> Self {

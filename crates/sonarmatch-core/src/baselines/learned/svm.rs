@@ -17,11 +17,14 @@ use smartcore::svm::Kernels;
 use super::features::Table;
 use crate::{Error, Result};
 
-/// Default number of training rows for the kernel machines. smartcore's solver keeps its
-/// kernel cache in a hash map and re-evaluates kernels in `f64`, so its time grows faster
-/// than linearly with the rows; 4,000 rows of 1,152 features train in about a minute each
-/// on this project's 2-core machine (measured; BENCHMARKS.md), where 96,000 would take hours.
-pub const DEFAULT_SUBSET: usize = 4000;
+/// Default number of training rows for the kernel machines. smartcore's solver is far from
+/// libsvm's speed (it copies every row into a fresh `Vec<f64>` for each kernel value and keeps
+/// its cache in a hash map), and its time grows about quadratically with the rows: 1,200
+/// rows of 1,152 features took 59 s of CPU to fit (892 support vectors) on this project's
+/// shared 2-core machine, so D's 86,720 rows with swaps would take days. 1,200 rows (600
+/// pairs and their swaps) keep each kernel machine near a minute, and are just above the
+/// 1,152 features of the default 24x24 side, which smartcore's SVC needs (see [`fit_svc`]).
+pub const DEFAULT_SUBSET: usize = 1200;
 
 /// scikit-learn's defaults for C, epsilon and the stopping tolerance.
 const DEFAULT_C: f64 = 1.0;
@@ -350,6 +353,18 @@ mod tests {
             dim: 2,
         };
         assert_eq!(scale_gamma(&flat), 1.0);
+    }
+
+    #[test]
+    fn fewer_rows_than_features_is_refused() {
+        // 2 rows of 3 features: smartcore would train on the first 2 features only.
+        let t = Table {
+            x: vec![0.0, 1.0, 0.5, 0.5, 0.2, 0.1],
+            y: vec![0, 1],
+            dim: 3,
+        };
+        let e = fit_svc(&t, &params()).unwrap_err().to_string();
+        assert!(e.contains("2 rows, 3 features"), "{e}");
     }
 
     #[test]
