@@ -240,22 +240,53 @@ pub fn generate(config: &SynthConfig, out_dir: &Path) -> Result<SynthSummary> {
         .collect();
     let mut walls = 0;
     let bar = crate::progress::bar(config.frames as u64, "synth");
-    for index in 0..config.frames {
-        let (image, labels) = render_frame(config, &shapes, index);
-        let name = frame_name(index);
-        let png_name = format!("{name}.png");
-        let png_path = images_dir.join(&png_name);
-        crate::io::write_bytes_atomic(&png_path, &encode_png(&image, &png_path)?)?;
-        let xml_path = annotations_dir.join(format!("{name}.xml"));
-        crate::io::write_bytes_atomic(&xml_path, xml::annotation(&png_name, &labels).as_bytes())?;
-        for label in &labels {
+    // Frames are independent (each has its own random stream), so they are rendered in
+    // parallel, each thread taking every `threads`-th frame; the files do not depend on it.
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(config.frames);
+    let results: Vec<Result<Vec<Label>>> = std::thread::scope(|scope| {
+        let workers: Vec<_> = (0..threads)
+            .map(|t| {
+                let (shapes, bar) = (&shapes, &bar);
+                let (images_dir, annotations_dir) = (&images_dir, &annotations_dir);
+                scope.spawn(move || -> Result<Vec<Label>> {
+                    let mut all = Vec::new();
+                    for index in (t..config.frames).step_by(threads) {
+                        let (image, labels) = render_frame(config, shapes, index);
+                        let name = frame_name(index);
+                        let png_name = format!("{name}.png");
+                        let png_path = images_dir.join(&png_name);
+                        crate::io::write_bytes_atomic(&png_path, &encode_png(&image, &png_path)?)?;
+                        let xml_path = annotations_dir.join(format!("{name}.xml"));
+                        let text = xml::annotation(&png_name, &labels);
+                        crate::io::write_bytes_atomic(&xml_path, text.as_bytes())?;
+                        all.extend(labels);
+                        bar.inc(1);
+                    }
+                    Ok(all)
+                })
+            })
+            .collect();
+        workers
+            .into_iter()
+            .map(|w| {
+                w.join().unwrap_or_else(|_| {
+                    Err(Error::Dataset(
+                        "a synthetic-frame worker thread panicked".to_string(),
+                    ))
+                })
+            })
+            .collect()
+    });
+    for labels in results {
+        for label in labels? {
             if label.name == render::WALL_CLASS {
                 walls += 1;
             } else {
                 *objects.entry(label.name.to_string()).or_default() += 1;
             }
         }
-        bar.inc(1);
     }
     bar.finish_and_clear();
     Ok(SynthSummary {

@@ -199,6 +199,9 @@ impl Lattice {
     }
 }
 
+/// Distance from a scratch (in widths) past which its echo is negligible (exp(-16)).
+const SCRATCH_REACH: f32 = 4.0;
+
 /// A straight scratch or furrow in the seabed that echoes a little more than its surround.
 #[derive(Debug, Clone)]
 struct Scratch {
@@ -210,6 +213,15 @@ struct Scratch {
 
 impl Scratch {
     fn at(&self, p: Vec2) -> f32 {
+        // Most points are far from a scratch: reject them by its box before any arithmetic.
+        let reach = SCRATCH_REACH * self.width;
+        if p.0 < self.a.0.min(self.b.0) - reach
+            || p.0 > self.a.0.max(self.b.0) + reach
+            || p.1 < self.a.1.min(self.b.1) - reach
+            || p.1 > self.a.1.max(self.b.1) + reach
+        {
+            return 0.0;
+        }
         let ab = (self.b.0 - self.a.0, self.b.1 - self.a.1);
         let len2 = ab.0 * ab.0 + ab.1 * ab.1;
         let t = ((p.0 - self.a.0) * ab.0 + (p.1 - self.a.1) * ab.1) / len2;
@@ -555,19 +567,30 @@ impl Scene {
             .map(|&e| e * gamma_unit_mean(looks, rng) + self.sonar.noise_floor * exponential(rng))
             .collect();
         let mut img = GrayImage::new(FRAME_WIDTH, FRAME_HEIGHT);
-        for row in 0..FRAME_HEIGHT {
-            for col in 0..FRAME_WIDTH {
-                if !fan::pixel_in_fan(col, row) {
-                    continue;
-                }
-                let p = fan::to_polar(col as f32 + 0.5, row as f32 + 0.5);
-                let intensity = sample(&speckled, p);
+        for (px, polar) in img.pixels_mut().zip(pixel_polar()) {
+            if let Some(p) = polar {
+                let intensity = sample(&speckled, *p);
                 let v = (intensity / DISPLAY_SATURATION).max(0.0).sqrt() * 255.0;
-                img.put_pixel(col, row, image::Luma([v.round().clamp(1.0, 255.0) as u8]));
+                px.0[0] = v.round().clamp(1.0, 255.0) as u8;
             }
         }
         img
     }
+}
+
+/// The polar coordinates of every pixel centre in the fan (`None` outside), row by row:
+/// the same for every frame, so computed once.
+fn pixel_polar() -> &'static [Option<Polar>] {
+    static MAP: std::sync::OnceLock<Vec<Option<Polar>>> = std::sync::OnceLock::new();
+    MAP.get_or_init(|| {
+        (0..FRAME_HEIGHT)
+            .flat_map(|row| (0..FRAME_WIDTH).map(move |col| (col, row)))
+            .map(|(col, row)| {
+                fan::pixel_in_fan(col, row)
+                    .then(|| fan::to_polar(col as f32 + 0.5, row as f32 + 0.5))
+            })
+            .collect()
+    })
 }
 
 fn len3(v: (f32, f32, f32)) -> f32 {
