@@ -81,25 +81,37 @@ fn rows<'a>(
     rows
 }
 
+/// An AUC as printed. Every printed figure is rounded by [`rounded`] first, so that the
+/// differences beside it agree with it even on exact halves.
 fn auc_cell(v: Option<f64>) -> String {
-    v.map_or(NONE.into(), |v| format!("{v:.3}"))
+    v.map_or(NONE.into(), |v| format!("{:.3}", rounded(v, 3)))
 }
 
+/// A percentage as printed.
 fn percent_cell(v: Option<f64>) -> String {
-    v.map_or(NONE.into(), |v| format!("{v:.1}"))
+    v.map_or(NONE.into(), |v| format!("{:.1}", rounded(v, 1)))
 }
 
+/// `v` rounded to `decimals` places, as the tables print it.
+fn rounded(v: f64, decimals: i32) -> f64 {
+    let scale = 10f64.powi(decimals);
+    (v * scale).round() / scale
+}
+
+/// The difference of the two figures as printed, so that a reader who subtracts the
+/// printed figures gets the printed difference.
 fn delta_auc(ours: Option<f64>, paper: Option<f64>) -> String {
     match (ours, paper) {
-        (Some(o), Some(p)) => format!("{:+.3}", o - p),
+        (Some(o), Some(p)) => format!("{:+.3}", rounded(o, 3) - p),
         _ => NONE.into(),
     }
 }
 
-/// Difference in percentage points; `ours` a fraction, `paper` in percent.
+/// Difference in percentage points of the figures as printed; `ours` a fraction,
+/// `paper` in percent.
 fn delta_points(ours: Option<f64>, paper: Option<f64>) -> String {
     match (ours, paper) {
-        (Some(o), Some(p)) => format!("{:+.1}", 100.0 * o - p),
+        (Some(o), Some(p)) => format!("{:+.1}", rounded(100.0 * o, 1) - p),
         _ => NONE.into(),
     }
 }
@@ -109,7 +121,7 @@ fn auc_cells(row: &Row) -> Vec<String> {
     let ours = row.ours.map(|e| e.auc);
     let paper = row.paper.map(|p| p.auc);
     vec![
-        row.ours.map_or(NOT_RUN.into(), |e| format!("{:.3}", e.auc)),
+        row.ours.map_or(NOT_RUN.into(), |e| auc_cell(Some(e.auc))),
         row.ours.map_or(NONE.into(), |e| {
             format!("{:.3}–{:.3}", e.auc_ci[0], e.auc_ci[1])
         }),
@@ -558,6 +570,33 @@ mod tests {
         );
         // Header, rule, and the paper's 12 methods.
         assert_eq!(t.lines().count(), 2 + 12);
+    }
+
+    #[test]
+    fn differences_are_those_of_the_printed_figures() {
+        // Accuracies are counts over a few thousand pairs, so exact halves such as
+        // 52/4160 = 1.25% are common; the printed figure and the difference must round
+        // them the same way. Check that printed ours - paper = printed difference.
+        let paper = 86.6;
+        for k in 0..=4160 {
+            let ours = k as f64 / 4160.0;
+            let cell: f64 = percent_cell(Some(100.0 * ours)).parse().unwrap();
+            let delta: f64 = delta_points(Some(ours), Some(paper)).parse().unwrap();
+            assert!(
+                (cell - paper - delta).abs() < 1e-9,
+                "{k}: {cell} - {paper} vs {delta}"
+            );
+        }
+        for k in 0..2000 {
+            let ours = k as f64 / 2000.0;
+            let cell: f64 = auc_cell(Some(ours)).parse().unwrap();
+            let delta: f64 = delta_auc(Some(ours), Some(0.910)).parse().unwrap();
+            assert!(
+                (cell - 0.910 - delta).abs() < 1e-9,
+                "{k}: {cell} vs {delta}"
+            );
+        }
+        assert_eq!(delta_auc(None, Some(0.910)), NONE);
     }
 
     #[test]
