@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# Times sonarmatch's four networks against the same networks in PyTorch, on the same
+# batch sizes and thread count, and writes target/bench/compare.json:
+#   { "two-chan-class": { "sonarmatch": {train_pairs_s, infer_pairs_s, latency_b1_ms, ...},
+#                         "pytorch":    {...} }, ... }
+# then prints the sonarmatch/PyTorch ratios (above 1 is sonarmatch faster; for latency,
+# the ratio is PyTorch's latency over sonarmatch's, so above 1 is better too).
+#
+# Usage: bench/compare-pytorch.sh [THREADS (default 2)] [sonarmatch device: cpu|ndarray]
+# Creates bench/.venv with PyTorch from PyPI on first use (a large download).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+THREADS="${1:-2}"
+DEVICE="${2:-cpu}"
+OUT=target/bench
+mkdir -p "$OUT"
+
+VENV=bench/.venv
+if [ ! -x "$VENV/bin/python" ]; then
+    python3 -m venv "$VENV"
+    "$VENV/bin/pip" install --quiet --upgrade pip
+    "$VENV/bin/pip" install --quiet torch
+fi
+
+FEATURES=()
+if [ "$DEVICE" = ndarray ]; then FEATURES=(--features ndarray); fi
+if [ "$DEVICE" = wgpu ]; then FEATURES=(--features wgpu); fi
+cargo build --release -p sonarmatch-nets --example bench_nets "${FEATURES[@]}"
+TARGET_DIR="${CARGO_TARGET_DIR:-target}"
+
+echo "sonarmatch ($DEVICE, $THREADS threads):" >&2
+RAYON_NUM_THREADS="$THREADS" "$TARGET_DIR/release/examples/bench_nets" "$OUT/sonarmatch.json" "$DEVICE"
+echo "pytorch ($THREADS threads):" >&2
+OMP_NUM_THREADS="$THREADS" MKL_NUM_THREADS="$THREADS" \
+    "$VENV/bin/python" bench/bench_pytorch.py "$OUT/pytorch.json" "$THREADS"
+
+python3 - "$OUT" "$THREADS" <<'PY'
+import json, os, sys
+out, threads = sys.argv[1], int(sys.argv[2])
+sm = json.load(open(os.path.join(out, "sonarmatch.json")))
+pt = json.load(open(os.path.join(out, "pytorch.json")))
+compare = {name: {"sonarmatch": sm[name], "pytorch": pt[name], "threads": threads} for name in sm}
+tmp = os.path.join(out, "compare.json.tmp")
+json.dump(compare, open(tmp, "w"), indent=2)
+os.replace(tmp, os.path.join(out, "compare.json"))
+print(f"{'network':>15} | {'train pairs/s':>21} | {'infer pairs/s':>21} | {'latency b1 ms':>19}")
+print(f"{'':>15} | {'sm':>6} {'pt':>6} {'ratio':>7} | {'sm':>6} {'pt':>6} {'ratio':>7} | {'sm':>5} {'pt':>5} {'ratio':>7}")
+for name, c in compare.items():
+    s, p = c["sonarmatch"], c["pytorch"]
+    print(f"{name:>15} | {s['train_pairs_s']:6.0f} {p['train_pairs_s']:6.0f} {s['train_pairs_s']/p['train_pairs_s']:6.2f}x"
+          f" | {s['infer_pairs_s']:6.0f} {p['infer_pairs_s']:6.0f} {s['infer_pairs_s']/p['infer_pairs_s']:6.2f}x"
+          f" | {s['latency_b1_ms']:5.1f} {p['latency_b1_ms']:5.1f} {p['latency_b1_ms']/s['latency_b1_ms']:6.2f}x")
+print(f"written {os.path.join(out, 'compare.json')}")
+PY

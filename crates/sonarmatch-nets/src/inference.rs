@@ -1,0 +1,123 @@
+//! A trained run directory as a scorer: `Matcher::load(dir)?.score(&a, &b)?`.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use burn::tensor::Device;
+use sonarmatch_core::{Patch, Scorer};
+
+use crate::data::{PairBatcher, PairItem};
+use crate::device::DeviceKind;
+use crate::model::{Architecture, MatchNet, ModelConfig};
+use crate::run_dir::{self, CONFIG_FILE, WEIGHTS_FILE};
+use crate::training::probabilities;
+use crate::{Error, Result};
+
+/// Pairs scored per forward pass by [`Matcher::score_batch`]: the training batch size.
+pub const SCORE_BATCH: usize = 128;
+
+/// A trained network, ready to score pairs: its match probability, in [0, 1].
+#[derive(Debug)]
+pub struct Matcher {
+    architecture: Architecture,
+    dir: PathBuf,
+    batcher: PairBatcher,
+    /// burn modules are `Send` but not `Sync`; the lock makes the matcher shareable across
+    /// threads as [`Scorer`] requires (forward passes are parallel inside burn anyway).
+    model: Mutex<MatchNet>,
+}
+
+impl Matcher {
+    /// Loads `dir` (a `sonarmatch train` run directory) on the CPU.
+    pub fn load(dir: impl AsRef<Path>) -> Result<Matcher> {
+        Matcher::load_on(dir, DeviceKind::Cpu)
+    }
+
+    /// Loads `dir` onto the given backend.
+    ///
+    /// Fails with an error naming the file when `config.json` is missing, foreign or of a
+    /// newer format, when it names no known network, or when `model.bpk` is missing,
+    /// truncated or holds another architecture's weights.
+    pub fn load_on(dir: impl AsRef<Path>, device: DeviceKind) -> Result<Matcher> {
+        let dir = dir.as_ref();
+        let config = run_dir::read_config_json(dir)?;
+        let architecture = run_dir::architecture_of(&config, dir)?;
+        let model_config: ModelConfig = config
+            .get("model")
+            .cloned()
+            .map(serde_json::from_value)
+            .transpose()
+            .map_err(|e| {
+                Error::run_dir(dir.join(CONFIG_FILE), format!("malformed \"model\": {e}"))
+            })?
+            .unwrap_or_else(|| ModelConfig::new(architecture));
+        let device: Device = device.device()?;
+        let model = run_dir::load_weights(model_config.init(&device), &dir.join(WEIGHTS_FILE))?;
+        Ok(Matcher {
+            architecture,
+            dir: dir.to_path_buf(),
+            batcher: PairBatcher::new(device),
+            model: Mutex::new(model),
+        })
+    }
+
+    /// Which network this is.
+    pub fn architecture(&self) -> Architecture {
+        self.architecture
+    }
+
+    /// The run directory it was loaded from.
+    pub fn dir(&self) -> &Path {
+        &self.dir
+    }
+
+    /// Match probabilities of `pairs`, [`SCORE_BATCH`] at a time.
+    pub fn probabilities(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
+        let model = self.model.lock().map_err(|_| {
+            Error::run_dir(&self.dir, "the network's lock was poisoned by a panic")
+        })?;
+        let mut out = Vec::with_capacity(pairs.len());
+        for chunk in pairs.chunks(SCORE_BATCH) {
+            let items: Vec<PairItem<'_>> = chunk
+                .iter()
+                .map(|&(a, b)| PairItem { a, b, label: false })
+                .collect();
+            out.extend(probabilities(&model, &self.batcher, &items));
+        }
+        Ok(out)
+    }
+
+    /// Match probability of one pair.
+    pub fn probability(&self, a: &Patch, b: &Patch) -> Result<f32> {
+        let p = self.probabilities(&[(a, b)])?;
+        p.first().copied().ok_or_else(|| {
+            Error::run_dir(&self.dir, "the network returned no score for one pair")
+        })
+    }
+
+    fn to_core(&self, e: Error) -> sonarmatch_core::Error {
+        sonarmatch_core::Error::Scorer {
+            scorer: self.architecture.name().to_string(),
+            message: e.to_string(),
+        }
+    }
+}
+
+impl Scorer for Matcher {
+    fn name(&self) -> String {
+        self.architecture.name().to_string()
+    }
+
+    fn score(&self, a: &Patch, b: &Patch) -> sonarmatch_core::Result<f32> {
+        self.probability(a, b).map_err(|e| self.to_core(e))
+    }
+
+    fn score_batch(&self, pairs: &[(&Patch, &Patch)]) -> sonarmatch_core::Result<Vec<f32>> {
+        self.probabilities(pairs).map_err(|e| self.to_core(e))
+    }
+
+    /// A probability: a match when above one half (the paper's argmax decision).
+    fn threshold(&self) -> f32 {
+        0.5
+    }
+}

@@ -1,0 +1,26 @@
+//! sonarmatch-nets: the four patch-matching CNNs of Valdenegro-Toro (2017), section III-B,
+//! their training loop and their [`Scorer`](sonarmatch_core::Scorer), on burn 0.22.
+//!
+//! - [`model`]: the networks (`two-chan-class`, `two-chan-score`, `siamese-class`,
+//!   `siamese-score`) as one [`MatchNet`] module.
+//! - [`data`]: u8 patch pairs to f32 `[B, 1, 96, 96]` tensors in [0, 1].
+//! - [`training`]: Adam, swapped pairs, early stopping on validation AUC, checkpoints, resume.
+//! - [`inference`]: [`Matcher`], a trained run directory loaded as a scorer.
+//! - [`run_dir`]: what a run directory holds and how it is checked.
+//! - [`device`]: the CPU (flex) and optional GPU (wgpu) backends.
+
+pub mod data;
+pub mod device;
+pub mod error;
+pub mod inference;
+pub mod metrics;
+pub mod model;
+pub mod plot;
+pub mod run_dir;
+pub mod training;
+
+pub use device::DeviceKind;
+pub use error::{Error, Result};
+pub use inference::Matcher;
+pub use model::{Architecture, MatchNet, ModelConfig};
+pub use training::{train, TrainOptions, TrainingConfig, TrainingSummary};

@@ -1,0 +1,95 @@
+//! The few numbers training needs each epoch: AUC, accuracy, loss from probabilities.
+//!
+//! A stop-gap: `sonarmatch_core::eval` is being written in parallel and should replace
+//! [`auc`] once it lands.
+
+/// Probabilities are clamped this far from 0 and 1 before the logarithm of the loss.
+const PROB_EPS: f64 = 1e-7;
+
+/// Area under the ROC curve of `scores` against `labels` (true = match): the probability
+/// that a random match scores above a random non-match, ties counting one half
+/// (Mann-Whitney U with mid-ranks). `None` when one class is missing.
+pub fn auc(scores: &[f32], labels: &[bool]) -> Option<f64> {
+    let positives = labels.iter().filter(|&&l| l).count();
+    let negatives = labels.len() - positives;
+    if positives == 0 || negatives == 0 || scores.len() != labels.len() {
+        return None;
+    }
+    let mut order: Vec<usize> = (0..scores.len()).collect();
+    order.sort_by(|&i, &j| scores[i].total_cmp(&scores[j]));
+    // Sum of the (1-based, mid-ranked over ties) ranks of the positives.
+    let mut rank_sum = 0.0f64;
+    let mut start = 0;
+    while start < order.len() {
+        let mut end = start + 1;
+        while end < order.len() && scores[order[end]] == scores[order[start]] {
+            end += 1;
+        }
+        let mid_rank = (start + 1 + end) as f64 / 2.0;
+        rank_sum += mid_rank * order[start..end].iter().filter(|&&i| labels[i]).count() as f64;
+        start = end;
+    }
+    let p = positives as f64;
+    Some((rank_sum - p * (p + 1.0) / 2.0) / (p * negatives as f64))
+}
+
+/// Fraction of pairs whose decision `p > 0.5` equals the label.
+pub fn accuracy(probabilities: &[f32], labels: &[bool]) -> f64 {
+    if labels.is_empty() {
+        return 0.0;
+    }
+    let right = probabilities
+        .iter()
+        .zip(labels)
+        .filter(|(&p, &l)| (p > 0.5) == l)
+        .count();
+    right as f64 / labels.len() as f64
+}
+
+/// Mean binary cross-entropy of match probabilities. For the class networks this equals
+/// their two-way softmax cross-entropy, since p(no match) = 1 - p(match).
+pub fn log_loss(probabilities: &[f32], labels: &[bool]) -> f64 {
+    if labels.is_empty() {
+        return 0.0;
+    }
+    let total: f64 = probabilities
+        .iter()
+        .zip(labels)
+        .map(|(&p, &l)| {
+            let p = f64::from(p).clamp(PROB_EPS, 1.0 - PROB_EPS);
+            if l {
+                -p.ln()
+            } else {
+                -(1.0 - p).ln()
+            }
+        })
+        .sum();
+    total / labels.len() as f64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn auc_by_hand() {
+        // Positives 0.9, 0.4; negatives 0.5, 0.1. Pairs (pos > neg): 0.9>0.5, 0.9>0.1,
+        // 0.4>0.1 win, 0.4<0.5 loses: 3 of 4 = 0.75.
+        let auc = auc(&[0.9, 0.4, 0.5, 0.1], &[true, true, false, false]).unwrap();
+        assert!((auc - 0.75).abs() < 1e-12);
+        // A tie between a positive and a negative counts a half: (1 + 0.5) / 2 = 0.75.
+        let tied = super::auc(&[0.7, 0.3, 0.3], &[true, true, false]).unwrap();
+        assert!((tied - 0.75).abs() < 1e-12);
+        assert!(super::auc(&[0.1, 0.2], &[true, true]).is_none());
+    }
+
+    #[test]
+    fn accuracy_and_loss_by_hand() {
+        // 0.8 (match) right, 0.6 (no match) wrong, 0.5 (no match) right since 0.5 is not > 0.5.
+        let acc = accuracy(&[0.8, 0.6, 0.5], &[true, false, false]);
+        assert!((acc - 2.0 / 3.0).abs() < 1e-12);
+        // -(ln 0.8 + ln 0.4) / 2 = (0.22314 + 0.91629) / 2 = 0.56972
+        let loss = log_loss(&[0.8, 0.6], &[true, false]);
+        assert!((loss - 0.569717).abs() < 1e-5);
+    }
+}

@@ -1,0 +1,433 @@
+//! The paper's four matching networks (section III-B), as one burn module.
+//!
+//! Shared conventions, as the paper and PROTOCOL.md fix them: 'valid' 5x5 convolutions,
+//! 2x2 max-pooling with stride 2, ReLU after every layer but an output, dropout 0.5 after
+//! every hidden fully connected layer. A 96x96 input shrinks 96 -conv-> 92 -pool-> 46 -conv->
+//! 42 -pool-> 21 -conv-> 17 -pool-> 8 -conv-> 4 -pool-> 2, so the last feature map is 2x2.
+//!
+//! `forward` returns the output layer's *pre-activation* values (logits); the softmax or
+//! sigmoid the paper puts at the output is applied by [`MatchNet::match_probability`] and,
+//! fused with the loss for numerical stability, by the training loss.
+
+use burn::nn::conv::{Conv2d, Conv2dConfig};
+use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
+use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig, Relu};
+use burn::prelude::*;
+use burn::tensor::activation::{sigmoid, softmax};
+
+use crate::{Error, Result};
+
+/// Side of the input patches.
+pub const INPUT_SIZE: usize = sonarmatch_core::PATCH_SIZE;
+/// Side of every convolution kernel.
+pub const KERNEL: usize = 5;
+/// Side (and stride) of every max-pooling window.
+pub const POOL: usize = 2;
+/// Side of the feature map after the four conv+pool stages (see the module docs).
+pub const FINAL_MAP: usize = 2;
+/// The paper's dropout probability.
+pub const DROPOUT: f64 = 0.5;
+
+/// Which of the four networks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Architecture {
+    /// Two patches as two channels, softmax over {no match, match}, cross-entropy.
+    TwoChanClass,
+    /// Two patches as two channels, one sigmoid score, binary cross-entropy.
+    TwoChanScore,
+    /// Shared branch per patch, concatenated, softmax over {no match, match}.
+    SiameseClass,
+    /// Shared branch per patch, concatenated, one sigmoid score.
+    SiameseScore,
+}
+
+/// What the output layer means.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Head {
+    /// Two logits, softmax, categorical cross-entropy; the match probability is element 1.
+    Class,
+    /// One logit, sigmoid, binary cross-entropy.
+    Score,
+}
+
+impl Head {
+    /// Width of the output layer.
+    pub fn outputs(self) -> usize {
+        match self {
+            Head::Class => 2,
+            Head::Score => 1,
+        }
+    }
+}
+
+impl Architecture {
+    /// All four, in the paper's order.
+    pub const ALL: [Architecture; 4] = [
+        Architecture::TwoChanClass,
+        Architecture::TwoChanScore,
+        Architecture::SiameseClass,
+        Architecture::SiameseScore,
+    ];
+
+    /// The name used on the command line and in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            Architecture::TwoChanClass => "two-chan-class",
+            Architecture::TwoChanScore => "two-chan-score",
+            Architecture::SiameseClass => "siamese-class",
+            Architecture::SiameseScore => "siamese-score",
+        }
+    }
+
+    /// The output layer's kind.
+    pub fn head(self) -> Head {
+        match self {
+            Architecture::TwoChanClass | Architecture::SiameseClass => Head::Class,
+            Architecture::TwoChanScore | Architecture::SiameseScore => Head::Score,
+        }
+    }
+}
+
+impl std::fmt::Display for Architecture {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Architecture {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        Architecture::ALL
+            .iter()
+            .copied()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| Error::UnknownArchitecture(s.to_string()))
+    }
+}
+
+/// A 'valid' 5x5 convolution followed by ReLU and 2x2 max-pooling.
+#[derive(Module, Debug)]
+pub struct ConvStage {
+    conv: Conv2d,
+    pool: MaxPool2d,
+    activation: Relu,
+}
+
+impl ConvStage {
+    fn new(channels_in: usize, channels_out: usize, device: &Device) -> ConvStage {
+        ConvStage {
+            conv: Conv2dConfig::new([channels_in, channels_out], [KERNEL, KERNEL]).init(device),
+            pool: MaxPool2dConfig::new([POOL, POOL]).init(),
+            activation: Relu::new(),
+        }
+    }
+
+    /// `[B, C_in, H, W]` -> `[B, C_out, (H - 4) / 2, (W - 4) / 2]`.
+    fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        self.pool.forward(self.activation.forward(self.conv.forward(x)))
+    }
+}
+
+/// Four conv stages and a flatten: `[B, C, 96, 96]` -> `[B, last * 2 * 2]`.
+#[derive(Module, Debug)]
+pub struct ConvTower {
+    stages: Vec<ConvStage>,
+}
+
+impl ConvTower {
+    /// A tower with `filters[i]` filters in stage `i`, reading `channels_in` channels.
+    fn new(channels_in: usize, filters: &[usize], device: &Device) -> ConvTower {
+        let mut stages = Vec::with_capacity(filters.len());
+        let mut channels = channels_in;
+        for &f in filters {
+            stages.push(ConvStage::new(channels, f, device));
+            channels = f;
+        }
+        ConvTower { stages }
+    }
+
+    /// `[B, C, 96, 96]` -> `[B, F * 2 * 2]` with F the last stage's filters.
+    fn forward(&self, x: Tensor<4>) -> Tensor<2> {
+        let x = self.stages.iter().fold(x, |x, stage| stage.forward(x));
+        x.flatten(1, 3)
+    }
+}
+
+/// A fully connected layer with ReLU and dropout: a hidden FC layer of the paper.
+#[derive(Module, Debug)]
+pub struct HiddenFc {
+    linear: Linear,
+    activation: Relu,
+    dropout: Dropout,
+}
+
+impl HiddenFc {
+    fn new(inputs: usize, outputs: usize, dropout: f64, device: &Device) -> HiddenFc {
+        HiddenFc {
+            linear: LinearConfig::new(inputs, outputs).init(device),
+            activation: Relu::new(),
+            dropout: DropoutConfig::new(dropout).init(),
+        }
+    }
+
+    /// `[B, inputs]` -> `[B, outputs]`.
+    fn forward(&self, x: Tensor<2>) -> Tensor<2> {
+        self.dropout
+            .forward(self.activation.forward(self.linear.forward(x)))
+    }
+}
+
+/// Conv16-MP-Conv32-MP-Conv32-MP-Conv16-MP-FC64-FC32-FC(2|1) on the two patches stacked as
+/// two channels.
+#[derive(Module, Debug)]
+pub struct TwoChannel {
+    tower: ConvTower,
+    fc1: HiddenFc,
+    fc2: HiddenFc,
+    output: Linear,
+}
+
+/// Filters of the two-channel network's conv stages.
+pub const TWO_CHAN_FILTERS: [usize; 4] = [16, 32, 32, 16];
+/// Widths of its hidden FC layers.
+pub const TWO_CHAN_FC: [usize; 2] = [64, 32];
+
+impl TwoChannel {
+    fn new(head: Head, dropout: f64, device: &Device) -> TwoChannel {
+        let flat = TWO_CHAN_FILTERS[3] * FINAL_MAP * FINAL_MAP;
+        TwoChannel {
+            tower: ConvTower::new(2, &TWO_CHAN_FILTERS, device),
+            fc1: HiddenFc::new(flat, TWO_CHAN_FC[0], dropout, device),
+            fc2: HiddenFc::new(TWO_CHAN_FC[0], TWO_CHAN_FC[1], dropout, device),
+            output: LinearConfig::new(TWO_CHAN_FC[1], head.outputs()).init(device),
+        }
+    }
+
+    /// `a, b: [B, 1, 96, 96]` -> logits `[B, 2|1]`.
+    fn forward(&self, a: Tensor<4>, b: Tensor<4>) -> Tensor<2> {
+        let x = Tensor::cat(vec![a, b], 1);
+        let x = self.tower.forward(x);
+        self.output.forward(self.fc2.forward(self.fc1.forward(x)))
+    }
+}
+
+/// One siamese branch: Conv16-MP-Conv32-MP-Conv64-MP-Conv32-MP-FC96-FC96, sigmoid output.
+///
+/// The second FC96 is the branch's output layer (the paper: "the output activation is
+/// sigmoid"), so it gets no ReLU and no dropout; the first FC96 is hidden and gets both.
+#[derive(Module, Debug)]
+pub struct Branch {
+    tower: ConvTower,
+    fc1: HiddenFc,
+    output: Linear,
+}
+
+/// Filters of the siamese branch's conv stages.
+pub const BRANCH_FILTERS: [usize; 4] = [16, 32, 64, 32];
+/// Width of the branch's FC layers and of its output feature vector.
+pub const BRANCH_FEATURES: usize = 96;
+/// Width of the decision network's hidden FC layer.
+pub const DECISION_HIDDEN: usize = 64;
+
+impl Branch {
+    fn new(dropout: f64, device: &Device) -> Branch {
+        let flat = BRANCH_FILTERS[3] * FINAL_MAP * FINAL_MAP;
+        Branch {
+            tower: ConvTower::new(1, &BRANCH_FILTERS, device),
+            fc1: HiddenFc::new(flat, BRANCH_FEATURES, dropout, device),
+            output: LinearConfig::new(BRANCH_FEATURES, BRANCH_FEATURES).init(device),
+        }
+    }
+
+    /// `[B, 1, 96, 96]` -> features `[B, 96]` in (0, 1).
+    fn forward(&self, x: Tensor<4>) -> Tensor<2> {
+        sigmoid(self.output.forward(self.fc1.forward(self.tower.forward(x))))
+    }
+}
+
+/// Two weight-shared branches, concatenated (192) into FC64-FC(2|1).
+#[derive(Module, Debug)]
+pub struct Siamese {
+    branch: Branch,
+    fc1: HiddenFc,
+    output: Linear,
+}
+
+impl Siamese {
+    fn new(head: Head, dropout: f64, device: &Device) -> Siamese {
+        Siamese {
+            branch: Branch::new(dropout, device),
+            fc1: HiddenFc::new(2 * BRANCH_FEATURES, DECISION_HIDDEN, dropout, device),
+            output: LinearConfig::new(DECISION_HIDDEN, head.outputs()).init(device),
+        }
+    }
+
+    /// `a, b: [B, 1, 96, 96]` -> logits `[B, 2|1]`.
+    fn forward(&self, a: Tensor<4>, b: Tensor<4>) -> Tensor<2> {
+        // Both patches go through the one branch in a single batch of 2B, so the shared
+        // weights are shared by construction and the convolutions run on bigger batches.
+        let batch = a.dims()[0];
+        let features = self.branch.forward(Tensor::cat(vec![a, b], 0));
+        let fa = features.clone().narrow(0, 0, batch);
+        let fb = features.narrow(0, batch, batch);
+        let x = Tensor::cat(vec![fa, fb], 1);
+        self.output.forward(self.fc1.forward(x))
+    }
+}
+
+/// One of the four networks. One variant per architecture; the class and score variants of
+/// a family share their module type and differ in the output width.
+#[derive(Module, Debug)]
+pub enum MatchNet {
+    TwoChanClass(TwoChannel),
+    TwoChanScore(TwoChannel),
+    SiameseClass(Siamese),
+    SiameseScore(Siamese),
+}
+
+/// Builds a [`MatchNet`].
+#[derive(Config, Debug, PartialEq)]
+pub struct ModelConfig {
+    /// Which network.
+    pub architecture: Architecture,
+    /// Dropout probability after every hidden FC layer.
+    #[config(default = 0.5)]
+    pub dropout: f64,
+}
+
+impl ModelConfig {
+    /// A freshly initialised network on `device` (burn's default initialisers: Kaiming
+    /// uniform, as PyTorch's).
+    pub fn init(&self, device: &Device) -> MatchNet {
+        let head = self.architecture.head();
+        match self.architecture {
+            Architecture::TwoChanClass => {
+                MatchNet::TwoChanClass(TwoChannel::new(head, self.dropout, device))
+            }
+            Architecture::TwoChanScore => {
+                MatchNet::TwoChanScore(TwoChannel::new(head, self.dropout, device))
+            }
+            Architecture::SiameseClass => {
+                MatchNet::SiameseClass(Siamese::new(head, self.dropout, device))
+            }
+            Architecture::SiameseScore => {
+                MatchNet::SiameseScore(Siamese::new(head, self.dropout, device))
+            }
+        }
+    }
+}
+
+impl MatchNet {
+    /// Which architecture this is.
+    pub fn architecture(&self) -> Architecture {
+        match self {
+            MatchNet::TwoChanClass(_) => Architecture::TwoChanClass,
+            MatchNet::TwoChanScore(_) => Architecture::TwoChanScore,
+            MatchNet::SiameseClass(_) => Architecture::SiameseClass,
+            MatchNet::SiameseScore(_) => Architecture::SiameseScore,
+        }
+    }
+
+    /// `a, b: [B, 1, 96, 96]` (grey values in [0, 1]) -> output-layer logits `[B, 2]` (class)
+    /// or `[B, 1]` (score), before the softmax / sigmoid.
+    pub fn forward(&self, a: Tensor<4>, b: Tensor<4>) -> Tensor<2> {
+        match self {
+            MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => net.forward(a, b),
+            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => net.forward(a, b),
+        }
+    }
+
+    /// Logits `[B, 2|1]` -> match probability `[B]`: softmax's element 1, or the sigmoid.
+    pub fn match_probability(&self, logits: Tensor<2>) -> Tensor<1> {
+        match self.architecture().head() {
+            Head::Class => softmax(logits, 1).narrow(1, 1, 1).flatten(0, 1),
+            Head::Score => sigmoid(logits).flatten(0, 1),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn params(architecture: Architecture) -> usize {
+        ModelConfig::new(architecture)
+            .init(&Device::flex())
+            .num_params()
+    }
+
+    /// Parameters of a 5x5 conv layer: weights plus one bias per filter.
+    fn conv(cin: usize, cout: usize) -> usize {
+        cin * cout * 25 + cout
+    }
+
+    /// Parameters of an FC layer.
+    fn fc(inputs: usize, outputs: usize) -> usize {
+        inputs * outputs + outputs
+    }
+
+    #[test]
+    fn two_channel_parameter_counts() {
+        // Conv(2->16) 2*16*25+16 = 816, Conv(16->32) 16*32*25+32 = 12832,
+        // Conv(32->32) 32*32*25+32 = 25632, Conv(32->16) 32*16*25+16 = 12816;
+        // flatten 16*2*2 = 64; FC64 64*64+64 = 4160; FC32 64*32+32 = 2080.
+        // Shared body: 816+12832+25632+12816+4160+2080 = 58336.
+        assert_eq!(
+            conv(2, 16) + conv(16, 32) + conv(32, 32) + conv(32, 16) + fc(64, 64) + fc(64, 32),
+            58336
+        );
+        // Class head FC2: 32*2+2 = 66 -> 58402. Score head FC1: 32*1+1 = 33 -> 58369.
+        assert_eq!(params(Architecture::TwoChanClass), 58402);
+        assert_eq!(params(Architecture::TwoChanScore), 58369);
+    }
+
+    #[test]
+    fn siamese_parameter_counts() {
+        // Branch: Conv(1->16) 1*16*25+16 = 416, Conv(16->32) 12832, Conv(32->64)
+        // 32*64*25+64 = 51264, Conv(64->32) 64*32*25+32 = 51232; flatten 32*2*2 = 128;
+        // FC96 128*96+96 = 12384; FC96 96*96+96 = 9312. Branch total 137440, counted once
+        // because both inputs share it.
+        assert_eq!(
+            conv(1, 16)
+                + conv(16, 32)
+                + conv(32, 64)
+                + conv(64, 32)
+                + fc(128, 96)
+                + fc(96, 96),
+            137440
+        );
+        // Decision: FC64 192*64+64 = 12352; FC2 64*2+2 = 130, or FC1 64+1 = 65.
+        // Class: 137440+12352+130 = 149922. Score: 137440+12352+65 = 149857.
+        assert_eq!(params(Architecture::SiameseClass), 149922);
+        assert_eq!(params(Architecture::SiameseScore), 149857);
+    }
+
+    #[test]
+    fn output_shapes_and_probabilities() {
+        let device = Device::flex();
+        for architecture in Architecture::ALL {
+            let net = ModelConfig::new(architecture).init(&device);
+            let a = Tensor::<4>::zeros([3, 1, INPUT_SIZE, INPUT_SIZE], &device);
+            let b = Tensor::<4>::ones([3, 1, INPUT_SIZE, INPUT_SIZE], &device);
+            let logits = net.forward(a, b);
+            assert_eq!(logits.dims(), [3, architecture.head().outputs()]);
+            let p: Vec<f32> = net
+                .match_probability(logits)
+                .into_data()
+                .to_vec()
+                .unwrap();
+            assert_eq!(p.len(), 3);
+            assert!(p.iter().all(|&x| (0.0..=1.0).contains(&x)), "{p:?}");
+        }
+    }
+
+    #[test]
+    fn names_round_trip() {
+        for architecture in Architecture::ALL {
+            let parsed: Architecture = architecture.name().parse().unwrap();
+            assert_eq!(parsed, architecture);
+        }
+        assert!("three-chan".parse::<Architecture>().is_err());
+    }
+}

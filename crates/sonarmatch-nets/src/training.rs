@@ -1,0 +1,538 @@
+//! Training one network on a pair set: Adam, batch 128, every pair also swapped, shuffled
+//! each epoch from the seed, early stopping on validation AUC, a checkpoint each epoch.
+//!
+//! Determinism: the initial weights, the shuffle of epoch `e` and the dropout masks of epoch
+//! `e` all come from `seed` alone (the backend RNG is re-seeded at each epoch's start), so a
+//! run resumed after epoch `e` continues exactly as if never stopped, on the same backend and
+//! thread count (see the README for where bit-identity is not promised).
+
+use std::path::{Path, PathBuf};
+use std::io::Write as _;
+use std::time::Instant;
+
+use burn::nn::loss::{BinaryCrossEntropyLossConfig, CrossEntropyLoss};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::prelude::*;
+use burn::tensor::Bytes;
+use rand::seq::SliceRandom;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use sonarmatch_core::io::{read_bytes, write_atomic, write_bytes_atomic, write_json_atomic};
+use sonarmatch_core::pairs::PairSet;
+use sonarmatch_core::progress;
+
+use crate::data::{PairBatcher, PairItem};
+use crate::device::DeviceKind;
+use crate::metrics;
+use crate::model::{Head, MatchNet, ModelConfig};
+use crate::run_dir::{self, CheckpointState, EpochRecord, FORMAT_VERSION, SCORER_KIND};
+use crate::{plot, Error, Result};
+
+/// Adam's epsilon: PyTorch's default, so the two sides of the benchmark optimise alike
+/// (burn's own default is 1e-5).
+pub const ADAM_EPSILON: f32 = 1e-8;
+
+/// Where the data came from and how it was fed, recorded in `config.json`.
+#[derive(Config, Debug, PartialEq)]
+pub struct DataConfig {
+    /// The training pair file.
+    pub train: String,
+    /// The validation pair file.
+    pub val: String,
+    /// Pairs in the training file (before swapping).
+    pub train_pairs: usize,
+    /// Pairs in the validation file.
+    pub val_pairs: usize,
+    /// Each training pair (A, B) is also used as (B, A).
+    #[config(default = true)]
+    pub swap_pairs: bool,
+    /// How grey values become network input.
+    #[config(default = "\"v / 255 in [0, 1], no mean subtraction\".to_string()")]
+    pub input_scaling: String,
+}
+
+/// Everything that defines a training run: saved as the run directory's `config.json`.
+#[derive(Config, Debug)]
+pub struct TrainingConfig {
+    /// Always `"network"`: tells `scorers::load` which crate reads this directory.
+    #[config(default = "SCORER_KIND.to_string()")]
+    pub scorer_kind: String,
+    /// Run-directory format version.
+    #[config(default = "FORMAT_VERSION")]
+    pub format_version: u32,
+    /// The sonarmatch version that trained it.
+    #[config(default = "env!(\"CARGO_PKG_VERSION\").to_string()")]
+    pub sonarmatch_version: String,
+    /// The network.
+    pub model: ModelConfig,
+    /// Adam's settings.
+    pub optimizer: AdamConfig,
+    /// The data.
+    pub data: DataConfig,
+    /// Most epochs to train.
+    #[config(default = 5)]
+    pub epochs: usize,
+    /// Pairs a batch.
+    #[config(default = 128)]
+    pub batch_size: usize,
+    /// Adam's learning rate.
+    #[config(default = 1e-3)]
+    pub learning_rate: f64,
+    /// Stop after this many epochs without a better validation AUC; `None` trains all epochs
+    /// (the best epoch is kept either way).
+    pub patience: Option<usize>,
+    /// Seed of the initial weights, the shuffles and the dropout masks.
+    #[config(default = 42)]
+    pub seed: u64,
+    /// The backend trained on.
+    #[config(default = "DeviceKind::Cpu")]
+    pub device: DeviceKind,
+}
+
+impl TrainingConfig {
+    /// The paper's Adam (PyTorch's epsilon) for `model` on `data`, other settings default.
+    pub fn paper(model: ModelConfig, data: DataConfig) -> TrainingConfig {
+        TrainingConfig::new(
+            model,
+            AdamConfig::new().with_epsilon(ADAM_EPSILON),
+            data,
+        )
+    }
+
+    fn validate(&self) -> Result<()> {
+        if self.epochs == 0 {
+            return Err(Error::Config("epochs must be at least 1".into()));
+        }
+        if self.batch_size == 0 {
+            return Err(Error::Config("batch size must be at least 1".into()));
+        }
+        if !(self.learning_rate.is_finite() && self.learning_rate > 0.0) {
+            return Err(Error::Config(format!(
+                "learning rate must be positive, got {}",
+                self.learning_rate
+            )));
+        }
+        if self.patience == Some(0) {
+            return Err(Error::Config("patience must be at least 1".into()));
+        }
+        if !(0.0..1.0).contains(&self.model.dropout) {
+            return Err(Error::Config(format!(
+                "dropout must be in [0, 1), got {}",
+                self.model.dropout
+            )));
+        }
+        Ok(())
+    }
+}
+
+/// How [`train`] behaves, as opposed to what it trains (not saved).
+#[derive(Debug, Clone, Default)]
+pub struct TrainOptions {
+    /// Continue from the run directory's last complete epoch instead of refusing it.
+    pub resume: bool,
+    /// Stop after this many epochs of *this call* (tests simulate a kill with it).
+    pub stop_after: Option<usize>,
+}
+
+/// What a finished [`train`] call reports.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrainingSummary {
+    /// Every epoch trained, resumed ones included.
+    pub history: Vec<EpochRecord>,
+    /// The epoch whose weights `model.bpk` holds.
+    pub best_epoch: usize,
+    pub best_val_auc: f64,
+    /// True when early stopping ended the run before `epochs`.
+    pub stopped_early: bool,
+    /// The first epoch this call trained (1-based; > 1 after a resume).
+    pub first_epoch: usize,
+}
+
+/// The training items of one epoch, in order: pair indices with a swap flag.
+///
+/// Every pair appears once as given and, when `swap` is set, once swapped; the whole list is
+/// shuffled by a ChaCha8 stream that depends only on `seed` and `epoch` (0-based).
+pub fn epoch_order(pairs: usize, swap: bool, seed: u64, epoch: usize) -> Vec<(usize, bool)> {
+    let mut order: Vec<(usize, bool)> = (0..pairs)
+        .flat_map(|i| {
+            let swapped = swap.then_some((i, true));
+            std::iter::once((i, false)).chain(swapped)
+        })
+        .collect();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    rng.set_stream(epoch as u64);
+    order.shuffle(&mut rng);
+    order
+}
+
+/// The backend seed of epoch `epoch` (0-based) of a run seeded `seed`; epoch "-1" (the weight
+/// initialisation) uses `seed` itself.
+fn epoch_seed(seed: u64, epoch: usize) -> u64 {
+    // A large odd constant (2^64 / golden ratio) spreads consecutive epochs apart.
+    const SPREAD: u64 = 0x9E37_79B9_7F4A_7C15;
+    seed.wrapping_add(SPREAD.wrapping_mul(epoch as u64 + 1))
+}
+
+/// Match probabilities of every pair of `set` under `model` (inference mode), in batches.
+pub fn predict(model: &MatchNet, set: &PairSet, batch_size: usize, device: &Device) -> Vec<f32> {
+    let batcher = PairBatcher::new(device.clone());
+    let mut out = Vec::with_capacity(set.len());
+    for chunk in set.pairs.chunks(batch_size.max(1)) {
+        let items: Vec<PairItem<'_>> = chunk
+            .iter()
+            .map(|p| PairItem {
+                a: &set.patches[p.a as usize],
+                b: &set.patches[p.b as usize],
+                label: p.label,
+            })
+            .collect();
+        out.extend(probabilities(model, &batcher, &items));
+    }
+    out
+}
+
+/// Match probabilities of one batch of items.
+pub(crate) fn probabilities(
+    model: &MatchNet,
+    batcher: &PairBatcher,
+    items: &[PairItem<'_>],
+) -> Vec<f32> {
+    let batch = batcher.batch(items);
+    let p = model.match_probability(model.forward(batch.a, batch.b));
+    p.into_data().iter::<f32>().collect()
+}
+
+/// The training loss of a batch: softmax cross-entropy (class) or sigmoid binary
+/// cross-entropy (score), both computed from logits, which is the same function as the
+/// paper's softmax/sigmoid output followed by its loss, without the overflow.
+fn loss(head: Head, logits: Tensor<2>, labels: Tensor<1, Int>, device: &Device) -> Tensor<1> {
+    match head {
+        Head::Class => CrossEntropyLoss::new(None, device).forward(logits, labels),
+        Head::Score => BinaryCrossEntropyLossConfig::new()
+            .with_logits(true)
+            .init(device)
+            .forward(logits, labels.unsqueeze_dim(1)),
+    }
+}
+
+fn check_sets(train_set: &PairSet, val_set: &PairSet, config: &TrainingConfig) -> Result<()> {
+    train_set.validate()?;
+    val_set.validate()?;
+    if train_set.is_empty() {
+        return Err(Error::Config(format!(
+            "the training pair file {} holds no pairs",
+            config.data.train
+        )));
+    }
+    let positives = val_set.positives();
+    if positives == 0 || positives == val_set.len() {
+        return Err(Error::Config(format!(
+            "the validation pair file {} needs both matches and non-matches for its AUC \
+             (it has {positives} matches of {})",
+            config.data.val,
+            val_set.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses to resume a run under different settings, which would silently mix two runs.
+fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Path) -> Result<()> {
+    let now = serde_json::to_value(config)
+        .map_err(|e| Error::Config(format!("cannot serialise the config: {e}")))?;
+    for key in ["/model", "/optimizer", "/batch_size", "/learning_rate", "/seed", "/data/train"] {
+        if saved.pointer(key) != now.pointer(key) {
+            return Err(Error::run_dir(
+                dir.join(run_dir::CONFIG_FILE),
+                format!(
+                    "cannot resume: {key} was {} and is now {}",
+                    saved.pointer(key).unwrap_or(&serde_json::Value::Null),
+                    now.pointer(key).unwrap_or(&serde_json::Value::Null)
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+fn write_log(history: &[EpochRecord], path: &Path) -> Result<()> {
+    write_atomic(path, |w| {
+        writeln!(
+            w,
+            "epoch,train_loss,train_accuracy,val_loss,val_accuracy,val_auc,train_items,train_pairs_per_s,seconds"
+        )?;
+        for r in history {
+            writeln!(
+                w,
+                "{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.1},{:.1}",
+                r.epoch,
+                r.train_loss,
+                r.train_accuracy,
+                r.val_loss,
+                r.val_accuracy,
+                r.val_auc,
+                r.train_items,
+                r.train_pairs_per_s,
+                r.seconds
+            )?;
+        }
+        Ok(())
+    })?;
+    Ok(())
+}
+
+fn optimizer_to_bytes(optim: &ModuleOptimizer, path: &Path) -> Result<Vec<u8>> {
+    let bytes = optim.into_bytes().map_err(|e| Error::weights(path, e))?;
+    Ok(bytes.to_vec())
+}
+
+/// The state training resumes from.
+struct Resumed {
+    model: MatchNet,
+    optim: ModuleOptimizer,
+    state: CheckpointState,
+}
+
+fn load_checkpoint(
+    dir: &Path,
+    state: CheckpointState,
+    model: MatchNet,
+    optim: ModuleOptimizer,
+) -> Result<Resumed> {
+    let model = run_dir::load_weights(model, &run_dir::checkpoint_path(dir, &state.model_file))?;
+    let optim_path = run_dir::checkpoint_path(dir, &state.optimizer_file);
+    let bytes = Bytes::from_bytes_vec(read_bytes(&optim_path)?);
+    let optim = optim
+        .from_bytes(bytes)
+        .map_err(|e| Error::weights(&optim_path, e))?;
+    Ok(Resumed {
+        model,
+        optim,
+        state,
+    })
+}
+
+/// Trains `config.model` on `train_set`, selecting by AUC on `val_set`, into `out`.
+///
+/// `out` receives `config.json`, `model.bpk` (best epoch), `log.csv`, `loss.png` and the
+/// checkpoint folder (see [`run_dir`]). An `out` that already holds a checkpoint is refused
+/// unless `options.resume` is set, in which case training continues after its last complete
+/// epoch, provided the settings that shape the run are unchanged.
+pub fn train(
+    config: &TrainingConfig,
+    train_set: &PairSet,
+    val_set: &PairSet,
+    out: &Path,
+    options: &TrainOptions,
+) -> Result<TrainingSummary> {
+    config.validate()?;
+    check_sets(train_set, val_set, config)?;
+    let existing = run_dir::read_state(out)?;
+    match (&existing, options.resume) {
+        (Some(state), false) => {
+            return Err(Error::run_dir(
+                out,
+                format!(
+                    "already holds a run (checkpoint after epoch {}); pass --resume to continue \
+                     it or choose another directory",
+                    state.epoch
+                ),
+            ))
+        }
+        (Some(_), true) => check_resumable(&run_dir::read_config_json(out)?, config, out)?,
+        (None, _) => {}
+    }
+
+    let device = config.device.training_device()?;
+    let plain_device = config.device.device()?;
+    device.seed(config.seed);
+    let model = config.model.init(&device);
+    let optim = config.optimizer.init();
+    let Resumed {
+        mut model,
+        mut optim,
+        mut state,
+    } = match existing {
+        Some(state) => load_checkpoint(out, state, model, optim)?,
+        None => Resumed {
+            model,
+            optim,
+            state: CheckpointState {
+                epoch: 0,
+                model_file: String::new(),
+                optimizer_file: String::new(),
+                best_epoch: 0,
+                best_val_auc: f64::NEG_INFINITY,
+                history: Vec::new(),
+            },
+        },
+    };
+    write_json_atomic(&out.join(run_dir::CONFIG_FILE), config)?;
+
+    let head = config.model.architecture.head();
+    let batcher = PairBatcher::new(device.clone());
+    let first_epoch = state.epoch + 1;
+    let mut stopped_early = false;
+    let mut trained_now = 0;
+    for epoch in state.epoch..config.epochs {
+        if options.stop_after.is_some_and(|n| trained_now >= n) {
+            break;
+        }
+        if let Some(patience) = config.patience {
+            if state.epoch - state.best_epoch >= patience {
+                stopped_early = true;
+                break;
+            }
+        }
+        let started = Instant::now();
+        device.seed(epoch_seed(config.seed, epoch));
+        let order = epoch_order(train_set.len(), config.data.swap_pairs, config.seed, epoch);
+        let batches = order.len().div_ceil(config.batch_size);
+        let bar = progress::bar(
+            batches as u64,
+            &format!("epoch {}/{}", epoch + 1, config.epochs),
+        );
+        let (mut loss_sum, mut right, mut seen) = (0.0f64, 0usize, 0usize);
+        for chunk in order.chunks(config.batch_size) {
+            let items: Vec<PairItem<'_>> = chunk
+                .iter()
+                .map(|&(i, swapped)| {
+                    let (a, b) = train_set.patches_of(i);
+                    let (a, b) = if swapped { (b, a) } else { (a, b) };
+                    PairItem {
+                        a,
+                        b,
+                        label: train_set.pairs[i].label,
+                    }
+                })
+                .collect();
+            let batch = batcher.batch(&items);
+            let logits = model.forward(batch.a, batch.b);
+            let probs: Vec<f32> = model
+                .match_probability(logits.clone().detach())
+                .into_data()
+                .iter::<f32>()
+                .collect();
+            let batch_loss = loss(head, logits, batch.labels, &device);
+            let grads = GradientsParams::from_grads(batch_loss.backward(), &model);
+            model = optim.step(config.learning_rate, model, grads);
+
+            let value: f32 = batch_loss.into_scalar();
+            loss_sum += f64::from(value) * items.len() as f64;
+            right += probs
+                .iter()
+                .zip(&items)
+                .filter(|(&p, item)| (p > 0.5) == item.label)
+                .count();
+            seen += items.len();
+            let rate = seen as f64 / started.elapsed().as_secs_f64().max(1e-9);
+            bar.set_message(format!(
+                "epoch {}/{} loss {:.4} acc {:.3} {:.0} pairs/s",
+                epoch + 1,
+                config.epochs,
+                loss_sum / seen as f64,
+                right as f64 / seen as f64,
+                rate
+            ));
+            bar.inc(1);
+        }
+        bar.finish_and_clear();
+        let train_seconds = started.elapsed().as_secs_f64();
+
+        let inference = model.valid();
+        let val_probs = predict(&inference, val_set, config.batch_size, &plain_device);
+        let val_labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
+        let val_auc = metrics::auc(&val_probs, &val_labels).unwrap_or(0.5);
+        let record = EpochRecord {
+            epoch: epoch + 1,
+            train_loss: loss_sum / seen.max(1) as f64,
+            train_accuracy: right as f64 / seen.max(1) as f64,
+            val_loss: metrics::log_loss(&val_probs, &val_labels),
+            val_accuracy: metrics::accuracy(&val_probs, &val_labels),
+            val_auc,
+            train_items: seen,
+            train_pairs_per_s: seen as f64 / train_seconds.max(1e-9),
+            seconds: started.elapsed().as_secs_f64(),
+        };
+        eprintln!(
+            "epoch {}/{}: train loss {:.4} acc {:.3} ({:.0} pairs/s) | val loss {:.4} acc {:.3} AUC {:.4} | {:.0} s",
+            record.epoch,
+            config.epochs,
+            record.train_loss,
+            record.train_accuracy,
+            record.train_pairs_per_s,
+            record.val_loss,
+            record.val_accuracy,
+            record.val_auc,
+            record.seconds
+        );
+
+        if val_auc > state.best_val_auc {
+            state.best_val_auc = val_auc;
+            state.best_epoch = epoch + 1;
+            run_dir::save_weights(&inference, &out.join(run_dir::WEIGHTS_FILE))?;
+        }
+        let previous = (state.model_file.clone(), state.optimizer_file.clone());
+        state.epoch = epoch + 1;
+        state.model_file = format!("model-{:03}.bpk", state.epoch);
+        state.optimizer_file = format!("optimizer-{:03}.bpk", state.epoch);
+        state.history.push(record);
+        let model_path = run_dir::checkpoint_path(out, &state.model_file);
+        run_dir::save_weights(&model, &model_path)?;
+        let optim_path = run_dir::checkpoint_path(out, &state.optimizer_file);
+        write_bytes_atomic(&optim_path, &optimizer_to_bytes(&optim, &optim_path)?)?;
+        run_dir::write_state(out, &state)?;
+        // Only now, with the new checkpoint committed, is the previous one unneeded.
+        for old in [previous.0, previous.1] {
+            if !old.is_empty() {
+                let path = run_dir::checkpoint_path(out, &old);
+                std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+            }
+        }
+        write_log(&state.history, &out.join(run_dir::LOG_FILE))?;
+        plot::write(&state.history, &out.join(run_dir::PLOT_FILE))?;
+        trained_now += 1;
+    }
+    Ok(TrainingSummary {
+        history: state.history,
+        best_epoch: state.best_epoch,
+        best_val_auc: state.best_val_auc,
+        stopped_early,
+        first_epoch,
+    })
+}
+
+/// Paths of the files a finished run directory holds, for messages.
+pub fn run_files(out: &Path) -> Vec<PathBuf> {
+    [run_dir::CONFIG_FILE, run_dir::WEIGHTS_FILE, run_dir::LOG_FILE, run_dir::PLOT_FILE]
+        .iter()
+        .map(|f| out.join(f))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn epoch_order_swaps_every_pair_once_and_depends_on_seed_and_epoch() {
+        let order = epoch_order(5, true, 7, 0);
+        assert_eq!(order.len(), 10);
+        let mut sorted = order.clone();
+        sorted.sort();
+        let expected: Vec<(usize, bool)> =
+            (0..5).flat_map(|i| [(i, false), (i, true)]).collect();
+        assert_eq!(sorted, expected);
+        assert_eq!(order, epoch_order(5, true, 7, 0));
+        assert_ne!(order, epoch_order(5, true, 7, 1));
+        assert_ne!(order, epoch_order(5, true, 8, 0));
+        assert_eq!(epoch_order(5, false, 7, 0).len(), 5);
+    }
+
+    #[test]
+    fn epoch_seeds_differ() {
+        assert_ne!(epoch_seed(1, 0), epoch_seed(1, 1));
+        assert_ne!(epoch_seed(1, 0), 1);
+    }
+}

@@ -1,0 +1,225 @@
+//! End-to-end checks of training, saving, loading and resuming, on small synthetic pairs
+//! made here: a bright square on dark speckle ("object") and speckle alone ("background").
+//! Matches are object-object pairs, non-matches object-background ones, the paper's two
+//! easiest kinds, so a few hundred steps suffice.
+
+use std::path::{Path, PathBuf};
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use sonarmatch_core::pairs::{Pair, PairKind, PairSet, PatchInfo};
+use sonarmatch_core::{Patch, Scorer, PATCH_PIXELS, PATCH_SIZE};
+use sonarmatch_nets::model::Architecture;
+use sonarmatch_nets::training::{DataConfig, TrainOptions, TrainingConfig};
+use sonarmatch_nets::{metrics, train, Matcher, ModelConfig};
+
+/// Side of the bright square.
+const SQUARE: usize = 24;
+/// Speckle is uniform in 0..SPECKLE; the square is SQUARE_LEVEL plus speckle.
+const SPECKLE: u8 = 40;
+const SQUARE_LEVEL: u8 = 180;
+
+fn patch(rng: &mut ChaCha8Rng, object: bool) -> Patch {
+    let mut pixels: Vec<u8> = (0..PATCH_PIXELS).map(|_| rng.random_range(0..SPECKLE)).collect();
+    if object {
+        let x0 = rng.random_range(0..PATCH_SIZE - SQUARE);
+        let y0 = rng.random_range(0..PATCH_SIZE - SQUARE);
+        for y in y0..y0 + SQUARE {
+            for x in x0..x0 + SQUARE {
+                pixels[y * PATCH_SIZE + x] += SQUARE_LEVEL;
+            }
+        }
+    }
+    Patch::from_pixels(pixels).unwrap()
+}
+
+/// `pairs` pairs, half object-object (match), half object-background.
+fn pair_set(pairs: usize, seed: u64) -> PairSet {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut set = PairSet {
+        patches: Vec::new(),
+        patch_info: Vec::new(),
+        pairs: Vec::new(),
+        meta: serde_json::json!({"made_by": "sonarmatch-nets tests"}),
+    };
+    for i in 0..pairs {
+        let label = i % 2 == 0;
+        let a = set.patches.len() as u32;
+        set.patches.push(patch(&mut rng, true));
+        set.patches.push(patch(&mut rng, label));
+        for object in [true, label] {
+            set.patch_info.push(PatchInfo {
+                source: format!("synthetic-{i}"),
+                class: object.then(|| "square".to_string()),
+                bbox: None,
+                box_index: None,
+            });
+        }
+        set.pairs.push(Pair {
+            a,
+            b: a + 1,
+            label,
+            kind: if label {
+                PairKind::ObjObjPos
+            } else {
+                PairKind::ObjBgNeg
+            },
+        });
+    }
+    set
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sm-nets-it-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn config(architecture: Architecture, train: &PairSet, val: &PairSet) -> TrainingConfig {
+    let data = DataConfig::new("synthetic-train".into(), "synthetic-val".into(), train.len(), val.len());
+    TrainingConfig::paper(ModelConfig::new(architecture), data)
+        .with_batch_size(32)
+        .with_epochs(3)
+        .with_seed(3)
+}
+
+fn val_scores(matcher: &Matcher, val: &PairSet) -> Vec<f32> {
+    let pairs: Vec<_> = (0..val.len()).map(|i| val.patches_of(i)).collect();
+    matcher.score_batch(&pairs).unwrap()
+}
+
+#[test]
+fn learns_saves_loads_and_scores_the_same() {
+    std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
+    let train_set = pair_set(400, 1);
+    let val_set = pair_set(100, 2);
+    let dir = temp_dir("learn");
+    let config = config(Architecture::TwoChanClass, &train_set, &val_set);
+    let summary = train(&config, &train_set, &val_set, &dir, &TrainOptions::default()).unwrap();
+    assert!(
+        summary.best_val_auc > 0.9,
+        "val AUC {} after {:?}",
+        summary.best_val_auc,
+        summary.history
+    );
+    // Every pair was also used swapped: 400 pairs give 800 training items an epoch.
+    assert!(summary.history.iter().all(|r| r.train_items == 800));
+    for file in ["config.json", "model.bpk", "log.csv", "loss.png", "checkpoint/state.json"] {
+        assert!(dir.join(file).is_file(), "{file} missing");
+    }
+    let log = std::fs::read_to_string(dir.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 1 + summary.history.len());
+
+    // The selected weights, loaded back, give the AUC training measured for them.
+    let matcher = Matcher::load(&dir).unwrap();
+    assert_eq!(matcher.name(), "two-chan-class");
+    let scores = val_scores(&matcher, &val_set);
+    let labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
+    let auc = metrics::auc(&scores, &labels).unwrap();
+    assert!((auc - summary.best_val_auc).abs() < 1e-9, "{auc} vs {}", summary.best_val_auc);
+    // Loading again gives the same scores; one pair alone scores as in a batch.
+    let again = val_scores(&Matcher::load(&dir).unwrap(), &val_set);
+    assert_eq!(scores, again);
+    let (a, b) = val_set.patches_of(0);
+    assert!((matcher.score(a, b).unwrap() - scores[0]).abs() < 1e-5);
+
+    // A second run into the same directory is refused without --resume.
+    let err = train(&config, &train_set, &val_set, &dir, &TrainOptions::default()).unwrap_err();
+    assert!(err.to_string().contains("--resume"), "{err}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+#[test]
+fn resume_continues_from_the_checkpoint() {
+    std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
+    let train_set = pair_set(48, 5);
+    let val_set = pair_set(32, 6);
+    let config = config(Architecture::TwoChanScore, &train_set, &val_set).with_epochs(2);
+
+    let whole = temp_dir("whole");
+    let uninterrupted = train(&config, &train_set, &val_set, &whole, &TrainOptions::default()).unwrap();
+
+    // A "kill" after epoch 1: the call stops there, leaving its checkpoint.
+    let cut = temp_dir("cut");
+    let first = TrainOptions {
+        resume: false,
+        stop_after: Some(1),
+    };
+    let part = train(&config, &train_set, &val_set, &cut, &first).unwrap();
+    assert_eq!(part.history.len(), 1);
+    let resume = TrainOptions {
+        resume: true,
+        stop_after: None,
+    };
+    let resumed = train(&config, &train_set, &val_set, &cut, &resume).unwrap();
+    assert_eq!(resumed.first_epoch, 2);
+    assert_eq!(resumed.history.len(), 2);
+    assert_eq!(resumed.history[0], part.history[0]);
+    // Epoch 2 continues from epoch 1's weights and Adam state with epoch 2's shuffle and
+    // dropout seed, so it reproduces the uninterrupted run (tolerance for thread timing).
+    let (a, b) = (&resumed.history[1], &uninterrupted.history[1]);
+    assert!((a.train_loss - b.train_loss).abs() < 1e-4, "{a:?} vs {b:?}");
+    assert!((a.val_loss - b.val_loss).abs() < 1e-4, "{a:?} vs {b:?}");
+    // Only the last checkpoint is kept.
+    let kept: Vec<_> = std::fs::read_dir(cut.join("checkpoint")).unwrap().collect();
+    assert_eq!(kept.len(), 3);
+
+    // Resuming under another seed is refused.
+    let other = config.clone().with_seed(99);
+    let err = train(&other, &train_set, &val_set, &cut, &resume).unwrap_err();
+    assert!(err.to_string().contains("/seed"), "{err}");
+    std::fs::remove_dir_all(&whole).unwrap();
+    std::fs::remove_dir_all(&cut).unwrap();
+}
+
+fn copy_run(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for f in ["config.json", "model.bpk"] {
+        std::fs::copy(from.join(f), to.join(f)).unwrap();
+    }
+}
+
+#[test]
+fn bad_run_directories_fail_clearly() {
+    std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
+    let train_set = pair_set(16, 8);
+    let val_set = pair_set(8, 9);
+    let good = temp_dir("good");
+    let config = config(Architecture::SiameseScore, &train_set, &val_set).with_epochs(1);
+    train(&config, &train_set, &val_set, &good, &TrainOptions::default()).unwrap();
+    assert_eq!(Matcher::load(&good).unwrap().name(), "siamese-score");
+
+    let missing = temp_dir("missing");
+    let err = Matcher::load(&missing).unwrap_err().to_string();
+    assert!(err.contains("not a directory"), "{err}");
+
+    // config.json of another architecture than its weights.
+    let other = temp_dir("other");
+    copy_run(&good, &other);
+    let text = std::fs::read_to_string(other.join("config.json")).unwrap();
+    std::fs::write(other.join("config.json"), text.replace("siamese-score", "two-chan-class")).unwrap();
+    let err = Matcher::load(&other).unwrap_err().to_string();
+    assert!(err.contains("holds siamese-score weights"), "{err}");
+
+    // A truncated weights file.
+    let cut = temp_dir("truncated");
+    copy_run(&good, &cut);
+    let bytes = std::fs::read(cut.join("model.bpk")).unwrap();
+    std::fs::write(cut.join("model.bpk"), &bytes[..bytes.len() * 2 / 3]).unwrap();
+    let err = Matcher::load(&cut).unwrap_err().to_string();
+    assert!(err.contains("model.bpk"), "{err}");
+
+    // A newer format version.
+    let newer = temp_dir("newer");
+    copy_run(&good, &newer);
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(newer.join("config.json")).unwrap()).unwrap();
+    json["format_version"] = serde_json::json!(2);
+    std::fs::write(newer.join("config.json"), json.to_string()).unwrap();
+    let err = Matcher::load(&newer).unwrap_err().to_string();
+    assert!(err.contains("newer than this sonarmatch reads"), "{err}");
+
+    for d in [good, other, cut, newer] {
+        std::fs::remove_dir_all(d).unwrap();
+    }
+}
