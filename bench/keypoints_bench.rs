@@ -4,8 +4,11 @@
 //!
 //! ```text
 //! cargo run --release -p sonarmatch-core --example keypoints_bench -- \
-//!     d/val.pairs d/test.pairs bench/keypoints-results.json [sift,surf,orb,akaze]
+//!     d/val.pairs d/test.pairs bench/keypoints-results.json [sift,surf,orb,akaze [FRACTION]]
 //! ```
+//!
+//! With FRACTION below 1, each set keeps a seeded random FRACTION of its patches and the
+//! pairs among them (about FRACTION^2 of the pairs), for a quick run on a busy machine.
 //!
 //! Time per pair is the wall time of describing every patch of the test set once and
 //! matching every pair, divided by the number of pairs, on one thread (tuning uses all
@@ -19,6 +22,9 @@ use sonarmatch_core::baselines::keypoints::{
     roc_auc, score_pair_set, tune_threshold_by_auc, KeypointMatcher, KeypointMethod, KeypointParams,
 };
 use sonarmatch_core::pairs::{format, PairSet};
+
+/// Seed of the patch subsample.
+const SUBSAMPLE_SEED: u64 = 42;
 
 /// A score above this is a match: at least one good match.
 const DECISION: f32 = 0.5;
@@ -59,6 +65,45 @@ fn evaluate(
     }))
 }
 
+/// The patches of `set` kept with probability `fraction` (seeded), and the pairs whose two
+/// patches are both kept.
+fn subsample(set: PairSet, fraction: f64) -> PairSet {
+    use rand::{Rng, SeedableRng};
+    if fraction >= 1.0 {
+        return set;
+    }
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(SUBSAMPLE_SEED);
+    let keep: Vec<bool> = (0..set.patches.len())
+        .map(|_| rng.random_bool(fraction))
+        .collect();
+    let mut new_index = vec![u32::MAX; set.patches.len()];
+    let mut patches = Vec::new();
+    let mut patch_info = Vec::new();
+    for (i, kept) in keep.iter().enumerate() {
+        if *kept {
+            new_index[i] = patches.len() as u32;
+            patches.push(set.patches[i].clone());
+            patch_info.push(set.patch_info[i].clone());
+        }
+    }
+    let pairs = set
+        .pairs
+        .iter()
+        .filter(|p| keep[p.a as usize] && keep[p.b as usize])
+        .map(|p| sonarmatch_core::pairs::Pair {
+            a: new_index[p.a as usize],
+            b: new_index[p.b as usize],
+            ..*p
+        })
+        .collect();
+    PairSet {
+        patches,
+        patch_info,
+        pairs,
+        meta: set.meta,
+    }
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     if args.len() < 3 {
@@ -66,8 +111,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             "usage: keypoints_bench VAL.pairs TEST.pairs OUT.json [sift,surf,orb,akaze]".into(),
         );
     }
-    let val = format::read(&PathBuf::from(&args[0]))?;
-    let test = format::read(&PathBuf::from(&args[1]))?;
+    let fraction: f64 = match args.get(4) {
+        Some(f) => f.parse()?,
+        None => 1.0,
+    };
+    let val = subsample(format::read(&PathBuf::from(&args[0]))?, fraction);
+    let test = subsample(format::read(&PathBuf::from(&args[1]))?, fraction);
+    // OpenCV must see exactly these test pairs: a subsample is written beside OUT.
+    let test_path = if fraction < 1.0 {
+        let path = PathBuf::from(format!("{}.test-subset.pairs", args[2]));
+        format::write(&test, &path)?;
+        path.display().to_string()
+    } else {
+        args[1].clone()
+    };
     let out = PathBuf::from(&args[2]);
     let methods: Vec<KeypointMethod> = match args.get(3) {
         Some(list) => list
@@ -105,10 +162,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     let report = json!({
         "val": args[0],
-        "test": args[1],
+        "test": test_path,
         "val_pairs": val.len(),
         "test_pairs": test.len(),
         "test_patches": test.patches.len(),
+        "val_patches": val.patches.len(),
+        "patch_fraction": fraction,
+        "subsample_seed": SUBSAMPLE_SEED,
+        "test_indices_note": "pairs among the kept patches, in file order",
         "threads": TIMING_THREADS,
         "tuning_threads": rayon::current_num_threads(),
         "methods": results,

@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
 """OpenCV's SIFT, ORB and AKAZE on the same test pairs as our matchers, same thresholds.
 
-Reads the JSON that `keypoints_bench` (bench/keypoints_bench.rs) wrote, runs OpenCV with
-each method's tuned and default detector thresholds on its test pair file, and writes
-our figures and OpenCV's side by side, with the time ratios.
+Reads the JSON files that `keypoints_bench` (bench/keypoints_bench.rs) wrote (one run
+for all methods, or one per method), runs OpenCV with each method's tuned and default
+detector thresholds on the same test pair file, and writes our figures and OpenCV's side
+by side, with the time ratios (a markdown table on stdout, everything in OUT.json).
 
-    bench/.venv/bin/python bench/keypoints_opencv.py bench/keypoints-results.json \
-        bench/keypoints-opencv.json
+    bench/.venv/bin/python bench/keypoints_opencv.py bench/keypoints-opencv.json \
+        bench/keypoints-results-*.json
 
 Protocol, identical on both sides: describe every patch of the set once, then match
 every pair (descriptors of A against B, two nearest neighbours by brute force, L2 for
@@ -16,6 +17,7 @@ good matches. Time per pair = wall time of both steps / pairs, one thread
 SURF is not in OpenCV's main modules (xfeatures2d, non-free), so it has no counterpart.
 """
 
+import hashlib
 import json
 import sys
 import time
@@ -70,11 +72,13 @@ def evaluate(method, threshold, ratio, patches, pairs, labels):
     detector, norm = make(method, threshold)
     matcher = cv2.BFMatcher(norm)
     start = time.perf_counter()
+    cpu_start = time.process_time()
     described = [detector.detectAndCompute(p, None) for p in patches]
     scores = [
         good_matches(matcher, described[a][1], described[b][1], ratio) for a, b in pairs
     ]
     seconds = time.perf_counter() - start
+    cpu_seconds = time.process_time() - cpu_start
     scores = np.asarray(scores, dtype=np.float64)
     return {
         "detector_threshold": threshold,
@@ -83,14 +87,28 @@ def evaluate(method, threshold, ratio, patches, pairs, labels):
         "keypoints_per_patch": float(np.mean([len(k) for k, _ in described])),
         "pairs_with_a_match": int((scores > DECISION).sum()),
         "us_per_pair": seconds * 1e6 / len(pairs),
+        "cpu_us_per_pair": cpu_seconds * 1e6 / len(pairs),
     }
 
 
+def digest(path):
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
 def main():
-    ours_path, out_path = sys.argv[1], sys.argv[2]
+    out_path, ours_paths = sys.argv[1], sys.argv[2:]
     cv2.setNumThreads(1)
-    with open(ours_path) as f:
-        ours = json.load(f)
+    ours = None
+    for path in ours_paths:
+        with open(path) as f:
+            run = json.load(f)
+        if ours is None:
+            ours = run
+        elif digest(run["test"]) != digest(ours["test"]):
+            raise SystemExit(f"{path}: test pairs {run['test']} differ from {ours['test']}")
+        else:
+            ours["methods"].update(run["methods"])
     data = load_file(ours["test"])
     patches = [np.ascontiguousarray(p) for p in data["patches"]]
     pairs = data["pairs"].astype(np.int64)
