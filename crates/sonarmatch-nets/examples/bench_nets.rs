@@ -54,8 +54,9 @@ fn bench(architecture: Architecture, kind: DeviceKind) -> serde_json::Value {
     let mut step = |model: sonarmatch_nets::MatchNet| {
         let logits = model.forward(a.clone(), b.clone());
         let loss = match architecture.head() {
-            Head::Class => burn::nn::loss::CrossEntropyLoss::new(None, &device)
-                .forward(logits, labels.clone()),
+            Head::Class => {
+                burn::nn::loss::CrossEntropyLoss::new(None, &device).forward(logits, labels.clone())
+            }
             Head::Score => burn::nn::loss::BinaryCrossEntropyLossConfig::new()
                 .with_logits(true)
                 .init(&device)
@@ -108,7 +109,9 @@ fn bench(architecture: Architecture, kind: DeviceKind) -> serde_json::Value {
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let out = args.next().unwrap_or_else(|| "target/bench/sonarmatch.json".into());
+    let out = args
+        .next()
+        .unwrap_or_else(|| "target/bench/sonarmatch.json".into());
     let kind: DeviceKind = args
         .next()
         .unwrap_or_else(|| "cpu".into())

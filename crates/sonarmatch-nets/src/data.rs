@@ -76,17 +76,25 @@ mod tests {
         mid[PATCH_SIZE + 2] = 51; // row 1, column 2: 51 / 255 = 0.2
         let mid = Patch::from_pixels(mid).unwrap();
         let items = [
-            PairItem { a: &dark, b: &bright, label: true },
-            PairItem { a: &mid, b: &dark, label: false },
+            PairItem {
+                a: &dark,
+                b: &bright,
+                label: true,
+            },
+            PairItem {
+                a: &mid,
+                b: &dark,
+                label: false,
+            },
         ];
         let batch = PairBatcher::new(Device::flex()).batch(&items);
         assert_eq!(batch.a.dims(), [2, 1, 96, 96]);
-        let a: Vec<f32> = batch.a.into_data().to_vec().unwrap();
-        let b: Vec<f32> = batch.b.into_data().to_vec().unwrap();
+        let a: Vec<f32> = batch.a.into_data().try_to_vec().unwrap();
+        let b: Vec<f32> = batch.b.into_data().try_to_vec().unwrap();
         assert_eq!(a[0], 0.0);
         assert_eq!(b[0], 1.0);
         assert!((a[PATCH_PIXELS + PATCH_SIZE + 2] - 0.2).abs() < 1e-6);
-        let labels: Vec<i64> = batch.labels.into_data().to_vec().unwrap();
+        let labels: Vec<i64> = batch.labels.into_data().try_to_vec().unwrap();
         assert_eq!(labels, vec![1, 0]);
     }
 }

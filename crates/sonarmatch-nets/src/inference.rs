@@ -73,9 +73,10 @@ impl Matcher {
 
     /// Match probabilities of `pairs`, [`SCORE_BATCH`] at a time.
     pub fn probabilities(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
-        let model = self.model.lock().map_err(|_| {
-            Error::run_dir(&self.dir, "the network's lock was poisoned by a panic")
-        })?;
+        let model = self
+            .model
+            .lock()
+            .map_err(|_| Error::run_dir(&self.dir, "the network's lock was poisoned by a panic"))?;
         let mut out = Vec::with_capacity(pairs.len());
         for chunk in pairs.chunks(SCORE_BATCH) {
             let items: Vec<PairItem<'_>> = chunk
@@ -90,9 +91,9 @@ impl Matcher {
     /// Match probability of one pair.
     pub fn probability(&self, a: &Patch, b: &Patch) -> Result<f32> {
         let p = self.probabilities(&[(a, b)])?;
-        p.first().copied().ok_or_else(|| {
-            Error::run_dir(&self.dir, "the network returned no score for one pair")
-        })
+        p.first()
+            .copied()
+            .ok_or_else(|| Error::run_dir(&self.dir, "the network returned no score for one pair"))
     }
 
     fn to_core(&self, e: Error) -> sonarmatch_core::Error {

@@ -125,7 +125,8 @@ impl ConvStage {
 
     /// `[B, C_in, H, W]` -> `[B, C_out, (H - 4) / 2, (W - 4) / 2]`.
     fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        self.pool.forward(self.activation.forward(self.conv.forward(x)))
+        self.pool
+            .forward(self.activation.forward(self.conv.forward(x)))
     }
 }
 
@@ -350,6 +351,7 @@ impl MatchNet {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use burn::module::Module;
 
     fn params(architecture: Architecture) -> usize {
         ModelConfig::new(architecture)
@@ -389,12 +391,7 @@ mod tests {
         // FC96 128*96+96 = 12384; FC96 96*96+96 = 9312. Branch total 137440, counted once
         // because both inputs share it.
         assert_eq!(
-            conv(1, 16)
-                + conv(16, 32)
-                + conv(32, 64)
-                + conv(64, 32)
-                + fc(128, 96)
-                + fc(96, 96),
+            conv(1, 16) + conv(16, 32) + conv(32, 64) + conv(64, 32) + fc(128, 96) + fc(96, 96),
             137440
         );
         // Decision: FC64 192*64+64 = 12352; FC2 64*2+2 = 130, or FC1 64+1 = 65.
@@ -415,7 +412,7 @@ mod tests {
             let p: Vec<f32> = net
                 .match_probability(logits)
                 .into_data()
-                .to_vec()
+                .try_to_vec()
                 .unwrap();
             assert_eq!(p.len(), 3);
             assert!(p.iter().all(|&x| (0.0..=1.0).contains(&x)), "{p:?}");

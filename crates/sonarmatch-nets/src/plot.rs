@@ -23,6 +23,9 @@ const AXIS: Rgb<u8> = Rgb([0, 0, 0]);
 pub const TRAIN_COLOUR: Rgb<u8> = Rgb([31, 119, 180]);
 pub const VAL_COLOUR: Rgb<u8> = Rgb([255, 127, 14]);
 
+/// Picks one loss out of an epoch's record.
+type Series = fn(&EpochRecord) -> f64;
+
 /// Draws the loss curves of `history`.
 pub fn draw(history: &[EpochRecord]) -> RgbImage {
     let mut img = RgbImage::from_pixel(WIDTH, HEIGHT, BACKGROUND);
@@ -46,7 +49,7 @@ pub fn draw(history: &[EpochRecord]) -> RgbImage {
     }
     line(&mut img, (x0, y0), (x0 + w, y0), AXIS);
     line(&mut img, (x0, y0), (x0, y0 - h), AXIS);
-    let series: [(fn(&EpochRecord) -> f64, Rgb<u8>); 2] = [
+    let series: [(Series, Rgb<u8>); 2] = [
         (|r| r.train_loss, TRAIN_COLOUR),
         (|r| r.val_loss, VAL_COLOUR),
     ];
@@ -91,7 +94,11 @@ fn put(img: &mut RgbImage, x: i64, y: i64, colour: Rgb<u8>) {
 
 /// A straight line, sampled densely enough to leave no gaps.
 fn line(img: &mut RgbImage, from: (f64, f64), to: (f64, f64), colour: Rgb<u8>) {
-    let steps = (to.0 - from.0).abs().max((to.1 - from.1).abs()).ceil().max(1.0) as usize;
+    let steps = (to.0 - from.0)
+        .abs()
+        .max((to.1 - from.1).abs())
+        .ceil()
+        .max(1.0) as usize;
     for s in 0..=steps {
         let t = s as f64 / steps as f64;
         let x = from.0 + (to.0 - from.0) * t;

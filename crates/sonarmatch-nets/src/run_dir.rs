@@ -174,9 +174,9 @@ pub fn load_weights(model: MatchNet, path: &Path) -> Result<MatchNet> {
     }
     let mut model = model;
     let mut store = BurnpackStore::from_bytes(Some(bytes));
-    let result = model.load_from(&mut store).map_err(|e| {
-        Error::weights(path, format!("cannot load into {expected}: {e}"))
-    })?;
+    let result = model
+        .load_from(&mut store)
+        .map_err(|e| Error::weights(path, format!("cannot load into {expected}: {e}")))?;
     if !result.errors.is_empty() || !result.missing.is_empty() {
         let missing: Vec<&str> = result.missing.iter().map(|(p, _)| p.as_str()).collect();
         return Err(Error::weights(
@@ -221,9 +221,7 @@ pub fn architecture_of(config: &serde_json::Value, dir: &Path) -> Result<Archite
     let name = config
         .pointer("/model/architecture")
         .and_then(|v| v.as_str())
-        .ok_or_else(|| {
-            Error::run_dir(dir.join(CONFIG_FILE), "no \"model.architecture\" field")
-        })?;
+        .ok_or_else(|| Error::run_dir(dir.join(CONFIG_FILE), "no \"model.architecture\" field"))?;
     name.parse()
 }
 
@@ -231,6 +229,7 @@ pub fn architecture_of(config: &serde_json::Value, dir: &Path) -> Result<Archite
 mod tests {
     use super::*;
     use crate::model::ModelConfig;
+    use burn::module::Module;
     use burn::tensor::Device;
 
     fn temp_dir(name: &str) -> PathBuf {
@@ -271,7 +270,11 @@ mod tests {
         std::fs::write(&path, r#"{"scorer_kind":"network","format_version":99}"#).unwrap();
         let err = read_config_json(&dir).unwrap_err().to_string();
         assert!(err.contains("format_version 99 is newer"), "{err}");
-        std::fs::write(&path, r#"{"scorer_kind":"learned-baseline","format_version":1}"#).unwrap();
+        std::fs::write(
+            &path,
+            r#"{"scorer_kind":"learned-baseline","format_version":1}"#,
+        )
+        .unwrap();
         let err = read_config_json(&dir).unwrap_err().to_string();
         assert!(err.contains("not a network run"), "{err}");
         std::fs::write(&path, "{ not json").unwrap();

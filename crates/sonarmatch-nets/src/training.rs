@@ -7,7 +7,6 @@
 //! thread count (see the README for where bit-identity is not promised).
 
 use std::path::{Path, PathBuf};
-use std::io::Write as _;
 use std::time::Instant;
 
 use burn::nn::loss::{BinaryCrossEntropyLossConfig, CrossEntropyLoss};
@@ -93,11 +92,7 @@ pub struct TrainingConfig {
 impl TrainingConfig {
     /// The paper's Adam (PyTorch's epsilon) for `model` on `data`, other settings default.
     pub fn paper(model: ModelConfig, data: DataConfig) -> TrainingConfig {
-        TrainingConfig::new(
-            model,
-            AdamConfig::new().with_epsilon(ADAM_EPSILON),
-            data,
-        )
+        TrainingConfig::new(model, AdamConfig::new().with_epsilon(ADAM_EPSILON), data)
     }
 
     fn validate(&self) -> Result<()> {
@@ -241,7 +236,14 @@ fn check_sets(train_set: &PairSet, val_set: &PairSet, config: &TrainingConfig) -
 fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Path) -> Result<()> {
     let now = serde_json::to_value(config)
         .map_err(|e| Error::Config(format!("cannot serialise the config: {e}")))?;
-    for key in ["/model", "/optimizer", "/batch_size", "/learning_rate", "/seed", "/data/train"] {
+    for key in [
+        "/model",
+        "/optimizer",
+        "/batch_size",
+        "/learning_rate",
+        "/seed",
+        "/data/train",
+    ] {
         if saved.pointer(key) != now.pointer(key) {
             return Err(Error::run_dir(
                 dir.join(run_dir::CONFIG_FILE),
@@ -374,8 +376,7 @@ pub fn train(
     let batcher = PairBatcher::new(device.clone());
     let first_epoch = state.epoch + 1;
     let mut stopped_early = false;
-    let mut trained_now = 0;
-    for epoch in state.epoch..config.epochs {
+    for (trained_now, epoch) in (state.epoch..config.epochs).enumerate() {
         if options.stop_after.is_some_and(|n| trained_now >= n) {
             break;
         }
@@ -492,7 +493,6 @@ pub fn train(
         }
         write_log(&state.history, &out.join(run_dir::LOG_FILE))?;
         plot::write(&state.history, &out.join(run_dir::PLOT_FILE))?;
-        trained_now += 1;
     }
     Ok(TrainingSummary {
         history: state.history,
@@ -505,10 +505,15 @@ pub fn train(
 
 /// Paths of the files a finished run directory holds, for messages.
 pub fn run_files(out: &Path) -> Vec<PathBuf> {
-    [run_dir::CONFIG_FILE, run_dir::WEIGHTS_FILE, run_dir::LOG_FILE, run_dir::PLOT_FILE]
-        .iter()
-        .map(|f| out.join(f))
-        .collect()
+    [
+        run_dir::CONFIG_FILE,
+        run_dir::WEIGHTS_FILE,
+        run_dir::LOG_FILE,
+        run_dir::PLOT_FILE,
+    ]
+    .iter()
+    .map(|f| out.join(f))
+    .collect()
 }
 
 #[cfg(test)]
@@ -521,8 +526,7 @@ mod tests {
         assert_eq!(order.len(), 10);
         let mut sorted = order.clone();
         sorted.sort();
-        let expected: Vec<(usize, bool)> =
-            (0..5).flat_map(|i| [(i, false), (i, true)]).collect();
+        let expected: Vec<(usize, bool)> = (0..5).flat_map(|i| [(i, false), (i, true)]).collect();
         assert_eq!(sorted, expected);
         assert_eq!(order, epoch_order(5, true, 7, 0));
         assert_ne!(order, epoch_order(5, true, 7, 1));

@@ -20,7 +20,9 @@ const SPECKLE: u8 = 40;
 const SQUARE_LEVEL: u8 = 180;
 
 fn patch(rng: &mut ChaCha8Rng, object: bool) -> Patch {
-    let mut pixels: Vec<u8> = (0..PATCH_PIXELS).map(|_| rng.random_range(0..SPECKLE)).collect();
+    let mut pixels: Vec<u8> = (0..PATCH_PIXELS)
+        .map(|_| rng.random_range(0..SPECKLE))
+        .collect();
     if object {
         let x0 = rng.random_range(0..PATCH_SIZE - SQUARE);
         let y0 = rng.random_range(0..PATCH_SIZE - SQUARE);
@@ -76,7 +78,12 @@ fn temp_dir(name: &str) -> PathBuf {
 }
 
 fn config(architecture: Architecture, train: &PairSet, val: &PairSet) -> TrainingConfig {
-    let data = DataConfig::new("synthetic-train".into(), "synthetic-val".into(), train.len(), val.len());
+    let data = DataConfig::new(
+        "synthetic-train".into(),
+        "synthetic-val".into(),
+        train.len(),
+        val.len(),
+    );
     TrainingConfig::paper(ModelConfig::new(architecture), data)
         .with_batch_size(32)
         .with_epochs(3)
@@ -95,7 +102,14 @@ fn learns_saves_loads_and_scores_the_same() {
     let val_set = pair_set(100, 2);
     let dir = temp_dir("learn");
     let config = config(Architecture::TwoChanClass, &train_set, &val_set);
-    let summary = train(&config, &train_set, &val_set, &dir, &TrainOptions::default()).unwrap();
+    let summary = train(
+        &config,
+        &train_set,
+        &val_set,
+        &dir,
+        &TrainOptions::default(),
+    )
+    .unwrap();
     assert!(
         summary.best_val_auc > 0.9,
         "val AUC {} after {:?}",
@@ -104,7 +118,13 @@ fn learns_saves_loads_and_scores_the_same() {
     );
     // Every pair was also used swapped: 400 pairs give 800 training items an epoch.
     assert!(summary.history.iter().all(|r| r.train_items == 800));
-    for file in ["config.json", "model.bpk", "log.csv", "loss.png", "checkpoint/state.json"] {
+    for file in [
+        "config.json",
+        "model.bpk",
+        "log.csv",
+        "loss.png",
+        "checkpoint/state.json",
+    ] {
         assert!(dir.join(file).is_file(), "{file} missing");
     }
     let log = std::fs::read_to_string(dir.join("log.csv")).unwrap();
@@ -116,7 +136,11 @@ fn learns_saves_loads_and_scores_the_same() {
     let scores = val_scores(&matcher, &val_set);
     let labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
     let auc = metrics::auc(&scores, &labels).unwrap();
-    assert!((auc - summary.best_val_auc).abs() < 1e-9, "{auc} vs {}", summary.best_val_auc);
+    assert!(
+        (auc - summary.best_val_auc).abs() < 1e-9,
+        "{auc} vs {}",
+        summary.best_val_auc
+    );
     // Loading again gives the same scores; one pair alone scores as in a batch.
     let again = val_scores(&Matcher::load(&dir).unwrap(), &val_set);
     assert_eq!(scores, again);
@@ -124,7 +148,14 @@ fn learns_saves_loads_and_scores_the_same() {
     assert!((matcher.score(a, b).unwrap() - scores[0]).abs() < 1e-5);
 
     // A second run into the same directory is refused without --resume.
-    let err = train(&config, &train_set, &val_set, &dir, &TrainOptions::default()).unwrap_err();
+    let err = train(
+        &config,
+        &train_set,
+        &val_set,
+        &dir,
+        &TrainOptions::default(),
+    )
+    .unwrap_err();
     assert!(err.to_string().contains("--resume"), "{err}");
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -137,7 +168,14 @@ fn resume_continues_from_the_checkpoint() {
     let config = config(Architecture::TwoChanScore, &train_set, &val_set).with_epochs(2);
 
     let whole = temp_dir("whole");
-    let uninterrupted = train(&config, &train_set, &val_set, &whole, &TrainOptions::default()).unwrap();
+    let uninterrupted = train(
+        &config,
+        &train_set,
+        &val_set,
+        &whole,
+        &TrainOptions::default(),
+    )
+    .unwrap();
 
     // A "kill" after epoch 1: the call stops there, leaving its checkpoint.
     let cut = temp_dir("cut");
@@ -186,7 +224,14 @@ fn bad_run_directories_fail_clearly() {
     let val_set = pair_set(8, 9);
     let good = temp_dir("good");
     let config = config(Architecture::SiameseScore, &train_set, &val_set).with_epochs(1);
-    train(&config, &train_set, &val_set, &good, &TrainOptions::default()).unwrap();
+    train(
+        &config,
+        &train_set,
+        &val_set,
+        &good,
+        &TrainOptions::default(),
+    )
+    .unwrap();
     assert_eq!(Matcher::load(&good).unwrap().name(), "siamese-score");
 
     let missing = temp_dir("missing");
@@ -197,7 +242,11 @@ fn bad_run_directories_fail_clearly() {
     let other = temp_dir("other");
     copy_run(&good, &other);
     let text = std::fs::read_to_string(other.join("config.json")).unwrap();
-    std::fs::write(other.join("config.json"), text.replace("siamese-score", "two-chan-class")).unwrap();
+    std::fs::write(
+        other.join("config.json"),
+        text.replace("siamese-score", "two-chan-class"),
+    )
+    .unwrap();
     let err = Matcher::load(&other).unwrap_err().to_string();
     assert!(err.contains("holds siamese-score weights"), "{err}");
 
