@@ -2,6 +2,8 @@
 //! object, and measure it against the classic methods.
 
 mod commands;
+mod reproduce;
+
 mod scorers;
 
 use clap::Parser;

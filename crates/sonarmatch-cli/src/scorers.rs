@@ -11,7 +11,6 @@ use anyhow::{bail, Context};
 use sonarmatch_core::Scorer;
 
 /// The scorer named by `spec`: a built-in matcher name or a run directory.
-#[allow(dead_code)]
 pub fn load(spec: &str) -> anyhow::Result<Box<dyn Scorer>> {
     if let Some(scorer) = builtin(spec)? {
         return Ok(scorer);
@@ -66,7 +65,7 @@ fn builtin(spec: &str) -> anyhow::Result<Option<Box<dyn Scorer>>> {
 }
 
 fn network(dir: &Path) -> anyhow::Result<Box<dyn Scorer>> {
-    bail!("{}: networks are not wired in yet", dir.display())
+    Ok(Box::new(sonarmatch_nets::Matcher::load(dir)?))
 }
 
 fn learned(dir: &Path) -> anyhow::Result<Box<dyn Scorer>> {

@@ -1,6 +1,62 @@
-#[derive(Debug, clap::Args)]
-pub struct Args {}
+//! `sonarmatch demo`: the whole pipeline on built-in synthetic sonar.
 
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    anyhow::bail!("not implemented yet")
+use std::path::PathBuf;
+
+use sonarmatch_core::synth::{self, SynthConfig};
+
+use super::reproduce;
+
+/// Run the whole pipeline on built-in synthetic sonar, in minutes, and print the headline
+/// table.
+///
+/// Writes synthetic frames to OUT/data (kept if already there), then runs
+/// `reproduce --quick` on them into OUT/report: pairs, the four keypoint matchers, the four
+/// learned baselines and the four networks, evaluated like the paper. Nothing is
+/// downloaded. Run it again and finished steps are kept.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Output folder.
+    #[arg(long, default_value = "sonarmatch-demo")]
+    out: PathBuf,
+    /// Synthetic frames to generate.
+    #[arg(long, default_value_t = 300)]
+    frames: usize,
+    /// Seed for the data and every step.
+    #[arg(long, default_value_t = 42)]
+    seed: u64,
+    /// Network training epochs.
+    #[arg(long, default_value_t = 2)]
+    epochs: usize,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let data = args.out.join("data");
+    if !data.join(synth::ANNOTATIONS_DIR).is_dir() {
+        let config = SynthConfig {
+            frames: args.frames,
+            seed: args.seed,
+            // A demo killed while writing frames is rerun over its own partial output.
+            overwrite: true,
+            ..SynthConfig::default()
+        };
+        let summary = synth::generate(&config, &data)?;
+        eprintln!("synthetic data: {summary:?}");
+    }
+    let repro = reproduce::Args {
+        data,
+        out: args.out.join("report"),
+        quick: true,
+        seed: args.seed,
+        steps: None,
+        epochs: Some(args.epochs),
+        patience: None,
+        max_train_pairs: None,
+        max_val_pairs: None,
+        max_test_pairs: None,
+        lr: 1e-3,
+        device: "cpu".into(),
+        title: "sonarmatch demo: the paper's experiment on synthetic sonar".into(),
+    };
+    let (plan, steps) = reproduce::plan(&repro)?;
+    reproduce::execute(&plan, &steps, &repro.title)
 }

@@ -13,6 +13,8 @@ mod score;
 mod synth;
 mod train;
 
+pub use pairs::print_warnings;
+
 /// Learn and measure sonar image patch matching.
 ///
 /// sonarmatch reproduces "Improving Sonar Image Patch Matching via Deep Learning"

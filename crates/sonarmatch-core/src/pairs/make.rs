@@ -261,8 +261,15 @@ pub fn make_from_frames(
             frame: o.frame,
         })
         .collect();
-    let sides = split_sides(&keys, dataset.frames.len(), params)?;
+    let mut sides = split_sides(&keys, dataset.frames.len(), params)?;
     let mut warnings = Vec::new();
+    if params.split == SplitKind::S {
+        // S draws frames at random, so a rare class may land on the test side once; unlike
+        // a class list the user chose for D, that is no mistake to stop for.
+        for side in &mut sides {
+            warnings.extend(drop_single_object_classes(side, &keys));
+        }
+    }
     if params.split == SplitKind::D {
         let used: usize = sides.iter().map(|s| s.objects.len()).sum();
         if used < objects.len() {
@@ -338,6 +345,31 @@ pub fn make_from_frames(
     }
     bar.finish_and_clear();
     Ok((out, warnings))
+}
+
+/// Removes from `side` the objects whose class has no other object there (no matching
+/// pair is possible), returning a warning for each class removed.
+fn drop_single_object_classes(side: &mut Side, keys: &[ObjectKey]) -> Vec<String> {
+    let mut count = std::collections::BTreeMap::<&str, usize>::new();
+    for &o in &side.objects {
+        *count.entry(keys[o].class.as_str()).or_default() += 1;
+    }
+    let lonely: Vec<&str> = count
+        .iter()
+        .filter(|(_, &n)| n < 2)
+        .map(|(&c, _)| c)
+        .collect();
+    side.objects
+        .retain(|&o| !lonely.contains(&keys[o].class.as_str()));
+    lonely
+        .iter()
+        .map(|c| {
+            format!(
+                "class {c:?} has a single object on the {} side: left out (no matching pair possible)",
+                side.name
+            )
+        })
+        .collect()
 }
 
 fn load_frames(dataset: &Dataset, needed: &[bool]) -> Result<Vec<Option<LoadedFrame>>> {
