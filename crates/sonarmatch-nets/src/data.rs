@@ -94,7 +94,12 @@ mod tests {
         assert_eq!(a[0], 0.0);
         assert_eq!(b[0], 1.0);
         assert!((a[PATCH_PIXELS + PATCH_SIZE + 2] - 0.2).abs() < 1e-6);
-        let labels: Vec<i64> = batch.labels.into_data().try_to_vec().unwrap();
+        let labels: Vec<i64> = batch
+            .labels
+            .into_data()
+            .convert::<i64>()
+            .try_to_vec()
+            .unwrap();
         assert_eq!(labels, vec![1, 0]);
     }
 }

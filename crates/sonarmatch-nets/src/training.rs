@@ -234,7 +234,10 @@ fn check_sets(train_set: &PairSet, val_set: &PairSet, config: &TrainingConfig) -
 
 /// Refuses to resume a run under different settings, which would silently mix two runs.
 fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Path) -> Result<()> {
-    let now = serde_json::to_value(config)
+    // Through text, as config.json was written: `to_value` would widen Adam's f32 betas to
+    // f64 (0.9 -> 0.8999999761581421) and no saved run could ever resume.
+    let now: serde_json::Value = serde_json::to_string(config)
+        .and_then(|text| serde_json::from_str(&text))
         .map_err(|e| Error::Config(format!("cannot serialise the config: {e}")))?;
     for key in [
         "/model",

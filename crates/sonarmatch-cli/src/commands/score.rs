@@ -1,6 +1,6 @@
 //! `sonarmatch score`: the match score of two images, or of every pair in a pair file.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 use sonarmatch_core::data::image_io::read_gray;
@@ -33,7 +33,7 @@ pub struct Args {
     pub images: Vec<PathBuf>,
 }
 
-fn read_patch(path: &PathBuf) -> anyhow::Result<Patch> {
+fn read_patch(path: &Path) -> anyhow::Result<Patch> {
     Ok(Patch::from_image(&read_gray(path)?))
 }
 

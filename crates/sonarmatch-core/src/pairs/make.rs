@@ -84,6 +84,9 @@ impl PairParams {
     }
 }
 
+/// The pair sets of a split, named by side (`train`, `val`, `test`).
+pub type SideSets = Vec<(String, PairSet)>;
+
 /// An object: a box of a frame.
 #[derive(Debug, Clone)]
 struct Object {
@@ -229,10 +232,7 @@ impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
 
 /// Makes the pair sets of a split from a frame data set: `[("train", ..), ("val", ..),
 /// ("test", ..)]` for D, `[("test", ..)]` for S. Also returns warnings (classes left out).
-pub fn make_from_frames(
-    dataset: &Dataset,
-    params: &PairParams,
-) -> Result<(Vec<(String, PairSet)>, Vec<String>)> {
+pub fn make_from_frames(dataset: &Dataset, params: &PairParams) -> Result<(SideSets, Vec<String>)> {
     let objects: Vec<Object> = dataset
         .frames
         .iter()
@@ -422,7 +422,7 @@ impl PatchSource<ChaCha8Rng> for CropSource<'_> {
 
 /// Makes the pair sets of a split from a crop set. Each crop counts as its own frame for
 /// split S; background crops are shared out between the sides by the same seeded draw.
-pub fn make_from_crops(crops: &CropSet, params: &PairParams) -> Result<Vec<(String, PairSet)>> {
+pub fn make_from_crops(crops: &CropSet, params: &PairParams) -> Result<SideSets> {
     if crops.objects.is_empty() {
         return Err(Error::Dataset("the crop set holds no object crop".into()));
     }
