@@ -1,7 +1,6 @@
 //! The few numbers training needs each epoch: AUC, accuracy, loss from probabilities.
 //!
-//! A stop-gap: `sonarmatch_core::eval` is being written in parallel and should replace
-//! [`auc`] once it lands.
+//! [`auc`] is `sonarmatch_core::eval::auc`, with a missing class as `None`.
 
 /// Probabilities are clamped this far from 0 and 1 before the logarithm of the loss.
 const PROB_EPS: f64 = 1e-7;
@@ -10,27 +9,7 @@ const PROB_EPS: f64 = 1e-7;
 /// that a random match scores above a random non-match, ties counting one half
 /// (Mann-Whitney U with mid-ranks). `None` when one class is missing.
 pub fn auc(scores: &[f32], labels: &[bool]) -> Option<f64> {
-    let positives = labels.iter().filter(|&&l| l).count();
-    let negatives = labels.len() - positives;
-    if positives == 0 || negatives == 0 || scores.len() != labels.len() {
-        return None;
-    }
-    let mut order: Vec<usize> = (0..scores.len()).collect();
-    order.sort_by(|&i, &j| scores[i].total_cmp(&scores[j]));
-    // Sum of the (1-based, mid-ranked over ties) ranks of the positives.
-    let mut rank_sum = 0.0f64;
-    let mut start = 0;
-    while start < order.len() {
-        let mut end = start + 1;
-        while end < order.len() && scores[order[end]] == scores[order[start]] {
-            end += 1;
-        }
-        let mid_rank = (start + 1 + end) as f64 / 2.0;
-        rank_sum += mid_rank * order[start..end].iter().filter(|&&i| labels[i]).count() as f64;
-        start = end;
-    }
-    let p = positives as f64;
-    Some((rank_sum - p * (p + 1.0) / 2.0) / (p * negatives as f64))
+    sonarmatch_core::eval::auc(scores, labels).ok()
 }
 
 /// Fraction of pairs whose decision `p > 0.5` equals the label.

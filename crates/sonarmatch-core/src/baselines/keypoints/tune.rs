@@ -127,36 +127,7 @@ pub fn tune_threshold_by_auc(
 /// # Errors
 /// [`Error::Dataset`] when the lengths differ or a class is missing.
 pub fn roc_auc(scores: &[f32], labels: &[bool]) -> Result<f64> {
-    if scores.len() != labels.len() {
-        return Err(Error::Dataset(format!(
-            "AUC: {} scores for {} labels",
-            scores.len(),
-            labels.len()
-        )));
-    }
-    let positives = labels.iter().filter(|&&l| l).count();
-    let negatives = labels.len() - positives;
-    if positives == 0 || negatives == 0 {
-        return Err(Error::Dataset(format!(
-            "AUC needs both classes; got {positives} positives and {negatives} negatives"
-        )));
-    }
-    let mut order: Vec<usize> = (0..scores.len()).collect();
-    order.sort_by(|&a, &b| scores[a].total_cmp(&scores[b]));
-    // Average ranks (1-based) over runs of equal scores.
-    let mut rank_sum_pos = 0.0;
-    let mut start = 0;
-    while start < order.len() {
-        let mut end = start + 1;
-        while end < order.len() && scores[order[end]] == scores[order[start]] {
-            end += 1;
-        }
-        let mean_rank = (start + 1 + end) as f64 / 2.0;
-        rank_sum_pos += mean_rank * order[start..end].iter().filter(|&&i| labels[i]).count() as f64;
-        start = end;
-    }
-    let p = positives as f64;
-    Ok((rank_sum_pos - p * (p + 1.0) / 2.0) / (p * negatives as f64))
+    crate::eval::auc(scores, labels)
 }
 
 #[cfg(test)]

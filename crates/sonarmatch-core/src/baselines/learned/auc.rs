@@ -6,30 +6,11 @@
 /// random non-match, ties counting one half (Mann-Whitney U with mid-ranks).
 /// `None` when either class is missing.
 pub fn auc(scores: &[f32], labels: &[u32]) -> Option<f64> {
-    let mut order: Vec<usize> = (0..scores.len().min(labels.len())).collect();
-    order.sort_by(|&i, &j| scores[i].total_cmp(&scores[j]));
-    let positives = order.iter().filter(|&&i| labels[i] == 1).count() as f64;
-    let negatives = order.len() as f64 - positives;
-    if positives == 0.0 || negatives == 0.0 {
+    if scores.len() != labels.len() {
         return None;
     }
-    // Sum of the (1-based, tie-averaged) ranks of the positives.
-    let mut rank_sum = 0.0;
-    let mut start = 0;
-    while start < order.len() {
-        let mut end = start + 1;
-        while end < order.len() && scores[order[end]] == scores[order[start]] {
-            end += 1;
-        }
-        let mid_rank = (start + 1 + end) as f64 / 2.0;
-        let tied_positives = order[start..end]
-            .iter()
-            .filter(|&&i| labels[i] == 1)
-            .count();
-        rank_sum += mid_rank * tied_positives as f64;
-        start = end;
-    }
-    Some((rank_sum - positives * (positives + 1.0) / 2.0) / (positives * negatives))
+    let labels: Vec<bool> = labels.iter().map(|&l| l == 1).collect();
+    crate::eval::auc(scores, &labels).ok()
 }
 
 #[cfg(test)]
