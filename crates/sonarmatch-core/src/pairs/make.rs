@@ -138,6 +138,35 @@ fn side_meta(params: &PairParams, side: &Side, dataset: &str) -> serde_json::Val
     })
 }
 
+/// Algorithm 1 on side number `index` of a split, with its own random stream, partners of
+/// object-object negatives from the side or from `all` objects, and the side's metadata.
+fn pairs_of_side<S: PatchSource<ChaCha8Rng>>(
+    params: &PairParams,
+    side: &Side,
+    index: usize,
+    all: &[usize],
+    source: &mut S,
+    dataset: &str,
+    on_object: impl FnMut(),
+) -> Result<PairSet> {
+    let pool = match params.negatives_from {
+        NegativePool::Side => &side.objects[..],
+        NegativePool::Any => all,
+    };
+    let mut rng = stream(params.seed, SIDE_STREAM_BASE + index as u64);
+    let mut set = algorithm1(
+        side.name,
+        &side.objects,
+        pool,
+        &params.counts,
+        source,
+        &mut rng,
+        on_object,
+    )?;
+    set.meta = side_meta(params, side, dataset);
+    Ok(set)
+}
+
 struct FrameSource<'a> {
     dataset: &'a Dataset,
     objects: &'a [Object],
@@ -326,21 +355,15 @@ pub fn make_from_frames(dataset: &Dataset, params: &PairParams) -> Result<(SideS
                 .collect(),
             max_iou: params.max_background_iou,
         };
-        let pool = match params.negatives_from {
-            NegativePool::Side => &side.objects,
-            NegativePool::Any => &all_objects,
-        };
-        let mut rng = stream(params.seed, SIDE_STREAM_BASE + i as u64);
-        let mut set = algorithm1(
-            side.name,
-            &side.objects,
-            pool,
-            &params.counts,
+        let set = pairs_of_side(
+            params,
+            side,
+            i,
+            &all_objects,
             &mut source,
-            &mut rng,
+            &dataset_name,
             || bar.inc(1),
         )?;
-        set.meta = side_meta(params, side, &dataset_name);
         out.push((side.name.to_string(), set));
     }
     bar.finish_and_clear();
@@ -466,21 +489,7 @@ pub fn make_from_crops(crops: &CropSet, params: &PairParams) -> Result<SideSets>
             &train_bg
         };
         let mut source = CropSource { crops, backgrounds };
-        let pool = match params.negatives_from {
-            NegativePool::Side => &side.objects,
-            NegativePool::Any => &all,
-        };
-        let mut rng = stream(params.seed, SIDE_STREAM_BASE + i as u64);
-        let mut set = algorithm1(
-            side.name,
-            &side.objects,
-            pool,
-            &params.counts,
-            &mut source,
-            &mut rng,
-            || {},
-        )?;
-        set.meta = side_meta(params, side, "crops");
+        let set = pairs_of_side(params, side, i, &all, &mut source, "crops", || {})?;
         out.push((side.name.to_string(), set));
     }
     Ok(out)

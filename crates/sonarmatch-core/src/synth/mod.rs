@@ -31,17 +31,9 @@ use render::{Label, Scene, SceneSettings};
 
 /// Classes on the training side of split D on synthetic data (the real data's own split D
 /// train classes: the synthetic classes carry the real names).
-pub const SYNTH_TRAIN_CLASSES: &[&str] = &[
-    "Bottle",
-    "Can",
-    "Chain",
-    "Drink-carton",
-    "Hook",
-    "Propeller",
-    "Tire",
-];
+pub const SYNTH_TRAIN_CLASSES: &[&str] = crate::pairs::split::WATERTANK_D_TRAIN;
 /// Classes held out as unseen on the test side of split D on synthetic data.
-pub const SYNTH_TEST_CLASSES: &[&str] = &["Valve", "Shampoo-bottle", "Standing-bottle"];
+pub const SYNTH_TEST_CLASSES: &[&str] = crate::pairs::split::WATERTANK_D_TEST;
 
 /// Prefix of every file the generator writes; `--overwrite` removes only files that have it.
 pub const FRAME_PREFIX: &str = "synth-";
