@@ -7,12 +7,14 @@
 //! - [`training`]: Adam, swapped pairs, early stopping on validation AUC, checkpoints, resume.
 //! - [`inference`]: [`Matcher`], a trained run directory loaded as a scorer.
 //! - [`run_dir`]: what a run directory holds and how it is checked.
+//! - [`kernels`]: the hand-written convolution (forward and backward) that flex runs.
 //! - [`device`]: the CPU (flex) and optional GPU (wgpu) backends.
 
 pub mod data;
 pub mod device;
 pub mod error;
 pub mod inference;
+pub mod kernels;
 pub mod metrics;
 pub mod model;
 pub mod plot;

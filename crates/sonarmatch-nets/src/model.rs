@@ -125,8 +125,10 @@ impl ConvStage {
 
     /// `[B, C_in, H, W]` -> `[B, C_out, (H - 4) / 2, (W - 4) / 2]`.
     fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        self.pool
-            .forward(self.activation.forward(self.conv.forward(x)))
+        crate::kernels::conv_relu_pool(&self.conv, x, |x| {
+            self.pool
+                .forward(self.activation.forward(self.conv.forward(x)))
+        })
     }
 }
 

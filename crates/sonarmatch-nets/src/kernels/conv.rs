@@ -1,0 +1,507 @@
+//! 'Valid', stride-1 2-D convolution on plain `f32` slices, forward and backward, as im2col
+//! plus one matrix product per image (the `gemm` crate: cache-blocked, AVX2/AVX-512 chosen at
+//! run time).
+//!
+//! Why not burn's own: flex's forward is im2col + gemm too, but tiles and converts to NHWC
+//! first, and its backward has no kernel of its own: burn's default derives the input and
+//! weight gradients from transposed and permuted convolutions, which for a 92x92 output map
+//! is a convolution with a 92x92 kernel. Here the weight gradient is one product of the output
+//! gradient with the same im2col matrix the forward built, and the input gradient one product
+//! with the transposed weights followed by col2im.
+//!
+//! Layouts are NCHW, row-major, contiguous: input `[n, c, h, w]`, weights `[o, c, k, k]`,
+//! bias `[o]`, output `[n, o, h - k + 1, w - k + 1]`. Images are spread over rayon's threads;
+//! each matrix product is single-threaded, except for a batch of one, where the product
+//! itself is split.
+
+use rayon::prelude::*;
+
+/// Shape of one valid convolution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConvShape {
+    /// Images in the batch.
+    pub batch: usize,
+    /// Input channels.
+    pub channels: usize,
+    /// Input height.
+    pub height: usize,
+    /// Input width.
+    pub width: usize,
+    /// Output channels (filters).
+    pub filters: usize,
+    /// Side of the square kernel.
+    pub kernel: usize,
+}
+
+impl ConvShape {
+    /// Output height.
+    pub fn out_height(&self) -> usize {
+        self.height + 1 - self.kernel
+    }
+    /// Output width.
+    pub fn out_width(&self) -> usize {
+        self.width + 1 - self.kernel
+    }
+    /// Output positions per image and channel.
+    pub(crate) fn positions(&self) -> usize {
+        self.out_height() * self.out_width()
+    }
+    /// Rows of the im2col matrix: one per (input channel, kernel row, kernel column).
+    pub(crate) fn taps(&self) -> usize {
+        self.channels * self.kernel * self.kernel
+    }
+    pub(crate) fn image_len(&self) -> usize {
+        self.channels * self.height * self.width
+    }
+    pub(crate) fn out_image_len(&self) -> usize {
+        self.filters * self.positions()
+    }
+    /// Elements of the input.
+    pub fn input_len(&self) -> usize {
+        self.batch * self.image_len()
+    }
+    /// Elements of the weights.
+    pub fn weight_len(&self) -> usize {
+        self.filters * self.taps()
+    }
+    /// Elements of the output.
+    pub fn output_len(&self) -> usize {
+        self.batch * self.out_image_len()
+    }
+    /// Whether the kernel fits the input (a valid convolution has at least one output).
+    pub fn is_valid(&self) -> bool {
+        self.kernel >= 1 && self.kernel <= self.height && self.kernel <= self.width
+    }
+}
+
+/// Gradients of one convolution.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ConvGrads {
+    /// Gradient of the input, when asked for.
+    pub input: Option<Vec<f32>>,
+    /// Gradient of the weights, `[o, c, k, k]`.
+    pub weight: Vec<f32>,
+    /// Gradient of the bias, `[o]`.
+    pub bias: Vec<f32>,
+}
+
+/// `cols[(c*k + ki)*k + kj][y*ow + x] = img[c][y + ki][x + kj]`.
+pub(crate) fn im2col(img: &[f32], s: &ConvShape, cols: &mut [f32]) {
+    let (k, oh, ow, p) = (s.kernel, s.out_height(), s.out_width(), s.positions());
+    for c in 0..s.channels {
+        let plane = &img[c * s.height * s.width..(c + 1) * s.height * s.width];
+        for ki in 0..k {
+            for kj in 0..k {
+                let row = (c * k + ki) * k + kj;
+                let dst = &mut cols[row * p..(row + 1) * p];
+                for y in 0..oh {
+                    let src = &plane[(y + ki) * s.width + kj..(y + ki) * s.width + kj + ow];
+                    dst[y * ow..(y + 1) * ow].copy_from_slice(src);
+                }
+            }
+        }
+    }
+}
+
+/// The adjoint of [`im2col`]: adds every column entry back onto the pixel it was read from.
+pub(crate) fn col2im(cols: &[f32], s: &ConvShape, img: &mut [f32]) {
+    let (k, oh, ow, p) = (s.kernel, s.out_height(), s.out_width(), s.positions());
+    img.fill(0.0);
+    for c in 0..s.channels {
+        let plane = &mut img[c * s.height * s.width..(c + 1) * s.height * s.width];
+        for ki in 0..k {
+            for kj in 0..k {
+                let row = (c * k + ki) * k + kj;
+                let src = &cols[row * p..(row + 1) * p];
+                for y in 0..oh {
+                    let dst = &mut plane[(y + ki) * s.width + kj..(y + ki) * s.width + kj + ow];
+                    for (d, v) in dst.iter_mut().zip(&src[y * ow..(y + 1) * ow]) {
+                        *d += v;
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A row-major or transposed view of a matrix stored in a slice.
+#[derive(Clone, Copy)]
+pub(crate) struct View<'a> {
+    data: &'a [f32],
+    row_stride: usize,
+    col_stride: usize,
+}
+
+impl<'a> View<'a> {
+    /// A row-major `rows x cols` matrix.
+    pub(crate) fn rows(data: &'a [f32], cols: usize) -> View<'a> {
+        View {
+            data,
+            row_stride: cols,
+            col_stride: 1,
+        }
+    }
+    /// The transpose of a row-major matrix with `cols` columns.
+    pub(crate) fn transposed(data: &'a [f32], cols: usize) -> View<'a> {
+        View {
+            data,
+            row_stride: 1,
+            col_stride: cols,
+        }
+    }
+    /// Largest offset touched by an `r x c` block.
+    fn fits(&self, r: usize, c: usize) -> bool {
+        r == 0 || c == 0 || (r - 1) * self.row_stride + (c - 1) * self.col_stride < self.data.len()
+    }
+}
+
+/// `dst (m x n, row-major) = [dst +] lhs (m x k) * rhs (k x n)`.
+pub(crate) fn matmul(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [f32],
+    accumulate: bool,
+    lhs: View<'_>,
+    rhs: View<'_>,
+    threads: gemm::Parallelism,
+) {
+    // The one unsafe call of the crate: gemm reads and writes through raw strides, so every
+    // extent is checked against its slice first. A failure is a bug in this module.
+    assert!(
+        dst.len() >= m * n && lhs.fits(m, k) && rhs.fits(k, n),
+        "matmul: a {m}x{k} by {k}x{n} product does not fit its buffers"
+    );
+    if m == 0 || n == 0 {
+        return;
+    }
+    // SAFETY: the assertion above bounds every offset gemm computes from these strides; the
+    // three slices are distinct borrows, so dst does not alias lhs or rhs.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            accumulate,
+            lhs.data.as_ptr(),
+            lhs.col_stride as isize,
+            lhs.row_stride as isize,
+            rhs.data.as_ptr(),
+            rhs.col_stride as isize,
+            rhs.row_stride as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            threads,
+        );
+    }
+}
+
+/// Split the product itself only when there is one image to spread over the threads.
+pub(crate) fn product_threads(batch: usize) -> gemm::Parallelism {
+    if batch == 1 {
+        gemm::Parallelism::Rayon(0)
+    } else {
+        gemm::Parallelism::None
+    }
+}
+
+/// Forward pass: `out[i][f] = bias[f] + sum over (c, ki, kj) of w[f][c][ki][kj] * x[i][c][. + ki][. + kj]`.
+///
+/// # Panics
+/// When a slice's length disagrees with `shape` (callers check shapes first).
+pub fn forward(x: &[f32], weight: &[f32], bias: &[f32], s: &ConvShape) -> Vec<f32> {
+    assert!(
+        s.is_valid(),
+        "conv forward: kernel larger than input: {s:?}"
+    );
+    assert_eq!(x.len(), s.input_len(), "conv forward: input length");
+    assert_eq!(weight.len(), s.weight_len(), "conv forward: weight length");
+    assert_eq!(bias.len(), s.filters, "conv forward: bias length");
+    let (p, taps) = (s.positions(), s.taps());
+    let mut out = vec![0.0f32; s.output_len()];
+    let threads = product_threads(s.batch);
+    out.par_chunks_mut(s.out_image_len())
+        .zip(x.par_chunks(s.image_len()))
+        .for_each_init(
+            || vec![0.0f32; taps * p],
+            |cols, (y, img)| {
+                im2col(img, s, cols);
+                for (row, &b) in y.chunks_mut(p).zip(bias) {
+                    row.fill(b);
+                }
+                matmul(
+                    s.filters,
+                    p,
+                    taps,
+                    y,
+                    true,
+                    View::rows(weight, taps),
+                    View::rows(cols, p),
+                    threads,
+                );
+            },
+        );
+    out
+}
+
+/// Backward pass: the gradients of a loss with respect to input (if `input_grad`), weights and
+/// bias, given the output gradient `dy` (same layout as the forward output).
+///
+/// # Panics
+/// When a slice's length disagrees with `shape`.
+pub fn backward(
+    x: &[f32],
+    weight: &[f32],
+    dy: &[f32],
+    s: &ConvShape,
+    input_grad: bool,
+) -> ConvGrads {
+    assert!(
+        s.is_valid(),
+        "conv backward: kernel larger than input: {s:?}"
+    );
+    assert_eq!(x.len(), s.input_len(), "conv backward: input length");
+    assert_eq!(weight.len(), s.weight_len(), "conv backward: weight length");
+    assert_eq!(
+        dy.len(),
+        s.output_len(),
+        "conv backward: output-gradient length"
+    );
+    let (p, taps) = (s.positions(), s.taps());
+    let threads = product_threads(s.batch);
+    // One contiguous run of images per thread, so each thread keeps one weight-gradient
+    // accumulator and the sum over threads is a handful of small additions.
+    let per_thread = s.batch.div_ceil(rayon::current_num_threads().max(1)).max(1);
+    let mut dx = if input_grad {
+        vec![0.0f32; s.input_len()]
+    } else {
+        Vec::new()
+    };
+    let x_chunks = x.par_chunks(per_thread * s.image_len());
+    let dy_chunks = dy.par_chunks(per_thread * s.out_image_len());
+    let work = |(xs, dys): (&[f32], &[f32]), mut dxs: Option<&mut [f32]>| {
+        let mut dw = vec![0.0f32; s.weight_len()];
+        let mut db = vec![0.0f32; s.filters];
+        let mut cols = vec![0.0f32; taps * p];
+        for (i, (img, g)) in xs
+            .chunks(s.image_len())
+            .zip(dys.chunks(s.out_image_len()))
+            .enumerate()
+        {
+            im2col(img, s, &mut cols);
+            // dW (o x taps) += dY (o x p) * cols^T (p x taps)
+            matmul(
+                s.filters,
+                taps,
+                p,
+                &mut dw,
+                true,
+                View::rows(g, p),
+                View::transposed(&cols, p),
+                threads,
+            );
+            for (acc, row) in db.iter_mut().zip(g.chunks(p)) {
+                *acc += row.iter().sum::<f32>();
+            }
+            if let Some(dxs) = dxs.as_deref_mut() {
+                // dcols (taps x p) = W^T (taps x o) * dY (o x p); reuse the im2col buffer.
+                matmul(
+                    taps,
+                    p,
+                    s.filters,
+                    &mut cols,
+                    false,
+                    View::transposed(weight, taps),
+                    View::rows(g, p),
+                    threads,
+                );
+                col2im(
+                    &cols,
+                    s,
+                    &mut dxs[i * s.image_len()..(i + 1) * s.image_len()],
+                );
+            }
+        }
+        (dw, db)
+    };
+    let partials: Vec<(Vec<f32>, Vec<f32>)> = if input_grad {
+        x_chunks
+            .zip(dy_chunks)
+            .zip(dx.par_chunks_mut(per_thread * s.image_len()))
+            .map(|(pair, dxs)| work(pair, Some(dxs)))
+            .collect()
+    } else {
+        x_chunks
+            .zip(dy_chunks)
+            .map(|pair| work(pair, None))
+            .collect()
+    };
+    let mut weight_grad = vec![0.0f32; s.weight_len()];
+    let mut bias_grad = vec![0.0f32; s.filters];
+    for (dw, db) in partials {
+        weight_grad.iter_mut().zip(&dw).for_each(|(a, b)| *a += b);
+        bias_grad.iter_mut().zip(&db).for_each(|(a, b)| *a += b);
+    }
+    ConvGrads {
+        input: input_grad.then_some(dx),
+        weight: weight_grad,
+        bias: bias_grad,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The definition, written out: the reference the fast path must agree with.
+    fn naive_forward(x: &[f32], w: &[f32], b: &[f32], s: &ConvShape) -> Vec<f32> {
+        let (oh, ow, k) = (s.out_height(), s.out_width(), s.kernel);
+        let mut out = vec![0.0; s.output_len()];
+        for i in 0..s.batch {
+            for f in 0..s.filters {
+                for y in 0..oh {
+                    for xx in 0..ow {
+                        let mut acc = b[f];
+                        for c in 0..s.channels {
+                            for ki in 0..k {
+                                for kj in 0..k {
+                                    acc += w[((f * s.channels + c) * k + ki) * k + kj]
+                                        * x[((i * s.channels + c) * s.height + y + ki) * s.width
+                                            + xx
+                                            + kj];
+                                }
+                            }
+                        }
+                        out[((i * s.filters + f) * oh + y) * ow + xx] = acc;
+                    }
+                }
+            }
+        }
+        out
+    }
+
+    fn pseudo_random(n: usize, seed: u32) -> Vec<f32> {
+        // A small LCG: deterministic test data without a dependency.
+        let mut state = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
+        (0..n)
+            .map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+            })
+            .collect()
+    }
+
+    #[test]
+    fn a_2x2_kernel_on_a_3x3_image_by_hand() {
+        // x = 1..9 row-major, w = [[1, 0], [0, -1]], bias 0.5:
+        // out[y][x] = x[y][x] - x[y+1][x+1] + 0.5 = -4 + 0.5 everywhere.
+        let s = ConvShape {
+            batch: 1,
+            channels: 1,
+            height: 3,
+            width: 3,
+            filters: 1,
+            kernel: 2,
+        };
+        let x: Vec<f32> = (1..=9).map(|v| v as f32).collect();
+        let out = forward(&x, &[1.0, 0.0, 0.0, -1.0], &[0.5], &s);
+        assert_eq!(out, vec![-3.5; 4]);
+        // With dy = 1 everywhere: dW[ki][kj] = sum of the 2x2 window at (ki, kj):
+        // (1+2+4+5, 2+3+5+6, 4+5+7+8, 5+6+8+9) = (12, 16, 24, 28); db = 4;
+        // dx = how often each pixel meets each tap, weighted: corner (0,0) sees w[0][0] = 1 once,
+        // centre (1,1) sees all four taps: 1 + 0 + 0 - 1 = 0, corner (2,2) sees w[1][1] = -1.
+        let g = backward(&x, &[1.0, 0.0, 0.0, -1.0], &[1.0; 4], &s, true);
+        assert_eq!(g.weight, vec![12.0, 16.0, 24.0, 28.0]);
+        assert_eq!(g.bias, vec![4.0]);
+        assert_eq!(
+            g.input.unwrap(),
+            vec![1.0, 1.0, 0.0, 1.0, 0.0, -1.0, 0.0, -1.0, -1.0]
+        );
+    }
+
+    #[test]
+    fn forward_agrees_with_the_definition() {
+        for s in [
+            ConvShape {
+                batch: 3,
+                channels: 2,
+                height: 12,
+                width: 10,
+                filters: 4,
+                kernel: 5,
+            },
+            ConvShape {
+                batch: 1,
+                channels: 3,
+                height: 5,
+                width: 5,
+                filters: 2,
+                kernel: 5,
+            },
+        ] {
+            let x = pseudo_random(s.input_len(), 1);
+            let w = pseudo_random(s.weight_len(), 2);
+            let b = pseudo_random(s.filters, 3);
+            let fast = forward(&x, &w, &b, &s);
+            let slow = naive_forward(&x, &w, &b, &s);
+            for (a, e) in fast.iter().zip(&slow) {
+                assert!((a - e).abs() < 1e-4, "{a} vs {e}");
+            }
+        }
+    }
+
+    #[test]
+    fn backward_agrees_with_finite_differences_of_a_linear_loss() {
+        // loss = sum(out * r) for a fixed r, so dloss/dout = r and every gradient entry equals
+        // the change of the loss when that one input moves, exactly (the loss is linear in each).
+        let s = ConvShape {
+            batch: 2,
+            channels: 2,
+            height: 8,
+            width: 7,
+            filters: 3,
+            kernel: 3,
+        };
+        let x = pseudo_random(s.input_len(), 4);
+        let w = pseudo_random(s.weight_len(), 5);
+        let b = pseudo_random(s.filters, 6);
+        let r = pseudo_random(s.output_len(), 7);
+        let loss = |x: &[f32], w: &[f32], b: &[f32]| -> f64 {
+            naive_forward(x, w, b, &s)
+                .iter()
+                .zip(&r)
+                .map(|(o, r)| f64::from(o * r))
+                .sum()
+        };
+        let g = backward(&x, &w, &r, &s, true);
+        let base = loss(&x, &w, &b);
+        let dx = g.input.expect("asked for the input gradient");
+        for i in (0..x.len()).step_by(7) {
+            let mut x2 = x.clone();
+            x2[i] += 1.0;
+            let expected = loss(&x2, &w, &b) - base;
+            assert!((f64::from(dx[i]) - expected).abs() < 1e-3, "dx[{i}]");
+        }
+        for i in 0..w.len() {
+            let mut w2 = w.clone();
+            w2[i] += 1.0;
+            let expected = loss(&x, &w2, &b) - base;
+            assert!((f64::from(g.weight[i]) - expected).abs() < 1e-3, "dw[{i}]");
+        }
+        for i in 0..b.len() {
+            let mut b2 = b.clone();
+            b2[i] += 1.0;
+            let expected = loss(&x, &w, &b2) - base;
+            assert!((f64::from(g.bias[i]) - expected).abs() < 1e-3, "db[{i}]");
+        }
+        let without = backward(&x, &w, &r, &s, false);
+        assert!(without.input.is_none());
+        assert_eq!(without.weight, g.weight);
+    }
+}

@@ -1,0 +1,333 @@
+//! Hand-written CPU kernels behind burn's backend-extension mechanism.
+//!
+//! The networks' time goes almost all into their conv stages (5x5 valid convolution, ReLU,
+//! 2x2 max-pooling): 73.9 MFLOP of two-chan-class's forward pass, the FC layers well under 1%.
+//! [`stage`] computes a whole stage in one pass, forward and backward, as im2col plus one
+//! matrix product per image ([`conv`]); [`StageKernels`] plugs that into burn for the flex
+//! backend, with a backward pass of its own under autodiff, so a model's `forward` and burn's
+//! optimisers see one ordinary differentiable operation.
+//!
+//! Any other backend (wgpu, ndarray), or `SONARMATCH_REFERENCE_CONV=1`, keeps burn's own
+//! `Conv2d`, `Relu` and `MaxPool2d`: [`conv_relu_pool`] chooses.
+
+pub mod conv;
+pub mod stage;
+
+use std::sync::Arc;
+
+use burn::backend::{backend_extension, tensor::FloatTensor, Backend, Flex, TensorMetadata};
+use burn::nn::conv::Conv2d;
+use burn::nn::PaddingConfig2d;
+use burn::tensor::{DType, Device, Shape, Tensor, TensorData};
+use burn_autodiff::{
+    checkpoint::{base::Checkpointer, strategy::CheckpointStrategy},
+    grads::Gradients,
+    ops::{Backward, Ops, OpsKind},
+    Autodiff,
+};
+
+use conv::ConvShape;
+use stage::Argmax;
+
+/// A conv stage, `pool2x2(relu(conv_valid(x, weight) + bias))`, as one backend operation.
+#[backend_extension(Flex, Autodiff)]
+pub trait StageKernels: Backend {
+    /// `x: [n, c, h, w]`, `weight: [o, c, k, k]`, `bias: [o]` ->
+    /// `[n, o, (h - k + 1) / 2, (w - k + 1) / 2]`.
+    fn conv_relu_pool(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+    ) -> FloatTensor<Self>;
+}
+
+/// The halves the autodiff wrapper calls on the inner backend: a forward pass that keeps the
+/// pooling's argmax, and the backward pass that uses it.
+pub trait StageGrad: Backend {
+    /// The stage's output and which window position won each pooled value.
+    fn stage_forward(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+    ) -> (FloatTensor<Self>, Arc<Argmax>);
+
+    /// Gradients of input (when `input_grad`), weight and bias from the output gradient.
+    fn stage_backward(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        argmax: &Argmax,
+        output_grad: FloatTensor<Self>,
+        input_grad: bool,
+    ) -> (
+        Option<FloatTensor<Self>>,
+        FloatTensor<Self>,
+        FloatTensor<Self>,
+    );
+}
+
+/// The shape of the stage, read from the tensors. [`conv_relu_pool`] only sends shapes and
+/// dtypes here that [`fast_path`] accepted, so the fallback is never taken in practice; it
+/// exists so a misuse gives a shape error from the kernels' checks, not undefined values.
+fn shape_of(x: &FloatTensor<Flex>, weight: &FloatTensor<Flex>) -> ConvShape {
+    let (xs, ws) = (x.shape(), weight.shape());
+    let dim = |s: &Shape, i: usize| if s.num_dims() > i { s[i] } else { 0 };
+    ConvShape {
+        batch: dim(&xs, 0),
+        channels: dim(&xs, 1),
+        height: dim(&xs, 2),
+        width: dim(&xs, 3),
+        filters: dim(&ws, 0),
+        kernel: dim(&ws, 2),
+    }
+}
+
+/// The tensor's elements in row-major order, copied only when its layout is not already that.
+fn contiguous(t: FloatTensor<Flex>) -> FloatTensor<Flex> {
+    if t.as_slice::<f32>().is_some() {
+        t
+    } else {
+        t.to_contiguous()
+    }
+}
+
+fn values(t: &FloatTensor<Flex>) -> &[f32] {
+    // An f32 tensor made contiguous always has a slice; anything else fails the kernels'
+    // length checks with a message instead of being read wrongly.
+    t.as_slice::<f32>().unwrap_or(&[])
+}
+
+fn flex_tensor(values: Vec<f32>, shape: Vec<usize>) -> FloatTensor<Flex> {
+    FloatTensor::<Flex>::from_data(TensorData::new(values, Shape::from(shape)))
+}
+
+impl StageKernels for Flex {
+    fn conv_relu_pool(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        Flex::stage_forward(x, weight, bias).0
+    }
+}
+
+impl StageGrad for Flex {
+    fn stage_forward(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+    ) -> (FloatTensor<Self>, Arc<Argmax>) {
+        let s = shape_of(&x, &weight);
+        let (x, weight, bias) = (contiguous(x), contiguous(weight), contiguous(bias));
+        let (y, argmax) = stage::forward(values(&x), values(&weight), values(&bias), &s);
+        let shape = vec![
+            s.batch,
+            s.filters,
+            stage::pooled_height(&s),
+            stage::pooled_width(&s),
+        ];
+        (flex_tensor(y, shape), Arc::new(argmax))
+    }
+
+    fn stage_backward(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        argmax: &Argmax,
+        output_grad: FloatTensor<Self>,
+        input_grad: bool,
+    ) -> (
+        Option<FloatTensor<Self>>,
+        FloatTensor<Self>,
+        FloatTensor<Self>,
+    ) {
+        let s = shape_of(&x, &weight);
+        let (x, weight, dy) = (contiguous(x), contiguous(weight), contiguous(output_grad));
+        let g = stage::backward(
+            values(&x),
+            values(&weight),
+            argmax,
+            values(&dy),
+            &s,
+            input_grad,
+        );
+        (
+            g.input
+                .map(|dx| flex_tensor(dx, vec![s.batch, s.channels, s.height, s.width])),
+            flex_tensor(g.weight, vec![s.filters, s.channels, s.kernel, s.kernel]),
+            flex_tensor(g.bias, vec![s.filters]),
+        )
+    }
+}
+
+impl<B: Backend + StageKernels + StageGrad, C: CheckpointStrategy> StageKernels for Autodiff<B, C> {
+    fn conv_relu_pool(
+        x: FloatTensor<Self>,
+        weight: FloatTensor<Self>,
+        bias: FloatTensor<Self>,
+    ) -> FloatTensor<Self> {
+        #[derive(Debug)]
+        struct ConvReluPool;
+
+        impl<B: Backend + StageGrad> Backward<B, 3> for ConvReluPool {
+            // The input and weights as the forward pass saw them, and the pooling's argmax.
+            type State = (FloatTensor<B>, FloatTensor<B>, Arc<Argmax>);
+
+            fn backward(
+                self,
+                ops: Ops<Self::State, 3>,
+                grads: &mut Gradients,
+                _checkpointer: &mut Checkpointer,
+            ) {
+                let [node_x, node_weight, node_bias] = ops.parents;
+                let grad = grads.consume::<B>(&ops.node);
+                let (x, weight, argmax) = ops.state;
+                let (dx, dw, db) = B::stage_backward(x, weight, &argmax, grad, node_x.is_some());
+                if let (Some(node), Some(dx)) = (node_x, dx) {
+                    grads.register::<B>(node.id, dx);
+                }
+                if let Some(node) = node_weight {
+                    grads.register::<B>(node.id, dw);
+                }
+                if let Some(node) = node_bias {
+                    grads.register::<B>(node.id, db);
+                }
+            }
+        }
+
+        let prep = ConvReluPool
+            .prepare::<C>([x.node(), weight.node(), bias.node()])
+            .compute_bound()
+            .stateful();
+        match prep {
+            OpsKind::Tracked(prep) => {
+                let (x, weight) = (x.into_primitive(), weight.into_primitive());
+                let (out, argmax) =
+                    B::stage_forward(x.clone(), weight.clone(), bias.into_primitive());
+                prep.finish((x, weight, argmax), out)
+            }
+            OpsKind::UnTracked(prep) => prep.finish(B::conv_relu_pool(
+                x.into_primitive(),
+                weight.into_primitive(),
+                bias.into_primitive(),
+            )),
+        }
+    }
+}
+
+/// Environment variable that sends every convolution through burn's own `Conv2d` instead
+/// (set to `1`): the "before" of the benchmarks, and a cross-check when results look wrong.
+pub const REFERENCE_CONV_ENV: &str = "SONARMATCH_REFERENCE_CONV";
+
+fn reference_requested() -> bool {
+    static REQUESTED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *REQUESTED.get_or_init(|| std::env::var(REFERENCE_CONV_ENV).is_ok_and(|v| v == "1"))
+}
+
+/// Whether tensors on `device` take the hand-written kernels.
+pub fn is_fast(device: &Device) -> bool {
+    !reference_requested() && device.clone().without_autodiff() == Device::flex()
+}
+
+/// Whether the fused kernel computes `pool2x2(relu(conv(x)))` exactly as burn would: flex,
+/// f32, a square valid convolution of stride 1 with bias, and a conv output of at least 2x2.
+fn fast_path(conv: &Conv2d, x: &Tensor<4>) -> bool {
+    let [_, channels, height, width] = x.dims();
+    let [_, weight_channels, kh, kw] = conv.weight.val().dims();
+    conv.bias.is_some()
+        && conv.stride == [1, 1]
+        && conv.dilation == [1, 1]
+        && conv.groups == 1
+        && matches!(conv.padding, PaddingConfig2d::Valid)
+        && kh == kw
+        && weight_channels == channels
+        && height >= kh + 1
+        && width >= kw + 1
+        && x.dtype() == DType::F32
+        && is_fast(&x.device())
+}
+
+/// A conv stage of the paper's networks: `[B, C, H, W]` -> `[B, O, (H - k + 1) / 2, (W - k + 1) / 2]`,
+/// 2x2 max-pooling of the rectified valid convolution. One fused kernel on flex, burn's own
+/// modules (`reference`) elsewhere.
+pub fn conv_relu_pool(
+    conv: &Conv2d,
+    x: Tensor<4>,
+    reference: impl FnOnce(Tensor<4>) -> Tensor<4>,
+) -> Tensor<4> {
+    if !fast_path(conv, &x) {
+        return reference(x);
+    }
+    let Some(bias) = conv.bias.as_ref() else {
+        return reference(x);
+    };
+    let out = <burn::backend::Dispatch as StageKernels>::conv_relu_pool(
+        x.into_dispatch(),
+        conv.weight.val().into_dispatch(),
+        bias.val().into_dispatch(),
+    );
+    Tensor::from_dispatch(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use burn::nn::conv::Conv2dConfig;
+    use burn::nn::pool::MaxPool2dConfig;
+    use burn::tensor::activation::relu;
+    use burn::tensor::Distribution;
+
+    fn close(a: Tensor<4>, b: Tensor<4>, what: &str) {
+        let a = a.into_data().try_to_vec::<f32>().expect("f32");
+        let b = b.into_data().try_to_vec::<f32>().expect("f32");
+        assert_eq!(a.len(), b.len(), "{what}: lengths");
+        let scale = b.iter().fold(1e-3f32, |m, v| m.max(v.abs()));
+        for (i, (x, y)) in a.iter().zip(&b).enumerate() {
+            assert!(
+                (x - y).abs() <= 1e-4 * scale,
+                "{what}[{i}]: {x} vs burn's {y}"
+            );
+        }
+    }
+
+    /// Forward and all three gradients against burn's Conv2d -> ReLU -> MaxPool2d, on an odd
+    /// conv output (9x7, so pooling drops a row and a column) and at batch 1 (where the matrix
+    /// product itself is threaded).
+    #[test]
+    fn agrees_with_burns_conv_relu_pool_forward_and_backward() {
+        for batch in [3, 1] {
+            let device = Device::flex().autodiff();
+            device.seed(7);
+            let conv = Conv2dConfig::new([3, 4], [5, 5]).init(&device);
+            let pool = MaxPool2dConfig::new([2, 2]).init();
+            let x = Tensor::<4>::random([batch, 3, 13, 11], Distribution::Default, &device)
+                .require_grad();
+            let r = Tensor::<4>::random([batch, 4, 4, 3], Distribution::Default, &device);
+
+            let reference = |x: Tensor<4>| pool.forward(relu(conv.forward(x)));
+            let ours = conv_relu_pool(&conv, x.clone(), reference);
+            let theirs = reference(x.clone());
+            close(ours.clone(), theirs.clone(), "forward");
+
+            let grads_ours = (ours * r.clone()).sum().backward();
+            let grads_theirs = (theirs * r).sum().backward();
+            let grad = |t: &Tensor<4>, g| t.grad(g).expect("a gradient");
+            close(
+                grad(&x, &grads_ours),
+                grad(&x, &grads_theirs),
+                "input gradient",
+            );
+            let w = conv.weight.val();
+            close(
+                grad(&w, &grads_ours),
+                grad(&w, &grads_theirs),
+                "weight gradient",
+            );
+            let b = conv.bias.as_ref().expect("bias").val();
+            let bias_grad = |g| b.grad(g).expect("a bias gradient").reshape([1, 1, 1, 4]);
+            close(
+                bias_grad(&grads_ours),
+                bias_grad(&grads_theirs),
+                "bias gradient",
+            );
+        }
+    }
+}
