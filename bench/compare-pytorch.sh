@@ -4,7 +4,8 @@
 #   { "two-chan-class": { "sonarmatch": {train_pairs_s, infer_pairs_s, latency_b1_ms, ...},
 #                         "pytorch":    {...} }, ... }
 # then prints the sonarmatch/PyTorch ratios (above 1 is sonarmatch faster; for latency,
-# the ratio is PyTorch's latency over sonarmatch's, so above 1 is better too).
+# the ratio is PyTorch's latency over sonarmatch's, so above 1 is better too), and the same
+# for sonarmatch without its kernels (burn's own conv, ReLU and pooling: the "before").
 #
 # Usage: bench/compare-pytorch.sh [THREADS (default 2)] [sonarmatch device: cpu|ndarray]
 # Creates bench/.venv with PyTorch from PyPI on first use (a large download).
@@ -30,6 +31,8 @@ TARGET_DIR="${CARGO_TARGET_DIR:-target}"
 
 echo "sonarmatch ($DEVICE, $THREADS threads):" >&2
 RAYON_NUM_THREADS="$THREADS" "$TARGET_DIR/release/examples/bench_nets" "$OUT/sonarmatch.json" "$DEVICE"
+echo "sonarmatch before its kernels: burn's own conv, ReLU, pooling ($DEVICE, $THREADS threads):" >&2
+SONARMATCH_REFERENCE_CONV=1 RAYON_NUM_THREADS="$THREADS" "$TARGET_DIR/release/examples/bench_nets" "$OUT/sonarmatch-burn-conv.json" "$DEVICE"
 echo "pytorch ($THREADS threads):" >&2
 OMP_NUM_THREADS="$THREADS" MKL_NUM_THREADS="$THREADS" \
     "$VENV/bin/python" bench/bench_pytorch.py "$OUT/pytorch.json" "$THREADS"
@@ -39,7 +42,9 @@ import json, os, sys
 out, threads = sys.argv[1], int(sys.argv[2])
 sm = json.load(open(os.path.join(out, "sonarmatch.json")))
 pt = json.load(open(os.path.join(out, "pytorch.json")))
-compare = {name: {"sonarmatch": sm[name], "pytorch": pt[name], "threads": threads} for name in sm}
+before = json.load(open(os.path.join(out, "sonarmatch-burn-conv.json")))
+compare = {name: {"sonarmatch": sm[name], "pytorch": pt[name], "sonarmatch_burn_conv": before[name],
+                  "threads": threads} for name in sm}
 tmp = os.path.join(out, "compare.json.tmp")
 json.dump(compare, open(tmp, "w"), indent=2)
 os.replace(tmp, os.path.join(out, "compare.json"))
@@ -50,5 +55,14 @@ for name, c in compare.items():
     print(f"{name:>15} | {s['train_pairs_s']:6.0f} {p['train_pairs_s']:6.0f} {s['train_pairs_s']/p['train_pairs_s']:6.2f}x"
           f" | {s['infer_pairs_s']:6.0f} {p['infer_pairs_s']:6.0f} {s['infer_pairs_s']/p['infer_pairs_s']:6.2f}x"
           f" | {s['latency_b1_ms']:5.1f} {p['latency_b1_ms']:5.1f} {p['latency_b1_ms']/s['latency_b1_ms']:6.2f}x")
+print("before the kernels (burn's conv/ReLU/pool on the same backend), ratio to PyTorch:")
+for name, c in compare.items():
+    b, p = c["sonarmatch_burn_conv"], c["pytorch"]
+    print(f"{name:>15} | train {b['train_pairs_s']:6.0f} ({b['train_pairs_s']/p['train_pairs_s']:.2f}x)"
+          f" | infer {b['infer_pairs_s']:6.0f} ({b['infer_pairs_s']/p['infer_pairs_s']:.2f}x)"
+          f" | latency {b['latency_b1_ms']:5.1f} ms")
+s0 = next(iter(compare.values()))["sonarmatch"]
+print(f"matrix-product peak: {s0['matmul_peak_gflop_s']:.0f} GFLOP/s; inference as a fraction of it:",
+      ", ".join(f"{n} {c['sonarmatch']['infer_peak_fraction']:.0%}" for n, c in compare.items()))
 print(f"written {os.path.join(out, 'compare.json')}")
 PY

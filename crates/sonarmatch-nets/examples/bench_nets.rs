@@ -3,6 +3,10 @@
 //!
 //! `cargo run --release -p sonarmatch-nets --example bench_nets -- OUT.json [cpu|ndarray|wgpu]`
 //! Inputs are uniform random patches; thread count is rayon's (`RAYON_NUM_THREADS`).
+//! Also measures the machine's single-precision matrix-product rate on the same threads
+//! (a 1024^3 product with `gemm`, the crate under the convolution kernels) and reports each
+//! network's inference as a fraction of it. `SONARMATCH_REFERENCE_CONV=1` times burn's own
+//! convolution, ReLU and pooling instead of the fused kernels (the "before").
 
 use std::time::Instant;
 
@@ -32,12 +36,91 @@ fn inputs(batch: usize, device: &Device) -> (Tensor<4>, Tensor<4>, Tensor<1, Int
     (a, b, labels)
 }
 
+/// Side of the square matrices of the peak measurement.
+const PEAK_N: usize = 1024;
+/// Timed products of the peak measurement.
+const PEAK_RUNS: usize = 10;
+
+/// GFLOP/s of an `n x n` single-precision product on rayon's threads: the machine's
+/// practical ceiling for these kernels.
+fn matmul_peak_gflops() -> f64 {
+    let n = PEAK_N;
+    let a = vec![1.0f32; n * n];
+    let b = vec![0.5f32; n * n];
+    let mut c = vec![0.0f32; n * n];
+    let product = |c: &mut [f32]| unsafe {
+        // SAFETY: three distinct n x n row-major buffers of exactly n * n elements.
+        gemm::gemm(
+            n,
+            n,
+            n,
+            c.as_mut_ptr(),
+            1,
+            n as isize,
+            false,
+            a.as_ptr(),
+            1,
+            n as isize,
+            b.as_ptr(),
+            1,
+            n as isize,
+            0.0,
+            1.0,
+            false,
+            false,
+            false,
+            gemm::Parallelism::Rayon(0),
+        );
+    };
+    product(&mut c);
+    let start = Instant::now();
+    for _ in 0..PEAK_RUNS {
+        product(&mut c);
+    }
+    (2 * n * n * n * PEAK_RUNS) as f64 / start.elapsed().as_secs_f64() / 1e9
+}
+
+/// Multiply-adds x 2 of one forward pass on one pair: the four conv stages and the FC layers.
+fn forward_flops(architecture: Architecture) -> f64 {
+    use sonarmatch_nets::model::{
+        BRANCH_FEATURES, BRANCH_FILTERS, DECISION_HIDDEN, FINAL_MAP, KERNEL, TWO_CHAN_FC,
+        TWO_CHAN_FILTERS,
+    };
+    let tower = |channels_in: usize, filters: &[usize]| {
+        let (mut c, mut side, mut flops) = (channels_in, SIZE, 0usize);
+        for &f in filters {
+            let out = side + 1 - KERNEL;
+            flops += 2 * f * c * KERNEL * KERNEL * out * out;
+            c = f;
+            side = out / 2;
+        }
+        flops
+    };
+    let fc = |i: usize, o: usize| 2 * i * o;
+    let outputs = architecture.head().outputs();
+    let total = match architecture {
+        Architecture::TwoChanClass | Architecture::TwoChanScore => {
+            tower(2, &TWO_CHAN_FILTERS)
+                + fc(TWO_CHAN_FILTERS[3] * FINAL_MAP * FINAL_MAP, TWO_CHAN_FC[0])
+                + fc(TWO_CHAN_FC[0], TWO_CHAN_FC[1])
+                + fc(TWO_CHAN_FC[1], outputs)
+        }
+        Architecture::SiameseClass | Architecture::SiameseScore => {
+            let branch = tower(1, &BRANCH_FILTERS)
+                + fc(BRANCH_FILTERS[3] * FINAL_MAP * FINAL_MAP, BRANCH_FEATURES)
+                + fc(BRANCH_FEATURES, BRANCH_FEATURES);
+            2 * branch + fc(2 * BRANCH_FEATURES, DECISION_HIDDEN) + fc(DECISION_HIDDEN, outputs)
+        }
+    };
+    total as f64
+}
+
 fn sync(t: Tensor<2>) {
     // Reading the values back waits for any asynchronous backend (wgpu) to finish.
     let _ = t.into_data();
 }
 
-fn bench(architecture: Architecture, kind: DeviceKind) -> serde_json::Value {
+fn bench(architecture: Architecture, kind: DeviceKind, peak_gflops: f64) -> serde_json::Value {
     let device = kind.training_device().expect("device");
     let plain = kind.device().expect("device");
     device.seed(1);
@@ -96,14 +179,27 @@ fn bench(architecture: Architecture, kind: DeviceKind) -> serde_json::Value {
         sync(net.forward(a1.clone(), b1.clone()));
     }
     let latency_b1_ms = start.elapsed().as_secs_f64() * 1e3 / LATENCY_RUNS as f64;
+    let flops = forward_flops(architecture);
+    let infer_gflops = infer_pairs_s * flops / 1e9;
+    let peak_fraction = infer_gflops / peak_gflops;
     eprintln!(
-        "{architecture:>15} ({kind}): train {train_pairs_s:7.1} pairs/s, infer {infer_pairs_s:7.1} pairs/s, latency {latency_b1_ms:6.2} ms"
+        "{architecture:>15} ({kind}): train {train_pairs_s:7.1} pairs/s, infer {infer_pairs_s:7.1} pairs/s \
+         ({infer_gflops:.0} GFLOP/s, {:.0}% of the matrix-product peak), latency {latency_b1_ms:6.2} ms",
+        100.0 * peak_fraction
     );
     serde_json::json!({
         "train_pairs_s": train_pairs_s,
         "infer_pairs_s": infer_pairs_s,
         "latency_b1_ms": latency_b1_ms,
-        "backend": kind.name(),
+        "forward_mflop_per_pair": flops / 1e6,
+        "infer_gflop_s": infer_gflops,
+        "matmul_peak_gflop_s": peak_gflops,
+        "infer_peak_fraction": peak_fraction,
+        "backend": if sonarmatch_nets::kernels::is_fast(&kind.device().expect("device")) {
+            format!("{} + sonarmatch kernels", kind.name())
+        } else {
+            kind.name().to_string()
+        },
     })
 }
 
@@ -117,9 +213,17 @@ fn main() {
         .unwrap_or_else(|| "cpu".into())
         .parse()
         .expect("device: cpu, ndarray or wgpu");
+    let peak = matmul_peak_gflops();
+    eprintln!(
+        "matrix product {PEAK_N}^3 f32 on {} threads: {peak:.0} GFLOP/s",
+        rayon::current_num_threads()
+    );
     let mut results = serde_json::Map::new();
     for architecture in Architecture::ALL {
-        results.insert(architecture.name().to_string(), bench(architecture, kind));
+        results.insert(
+            architecture.name().to_string(),
+            bench(architecture, kind, peak),
+        );
     }
     let text = serde_json::to_string_pretty(&results).expect("json");
     sonarmatch_core::io::write_bytes_atomic(std::path::Path::new(&out), text.as_bytes())
