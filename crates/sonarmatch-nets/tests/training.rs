@@ -96,7 +96,6 @@ fn val_scores(matcher: &Matcher, val: &PairSet) -> Vec<f32> {
 }
 
 #[test]
-#[ignore = "known failure, open in issue 3: validation AUC reaches only 0.75 (not 0.9) in 3 epochs on this easy task"]
 fn learns_saves_loads_and_scores_the_same() {
     std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
     let train_set = pair_set(400, 1);
@@ -162,7 +161,6 @@ fn learns_saves_loads_and_scores_the_same() {
 }
 
 #[test]
-#[ignore = "known failure, open in issue 3: the epoch after a resume differs from the uninterrupted run"]
 fn resume_continues_from_the_checkpoint() {
     std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
     let train_set = pair_set(48, 5);
