@@ -288,19 +288,27 @@ mod tests {
         }
     }
 
-    /// Forward and all three gradients against burn's Conv2d -> ReLU -> MaxPool2d, on an odd
-    /// conv output (9x7, so pooling drops a row and a column) and at batch 1 (where the matrix
-    /// product itself is threaded).
+    /// Forward and all three gradients against burn's Conv2d -> ReLU -> MaxPool2d: on an odd
+    /// conv output (9x7, so pooling drops a row and a column), at batch 1 (where the matrix
+    /// product itself is threaded), and on the first two stages of two-chan at full size.
     #[test]
     fn agrees_with_burns_conv_relu_pool_forward_and_backward() {
-        for batch in [3, 1] {
+        for (batch, channels, filters, side) in
+            [(3, 3, 4, 13), (1, 3, 4, 13), (2, 2, 16, 96), (2, 16, 32, 46)]
+        {
             let device = Device::flex().autodiff();
             device.seed(7);
-            let conv = Conv2dConfig::new([3, 4], [5, 5]).init(&device);
+            let conv = Conv2dConfig::new([channels, filters], [5, 5]).init(&device);
             let pool = MaxPool2dConfig::new([2, 2]).init();
-            let x = Tensor::<4>::random([batch, 3, 13, 11], Distribution::Default, &device)
-                .require_grad();
-            let r = Tensor::<4>::random([batch, 4, 4, 3], Distribution::Default, &device);
+            let width = if side == 13 { 11 } else { side };
+            let x = Tensor::<4>::random(
+                [batch, channels, side, width],
+                Distribution::Default,
+                &device,
+            )
+            .require_grad();
+            let out = [batch, filters, (side - 4) / 2, (width - 4) / 2];
+            let r = Tensor::<4>::random(out, Distribution::Default, &device);
 
             let reference = |x: Tensor<4>| pool.forward(relu(conv.forward(x)));
             let ours = conv_relu_pool(&conv, x.clone(), reference);
@@ -310,24 +318,13 @@ mod tests {
             let grads_ours = (ours * r.clone()).sum().backward();
             let grads_theirs = (theirs * r).sum().backward();
             let grad = |t: &Tensor<4>, g| t.grad(g).expect("a gradient");
-            close(
-                grad(&x, &grads_ours),
-                grad(&x, &grads_theirs),
-                "input gradient",
-            );
+            close(grad(&x, &grads_ours), grad(&x, &grads_theirs), "input gradient");
             let w = conv.weight.val();
-            close(
-                grad(&w, &grads_ours),
-                grad(&w, &grads_theirs),
-                "weight gradient",
-            );
+            close(grad(&w, &grads_ours), grad(&w, &grads_theirs), "weight gradient");
             let b = conv.bias.as_ref().expect("bias").val();
-            let bias_grad = |g| b.grad(g).expect("a bias gradient").reshape([1, 1, 1, 4]);
-            close(
-                bias_grad(&grads_ours),
-                bias_grad(&grads_theirs),
-                "bias gradient",
-            );
+            let bias_grad =
+                |g| b.grad(g).expect("a bias gradient").reshape([1, 1, 1, filters]);
+            close(bias_grad(&grads_ours), bias_grad(&grads_theirs), "bias gradient");
         }
     }
 }
