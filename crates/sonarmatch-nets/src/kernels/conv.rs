@@ -211,41 +211,57 @@ pub(crate) fn product_threads(batch: usize) -> gemm::Parallelism {
     }
 }
 
+/// One image's convolution into `z` (`[o][p]`), with `cols` as the im2col buffer.
+pub(crate) fn forward_image(
+    img: &[f32],
+    weight: &[f32],
+    bias: &[f32],
+    s: &ConvShape,
+    cols: &mut [f32],
+    z: &mut [f32],
+) {
+    let (p, taps) = (s.positions(), s.taps());
+    im2col(img, s, cols);
+    for (row, &b) in z.chunks_mut(p).zip(bias) {
+        row.fill(b);
+    }
+    matmul(
+        s.filters,
+        p,
+        taps,
+        z,
+        true,
+        View::rows(weight, taps),
+        View::rows(cols, p),
+        product_threads(s.batch),
+    );
+}
+
+/// Checks the lengths every kernel relies on (callers check shapes first, so a failure is a
+/// bug, reported with the shape).
+pub(crate) fn check_lengths(x: &[f32], weight: &[f32], s: &ConvShape) {
+    assert!(s.is_valid(), "conv: kernel larger than input: {s:?}");
+    assert_eq!(x.len(), s.input_len(), "conv: input length for {s:?}");
+    assert_eq!(
+        weight.len(),
+        s.weight_len(),
+        "conv: weight length for {s:?}"
+    );
+}
+
 /// Forward pass: `out[i][f] = bias[f] + sum over (c, ki, kj) of w[f][c][ki][kj] * x[i][c][. + ki][. + kj]`.
 ///
 /// # Panics
 /// When a slice's length disagrees with `shape` (callers check shapes first).
 pub fn forward(x: &[f32], weight: &[f32], bias: &[f32], s: &ConvShape) -> Vec<f32> {
-    assert!(
-        s.is_valid(),
-        "conv forward: kernel larger than input: {s:?}"
-    );
-    assert_eq!(x.len(), s.input_len(), "conv forward: input length");
-    assert_eq!(weight.len(), s.weight_len(), "conv forward: weight length");
+    check_lengths(x, weight, s);
     assert_eq!(bias.len(), s.filters, "conv forward: bias length");
-    let (p, taps) = (s.positions(), s.taps());
     let mut out = vec![0.0f32; s.output_len()];
-    let threads = product_threads(s.batch);
     out.par_chunks_mut(s.out_image_len())
         .zip(x.par_chunks(s.image_len()))
         .for_each_init(
-            || vec![0.0f32; taps * p],
-            |cols, (y, img)| {
-                im2col(img, s, cols);
-                for (row, &b) in y.chunks_mut(p).zip(bias) {
-                    row.fill(b);
-                }
-                matmul(
-                    s.filters,
-                    p,
-                    taps,
-                    y,
-                    true,
-                    View::rows(weight, taps),
-                    View::rows(cols, p),
-                    threads,
-                );
-            },
+            || vec![0.0f32; s.taps() * s.positions()],
+            |cols, (y, img)| forward_image(img, weight, bias, s, cols, y),
         );
     out
 }
@@ -262,55 +278,63 @@ pub fn backward(
     s: &ConvShape,
     input_grad: bool,
 ) -> ConvGrads {
-    assert!(
-        s.is_valid(),
-        "conv backward: kernel larger than input: {s:?}"
-    );
-    assert_eq!(x.len(), s.input_len(), "conv backward: input length");
-    assert_eq!(weight.len(), s.weight_len(), "conv backward: weight length");
     assert_eq!(
         dy.len(),
         s.output_len(),
         "conv backward: output-gradient length"
     );
+    let len = s.out_image_len();
+    gradients(x, weight, s, input_grad, |i, dz| {
+        dz.copy_from_slice(&dy[i * len..(i + 1) * len]);
+    })
+}
+
+/// The gradients of a convolution given, per image `i`, its output gradient, which
+/// `output_grad(i, dz)` writes into `dz` (`[o][p]`): plain convolution copies it, a fused
+/// stage routes it back through pooling and ReLU first.
+pub(crate) fn gradients(
+    x: &[f32],
+    weight: &[f32],
+    s: &ConvShape,
+    input_grad: bool,
+    output_grad: impl Fn(usize, &mut [f32]) + Sync,
+) -> ConvGrads {
+    check_lengths(x, weight, s);
     let (p, taps) = (s.positions(), s.taps());
     let threads = product_threads(s.batch);
     // One contiguous run of images per thread, so each thread keeps one weight-gradient
-    // accumulator and the sum over threads is a handful of small additions.
+    // accumulator and the sum over threads is a handful of small additions (in a fixed
+    // order, so a run repeats exactly on the same thread count).
     let per_thread = s.batch.div_ceil(rayon::current_num_threads().max(1)).max(1);
     let mut dx = if input_grad {
         vec![0.0f32; s.input_len()]
     } else {
         Vec::new()
     };
-    let x_chunks = x.par_chunks(per_thread * s.image_len());
-    let dy_chunks = dy.par_chunks(per_thread * s.out_image_len());
-    let work = |(xs, dys): (&[f32], &[f32]), mut dxs: Option<&mut [f32]>| {
+    let work = |chunk: usize, xs: &[f32], mut dxs: Option<&mut [f32]>| {
         let mut dw = vec![0.0f32; s.weight_len()];
         let mut db = vec![0.0f32; s.filters];
         let mut cols = vec![0.0f32; taps * p];
-        for (i, (img, g)) in xs
-            .chunks(s.image_len())
-            .zip(dys.chunks(s.out_image_len()))
-            .enumerate()
-        {
+        let mut dz = vec![0.0f32; s.out_image_len()];
+        for (i, img) in xs.chunks(s.image_len()).enumerate() {
+            output_grad(chunk * per_thread + i, &mut dz);
             im2col(img, s, &mut cols);
-            // dW (o x taps) += dY (o x p) * cols^T (p x taps)
+            // dW (o x taps) += dZ (o x p) * cols^T (p x taps)
             matmul(
                 s.filters,
                 taps,
                 p,
                 &mut dw,
                 true,
-                View::rows(g, p),
+                View::rows(&dz, p),
                 View::transposed(&cols, p),
                 threads,
             );
-            for (acc, row) in db.iter_mut().zip(g.chunks(p)) {
+            for (acc, row) in db.iter_mut().zip(dz.chunks(p)) {
                 *acc += row.iter().sum::<f32>();
             }
             if let Some(dxs) = dxs.as_deref_mut() {
-                // dcols (taps x p) = W^T (taps x o) * dY (o x p); reuse the im2col buffer.
+                // dcols (taps x p) = W^T (taps x o) * dZ (o x p), in the im2col buffer.
                 matmul(
                     taps,
                     p,
@@ -318,7 +342,7 @@ pub fn backward(
                     &mut cols,
                     false,
                     View::transposed(weight, taps),
-                    View::rows(g, p),
+                    View::rows(&dz, p),
                     threads,
                 );
                 col2im(
@@ -330,17 +354,14 @@ pub fn backward(
         }
         (dw, db)
     };
+    let chunks = x.par_chunks(per_thread * s.image_len()).enumerate();
     let partials: Vec<(Vec<f32>, Vec<f32>)> = if input_grad {
-        x_chunks
-            .zip(dy_chunks)
+        chunks
             .zip(dx.par_chunks_mut(per_thread * s.image_len()))
-            .map(|(pair, dxs)| work(pair, Some(dxs)))
+            .map(|((c, xs), dxs)| work(c, xs, Some(dxs)))
             .collect()
     } else {
-        x_chunks
-            .zip(dy_chunks)
-            .map(|pair| work(pair, None))
-            .collect()
+        chunks.map(|(c, xs)| work(c, xs, None)).collect()
     };
     let mut weight_grad = vec![0.0f32; s.weight_len()];
     let mut bias_grad = vec![0.0f32; s.filters];

@@ -293,9 +293,12 @@ mod tests {
     /// product itself is threaded), and on the first two stages of two-chan at full size.
     #[test]
     fn agrees_with_burns_conv_relu_pool_forward_and_backward() {
-        for (batch, channels, filters, side) in
-            [(3, 3, 4, 13), (1, 3, 4, 13), (2, 2, 16, 96), (2, 16, 32, 46)]
-        {
+        for (batch, channels, filters, side) in [
+            (3, 3, 4, 13),
+            (1, 3, 4, 13),
+            (2, 2, 16, 96),
+            (2, 16, 32, 46),
+        ] {
             let device = Device::flex().autodiff();
             device.seed(7);
             let conv = Conv2dConfig::new([channels, filters], [5, 5]).init(&device);
@@ -318,13 +321,28 @@ mod tests {
             let grads_ours = (ours * r.clone()).sum().backward();
             let grads_theirs = (theirs * r).sum().backward();
             let grad = |t: &Tensor<4>, g| t.grad(g).expect("a gradient");
-            close(grad(&x, &grads_ours), grad(&x, &grads_theirs), "input gradient");
+            close(
+                grad(&x, &grads_ours),
+                grad(&x, &grads_theirs),
+                "input gradient",
+            );
             let w = conv.weight.val();
-            close(grad(&w, &grads_ours), grad(&w, &grads_theirs), "weight gradient");
+            close(
+                grad(&w, &grads_ours),
+                grad(&w, &grads_theirs),
+                "weight gradient",
+            );
             let b = conv.bias.as_ref().expect("bias").val();
-            let bias_grad =
-                |g| b.grad(g).expect("a bias gradient").reshape([1, 1, 1, filters]);
-            close(bias_grad(&grads_ours), bias_grad(&grads_theirs), "bias gradient");
+            let bias_grad = |g| {
+                b.grad(g)
+                    .expect("a bias gradient")
+                    .reshape([1, 1, 1, filters])
+            };
+            close(
+                bias_grad(&grads_ours),
+                bias_grad(&grads_theirs),
+                "bias gradient",
+            );
         }
     }
 }

@@ -11,7 +11,7 @@
 
 use rayon::prelude::*;
 
-use super::conv::{col2im, im2col, matmul, product_threads, ConvGrads, ConvShape, View};
+use super::conv::{check_lengths, forward_image, gradients, ConvGrads, ConvShape};
 
 /// Side of the pooling window (and its stride).
 pub const POOL: usize = 2;
@@ -50,43 +50,24 @@ fn window_offset(s: &ConvShape, py: usize, px: usize, d: usize) -> usize {
 /// # Panics
 /// When a slice's length disagrees with `s`, or the conv output is smaller than one window.
 pub fn forward(x: &[f32], weight: &[f32], bias: &[f32], s: &ConvShape) -> (Vec<f32>, Argmax) {
-    assert!(
-        s.is_valid(),
-        "stage forward: kernel larger than input: {s:?}"
-    );
+    check_lengths(x, weight, s);
     assert!(
         s.out_height() >= POOL && s.out_width() >= POOL,
         "stage forward: conv output smaller than the pooling window: {s:?}"
     );
-    assert_eq!(x.len(), s.input_len(), "stage forward: input length");
-    assert_eq!(weight.len(), s.weight_len(), "stage forward: weight length");
     assert_eq!(bias.len(), s.filters, "stage forward: bias length");
-    let (p, taps) = (s.positions(), s.taps());
+    let p = s.positions();
     let (ph, pw) = (pooled_height(s), pooled_width(s));
     let pooled = pooled_image_len(s);
     let mut out = vec![0.0f32; s.batch * pooled];
     let mut argmax = vec![INACTIVE; s.batch * pooled];
-    let threads = product_threads(s.batch);
     out.par_chunks_mut(pooled)
         .zip(argmax.par_chunks_mut(pooled))
         .zip(x.par_chunks(s.image_len()))
         .for_each_init(
-            || (vec![0.0f32; taps * p], vec![0.0f32; s.out_image_len()]),
+            || (vec![0.0f32; s.taps() * p], vec![0.0f32; s.out_image_len()]),
             |(cols, z), ((y, arg), img)| {
-                im2col(img, s, cols);
-                for (row, &b) in z.chunks_mut(p).zip(bias) {
-                    row.fill(b);
-                }
-                matmul(
-                    s.filters,
-                    p,
-                    taps,
-                    z,
-                    true,
-                    View::rows(weight, taps),
-                    View::rows(cols, p),
-                    threads,
-                );
+                forward_image(img, weight, bias, s, cols, z);
                 for f in 0..s.filters {
                     let zf = &z[f * p..(f + 1) * p];
                     for py in 0..ph {
@@ -122,16 +103,6 @@ pub fn backward(
     s: &ConvShape,
     input_grad: bool,
 ) -> ConvGrads {
-    assert!(
-        s.is_valid(),
-        "stage backward: kernel larger than input: {s:?}"
-    );
-    assert_eq!(x.len(), s.input_len(), "stage backward: input length");
-    assert_eq!(
-        weight.len(),
-        s.weight_len(),
-        "stage backward: weight length"
-    );
     let pooled = pooled_image_len(s);
     assert_eq!(
         dy.len(),
@@ -139,98 +110,27 @@ pub fn backward(
         "stage backward: output-gradient length"
     );
     assert_eq!(argmax.0.len(), dy.len(), "stage backward: argmax length");
-    let (p, taps) = (s.positions(), s.taps());
+    let p = s.positions();
     let (ph, pw) = (pooled_height(s), pooled_width(s));
-    let threads = product_threads(s.batch);
-    // One contiguous run of images per thread: one weight-gradient accumulator each.
-    let per_thread = s.batch.div_ceil(rayon::current_num_threads().max(1)).max(1);
-    let mut dx = if input_grad {
-        vec![0.0f32; s.input_len()]
-    } else {
-        Vec::new()
-    };
-    let work = |((xs, dys), args): ((&[f32], &[f32]), &[u8]), mut dxs: Option<&mut [f32]>| {
-        let mut dw = vec![0.0f32; s.weight_len()];
-        let mut db = vec![0.0f32; s.filters];
-        let mut cols = vec![0.0f32; taps * p];
-        let mut dz = vec![0.0f32; s.out_image_len()];
-        let images = xs
-            .chunks(s.image_len())
-            .zip(dys.chunks(pooled))
-            .zip(args.chunks(pooled));
-        for (i, ((img, g), arg)) in images.enumerate() {
-            // Route each pooled gradient to the conv output that won its window.
-            dz.fill(0.0);
-            for f in 0..s.filters {
-                let dzf = &mut dz[f * p..(f + 1) * p];
-                for py in 0..ph {
-                    for px in 0..pw {
-                        let o = (f * ph + py) * pw + px;
-                        if arg[o] < WINDOW {
-                            dzf[window_offset(s, py, px, usize::from(arg[o]))] = g[o];
-                        }
+    gradients(x, weight, s, input_grad, |i, dz| {
+        // Route each pooled gradient to the conv output that won its window.
+        let (g, arg) = (
+            &dy[i * pooled..(i + 1) * pooled],
+            &argmax.0[i * pooled..(i + 1) * pooled],
+        );
+        dz.fill(0.0);
+        for f in 0..s.filters {
+            let dzf = &mut dz[f * p..(f + 1) * p];
+            for py in 0..ph {
+                for px in 0..pw {
+                    let o = (f * ph + py) * pw + px;
+                    if arg[o] < WINDOW {
+                        dzf[window_offset(s, py, px, usize::from(arg[o]))] = g[o];
                     }
                 }
             }
-            im2col(img, s, &mut cols);
-            // dW (o x taps) += dZ (o x p) * cols^T (p x taps)
-            matmul(
-                s.filters,
-                taps,
-                p,
-                &mut dw,
-                true,
-                View::rows(&dz, p),
-                View::transposed(&cols, p),
-                threads,
-            );
-            for (acc, row) in db.iter_mut().zip(dz.chunks(p)) {
-                *acc += row.iter().sum::<f32>();
-            }
-            if let Some(dxs) = dxs.as_deref_mut() {
-                // dcols (taps x p) = W^T (taps x o) * dZ (o x p), in the im2col buffer.
-                matmul(
-                    taps,
-                    p,
-                    s.filters,
-                    &mut cols,
-                    false,
-                    View::transposed(weight, taps),
-                    View::rows(&dz, p),
-                    threads,
-                );
-                col2im(
-                    &cols,
-                    s,
-                    &mut dxs[i * s.image_len()..(i + 1) * s.image_len()],
-                );
-            }
         }
-        (dw, db)
-    };
-    let chunks = x
-        .par_chunks(per_thread * s.image_len())
-        .zip(dy.par_chunks(per_thread * pooled))
-        .zip(argmax.0.par_chunks(per_thread * pooled));
-    let partials: Vec<(Vec<f32>, Vec<f32>)> = if input_grad {
-        chunks
-            .zip(dx.par_chunks_mut(per_thread * s.image_len()))
-            .map(|(c, dxs)| work(c, Some(dxs)))
-            .collect()
-    } else {
-        chunks.map(|c| work(c, None)).collect()
-    };
-    let mut weight_grad = vec![0.0f32; s.weight_len()];
-    let mut bias_grad = vec![0.0f32; s.filters];
-    for (dw, db) in partials {
-        weight_grad.iter_mut().zip(&dw).for_each(|(a, b)| *a += b);
-        bias_grad.iter_mut().zip(&db).for_each(|(a, b)| *a += b);
-    }
-    ConvGrads {
-        input: input_grad.then_some(dx),
-        weight: weight_grad,
-        bias: bias_grad,
-    }
+    })
 }
 
 #[cfg(test)]
