@@ -85,22 +85,30 @@ pub struct ConvGrads {
     pub bias: Vec<f32>,
 }
 
+/// Row `row = (c*k + ki)*k + kj` of the im2col matrix: `dst[y*ow + x] = img[c][y + ki][x + kj]`.
+fn im2col_row(img: &[f32], s: &ConvShape, row: usize, dst: &mut [f32]) {
+    let (k, oh, ow) = (s.kernel, s.out_height(), s.out_width());
+    let (c, ki, kj) = (row / (k * k), row / k % k, row % k);
+    let plane = &img[c * s.height * s.width..(c + 1) * s.height * s.width];
+    for y in 0..oh {
+        let src = &plane[(y + ki) * s.width + kj..(y + ki) * s.width + kj + ow];
+        dst[y * ow..(y + 1) * ow].copy_from_slice(src);
+    }
+}
+
 /// `cols[(c*k + ki)*k + kj][y*ow + x] = img[c][y + ki][x + kj]`.
 pub(crate) fn im2col(img: &[f32], s: &ConvShape, cols: &mut [f32]) {
-    let (k, oh, ow, p) = (s.kernel, s.out_height(), s.out_width(), s.positions());
-    for c in 0..s.channels {
-        let plane = &img[c * s.height * s.width..(c + 1) * s.height * s.width];
-        for ki in 0..k {
-            for kj in 0..k {
-                let row = (c * k + ki) * k + kj;
-                let dst = &mut cols[row * p..(row + 1) * p];
-                for y in 0..oh {
-                    let src = &plane[(y + ki) * s.width + kj..(y + ki) * s.width + kj + ow];
-                    dst[y * ow..(y + 1) * ow].copy_from_slice(src);
-                }
-            }
-        }
+    for (row, dst) in cols.chunks_mut(s.positions()).take(s.taps()).enumerate() {
+        im2col_row(img, s, row, dst);
     }
+}
+
+/// [`im2col`] with its rows spread over rayon's threads.
+fn im2col_parallel(img: &[f32], s: &ConvShape, cols: &mut [f32]) {
+    cols.par_chunks_mut(s.positions())
+        .take(s.taps())
+        .enumerate()
+        .for_each(|(row, dst)| im2col_row(img, s, row, dst));
 }
 
 /// The adjoint of [`im2col`]: adds every column entry back onto the pixel it was read from.
@@ -203,7 +211,7 @@ pub(crate) fn matmul(
 }
 
 /// Split the product itself only when there is one image to spread over the threads.
-pub(crate) fn product_threads(batch: usize) -> gemm::Parallelism {
+fn product_threads(batch: usize) -> gemm::Parallelism {
     if batch == 1 {
         gemm::Parallelism::Rayon(0)
     } else {
@@ -212,6 +220,10 @@ pub(crate) fn product_threads(batch: usize) -> gemm::Parallelism {
 }
 
 /// One image's convolution into `z` (`[o][p]`), with `cols` as the im2col buffer.
+///
+/// A batch of one has no images to spread over the threads, so it splits the work inside
+/// the image instead: the im2col rows, then the filters (each thread's filters are a
+/// contiguous block of `z`). gemm's own threading splits a 16-filter product poorly.
 pub(crate) fn forward_image(
     img: &[f32],
     weight: &[f32],
@@ -221,6 +233,32 @@ pub(crate) fn forward_image(
     z: &mut [f32],
 ) {
     let (p, taps) = (s.positions(), s.taps());
+    let threads = rayon::current_num_threads();
+    if s.batch == 1 && threads > 1 {
+        im2col_parallel(img, s, cols);
+        let per_thread = s.filters.div_ceil(threads).max(1);
+        let cols: &[f32] = cols;
+        z.par_chunks_mut(per_thread * p)
+            .zip(weight.par_chunks(per_thread * taps))
+            .zip(bias.par_chunks(per_thread))
+            .for_each(|((z, w), b)| {
+                for (row, &b) in z.chunks_mut(p).zip(b) {
+                    row.fill(b);
+                }
+                let filters = b.len();
+                matmul(
+                    filters,
+                    p,
+                    taps,
+                    z,
+                    true,
+                    View::rows(w, taps),
+                    View::rows(cols, p),
+                    gemm::Parallelism::None,
+                );
+            });
+        return;
+    }
     im2col(img, s, cols);
     for (row, &b) in z.chunks_mut(p).zip(bias) {
         row.fill(b);
@@ -233,7 +271,7 @@ pub(crate) fn forward_image(
         true,
         View::rows(weight, taps),
         View::rows(cols, p),
-        product_threads(s.batch),
+        gemm::Parallelism::None,
     );
 }
 
