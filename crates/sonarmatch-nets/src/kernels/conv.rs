@@ -163,11 +163,9 @@ impl<'a> View<'a> {
     }
 }
 
-/// `dst (m x n, row-major) = [dst +] lhs (m x k) * rhs (k x n)`.
+/// `dst (m x n, row-major) = [dst +] lhs (m x k) * rhs (k x n)`, with `[m, n, k] = dims`.
 pub(crate) fn matmul(
-    m: usize,
-    n: usize,
-    k: usize,
+    [m, n, k]: [usize; 3],
     dst: &mut [f32],
     accumulate: bool,
     lhs: View<'_>,
@@ -247,9 +245,7 @@ pub(crate) fn forward_image(
                 }
                 let filters = b.len();
                 matmul(
-                    filters,
-                    p,
-                    taps,
+                    [filters, p, taps],
                     z,
                     true,
                     View::rows(w, taps),
@@ -264,9 +260,7 @@ pub(crate) fn forward_image(
         row.fill(b);
     }
     matmul(
-        s.filters,
-        p,
-        taps,
+        [s.filters, p, taps],
         z,
         true,
         View::rows(weight, taps),
@@ -359,9 +353,7 @@ pub(crate) fn gradients(
             im2col(img, s, &mut cols);
             // dW (o x taps) += dZ (o x p) * cols^T (p x taps)
             matmul(
-                s.filters,
-                taps,
-                p,
+                [s.filters, taps, p],
                 &mut dw,
                 true,
                 View::rows(&dz, p),
@@ -374,9 +366,7 @@ pub(crate) fn gradients(
             if let Some(dxs) = dxs.as_deref_mut() {
                 // dcols (taps x p) = W^T (taps x o) * dZ (o x p), in the im2col buffer.
                 matmul(
-                    taps,
-                    p,
-                    s.filters,
+                    [taps, p, s.filters],
                     &mut cols,
                     false,
                     View::transposed(weight, taps),

@@ -239,8 +239,8 @@ fn fast_path(conv: &Conv2d, x: &Tensor<4>) -> bool {
         && matches!(conv.padding, PaddingConfig2d::Valid)
         && kh == kw
         && weight_channels == channels
-        && height >= kh + 1
-        && width >= kw + 1
+        && height + 1 >= kh + stage::POOL
+        && width + 1 >= kw + stage::POOL
         && x.dtype() == DType::F32
         && is_fast(&x.device())
 }
