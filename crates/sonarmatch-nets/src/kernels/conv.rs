@@ -103,14 +103,6 @@ pub(crate) fn im2col(img: &[f32], s: &ConvShape, cols: &mut [f32]) {
     }
 }
 
-/// [`im2col`] with its rows spread over rayon's threads.
-fn im2col_parallel(img: &[f32], s: &ConvShape, cols: &mut [f32]) {
-    cols.par_chunks_mut(s.positions())
-        .take(s.taps())
-        .enumerate()
-        .for_each(|(row, dst)| im2col_row(img, s, row, dst));
-}
-
 /// The adjoint of [`im2col`]: adds every column entry back onto the pixel it was read from.
 pub(crate) fn col2im(cols: &[f32], s: &ConvShape, img: &mut [f32]) {
     let (k, oh, ow, p) = (s.kernel, s.out_height(), s.out_width(), s.positions());
@@ -218,10 +210,6 @@ fn product_threads(batch: usize) -> gemm::Parallelism {
 }
 
 /// One image's convolution into `z` (`[o][p]`), with `cols` as the im2col buffer.
-///
-/// A batch of one has no images to spread over the threads, so it splits the work inside
-/// the image instead: the im2col rows, then the filters (each thread's filters are a
-/// contiguous block of `z`). gemm's own threading splits a 16-filter product poorly.
 pub(crate) fn forward_image(
     img: &[f32],
     weight: &[f32],
@@ -231,30 +219,6 @@ pub(crate) fn forward_image(
     z: &mut [f32],
 ) {
     let (p, taps) = (s.positions(), s.taps());
-    let threads = rayon::current_num_threads();
-    if s.batch == 1 && threads > 1 {
-        im2col_parallel(img, s, cols);
-        let per_thread = s.filters.div_ceil(threads).max(1);
-        let cols: &[f32] = cols;
-        z.par_chunks_mut(per_thread * p)
-            .zip(weight.par_chunks(per_thread * taps))
-            .zip(bias.par_chunks(per_thread))
-            .for_each(|((z, w), b)| {
-                for (row, &b) in z.chunks_mut(p).zip(b) {
-                    row.fill(b);
-                }
-                let filters = b.len();
-                matmul(
-                    [filters, p, taps],
-                    z,
-                    true,
-                    View::rows(w, taps),
-                    View::rows(cols, p),
-                    gemm::Parallelism::None,
-                );
-            });
-        return;
-    }
     im2col(img, s, cols);
     for (row, &b) in z.chunks_mut(p).zip(bias) {
         row.fill(b);
@@ -265,7 +229,7 @@ pub(crate) fn forward_image(
         true,
         View::rows(weight, taps),
         View::rows(cols, p),
-        gemm::Parallelism::None,
+        product_threads(s.batch),
     );
 }
 
