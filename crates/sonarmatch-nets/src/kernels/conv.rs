@@ -245,46 +245,6 @@ pub(crate) fn check_lengths(x: &[f32], weight: &[f32], s: &ConvShape) {
     );
 }
 
-/// Forward pass: `out[i][f] = bias[f] + sum over (c, ki, kj) of w[f][c][ki][kj] * x[i][c][. + ki][. + kj]`.
-///
-/// # Panics
-/// When a slice's length disagrees with `shape` (callers check shapes first).
-pub fn forward(x: &[f32], weight: &[f32], bias: &[f32], s: &ConvShape) -> Vec<f32> {
-    check_lengths(x, weight, s);
-    assert_eq!(bias.len(), s.filters, "conv forward: bias length");
-    let mut out = vec![0.0f32; s.output_len()];
-    out.par_chunks_mut(s.out_image_len())
-        .zip(x.par_chunks(s.image_len()))
-        .for_each_init(
-            || vec![0.0f32; s.taps() * s.positions()],
-            |cols, (y, img)| forward_image(img, weight, bias, s, cols, y),
-        );
-    out
-}
-
-/// Backward pass: the gradients of a loss with respect to input (if `input_grad`), weights and
-/// bias, given the output gradient `dy` (same layout as the forward output).
-///
-/// # Panics
-/// When a slice's length disagrees with `shape`.
-pub fn backward(
-    x: &[f32],
-    weight: &[f32],
-    dy: &[f32],
-    s: &ConvShape,
-    input_grad: bool,
-) -> ConvGrads {
-    assert_eq!(
-        dy.len(),
-        s.output_len(),
-        "conv backward: output-gradient length"
-    );
-    let len = s.out_image_len();
-    gradients(x, weight, s, input_grad, |i, dz| {
-        dz.copy_from_slice(&dy[i * len..(i + 1) * len]);
-    })
-}
-
 /// The gradients of a convolution given, per image `i`, its output gradient, which
 /// `output_grad(i, dz)` writes into `dz` (`[o][p]`): plain convolution copies it, a fused
 /// stage routes it back through pooling and ReLU first.
@@ -371,6 +331,48 @@ pub(crate) fn gradients(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    // Plain (unfused) convolution from the building blocks: the fused stage's pieces, tested
+    // here against the definition and finite differences.
+    /// Forward pass: `out[i][f] = bias[f] + sum over (c, ki, kj) of w[f][c][ki][kj] * x[i][c][. + ki][. + kj]`.
+    ///
+    /// # Panics
+    /// When a slice's length disagrees with `shape` (callers check shapes first).
+    fn forward(x: &[f32], weight: &[f32], bias: &[f32], s: &ConvShape) -> Vec<f32> {
+        check_lengths(x, weight, s);
+        assert_eq!(bias.len(), s.filters, "conv forward: bias length");
+        let mut out = vec![0.0f32; s.output_len()];
+        out.par_chunks_mut(s.out_image_len())
+            .zip(x.par_chunks(s.image_len()))
+            .for_each_init(
+                || vec![0.0f32; s.taps() * s.positions()],
+                |cols, (y, img)| forward_image(img, weight, bias, s, cols, y),
+            );
+        out
+    }
+
+    /// Backward pass: the gradients of a loss with respect to input (if `input_grad`), weights and
+    /// bias, given the output gradient `dy` (same layout as the forward output).
+    ///
+    /// # Panics
+    /// When a slice's length disagrees with `shape`.
+    fn backward(
+        x: &[f32],
+        weight: &[f32],
+        dy: &[f32],
+        s: &ConvShape,
+        input_grad: bool,
+    ) -> ConvGrads {
+        assert_eq!(
+            dy.len(),
+            s.output_len(),
+            "conv backward: output-gradient length"
+        );
+        let len = s.out_image_len();
+        gradients(x, weight, s, input_grad, |i, dz| {
+            dz.copy_from_slice(&dy[i * len..(i + 1) * len]);
+        })
+    }
 
     /// The definition, written out: the reference the fast path must agree with.
     fn naive_forward(x: &[f32], w: &[f32], b: &[f32], s: &ConvShape) -> Vec<f32> {

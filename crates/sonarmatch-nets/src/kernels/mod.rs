@@ -228,12 +228,11 @@ pub fn is_fast(device: &Device) -> bool {
 }
 
 /// Whether the fused kernel computes `pool2x2(relu(conv(x)))` exactly as burn would: flex,
-/// f32, a square valid convolution of stride 1 with bias, and a conv output of at least 2x2.
+/// f32, a square valid convolution of stride 1 (the caller checks the bias), and a conv output of at least 2x2.
 fn fast_path(conv: &Conv2d, x: &Tensor<4>) -> bool {
     let [_, channels, height, width] = x.dims();
     let [_, weight_channels, kh, kw] = conv.weight.val().dims();
-    conv.bias.is_some()
-        && conv.stride == [1, 1]
+    conv.stride == [1, 1]
         && conv.dilation == [1, 1]
         && conv.groups == 1
         && matches!(conv.padding, PaddingConfig2d::Valid)
@@ -253,10 +252,7 @@ pub fn conv_relu_pool(
     x: Tensor<4>,
     reference: impl FnOnce(Tensor<4>) -> Tensor<4>,
 ) -> Tensor<4> {
-    if !fast_path(conv, &x) {
-        return reference(x);
-    }
-    let Some(bias) = conv.bias.as_ref() else {
+    let (Some(bias), true) = (conv.bias.as_ref(), fast_path(conv, &x)) else {
         return reference(x);
     };
     let out = <burn::backend::Dispatch as StageKernels>::conv_relu_pool(
