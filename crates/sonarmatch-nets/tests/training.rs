@@ -172,7 +172,6 @@ fn learns_saves_loads_and_scores_the_same() {
 }
 
 #[test]
-#[ignore = "flaky, open in issue 3: about one run in two, epoch 2 after a resume differs from the uninterrupted run by more than 1e-4, even on one rayon thread and with no other training in the process"]
 fn resume_continues_from_the_checkpoint() {
     let _serial = one_training_at_a_time();
     std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
@@ -207,10 +206,13 @@ fn resume_continues_from_the_checkpoint() {
     assert_eq!(resumed.history.len(), 2);
     assert_eq!(resumed.history[0], part.history[0]);
     // Epoch 2 continues from epoch 1's weights and Adam state with epoch 2's shuffle and
-    // dropout seed, so it reproduces the uninterrupted run (tolerance for thread timing).
+    // dropout seed, so it reproduces the uninterrupted run exactly (same thread count).
     let (a, b) = (&resumed.history[1], &uninterrupted.history[1]);
-    assert!((a.train_loss - b.train_loss).abs() < 1e-4, "{a:?} vs {b:?}");
-    assert!((a.val_loss - b.val_loss).abs() < 1e-4, "{a:?} vs {b:?}");
+    assert_eq!(
+        (a.train_loss, a.train_accuracy, a.val_loss, a.val_auc),
+        (b.train_loss, b.train_accuracy, b.val_loss, b.val_auc)
+    );
+    assert_eq!(resumed.best_epoch, uninterrupted.best_epoch);
     // Only the last checkpoint is kept.
     let kept: Vec<_> = std::fs::read_dir(cut.join("checkpoint")).unwrap().collect();
     assert_eq!(kept.len(), 3);
@@ -285,4 +287,41 @@ fn bad_run_directories_fail_clearly() {
     for d in [good, other, cut, newer] {
         std::fs::remove_dir_all(d).unwrap();
     }
+}
+
+/// The fixed-seed promise on CPU: the same settings give the same run, loss for loss.
+#[test]
+fn same_seed_gives_the_same_run() {
+    let _serial = one_training_at_a_time();
+    std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
+    let train_set = pair_set(48, 5);
+    let val_set = pair_set(32, 6);
+    let config = config(Architecture::TwoChanScore, &train_set, &val_set).with_epochs(2);
+    let figures = |i: usize| {
+        let dir = temp_dir(&format!("same-seed-{i}"));
+        let run = train(
+            &config,
+            &train_set,
+            &val_set,
+            &dir,
+            &TrainOptions::default(),
+        )
+        .unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        let learned: Vec<_> = run
+            .history
+            .iter()
+            .map(|h| (h.train_loss, h.train_accuracy, h.val_loss, h.val_auc))
+            .collect();
+        learned
+    };
+    let (first, second) = (figures(0), figures(1));
+    assert_eq!(first.len(), 2);
+    assert_eq!(first, second);
+    // A different seed is a different run (else the comparison above proves nothing).
+    let other = config.clone().with_seed(4);
+    let dir = temp_dir("same-seed-other");
+    let run = train(&other, &train_set, &val_set, &dir, &TrainOptions::default()).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    assert_ne!(run.history[0].train_loss, first[0].0);
 }
