@@ -12,8 +12,9 @@ by side, with the time ratios (a markdown table on stdout, everything in OUT.jso
 Protocol, identical on both sides: describe every patch of the set once, then match
 every pair (descriptors of A against B, two nearest neighbours by brute force, L2 for
 SIFT and Hamming for ORB and AKAZE, Lowe's ratio test); a pair's score is its number of
-good matches. Time per pair = wall time of both steps / pairs, one thread
-(cv2.setNumThreads(1); run ours with RAYON_NUM_THREADS=1).
+good matches. Time per pair = CPU time of the process for both steps / pairs, one
+thread (cv2.setNumThreads(1); keypoints_bench times ours on a one-thread pool); wall
+time is recorded too, but on a shared machine only CPU time compares.
 SURF is not in OpenCV's main modules (xfeatures2d, non-free), so it has no counterpart.
 """
 
@@ -91,6 +92,11 @@ def evaluate(method, threshold, ratio, patches, pairs, labels):
     }
 
 
+def cpu(figures):
+    """CPU microseconds per pair; older result files of ours only have wall time."""
+    return figures.get("cpu_us_per_pair", figures["us_per_pair"])
+
+
 def digest(path):
     with open(path, "rb") as f:
         return hashlib.sha256(f.read()).hexdigest()
@@ -116,7 +122,7 @@ def main():
     report = {"opencv": cv2.__version__, "test": ours["test"], "ours_threads": ours["threads"], "methods": {}}
     print(f"OpenCV {cv2.__version__}, {len(pairs)} test pairs, {len(patches)} patches")
     print("| method | thresholds | threshold | AUC ours | AUC OpenCV | kp/patch ours | kp/patch OpenCV "
-          "| us/pair ours | us/pair OpenCV | time ours/OpenCV |")
+          "| CPU us/pair ours | CPU us/pair OpenCV | OpenCV time / ours |")
     print("|---|---|---|---|---|---|---|---|---|---|")
     for method, entry in ours["methods"].items():
         if method == "surf":
@@ -128,8 +134,8 @@ def main():
             report["methods"][method][which] = {"ours": mine, "opencv": cv}
             print(f"| {method} | {which} | {mine['detector_threshold']:.4g} | {mine['auc']:.3f} | {cv['auc']:.3f} "
                   f"| {mine['keypoints_per_patch']:.1f} | {cv['keypoints_per_patch']:.1f} "
-                  f"| {mine['us_per_pair']:.0f} | {cv['us_per_pair']:.0f} "
-                  f"| {mine['us_per_pair'] / cv['us_per_pair']:.2f} |")
+                  f"| {cpu(mine):.0f} | {cpu(cv):.0f} "
+                  f"| {cpu(cv) / cpu(mine):.2f} |")
     with open(out_path + ".tmp", "w") as f:
         json.dump(report, f, indent=2)
     import os

@@ -3,7 +3,8 @@
 //!
 //! A run directory holds `config.json` whose top-level `"scorer_kind"` says what trained
 //! it: `"network"` (sonarmatch-nets) or `"learned-baseline"` (random forest, SVM).
-//! Keypoint matchers (`sift`, `surf`, `orb`, `akaze`) need no training and go by name.
+//! Keypoint matchers (`sift`, `surf`, `orb`, `akaze`) need no training and go by name;
+//! `opencv-sift`, `opencv-orb` and `opencv-akaze` run OpenCV's (feature `opencv`).
 
 use std::path::Path;
 
@@ -19,7 +20,8 @@ pub fn load(spec: &str) -> anyhow::Result<Box<dyn Scorer>> {
     let config_path = dir.join("config.json");
     if !dir.is_dir() {
         bail!(
-            "{spec:?} is neither a built-in matcher (sift, surf, orb, akaze) nor a run directory"
+            "{spec:?} is neither a built-in matcher (sift, surf, orb, akaze, opencv-sift, \
+             opencv-orb, opencv-akaze) nor a run directory"
         );
     }
     let text = std::fs::read_to_string(&config_path)
@@ -43,12 +45,12 @@ pub fn load(spec: &str) -> anyhow::Result<Box<dyn Scorer>> {
 /// ratio 0.75); `NAME:THRESHOLD` (e.g. `akaze:0.0001`) sets the detector threshold,
 /// as tuned on validation pairs, since the defaults find few keypoints on 96x96 patches.
 fn builtin(spec: &str) -> anyhow::Result<Option<Box<dyn Scorer>>> {
-    use sonarmatch_core::baselines::keypoints::{KeypointMatcher, KeypointMethod, KeypointParams};
+    use sonarmatch_core::baselines::keypoints::{KeypointBackend, KeypointMatcher, KeypointParams};
     let (name, threshold) = match spec.split_once(':') {
         Some((name, t)) => (name, Some(t)),
         None => (spec, None),
     };
-    let Some(method) = KeypointMethod::from_name(name) else {
+    let Some((method, backend)) = KeypointBackend::parse_scorer_name(name) else {
         return Ok(None);
     };
     let mut params = KeypointParams::default_for(method);
@@ -60,7 +62,8 @@ fn builtin(spec: &str) -> anyhow::Result<Option<Box<dyn Scorer>>> {
             )
         })?;
     }
-    let matcher = KeypointMatcher::new(method, params).with_context(|| format!("{spec:?}"))?;
+    let matcher = KeypointMatcher::with_backend(method, params, backend)
+        .with_context(|| format!("{spec:?}"))?;
     Ok(Some(Box::new(matcher)))
 }
 

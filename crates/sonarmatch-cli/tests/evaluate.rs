@@ -168,3 +168,27 @@ fn an_unknown_scorer_and_a_missing_pair_file_are_named() {
         .failure()
         .stderr(contains("--bootstrap"));
 }
+
+/// OpenCV's matchers are scorer names in every build: with the `opencv` feature they score
+/// like the native ones, without it the error says how to get them.
+#[test]
+fn opencv_scorers_work_or_say_how_to_get_them() {
+    let dir = tempfile::tempdir().unwrap();
+    let pairs = dir.path().join("test.pairs");
+    write_pairs(&pairs);
+    let run = sonarmatch()
+        .args(["evaluate", "--scorer", "opencv-orb", "--pairs"])
+        .arg(&pairs)
+        .assert();
+    if cfg!(feature = "opencv") {
+        run.success().stdout(contains("opencv-orb"));
+    } else {
+        run.failure().stderr(contains("--features opencv"));
+    }
+    sonarmatch()
+        .args(["evaluate", "--scorer", "opencv-surf", "--pairs"])
+        .arg(&pairs)
+        .assert()
+        .failure()
+        .stderr(contains("xfeatures2d"));
+}

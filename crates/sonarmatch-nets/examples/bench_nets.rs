@@ -1,8 +1,10 @@
 //! Times the four networks for `bench/compare-pytorch.sh`: one full training step
 //! (forward, backward, Adam) at batch 128, inference at batch 128, and latency at batch 1.
 //!
-//! `cargo run --release -p sonarmatch-nets --example bench_nets -- OUT.json [cpu|ndarray|wgpu]`
+//! `cargo run --release -p sonarmatch-nets --example bench_nets -- OUT.json [cpu|ndarray|wgpu] [NETWORK]`
 //! Inputs are uniform random patches; thread count is rayon's (`RAYON_NUM_THREADS`).
+//! NETWORK times one network only; `SONARMATCH_BENCH_LATENCY_RUNS=N` repeats the batch-1
+//! measurement N times (default 50), long enough to profile it with `perf record`.
 //! Also measures the machine's single-precision matrix-product rate on the same threads
 //! (a 1024^3 product with `gemm`, the crate under the convolution kernels) and reports each
 //! network's inference as a fraction of it. `SONARMATCH_REFERENCE_CONV=1` times burn's own
@@ -115,6 +117,15 @@ fn forward_flops(architecture: Architecture) -> f64 {
     total as f64
 }
 
+/// Batch-1 repetitions: [`LATENCY_RUNS`] unless `SONARMATCH_BENCH_LATENCY_RUNS` says more.
+fn latency_runs() -> usize {
+    std::env::var("SONARMATCH_BENCH_LATENCY_RUNS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .filter(|&n| n > 0)
+        .unwrap_or(LATENCY_RUNS)
+}
+
 fn sync(t: Tensor<2>) {
     // Reading the values back waits for any asynchronous backend (wgpu) to finish.
     let _ = t.into_data();
@@ -174,11 +185,12 @@ fn bench(architecture: Architecture, kind: DeviceKind, peak_gflops: f64) -> serd
     for _ in 0..WARMUP * 5 {
         sync(net.forward(a1.clone(), b1.clone()));
     }
+    let runs = latency_runs();
     let start = Instant::now();
-    for _ in 0..LATENCY_RUNS {
+    for _ in 0..runs {
         sync(net.forward(a1.clone(), b1.clone()));
     }
-    let latency_b1_ms = start.elapsed().as_secs_f64() * 1e3 / LATENCY_RUNS as f64;
+    let latency_b1_ms = start.elapsed().as_secs_f64() * 1e3 / runs as f64;
     let flops = forward_flops(architecture);
     let infer_gflops = infer_pairs_s * flops / 1e9;
     let peak_fraction = infer_gflops / peak_gflops;
@@ -218,8 +230,15 @@ fn main() {
         "matrix product {PEAK_N}^3 f32 on {} threads: {peak:.0} GFLOP/s",
         rayon::current_num_threads()
     );
+    let only: Option<Architecture> = args.next().map(|name| {
+        name.parse()
+            .expect("network: two-chan-class, two-chan-score, ...")
+    });
     let mut results = serde_json::Map::new();
-    for architecture in Architecture::ALL {
+    for architecture in Architecture::ALL
+        .into_iter()
+        .filter(|a| only.is_none_or(|o| o == *a))
+    {
         results.insert(
             architecture.name().to_string(),
             bench(architecture, kind, peak),

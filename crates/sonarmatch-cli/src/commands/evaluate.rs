@@ -16,7 +16,8 @@ use crate::scorers;
 pub struct Args {
     /// What to evaluate: a run directory written by `sonarmatch train` or
     /// `sonarmatch baseline`, or a built-in keypoint matcher (sift, surf, orb, akaze;
-    /// `NAME:THRESHOLD` such as `akaze:0.0001` sets its detector threshold). Repeat the
+    /// `NAME:THRESHOLD` such as `akaze:0.0001` sets its detector threshold; with the
+    /// `opencv` build feature also opencv-sift, opencv-orb, opencv-akaze). Repeat the
     /// flag to compare several scorers in one table and one ROC figure.
     #[arg(
         long = "scorer",

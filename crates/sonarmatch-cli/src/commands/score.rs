@@ -19,7 +19,8 @@ const CHUNK: usize = 1024;
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// A run directory from `sonarmatch train` or `sonarmatch baseline`, or a built-in
-    /// matcher name (sift, surf, orb, akaze).
+    /// matcher name (sift, surf, orb, akaze; opencv-sift, opencv-orb, opencv-akaze in
+    /// a build with the `opencv` feature).
     #[arg(long)]
     pub model: String,
     /// Score every pair of this `.pairs` file instead of two images.

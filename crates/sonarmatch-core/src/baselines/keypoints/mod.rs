@@ -10,12 +10,16 @@
 //! - AKAZE comes from the `akaze` crate (rust-cv).
 //! - SURF has no maintained crate and no Debian OpenCV build (it lives in
 //!   xfeatures2d), so [`surf`] implements Bay et al. 2006 here.
+//! - With the cargo feature `opencv`, [`KeypointBackend::OpenCv`] runs OpenCV's own SIFT,
+//!   ORB and AKAZE behind the same interface (scorer names `opencv-sift` and so on).
 //!
 //! Default detector thresholds are made for photographs; on 96x96 speckled sonar patches
 //! they find almost nothing, so [`tune`] picks thresholds on validation patches.
 
 pub mod akaze;
 pub mod matching;
+#[cfg(feature = "opencv")]
+pub mod opencv;
 pub mod orb;
 mod params;
 pub mod sift;
@@ -27,7 +31,7 @@ use std::collections::HashMap;
 use rayon::prelude::*;
 
 pub use matching::{count_good_matches, Descriptors};
-pub use params::{KeypointMethod, KeypointParams, DEFAULT_RATIO};
+pub use params::{KeypointBackend, KeypointMethod, KeypointParams, DEFAULT_RATIO};
 pub use tune::{
     roc_auc, tune_threshold, tune_threshold_by_auc, TuningPoint, DEFAULT_TARGET_KEYPOINTS,
 };
@@ -40,16 +44,41 @@ use crate::{Patch, Result, Scorer};
 pub struct KeypointMatcher {
     method: KeypointMethod,
     params: KeypointParams,
+    backend: KeypointBackend,
 }
 
 impl KeypointMatcher {
-    /// A matcher for `method` with `params`.
+    /// A matcher for `method` with `params`, run by this crate's own implementation.
     ///
     /// # Errors
     /// [`crate::Error::Config`] when a parameter is out of range for the method.
     pub fn new(method: KeypointMethod, params: KeypointParams) -> Result<Self> {
+        Self::with_backend(method, params, KeypointBackend::Native)
+    }
+
+    /// A matcher for `method` with `params`, detected and described by `backend`.
+    ///
+    /// # Errors
+    /// [`crate::Error::Config`] when a parameter is out of range for the method, when
+    /// OpenCV is asked for but this build lacks the `opencv` feature, or for OpenCV's
+    /// SURF (non-free xfeatures2d, absent from Debian's OpenCV).
+    pub fn with_backend(
+        method: KeypointMethod,
+        params: KeypointParams,
+        backend: KeypointBackend,
+    ) -> Result<Self> {
         params.validate(method)?;
-        Ok(KeypointMatcher { method, params })
+        backend.check(method)?;
+        Ok(KeypointMatcher {
+            method,
+            params,
+            backend,
+        })
+    }
+
+    /// Who detects and describes the keypoints.
+    pub fn backend(&self) -> KeypointBackend {
+        self.backend
     }
 
     /// The method this matcher runs.
@@ -65,12 +94,26 @@ impl KeypointMatcher {
     /// The descriptors of one patch, one per keypoint.
     pub fn describe(&self, patch: &Patch) -> Result<Descriptors> {
         let threshold = self.params.detector_threshold;
+        if self.backend == KeypointBackend::OpenCv {
+            return self.describe_opencv(patch, threshold);
+        }
         match self.method {
             KeypointMethod::Sift => sift::describe(patch, threshold),
             KeypointMethod::Surf => surf::describe(patch, threshold),
             KeypointMethod::Orb => orb::describe(patch, threshold),
             KeypointMethod::Akaze => akaze::describe(patch, threshold),
         }
+    }
+
+    #[cfg(feature = "opencv")]
+    fn describe_opencv(&self, patch: &Patch, threshold: f64) -> Result<Descriptors> {
+        opencv::describe(self.method, patch, threshold)
+    }
+
+    #[cfg(not(feature = "opencv"))]
+    fn describe_opencv(&self, _patch: &Patch, _threshold: f64) -> Result<Descriptors> {
+        // `with_backend` refuses OpenCv in such a build, so no matcher gets here.
+        Err(params::opencv_not_built_in(self.method))
     }
 
     /// Number of keypoints described in one patch.
@@ -85,7 +128,7 @@ impl KeypointMatcher {
 
 impl Scorer for KeypointMatcher {
     fn name(&self) -> String {
-        self.method.name().to_string()
+        self.backend.scorer_name(self.method)
     }
 
     fn score(&self, a: &Patch, b: &Patch) -> Result<f32> {

@@ -65,6 +65,76 @@ impl std::fmt::Display for KeypointMethod {
     }
 }
 
+/// Whose code detects and describes keypoints; matching is always this crate's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum KeypointBackend {
+    /// This crate's matchers (kornia-imgproc, akaze, our SURF): pure Rust.
+    Native,
+    /// OpenCV's SIFT, ORB and AKAZE; needs the cargo feature `opencv`.
+    OpenCv,
+}
+
+/// Prefix of the OpenCV matchers' scorer names (`opencv-sift`).
+const OPENCV_PREFIX: &str = "opencv-";
+
+impl KeypointBackend {
+    /// Whether this build can run OpenCV's matchers.
+    pub const OPENCV_BUILT_IN: bool = cfg!(feature = "opencv");
+
+    /// The scorer name of `method` run by this backend: `sift` or `opencv-sift`.
+    pub fn scorer_name(self, method: KeypointMethod) -> String {
+        match self {
+            KeypointBackend::Native => method.name().to_string(),
+            KeypointBackend::OpenCv => format!("{OPENCV_PREFIX}{}", method.name()),
+        }
+    }
+
+    /// The method and backend a scorer name means (`orb`, `opencv-orb`), if any.
+    pub fn parse_scorer_name(name: &str) -> Option<(KeypointMethod, KeypointBackend)> {
+        let lower = name.to_ascii_lowercase();
+        match lower.strip_prefix(OPENCV_PREFIX) {
+            Some(rest) => KeypointMethod::from_name(rest).map(|m| (m, KeypointBackend::OpenCv)),
+            None => KeypointMethod::from_name(&lower).map(|m| (m, KeypointBackend::Native)),
+        }
+    }
+
+    /// Checks that this backend can run `method` in this build.
+    ///
+    /// # Errors
+    /// [`Error::Config`] for OpenCV without the `opencv` feature, and for OpenCV's SURF.
+    pub fn check(self, method: KeypointMethod) -> Result<()> {
+        if self == KeypointBackend::Native {
+            return Ok(());
+        }
+        if method == KeypointMethod::Surf {
+            return Err(no_opencv_surf());
+        }
+        if !Self::OPENCV_BUILT_IN {
+            return Err(opencv_not_built_in(method));
+        }
+        Ok(())
+    }
+}
+
+/// The error for OpenCV's SURF.
+pub(crate) fn no_opencv_surf() -> Error {
+    Error::Config(
+        "opencv-surf: SURF is in OpenCV's non-free xfeatures2d module, which Debian's OpenCV \
+         lacks; use the native `surf`"
+            .into(),
+    )
+}
+
+/// The error for an OpenCV matcher in a build without the `opencv` feature.
+pub(crate) fn opencv_not_built_in(method: KeypointMethod) -> Error {
+    Error::Config(format!(
+        "{}: this sonarmatch was built without OpenCV; rebuild with `--features opencv` \
+         (needs Debian's libopencv-dev, clang and libclang-dev)",
+        KeypointBackend::OpenCv.scorer_name(method)
+    ))
+}
+
 /// Parameters of a keypoint matcher. The one detector threshold is what tuning changes;
 /// its meaning depends on the method (see [`KeypointMethod::threshold_meaning`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -134,6 +204,42 @@ mod tests {
             Some(KeypointMethod::Sift)
         );
         assert_eq!(KeypointMethod::from_name("brisk"), None);
+    }
+
+    #[test]
+    fn scorer_names_carry_the_backend() {
+        for m in KeypointMethod::ALL {
+            for b in [KeypointBackend::Native, KeypointBackend::OpenCv] {
+                assert_eq!(
+                    KeypointBackend::parse_scorer_name(&b.scorer_name(m)),
+                    Some((m, b))
+                );
+            }
+        }
+        assert_eq!(
+            KeypointBackend::OpenCv.scorer_name(KeypointMethod::Orb),
+            "opencv-orb"
+        );
+        assert_eq!(
+            KeypointBackend::parse_scorer_name("OpenCV-AKAZE"),
+            Some((KeypointMethod::Akaze, KeypointBackend::OpenCv))
+        );
+        assert_eq!(KeypointBackend::parse_scorer_name("opencv-brisk"), None);
+        assert_eq!(KeypointBackend::parse_scorer_name("opencv"), None);
+    }
+
+    #[test]
+    fn opencv_refuses_surf_and_needs_the_feature() {
+        let surf = KeypointBackend::OpenCv.check(KeypointMethod::Surf);
+        assert!(surf.unwrap_err().to_string().contains("xfeatures2d"));
+        let sift = KeypointBackend::OpenCv.check(KeypointMethod::Sift);
+        assert_eq!(sift.is_ok(), KeypointBackend::OPENCV_BUILT_IN);
+        if let Err(e) = sift {
+            assert!(e.to_string().contains("--features opencv"), "{e}");
+        }
+        for m in KeypointMethod::ALL {
+            assert!(KeypointBackend::Native.check(m).is_ok());
+        }
     }
 
     #[test]

@@ -205,3 +205,89 @@ fn pair_set_scores_equal_batch_scores_and_tuning_uses_them() {
     let top = points.iter().map(|p| p.auc).fold(f64::MIN, f64::max);
     assert!(points.iter().any(|p| p.params == best && p.auc == top));
 }
+
+/// OpenCV's matchers behind the same interface: the same behaviour as the native ones,
+/// and close to them where both follow the same paper step by step.
+#[cfg(feature = "opencv")]
+mod opencv_backend {
+    use super::*;
+
+    /// The OpenCV methods, at the test thresholds.
+    fn opencv_matchers() -> Vec<KeypointMatcher> {
+        [
+            KeypointMethod::Sift,
+            KeypointMethod::Orb,
+            KeypointMethod::Akaze,
+        ]
+        .into_iter()
+        .map(|m| {
+            KeypointMatcher::with_backend(m, *test_matcher(m).params(), KeypointBackend::OpenCv)
+                .unwrap()
+        })
+        .collect()
+    }
+
+    #[test]
+    fn shifted_copy_beats_unrelated_and_blank_scores_zero() {
+        let s = scene(1);
+        let (a, shifted, unrelated) = (cut(&s, 10, 12), cut(&s, 13, 14), cut(&scene(2), 10, 12));
+        let blank = Patch::zeros();
+        for m in opencv_matchers() {
+            let name = m.name();
+            assert!(name.starts_with("opencv-"), "{name}");
+            let (kp, same, other) = (
+                m.keypoint_count(&a).unwrap(),
+                m.score(&a, &shifted).unwrap(),
+                m.score(&a, &unrelated).unwrap(),
+            );
+            println!("{name}: {kp} keypoints; shifted {same} good matches, unrelated {other}");
+            assert!(kp > 0, "{name} finds no keypoint");
+            assert!(same > other, "{name}: shifted {same} <= unrelated {other}");
+            assert_eq!(m.keypoint_count(&blank).unwrap(), 0, "{name}");
+            assert_eq!(m.score(&blank, &a).unwrap(), 0.0, "{name}");
+        }
+    }
+
+    /// kornia's SIFT follows OpenCV's step by step: on the same patches the keypoint
+    /// counts agree within a few percent (float summation order differs, so a keypoint
+    /// right at the contrast threshold can go either way).
+    #[test]
+    fn sift_keypoint_counts_agree_with_native() {
+        let native = test_matcher(KeypointMethod::Sift);
+        let opencv = &opencv_matchers()[0];
+        let (mut ours, mut theirs) = (0usize, 0usize);
+        for seed in 10..16 {
+            let p = cut(&scene(seed), 8, 8);
+            ours += native.keypoint_count(&p).unwrap();
+            theirs += opencv.keypoint_count(&p).unwrap();
+        }
+        println!("SIFT keypoints on 6 patches: native {ours}, OpenCV {theirs}");
+        let gap = ours.abs_diff(theirs) as f64 / theirs.max(1) as f64;
+        assert!(theirs > 0 && gap < 0.05, "native {ours} vs OpenCV {theirs}");
+    }
+
+    #[test]
+    fn pair_sets_and_names_work_as_for_native() {
+        let set = small_pair_set();
+        for m in opencv_matchers() {
+            let pairs: Vec<_> = (0..set.len()).map(|i| set.patches_of(i)).collect();
+            let scored = score_pair_set(&m, &set).unwrap();
+            assert_eq!(
+                scored.scores,
+                m.score_batch(&pairs).unwrap(),
+                "{}",
+                m.name()
+            );
+            assert_eq!(
+                KeypointBackend::parse_scorer_name(&m.name()),
+                Some((m.method(), KeypointBackend::OpenCv))
+            );
+        }
+        let surf = KeypointMatcher::with_backend(
+            KeypointMethod::Surf,
+            KeypointParams::default_for(KeypointMethod::Surf),
+            KeypointBackend::OpenCv,
+        );
+        assert!(surf.is_err());
+    }
+}
