@@ -17,8 +17,9 @@ OUT=target/bench
 mkdir -p "$OUT"
 
 VENV=bench/.venv
-if [ ! -x "$VENV/bin/python" ]; then
-    python3 -m venv "$VENV"
+# The venv is shared with the other benches, so look for torch itself, not the venv.
+if ! "$VENV/bin/python" -c "import torch" 2>/dev/null; then
+    [ -x "$VENV/bin/python" ] || python3 -m venv "$VENV"
     "$VENV/bin/pip" install --quiet --upgrade pip
     "$VENV/bin/pip" install --quiet torch
 fi

@@ -64,19 +64,48 @@ fn two_nearest(distances: impl Iterator<Item = f32>) -> Option<(f32, f32)> {
     (seen >= 2).then_some((best, second))
 }
 
+/// Independent partial sums in [`l2`]: a single running sum is a chain the compiler must
+/// keep in order, while 16 of them vectorise (OpenCV's matcher sums in SIMD lanes too).
+const L2_LANES: usize = 16;
+
 fn l2(a: &[f32], b: &[f32]) -> f32 {
-    a.iter()
-        .zip(b)
+    let mut acc = [0.0f32; L2_LANES];
+    let (xs, ys) = (a.chunks_exact(L2_LANES), b.chunks_exact(L2_LANES));
+    let tail: f32 = xs
+        .remainder()
+        .iter()
+        .zip(ys.remainder())
         .map(|(x, y)| (x - y) * (x - y))
-        .sum::<f32>()
-        .sqrt()
+        .sum();
+    for (x, y) in xs.zip(ys) {
+        for ((acc, x), y) in acc.iter_mut().zip(x).zip(y) {
+            *acc += (x - y) * (x - y);
+        }
+    }
+    (acc.iter().sum::<f32>() + tail).sqrt()
 }
 
+/// Bytes compared at once in [`hamming`].
+const WORD: usize = std::mem::size_of::<u64>();
+
 fn hamming(a: &[u8], b: &[u8]) -> f32 {
-    a.iter()
-        .zip(b)
+    let (xs, ys) = (a.chunks_exact(WORD), b.chunks_exact(WORD));
+    let tail: u32 = xs
+        .remainder()
+        .iter()
+        .zip(ys.remainder())
         .map(|(x, y)| (x ^ y).count_ones())
-        .sum::<u32>() as f32
+        .sum();
+    let word = |c: &[u8]| {
+        let mut w = [0u8; WORD];
+        w.copy_from_slice(c);
+        u64::from_ne_bytes(w)
+    };
+    let words: u32 = xs
+        .zip(ys)
+        .map(|(x, y)| (word(x) ^ word(y)).count_ones())
+        .sum();
+    (words + tail) as f32
 }
 
 /// Number of descriptors of `a` that pass the ratio test against `b`.
@@ -190,6 +219,28 @@ mod tests {
         assert!(count_good_matches(&a, &a, 0.0).is_err());
         assert!(count_good_matches(&a, &a, 1.5).is_err());
         assert!(count_good_matches(&a, &a, f32::NAN).is_err());
+    }
+
+    #[test]
+    fn distances_by_hand_at_every_length() {
+        // 3-4-5 triangles: 25 components of (3, 4, 0, ...) against zeros, in the 16-wide
+        // part and the tail alike.
+        for dim in [2usize, 16, 17, 35, 128] {
+            let mut a = vec![0.0f32; dim];
+            a[0] = 3.0;
+            a[dim - 1] += 4.0;
+            assert_eq!(l2(&a, &vec![0.0; dim]), 5.0, "dim {dim}");
+        }
+        let ones = vec![1.0f32; 128];
+        assert_eq!(l2(&ones, &vec![0.0; 128]), 128f32.sqrt());
+        // Hamming over whole words and a tail: 0xFF against 0x00 is 8 bits a byte.
+        for bytes in [1usize, 8, 13, 32, 61] {
+            let a = vec![0xFFu8; bytes];
+            let mut b = vec![0u8; bytes];
+            assert_eq!(hamming(&a, &b), (8 * bytes) as f32, "{bytes} bytes");
+            b[bytes - 1] = 0b0101_0101;
+            assert_eq!(hamming(&a, &b), (8 * bytes - 4) as f32, "{bytes} bytes");
+        }
     }
 
     #[test]
