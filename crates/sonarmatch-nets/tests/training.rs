@@ -87,6 +87,19 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// A training run into a fresh temporary directory, removed afterwards.
+fn train_and_discard(
+    config: &TrainingConfig,
+    train_set: &PairSet,
+    val_set: &PairSet,
+    name: &str,
+) -> sonarmatch_nets::training::TrainingSummary {
+    let dir = temp_dir(name);
+    let run = train(config, train_set, val_set, &dir, &TrainOptions::default()).unwrap();
+    std::fs::remove_dir_all(&dir).unwrap();
+    run
+}
+
 fn config(architecture: Architecture, train: &PairSet, val: &PairSet) -> TrainingConfig {
     let data = DataConfig::new(
         "synthetic-train".into(),
@@ -179,15 +192,7 @@ fn resume_continues_from_the_checkpoint() {
     let val_set = pair_set(32, 6);
     let config = config(Architecture::TwoChanScore, &train_set, &val_set).with_epochs(2);
 
-    let whole = temp_dir("whole");
-    let uninterrupted = train(
-        &config,
-        &train_set,
-        &val_set,
-        &whole,
-        &TrainOptions::default(),
-    )
-    .unwrap();
+    let uninterrupted = train_and_discard(&config, &train_set, &val_set, "whole");
 
     // A "kill" after epoch 1: the call stops there, leaving its checkpoint.
     let cut = temp_dir("cut");
@@ -221,7 +226,6 @@ fn resume_continues_from_the_checkpoint() {
     let other = config.clone().with_seed(99);
     let err = train(&other, &train_set, &val_set, &cut, &resume).unwrap_err();
     assert!(err.to_string().contains("/seed"), "{err}");
-    std::fs::remove_dir_all(&whole).unwrap();
     std::fs::remove_dir_all(&cut).unwrap();
 }
 
@@ -298,16 +302,7 @@ fn same_seed_gives_the_same_run() {
     let val_set = pair_set(32, 6);
     let config = config(Architecture::TwoChanScore, &train_set, &val_set).with_epochs(2);
     let figures = |i: usize| {
-        let dir = temp_dir(&format!("same-seed-{i}"));
-        let run = train(
-            &config,
-            &train_set,
-            &val_set,
-            &dir,
-            &TrainOptions::default(),
-        )
-        .unwrap();
-        std::fs::remove_dir_all(&dir).unwrap();
+        let run = train_and_discard(&config, &train_set, &val_set, &format!("same-seed-{i}"));
         let learned: Vec<_> = run
             .history
             .iter()
@@ -319,9 +314,6 @@ fn same_seed_gives_the_same_run() {
     assert_eq!(first.len(), 2);
     assert_eq!(first, second);
     // A different seed is a different run (else the comparison above proves nothing).
-    let other = config.clone().with_seed(4);
-    let dir = temp_dir("same-seed-other");
-    let run = train(&other, &train_set, &val_set, &dir, &TrainOptions::default()).unwrap();
-    std::fs::remove_dir_all(&dir).unwrap();
-    assert_ne!(run.history[0].train_loss, first[0].0);
+    let other = train_and_discard(&config.clone().with_seed(4), &train_set, &val_set, "other");
+    assert_ne!(other.history[0].train_loss, first[0].0);
 }
