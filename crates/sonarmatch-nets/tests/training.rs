@@ -87,6 +87,16 @@ fn temp_dir(name: &str) -> PathBuf {
     dir
 }
 
+/// The small two-epoch task of the repeatability tests: 48 training and 32 validation
+/// pairs, two-chan-score.
+fn two_epoch_task() -> (PairSet, PairSet, TrainingConfig) {
+    std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
+    let train_set = pair_set(48, 5);
+    let val_set = pair_set(32, 6);
+    let config = config(Architecture::TwoChanScore, &train_set, &val_set).with_epochs(2);
+    (train_set, val_set, config)
+}
+
 /// A training run into a fresh temporary directory, removed afterwards.
 fn train_and_discard(
     config: &TrainingConfig,
@@ -187,10 +197,7 @@ fn learns_saves_loads_and_scores_the_same() {
 #[test]
 fn resume_continues_from_the_checkpoint() {
     let _serial = one_training_at_a_time();
-    std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
-    let train_set = pair_set(48, 5);
-    let val_set = pair_set(32, 6);
-    let config = config(Architecture::TwoChanScore, &train_set, &val_set).with_epochs(2);
+    let (train_set, val_set, config) = two_epoch_task();
 
     let uninterrupted = train_and_discard(&config, &train_set, &val_set, "whole");
 
@@ -297,10 +304,7 @@ fn bad_run_directories_fail_clearly() {
 #[test]
 fn same_seed_gives_the_same_run() {
     let _serial = one_training_at_a_time();
-    std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
-    let train_set = pair_set(48, 5);
-    let val_set = pair_set(32, 6);
-    let config = config(Architecture::TwoChanScore, &train_set, &val_set).with_epochs(2);
+    let (train_set, val_set, config) = two_epoch_task();
     let figures = |i: usize| {
         let run = train_and_discard(&config, &train_set, &val_set, &format!("same-seed-{i}"));
         let learned: Vec<_> = run

@@ -23,12 +23,9 @@ const SIFT_OCTAVE_LAYERS: i32 = 3;
 const SIFT_EDGE_THRESHOLD: f64 = 10.0;
 const SIFT_SIGMA: f64 = 1.6;
 
-/// Bytes of an AKAZE M-LDB descriptor at OpenCV's defaults (486 bits).
-const AKAZE_DESCRIPTOR_BYTES: usize = 61;
-/// Floats in a SIFT descriptor.
-const SIFT_DESCRIPTOR_LEN: usize = 128;
-/// Bytes in an ORB descriptor.
-const ORB_DESCRIPTOR_BYTES: usize = 32;
+/// Bytes of an AKAZE M-LDB descriptor at OpenCV's defaults (486 bits; the `akaze` crate's
+/// native descriptor is wider, [`super::akaze::AKAZE_DESCRIPTOR_BYTES`]).
+const OPENCV_AKAZE_DESCRIPTOR_BYTES: usize = 61;
 
 fn fail(method: KeypointMethod, e: opencv::Error) -> Error {
     Error::Scorer {
@@ -101,9 +98,10 @@ pub(crate) fn describe(
 fn to_descriptors(method: KeypointMethod, m: &Mat) -> Result<Descriptors> {
     let binary = method != KeypointMethod::Sift;
     let (width, depth) = match method {
-        KeypointMethod::Sift => (SIFT_DESCRIPTOR_LEN, CV_32F),
-        KeypointMethod::Orb => (ORB_DESCRIPTOR_BYTES, CV_8U),
-        _ => (AKAZE_DESCRIPTOR_BYTES, CV_8U),
+        // SIFT and ORB descriptors are the same size in OpenCV as in kornia.
+        KeypointMethod::Sift => (kornia_imgproc::features::DESCR_LEN, CV_32F),
+        KeypointMethod::Orb => (super::orb::ORB_DESCRIPTOR_BYTES, CV_8U),
+        _ => (OPENCV_AKAZE_DESCRIPTOR_BYTES, CV_8U),
     };
     if m.rows() == 0 {
         return Ok(if binary {
