@@ -15,7 +15,10 @@ from torch import nn
 BATCH = 128
 WARMUP = 2
 STEPS = 6
-LATENCY_RUNS = 50
+# Inference batches and batch-1 runs: more than training steps, since each is shorter
+# (the same counts as bench_nets.rs).
+INFER_STEPS = 20
+LATENCY_RUNS = 200
 SIZE = 96
 LR = 1e-3
 EPS = 1e-8  # sonarmatch's ADAM_EPSILON (PyTorch's default)
@@ -97,9 +100,9 @@ def bench(name):
         for _ in range(WARMUP):
             model(a, b)
         t = time.perf_counter()
-        for _ in range(STEPS):
+        for _ in range(INFER_STEPS):
             model(a, b)
-        infer = BATCH * STEPS / (time.perf_counter() - t)
+        infer = BATCH * INFER_STEPS / (time.perf_counter() - t)
         a1, b1 = a[:1].clone(), b[:1].clone()
         for _ in range(WARMUP * 5):
             model(a1, b1)

@@ -4,7 +4,7 @@
 //! `cargo run --release -p sonarmatch-nets --example bench_nets -- OUT.json [cpu|ndarray|wgpu] [NETWORK]`
 //! Inputs are uniform random patches; thread count is rayon's (`RAYON_NUM_THREADS`).
 //! NETWORK times one network only; `SONARMATCH_BENCH_LATENCY_RUNS=N` repeats the batch-1
-//! measurement N times (default 50), long enough to profile it with `perf record`.
+//! measurement N times (default 200), long enough to profile it with `perf record`.
 //! Also measures the machine's single-precision matrix-product rate on the same threads
 //! (a 1024^3 product with `gemm`, the crate under the convolution kernels) and reports each
 //! network's inference as a fraction of it. `SONARMATCH_REFERENCE_CONV=1` times burn's own
@@ -23,10 +23,13 @@ use sonarmatch_nets::DeviceKind;
 const BATCH: usize = 128;
 /// Untimed repetitions first (allocator and thread-pool warm-up).
 const WARMUP: usize = 2;
-/// Timed training steps / inference batches.
+/// Timed training steps.
 const STEPS: usize = 6;
-/// Timed batch-1 forward passes.
-const LATENCY_RUNS: usize = 50;
+/// Timed inference batches: more than training steps, since each is a third as long.
+const INFER_STEPS: usize = 20;
+/// Timed batch-1 forward passes (default): batch-1 times move by tens of percent from run
+/// to run, so many of them.
+const LATENCY_RUNS: usize = 200;
 const SIZE: usize = sonarmatch_nets::model::INPUT_SIZE;
 
 fn inputs(batch: usize, device: &Device) -> (Tensor<4>, Tensor<4>, Tensor<1, Int>) {
@@ -40,8 +43,12 @@ fn inputs(batch: usize, device: &Device) -> (Tensor<4>, Tensor<4>, Tensor<1, Int
 
 /// Side of the square matrices of the peak measurement.
 const PEAK_N: usize = 1024;
-/// Timed products of the peak measurement.
+/// Timed products per round of the peak measurement.
 const PEAK_RUNS: usize = 10;
+/// Rounds of the peak measurement; the fastest counts (a round of 40 ms can lose a third
+/// of its rate to another process on a shared machine, and the peak is what the machine can
+/// do, so the best round is the measurement).
+const PEAK_ROUNDS: usize = 5;
 
 /// GFLOP/s of an `n x n` single-precision product on rayon's threads: the machine's
 /// practical ceiling for these kernels.
@@ -75,11 +82,16 @@ fn matmul_peak_gflops() -> f64 {
         );
     };
     product(&mut c);
-    let start = Instant::now();
-    for _ in 0..PEAK_RUNS {
-        product(&mut c);
-    }
-    (2 * n * n * n * PEAK_RUNS) as f64 / start.elapsed().as_secs_f64() / 1e9
+    let best = (0..PEAK_ROUNDS)
+        .map(|_| {
+            let start = Instant::now();
+            for _ in 0..PEAK_RUNS {
+                product(&mut c);
+            }
+            start.elapsed().as_secs_f64()
+        })
+        .fold(f64::INFINITY, f64::min);
+    (2 * n * n * n * PEAK_RUNS) as f64 / best / 1e9
 }
 
 /// Multiply-adds x 2 of one forward pass on one pair: the four conv stages and the FC layers.
@@ -176,10 +188,10 @@ fn bench(architecture: Architecture, kind: DeviceKind, peak_gflops: f64) -> serd
         sync(net.forward(a.clone(), b.clone()));
     }
     let start = Instant::now();
-    for _ in 0..STEPS {
+    for _ in 0..INFER_STEPS {
         sync(net.forward(a.clone(), b.clone()));
     }
-    let infer_pairs_s = (BATCH * STEPS) as f64 / start.elapsed().as_secs_f64();
+    let infer_pairs_s = (BATCH * INFER_STEPS) as f64 / start.elapsed().as_secs_f64();
 
     let (a1, b1, _) = inputs(1, &plain);
     for _ in 0..WARMUP * 5 {

@@ -2,15 +2,18 @@
 //!
 //! The networks' time goes almost all into their conv stages (5x5 valid convolution, ReLU,
 //! 2x2 max-pooling): 73.9 MFLOP of two-chan-class's forward pass, the FC layers well under 1%.
-//! [`stage`] computes a whole stage in one pass, forward and backward, as im2col plus one
-//! matrix product per image ([`conv`]); [`StageKernels`] plugs that into burn for the flex
-//! backend, with a backward pass of its own under autodiff, so a model's `forward` and burn's
-//! optimisers see one ordinary differentiable operation.
+//! [`stage`] computes a whole stage in one pass, forward and backward: the forward pass with
+//! [`direct`]'s AVX-512 micro-tiles that read the image itself (im2col plus a matrix product,
+//! [`conv`], on CPUs without AVX-512), the backward pass as im2col plus matrix products.
+//! [`StageKernels`] plugs that into burn for the flex backend, with a backward pass of its
+//! own under autodiff, so a model's `forward` and burn's optimisers see one ordinary
+//! differentiable operation.
 //!
 //! Any other backend (wgpu, ndarray), or `SONARMATCH_REFERENCE_CONV=1`, keeps burn's own
 //! `Conv2d`, `Relu` and `MaxPool2d`: [`conv_relu_pool`] chooses.
 
 pub mod conv;
+pub mod direct;
 pub mod stage;
 
 use std::sync::Arc;
@@ -100,13 +103,27 @@ fn flex_tensor(values: Vec<f32>, shape: Vec<usize>) -> FloatTensor<Flex> {
     FloatTensor::<Flex>::from_data(TensorData::new(values, Shape::from(shape)))
 }
 
+/// `[n, o, ph, pw]`: the stage's output shape.
+fn pooled_shape(s: &ConvShape) -> Vec<usize> {
+    vec![
+        s.batch,
+        s.filters,
+        stage::pooled_height(s),
+        stage::pooled_width(s),
+    ]
+}
+
 impl StageKernels for Flex {
     fn conv_relu_pool(
         x: FloatTensor<Self>,
         weight: FloatTensor<Self>,
         bias: FloatTensor<Self>,
     ) -> FloatTensor<Self> {
-        Flex::stage_forward(x, weight, bias).0
+        // Untracked: no backward pass will ask for the pooling's argmax.
+        let s = shape_of(&x, &weight);
+        let (x, weight, bias) = (contiguous(x), contiguous(weight), contiguous(bias));
+        let y = stage::forward_values(values(&x), values(&weight), values(&bias), &s);
+        flex_tensor(y, pooled_shape(&s))
     }
 }
 
@@ -119,13 +136,7 @@ impl StageGrad for Flex {
         let s = shape_of(&x, &weight);
         let (x, weight, bias) = (contiguous(x), contiguous(weight), contiguous(bias));
         let (y, argmax) = stage::forward(values(&x), values(&weight), values(&bias), &s);
-        let shape = vec![
-            s.batch,
-            s.filters,
-            stage::pooled_height(&s),
-            stage::pooled_width(&s),
-        ];
-        (flex_tensor(y, shape), Arc::new(argmax))
+        (flex_tensor(y, pooled_shape(&s)), Arc::new(argmax))
     }
 
     fn stage_backward(
@@ -281,6 +292,26 @@ mod tests {
                 (x - y).abs() <= 1e-4 * scale,
                 "{what}[{i}]: {x} vs burn's {y}"
             );
+        }
+    }
+
+    /// Inference (no autodiff: the untracked kernel, without the argmax) against burn's
+    /// modules, at batch 1 and at a batch, on shapes that take the direct kernel.
+    #[test]
+    fn inference_agrees_with_burns_conv_relu_pool() {
+        for (batch, channels, filters, side) in [(1, 2, 16, 96), (3, 16, 32, 46), (2, 32, 16, 8)] {
+            let device = Device::flex();
+            device.seed(9);
+            let conv = Conv2dConfig::new([channels, filters], [5, 5]).init(&device);
+            let pool = MaxPool2dConfig::new([2, 2]).init();
+            let x = Tensor::<4>::random(
+                [batch, channels, side, side],
+                Distribution::Default,
+                &device,
+            );
+            let reference = |x: Tensor<4>| pool.forward(relu(conv.forward(x)));
+            let ours = conv_relu_pool(&conv, x.clone(), reference);
+            close(ours, reference(x), "inference");
         }
     }
 

@@ -12,6 +12,7 @@
 use rayon::prelude::*;
 
 use super::conv::{check_lengths, forward_image, gradients, ConvGrads, ConvShape};
+use super::direct;
 
 /// Side of the pooling window (and its stride).
 pub const POOL: usize = 2;
@@ -40,55 +41,208 @@ fn pooled_image_len(s: &ConvShape) -> usize {
     s.filters * pooled_height(s) * pooled_width(s)
 }
 
-/// Offset in one filter's conv output of window position `d` of pooled value `(py, px)`.
-fn window_offset(s: &ConvShape, py: usize, px: usize, d: usize) -> usize {
-    (POOL * py + d / POOL) * s.out_width() + POOL * px + d % POOL
+/// Offset in one filter's conv output of window position `d` of pooled value `(py, px)`,
+/// for conv output rows `row_stride` elements apart.
+fn window_offset(row_stride: usize, py: usize, px: usize, d: usize) -> usize {
+    (POOL * py + d / POOL) * row_stride + POOL * px + d % POOL
 }
 
-/// `pool(relu(conv(x) + bias))` and the argmax of every pooled value.
+/// Pools the rectified conv output of `filters` filters: `z[f * filter_stride + y *
+/// row_stride + x]` -> `y[(f * ph + py) * pw + px]`, with the winners in `arg` when given.
+///
+/// The maximum starts at 0 and takes a value only when it is larger, so it is the ReLU of
+/// the window's maximum, and a window with nothing positive is inactive; the same comparison
+/// with or without `arg`, so training and inference compute the same values.
+fn pool(
+    z: &[f32],
+    [filter_stride, row_stride]: [usize; 2],
+    [filters, ph, pw]: [usize; 3],
+    y: &mut [f32],
+    mut arg: Option<&mut [u8]>,
+) {
+    for f in 0..filters {
+        let zf = &z[f * filter_stride..];
+        for py in 0..ph {
+            for px in 0..pw {
+                let (mut best, mut won) = (0.0f32, INACTIVE);
+                for d in 0..WINDOW {
+                    let v = zf[window_offset(row_stride, py, px, usize::from(d))];
+                    if v > best {
+                        best = v;
+                        won = d;
+                    }
+                }
+                let o = (f * ph + py) * pw + px;
+                y[o] = best;
+                if let Some(arg) = arg.as_deref_mut() {
+                    arg[o] = won;
+                }
+            }
+        }
+    }
+}
+
+/// How a stage's convolution is computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ConvPath {
+    /// [`direct`]: AVX-512 micro-tiles reading the image, filters in blocks of eight.
+    Direct,
+    /// im2col plus one `gemm` product per image: any CPU, any filter count.
+    Im2col,
+}
+
+impl ConvPath {
+    /// The direct kernel where the CPU and the shape allow it, im2col otherwise.
+    pub fn best(s: &ConvShape) -> ConvPath {
+        if direct::applies(s) {
+            ConvPath::Direct
+        } else {
+            ConvPath::Im2col
+        }
+    }
+}
+
+/// `pool(relu(conv(x) + bias))` and the argmax of every pooled value (what training needs).
 ///
 /// # Panics
 /// When a slice's length disagrees with `s`, or the conv output is smaller than one window.
 pub fn forward(x: &[f32], weight: &[f32], bias: &[f32], s: &ConvShape) -> (Vec<f32>, Argmax) {
+    let (y, argmax) = forward_with(x, weight, bias, s, ConvPath::best(s), true);
+    (y, argmax.unwrap_or_else(|| Argmax(Vec::new())))
+}
+
+/// `pool(relu(conv(x) + bias))` alone: inference, where no gradient will need the argmax.
+///
+/// # Panics
+/// As [`forward`].
+pub fn forward_values(x: &[f32], weight: &[f32], bias: &[f32], s: &ConvShape) -> Vec<f32> {
+    forward_with(x, weight, bias, s, ConvPath::best(s), false).0
+}
+
+/// The stage's forward pass on a chosen path, with the argmax when `with_argmax`.
+///
+/// # Panics
+/// As [`forward`], and when `path` is [`ConvPath::Direct`] but [`direct::applies`] does not.
+pub fn forward_with(
+    x: &[f32],
+    weight: &[f32],
+    bias: &[f32],
+    s: &ConvShape,
+    path: ConvPath,
+    with_argmax: bool,
+) -> (Vec<f32>, Option<Argmax>) {
     check_lengths(x, weight, s);
     assert!(
         s.out_height() >= POOL && s.out_width() >= POOL,
         "stage forward: conv output smaller than the pooling window: {s:?}"
     );
     assert_eq!(bias.len(), s.filters, "stage forward: bias length");
-    let p = s.positions();
     let (ph, pw) = (pooled_height(s), pooled_width(s));
-    let pooled = pooled_image_len(s);
-    let mut out = vec![0.0f32; s.batch * pooled];
-    let mut argmax = vec![INACTIVE; s.batch * pooled];
-    out.par_chunks_mut(pooled)
-        .zip(argmax.par_chunks_mut(pooled))
-        .zip(x.par_chunks(s.image_len()))
-        .for_each_init(
-            || (vec![0.0f32; s.taps() * p], vec![0.0f32; s.out_image_len()]),
-            |(cols, z), ((y, arg), img)| {
+    let mut out = vec![0.0f32; s.batch * pooled_image_len(s)];
+    let mut argmax = if with_argmax {
+        vec![INACTIVE; out.len()]
+    } else {
+        Vec::new()
+    };
+    match path {
+        ConvPath::Direct => {
+            assert!(
+                direct::applies(s),
+                "stage forward: no direct path for {s:?}"
+            );
+            direct_forward(
+                x,
+                weight,
+                bias,
+                s,
+                &mut out,
+                with_argmax.then_some(&mut argmax),
+            );
+        }
+        ConvPath::Im2col => {
+            let p = s.positions();
+            let pooled = pooled_image_len(s);
+            let work = |(cols, z): &mut (Vec<f32>, Vec<f32>),
+                        img: &[f32],
+                        y: &mut [f32],
+                        arg: Option<&mut [u8]>| {
                 forward_image(img, weight, bias, s, cols, z);
-                for f in 0..s.filters {
-                    let zf = &z[f * p..(f + 1) * p];
-                    for py in 0..ph {
-                        for px in 0..pw {
-                            let (mut best, mut won) = (0.0f32, INACTIVE);
-                            for d in 0..WINDOW {
-                                let v = zf[window_offset(s, py, px, usize::from(d))];
-                                if v > best {
-                                    best = v;
-                                    won = d;
-                                }
-                            }
-                            let o = (f * ph + py) * pw + px;
-                            y[o] = best;
-                            arg[o] = won;
-                        }
-                    }
-                }
-            },
+                pool(z, [p, s.out_width()], [s.filters, ph, pw], y, arg);
+            };
+            let init = || (vec![0.0f32; s.taps() * p], vec![0.0f32; s.out_image_len()]);
+            let images = out.par_chunks_mut(pooled).zip(x.par_chunks(s.image_len()));
+            if with_argmax {
+                images
+                    .zip(argmax.par_chunks_mut(pooled))
+                    .for_each_init(init, |buf, ((y, img), arg)| work(buf, img, y, Some(arg)));
+            } else {
+                images.for_each_init(init, |buf, (y, img)| work(buf, img, y, None));
+            }
+        }
+    }
+    (out, with_argmax.then_some(Argmax(argmax)))
+}
+
+/// The direct path: one work item per (image, block of filters), so that a batch of one
+/// still spreads over the threads (by filter block), and a block's conv output (8 filters,
+/// at most 280 KB) stays in L2 between the products and the pooling.
+fn direct_forward(
+    x: &[f32],
+    weight: &[f32],
+    bias: &[f32],
+    s: &ConvShape,
+    out: &mut [f32],
+    argmax: Option<&mut Vec<u8>>,
+) {
+    let plan = direct::Plan::new(s);
+    let packed = direct::pack_weights(weight, s);
+    let (ph, pw) = (pooled_height(s), pooled_width(s));
+    let (taps, blocks) = (s.taps(), s.filters / direct::FILTER_BLOCK);
+    let item_len = direct::FILTER_BLOCK * ph * pw;
+    let image_len = s.image_len();
+    let work = |(padded, z): &mut (Vec<f32>, Vec<f32>),
+                item: usize,
+                y: &mut [f32],
+                arg: Option<&mut [u8]>| {
+        let (i, b) = (item / blocks, item % blocks);
+        let start = i * image_len;
+        // The tiles read a little past the image: the next image's pixels serve for all but
+        // the last, which is copied into a buffer with room after it.
+        let image = if start + plan.read_len <= x.len() {
+            &x[start..start + plan.read_len]
+        } else {
+            padded[..image_len].copy_from_slice(&x[start..start + image_len]);
+            &padded[..]
+        };
+        let fb = direct::FILTER_BLOCK;
+        direct::conv_block(
+            image,
+            &packed[b * taps * fb..(b + 1) * taps * fb],
+            &bias[b * fb..(b + 1) * fb],
+            &plan,
+            z,
         );
-    (out, Argmax(argmax))
+        pool(
+            z,
+            [plan.filter_stride, plan.row_stride],
+            [fb, ph, pw],
+            y,
+            arg,
+        );
+    };
+    let init = || {
+        (
+            vec![0.0f32; plan.read_len.max(image_len)],
+            vec![0.0f32; plan.block_len()],
+        )
+    };
+    let items = out.par_chunks_mut(item_len).enumerate();
+    match argmax {
+        Some(argmax) => items
+            .zip(argmax.par_chunks_mut(item_len))
+            .for_each_init(init, |buf, ((item, y), arg)| work(buf, item, y, Some(arg))),
+        None => items.for_each_init(init, |buf, (item, y)| work(buf, item, y, None)),
+    }
 }
 
 /// Gradients of the stage from the gradient of its pooled output `dy` (`[n, o, ph, pw]`).
@@ -125,7 +279,7 @@ pub fn backward(
                 for px in 0..pw {
                     let o = (f * ph + py) * pw + px;
                     if arg[o] < WINDOW {
-                        dzf[window_offset(s, py, px, usize::from(arg[o]))] = g[o];
+                        dzf[window_offset(s.out_width(), py, px, usize::from(arg[o]))] = g[o];
                     }
                 }
             }
@@ -136,6 +290,60 @@ pub fn backward(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn pseudo_random(n: usize, seed: u32) -> Vec<f32> {
+        let mut state = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
+        (0..n)
+            .map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+            })
+            .collect()
+    }
+
+    /// The direct kernel against im2col on the same stage: values within float tolerance,
+    /// the same winners (up to near-ties, where the two sums' rounding may pick another), at
+    /// batch 1 (blocks spread over threads), on odd sizes (pooling drops a row and a column)
+    /// and at a batch whose last image is copied into the padded buffer.
+    #[test]
+    fn direct_and_im2col_paths_agree() {
+        let shapes = [
+            (1, 2, 24, 16),
+            (3, 16, 21, 8),
+            (2, 1, 96, 16),
+            (4, 32, 8, 16),
+        ];
+        for (batch, channels, side, filters) in shapes {
+            let s = ConvShape {
+                batch,
+                channels,
+                height: side,
+                width: side + 1,
+                filters,
+                kernel: 5,
+            };
+            if !direct::applies(&s) {
+                eprintln!("skipped: this CPU has no AVX-512F (the im2col path is used instead)");
+                return;
+            }
+            let x = pseudo_random(s.input_len(), 11);
+            let w = pseudo_random(s.weight_len(), 12);
+            let b = pseudo_random(s.filters, 13);
+            let (yd, ad) = forward_with(&x, &w, &b, &s, ConvPath::Direct, true);
+            let (yi, ai) = forward_with(&x, &w, &b, &s, ConvPath::Im2col, true);
+            let (ad, ai) = (ad.expect("argmax").0, ai.expect("argmax").0);
+            assert_eq!(yd.len(), yi.len());
+            for (i, (d, e)) in yd.iter().zip(&yi).enumerate() {
+                assert!((d - e).abs() < 1e-4, "{s:?}: y[{i}] {d} vs {e}");
+            }
+            let differ = ad.iter().zip(&ai).filter(|(d, e)| d != e).count();
+            assert!(differ * 1000 <= ad.len(), "{s:?}: {differ} winners differ");
+            // Inference computes the very values training does, without the winners.
+            let values = forward_with(&x, &w, &b, &s, ConvPath::Direct, false);
+            assert_eq!(values.0, yd);
+            assert!(values.1.is_none());
+        }
+    }
 
     #[test]
     fn pools_the_rectified_convolution_by_hand() {

@@ -1,0 +1,319 @@
+//! Direct 'valid' convolution, forward only, on AVX-512: the products read the image itself,
+//! with no im2col matrix and no packing of it.
+//!
+//! Why: with im2col, every input value is copied `k * k` times into a matrix (2.8 MB per image
+//! for two-chan's second stage, larger than L2), which `gemm` then reads and packs once more
+//! before multiplying; those copies were a quarter of inference time. Here a micro-tile of
+//! [`FILTER_BLOCK`] filters by [`TILE`] output positions keeps its 24 sums in registers and,
+//! for each of the `c * k * k` taps, loads three vectors straight from the image and
+//! multiplies them by one broadcast weight per filter.
+//!
+//! The trick that makes the image loads contiguous: output positions are numbered over the
+//! *input's* width, `p = y * w + x` with `x` running to `w` rather than to the output width
+//! `w - k + 1`. Tap `(c, ki, kj)` of position `p` is then image element
+//! `c * h * w + ki * w + kj + p` for every `p`, so a run of consecutive positions reads a run of
+//! consecutive pixels, across row ends. The `k - 1` last positions of each row are not outputs
+//! of the valid convolution (they wrap into the next row) and are never read afterwards; they
+//! cost `k - 1` of every `w` products (4% on the first stage, 10% on the second).
+//!
+//! Layouts: image `[c, h, w]`, weights `[o, c, k, k]` (repacked by [`pack_weights`]), output
+//! per block of filters `[FILTER_BLOCK][filter_stride]` with row stride `w`.
+
+use super::conv::ConvShape;
+
+/// Filters per micro-tile: accumulator rows, one broadcast weight each.
+pub const FILTER_BLOCK: usize = 8;
+/// Lanes of an AVX-512 single-precision vector.
+const LANES: usize = 16;
+/// Vectors per accumulator row: 8 x 3 = 24 of the 32 vector registers hold sums, leaving
+/// room for the three image vectors and a broadcast.
+const VECTORS: usize = 3;
+/// Output positions per micro-tile.
+pub const TILE: usize = LANES * VECTORS;
+
+/// Whether this CPU runs the direct kernel (AVX-512F, checked at run time: the build targets
+/// x86-64-v3, which does not have it).
+pub fn available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Whether a convolution of shape `s` can take the direct kernel on this CPU.
+pub fn applies(s: &ConvShape) -> bool {
+    s.filters.is_multiple_of(FILTER_BLOCK) && s.is_valid() && available()
+}
+
+/// Where each tap and tile of one convolution shape reads and writes.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    /// Image offset of each tap `(c, ki, kj)`, in im2col row order.
+    offsets: Vec<usize>,
+    /// Micro-tiles covering the `(h - k + 1) * w` output positions.
+    tiles: usize,
+    /// Row stride of the output: the input width.
+    pub row_stride: usize,
+    /// Elements between two filters' outputs in a block's output buffer.
+    pub filter_stride: usize,
+    /// Image elements the tiles read: the image plus the overrun of the last tile.
+    pub read_len: usize,
+}
+
+impl Plan {
+    /// The plan for `s`.
+    pub fn new(s: &ConvShape) -> Plan {
+        let k = s.kernel;
+        let plane = s.height * s.width;
+        let offsets = (0..s.taps())
+            .map(|t| {
+                let (c, ki, kj) = (t / (k * k), t / k % k, t % k);
+                c * plane + ki * s.width + kj
+            })
+            .collect();
+        let positions = s.out_height() * s.width;
+        let tiles = positions.div_ceil(TILE);
+        let filter_stride = tiles * TILE;
+        // The last tile's last lane reads tap (c-1, k-1, k-1) at position filter_stride - 1.
+        let read_len = (s.channels - 1) * plane + (k - 1) * s.width + (k - 1) + filter_stride;
+        Plan {
+            offsets,
+            tiles,
+            row_stride: s.width,
+            filter_stride,
+            read_len,
+        }
+    }
+
+    /// Elements of one block's output buffer.
+    pub fn block_len(&self) -> usize {
+        FILTER_BLOCK * self.filter_stride
+    }
+}
+
+/// Weights `[o, c, k, k]` as `[o / FILTER_BLOCK][tap][FILTER_BLOCK]`: a tap's weights for
+/// a block's filters side by side, read in order by the micro-kernel.
+///
+/// # Panics
+/// When the filters are not a multiple of [`FILTER_BLOCK`] or the length disagrees with `s`.
+pub fn pack_weights(weight: &[f32], s: &ConvShape) -> Vec<f32> {
+    assert!(
+        s.filters.is_multiple_of(FILTER_BLOCK),
+        "direct conv: filters of {s:?}"
+    );
+    assert_eq!(
+        weight.len(),
+        s.weight_len(),
+        "direct conv: weights of {s:?}"
+    );
+    let taps = s.taps();
+    let mut packed = vec![0.0f32; weight.len()];
+    for (b, block) in packed.chunks_mut(taps * FILTER_BLOCK).enumerate() {
+        for (t, lanes) in block.chunks_mut(FILTER_BLOCK).enumerate() {
+            for (j, v) in lanes.iter_mut().enumerate() {
+                *v = weight[(b * FILTER_BLOCK + j) * taps + t];
+            }
+        }
+    }
+    packed
+}
+
+/// One block of [`FILTER_BLOCK`] filters over one image: `out[f][y * w + x] = bias[f] +
+/// sum over taps`, valid where `x < w - k + 1`.
+///
+/// `image` holds at least [`Plan::read_len`] elements (the image, then anything: what lies
+/// past it only reaches positions that are not outputs), `packed` is the block's part of
+/// [`pack_weights`], `bias` the block's biases and `out` [`Plan::block_len`] elements.
+///
+/// # Panics
+/// When a slice is shorter than stated above, or the CPU lacks AVX-512F.
+pub fn conv_block(image: &[f32], packed: &[f32], bias: &[f32], plan: &Plan, out: &mut [f32]) {
+    assert!(
+        image.len() >= plan.read_len
+            && packed.len() == plan.offsets.len() * FILTER_BLOCK
+            && bias.len() == FILTER_BLOCK
+            && out.len() >= plan.block_len(),
+        "direct conv: buffers too short for the plan"
+    );
+    assert!(available(), "direct conv: the CPU has no AVX-512F");
+    #[cfg(target_arch = "x86_64")]
+    for t in 0..plan.tiles {
+        let p = t * TILE;
+        // SAFETY: AVX-512F is present (asserted). The tile reads image[offset + p ..
+        // offset + p + TILE] for each tap offset, all below read_len (Plan::new's bound) and so
+        // within `image`; it reads packed[..taps * FILTER_BLOCK] and bias[..FILTER_BLOCK]
+        // (asserted), and writes out[f * filter_stride + p .. + TILE] for f < FILTER_BLOCK,
+        // below block_len (asserted).
+        unsafe {
+            avx512::tile(
+                image.as_ptr().add(p),
+                &plan.offsets,
+                packed.as_ptr(),
+                bias.as_ptr(),
+                out.as_mut_ptr().add(p),
+                plan.filter_stride,
+            );
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx512 {
+    use super::{FILTER_BLOCK, LANES, VECTORS};
+    use std::arch::x86_64::{
+        __m512, _mm512_fmadd_ps, _mm512_loadu_ps, _mm512_set1_ps, _mm512_storeu_ps,
+    };
+
+    /// `dst[f * stride + i] = bias[f] + sum_t w[t][f] * src[offsets[t] + i]` for
+    /// `f < FILTER_BLOCK`, `i < TILE`.
+    ///
+    /// # Safety
+    /// The CPU has AVX-512F; `src + offsets[t] .. + TILE` is readable for every t; `w` holds
+    /// `offsets.len() * FILTER_BLOCK` values, `bias` FILTER_BLOCK; `dst + f * stride .. + TILE`
+    /// is writable for every f.
+    #[target_feature(enable = "avx512f")]
+    pub(super) unsafe fn tile(
+        src: *const f32,
+        offsets: &[usize],
+        w: *const f32,
+        bias: *const f32,
+        dst: *mut f32,
+        stride: usize,
+    ) {
+        // Each sum starts from its bias, so the bias is added once, with no pass of its own.
+        let mut acc: [[__m512; VECTORS]; FILTER_BLOCK] =
+            std::array::from_fn(|f| [_mm512_set1_ps(unsafe { *bias.add(f) }); VECTORS]);
+        for (t, &offset) in offsets.iter().enumerate() {
+            let (v, wt) = unsafe {
+                let p = src.add(offset);
+                let v: [__m512; VECTORS] =
+                    std::array::from_fn(|j| _mm512_loadu_ps(p.add(j * LANES)));
+                (v, w.add(t * FILTER_BLOCK))
+            };
+            for (f, row) in acc.iter_mut().enumerate() {
+                let weight = _mm512_set1_ps(unsafe { *wt.add(f) });
+                for (sum, &x) in row.iter_mut().zip(&v) {
+                    *sum = _mm512_fmadd_ps(weight, x, *sum);
+                }
+            }
+        }
+        for (f, row) in acc.iter().enumerate() {
+            for (j, &sum) in row.iter().enumerate() {
+                unsafe { _mm512_storeu_ps(dst.add(f * stride + j * LANES), sum) };
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn pseudo_random(n: usize, seed: u32) -> Vec<f32> {
+        let mut state = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
+        (0..n)
+            .map(|_| {
+                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
+            })
+            .collect()
+    }
+
+    #[test]
+    fn packs_a_taps_weights_side_by_side() {
+        // 8 filters, 1 channel, 1x1 kernel: taps = 1, so the block is the 8 weights in order;
+        // with a 2x2 kernel (4 taps), packed[t * 8 + j] = w[j][t].
+        let s = ConvShape {
+            batch: 1,
+            channels: 1,
+            height: 3,
+            width: 3,
+            filters: 8,
+            kernel: 2,
+        };
+        let w: Vec<f32> = (0..32).map(|v| v as f32).collect();
+        let p = pack_weights(&w, &s);
+        assert_eq!(&p[..8], &[0.0, 4.0, 8.0, 12.0, 16.0, 20.0, 24.0, 28.0]);
+        assert_eq!(&p[8..16], &[1.0, 5.0, 9.0, 13.0, 17.0, 21.0, 25.0, 29.0]);
+    }
+
+    #[test]
+    fn plan_of_the_first_stage() {
+        // 2 x 96 x 96, 5x5: 92 output rows of 96 positions = 8832 = 184 tiles of 48, no
+        // remainder; the last read is tap (1, 4, 4) of position 8831:
+        // 9216 + 4 * 96 + 4 + 8831 = 18435, so 18436 elements.
+        let s = ConvShape {
+            batch: 1,
+            channels: 2,
+            height: 96,
+            width: 96,
+            filters: 16,
+            kernel: 5,
+        };
+        let plan = Plan::new(&s);
+        assert_eq!(plan.tiles, 184);
+        assert_eq!(plan.filter_stride, 8832);
+        assert_eq!(plan.read_len, 18436);
+        assert_eq!(plan.offsets[26], 9216 + 1);
+    }
+
+    #[test]
+    fn agrees_with_the_definition_on_every_valid_position() {
+        if !available() {
+            eprintln!("skipped: this CPU has no AVX-512F (the im2col path is used instead)");
+            return;
+        }
+        for (channels, side, filters) in [(2, 13, 8), (3, 21, 16), (1, 96, 8)] {
+            let s = ConvShape {
+                batch: 1,
+                channels,
+                height: side,
+                width: side - 2,
+                filters,
+                kernel: 5,
+            };
+            let plan = Plan::new(&s);
+            let x = pseudo_random(s.image_len(), 1);
+            let w = pseudo_random(s.weight_len(), 2);
+            let bias = pseudo_random(s.filters, 3);
+            let mut image = x.clone();
+            image.resize(plan.read_len.max(x.len()), f32::NAN);
+            let packed = pack_weights(&w, &s);
+            let taps = s.taps();
+            let (oh, ow, k) = (s.out_height(), s.out_width(), s.kernel);
+            for b in 0..filters / FILTER_BLOCK {
+                let mut out = vec![0.0f32; plan.block_len()];
+                conv_block(
+                    &image,
+                    &packed[b * taps * FILTER_BLOCK..(b + 1) * taps * FILTER_BLOCK],
+                    &bias[b * FILTER_BLOCK..(b + 1) * FILTER_BLOCK],
+                    &plan,
+                    &mut out,
+                );
+                for j in 0..FILTER_BLOCK {
+                    let f = b * FILTER_BLOCK + j;
+                    for y in 0..oh {
+                        for xx in 0..ow {
+                            let mut e = bias[f];
+                            for t in 0..taps {
+                                let (c, ki, kj) = (t / (k * k), t / k % k, t % k);
+                                e += w[f * taps + t]
+                                    * x[(c * s.height + y + ki) * s.width + xx + kj];
+                            }
+                            let got = out[j * plan.filter_stride + y * plan.row_stride + xx];
+                            // NaN past the image would show here if a valid output read it.
+                            assert!(
+                                (got - e).abs() < 1e-4,
+                                "{s:?} f{f} ({y},{xx}): {got} vs {e}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
