@@ -49,19 +49,19 @@ compare = {name: {"sonarmatch": sm[name], "pytorch": pt[name], "sonarmatch_burn_
 tmp = os.path.join(out, "compare.json.tmp")
 json.dump(compare, open(tmp, "w"), indent=2)
 os.replace(tmp, os.path.join(out, "compare.json"))
-print(f"{'network':>15} | {'train pairs/s':>21} | {'infer pairs/s':>21} | {'latency b1 ms':>19}")
-print(f"{'':>15} | {'sm':>6} {'pt':>6} {'ratio':>7} | {'sm':>6} {'pt':>6} {'ratio':>7} | {'sm':>5} {'pt':>5} {'ratio':>7}")
+print(f"{'network':>15} | {'train pairs/s':>21} | {'infer pairs/s':>21} | {'latency b1 ms':>21}")
+print(f"{'':>15} | {'sm':>6} {'pt':>6} {'ratio':>7} | {'sm':>6} {'pt':>6} {'ratio':>7} | {'sm':>6} {'pt':>6} {'ratio':>7}")
 for name, c in compare.items():
     s, p = c["sonarmatch"], c["pytorch"]
     print(f"{name:>15} | {s['train_pairs_s']:6.0f} {p['train_pairs_s']:6.0f} {s['train_pairs_s']/p['train_pairs_s']:6.2f}x"
           f" | {s['infer_pairs_s']:6.0f} {p['infer_pairs_s']:6.0f} {s['infer_pairs_s']/p['infer_pairs_s']:6.2f}x"
-          f" | {s['latency_b1_ms']:5.1f} {p['latency_b1_ms']:5.1f} {p['latency_b1_ms']/s['latency_b1_ms']:6.2f}x")
+          f" | {s['latency_b1_ms']:6.2f} {p['latency_b1_ms']:6.2f} {p['latency_b1_ms']/s['latency_b1_ms']:6.2f}x")
 print("before the kernels (burn's conv/ReLU/pool on the same backend), ratio to PyTorch:")
 for name, c in compare.items():
     b, p = c["sonarmatch_burn_conv"], c["pytorch"]
     print(f"{name:>15} | train {b['train_pairs_s']:6.0f} ({b['train_pairs_s']/p['train_pairs_s']:.2f}x)"
           f" | infer {b['infer_pairs_s']:6.0f} ({b['infer_pairs_s']/p['infer_pairs_s']:.2f}x)"
-          f" | latency {b['latency_b1_ms']:5.1f} ms")
+          f" | latency {b['latency_b1_ms']:5.2f} ms")
 s0 = next(iter(compare.values()))["sonarmatch"]
 print(f"matrix-product peak: {s0['matmul_peak_gflop_s']:.0f} GFLOP/s; inference as a fraction of it:",
       ", ".join(f"{n} {c['sonarmatch']['infer_peak_fraction']:.0%}" for n, c in compare.items()))

@@ -65,7 +65,7 @@ pub struct Plan {
 }
 
 impl Plan {
-    /// The plan for `s`.
+    /// The plan for `s`, a valid shape ([`ConvShape::is_valid`]: a kernel of at least 1).
     pub fn new(s: &ConvShape) -> Plan {
         let k = s.kernel;
         let plane = s.height * s.width;
@@ -79,7 +79,8 @@ impl Plan {
         let tiles = positions.div_ceil(TILE);
         let filter_stride = tiles * TILE;
         // The last tile's last lane reads tap (c-1, k-1, k-1) at position filter_stride - 1.
-        let read_len = (s.channels - 1) * plane + (k - 1) * s.width + (k - 1) + filter_stride;
+        let read_len =
+            s.channels.saturating_sub(1) * plane + (k - 1) * s.width + (k - 1) + filter_stride;
         Plan {
             offsets,
             tiles,

@@ -16,6 +16,8 @@ use super::direct;
 
 /// Side of the pooling window (and its stride).
 pub const POOL: usize = 2;
+// `pool` spells out the window's four positions.
+const _: () = assert!(POOL == 2, "pool reads 2x2 windows");
 /// Window positions.
 const WINDOW: u8 = (POOL * POOL) as u8;
 /// The argmax entry of a pooled value whose maximum was not positive: ReLU cut it off, so no
@@ -63,19 +65,41 @@ fn pool(
     for f in 0..filters {
         let zf = &z[f * filter_stride..];
         for py in 0..ph {
-            for px in 0..pw {
-                let (mut best, mut won) = (0.0f32, INACTIVE);
-                for d in 0..WINDOW {
-                    let v = zf[window_offset(row_stride, py, px, usize::from(d))];
-                    if v > best {
-                        best = v;
-                        won = d;
+            // The window's two rows, in the order of `window_offset`'s positions 0..4.
+            let top = zf[POOL * py * row_stride..][..POOL * pw].chunks_exact(POOL);
+            let bottom = zf[(POOL * py + 1) * row_stride..][..POOL * pw].chunks_exact(POOL);
+            let o = (f * ph + py) * pw;
+            let windows = top.zip(bottom);
+            match arg.as_deref_mut() {
+                Some(arg) => {
+                    for ((out, won), (t, b)) in y[o..o + pw]
+                        .iter_mut()
+                        .zip(&mut arg[o..o + pw])
+                        .zip(windows)
+                    {
+                        let (mut best, mut at) = (0.0f32, INACTIVE);
+                        for (d, &v) in [t[0], t[1], b[0], b[1]].iter().enumerate() {
+                            if v > best {
+                                best = v;
+                                at = d as u8;
+                            }
+                        }
+                        *out = best;
+                        *won = at;
                     }
                 }
-                let o = (f * ph + py) * pw + px;
-                y[o] = best;
-                if let Some(arg) = arg.as_deref_mut() {
-                    arg[o] = won;
+                // Without the winners: the same comparisons, so the same values, and a loop
+                // the compiler can turn into vector maxima.
+                None => {
+                    for (out, (t, b)) in y[o..o + pw].iter_mut().zip(windows) {
+                        let mut best = 0.0f32;
+                        for v in [t[0], t[1], b[0], b[1]] {
+                            if v > best {
+                                best = v;
+                            }
+                        }
+                        *out = best;
+                    }
                 }
             }
         }
