@@ -4,9 +4,9 @@
 //!
 //! Fusing is where most of the gain over burn's separate operations comes from: the
 //! convolution's full-size output (69 MB for the first stage at batch 128) lives only in a
-//! per-thread buffer of one image (im2col path) or one block of eight filters of one image
-//! (direct path), so it is never allocated, faulted in and freed per step, and neither ReLU
-//! nor pooling makes a pass of its own. Since ReLU is monotonic, `relu(max(window)) =
+//! buffer of one image (im2col path) or one block of eight filters of one image (direct path),
+//! reused across the images of a rayon job, so the whole map is never allocated, faulted in
+//! and freed per step, and neither ReLU nor pooling makes a pass of its own. Since ReLU is monotonic, `relu(max(window)) =
 //! max(relu(window))`, so the ReLU is applied once per pooled value. The backward pass needs
 //! only which of the four window positions won, one byte per pooled value.
 
