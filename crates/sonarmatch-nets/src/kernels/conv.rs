@@ -331,6 +331,7 @@ pub(crate) fn gradients(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::kernels::test_data::{naive_forward, pseudo_random};
 
     // Plain (unfused) convolution from the building blocks: the fused stage's pieces, tested
     // here against the definition and finite differences.
@@ -372,44 +373,6 @@ mod tests {
         gradients(x, weight, s, input_grad, |i, dz| {
             dz.copy_from_slice(&dy[i * len..(i + 1) * len]);
         })
-    }
-
-    /// The definition, written out: the reference the fast path must agree with.
-    fn naive_forward(x: &[f32], w: &[f32], b: &[f32], s: &ConvShape) -> Vec<f32> {
-        let (oh, ow, k) = (s.out_height(), s.out_width(), s.kernel);
-        let mut out = vec![0.0; s.output_len()];
-        for i in 0..s.batch {
-            for f in 0..s.filters {
-                for y in 0..oh {
-                    for xx in 0..ow {
-                        let mut acc = b[f];
-                        for c in 0..s.channels {
-                            for ki in 0..k {
-                                for kj in 0..k {
-                                    acc += w[((f * s.channels + c) * k + ki) * k + kj]
-                                        * x[((i * s.channels + c) * s.height + y + ki) * s.width
-                                            + xx
-                                            + kj];
-                                }
-                            }
-                        }
-                        out[((i * s.filters + f) * oh + y) * ow + xx] = acc;
-                    }
-                }
-            }
-        }
-        out
-    }
-
-    fn pseudo_random(n: usize, seed: u32) -> Vec<f32> {
-        // A small LCG: deterministic test data without a dependency.
-        let mut state = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
-        (0..n)
-            .map(|_| {
-                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
-            })
-            .collect()
     }
 
     #[test]

@@ -213,16 +213,7 @@ mod avx512 {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn pseudo_random(n: usize, seed: u32) -> Vec<f32> {
-        let mut state = seed.wrapping_mul(2_654_435_761).wrapping_add(1);
-        (0..n)
-            .map(|_| {
-                state = state.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
-                (state >> 8) as f32 / (1u32 << 24) as f32 - 0.5
-            })
-            .collect()
-    }
+    use crate::kernels::test_data::{naive_forward, pseudo_random};
 
     #[test]
     fn packs_a_taps_weights_side_by_side() {
@@ -284,8 +275,9 @@ mod tests {
             let mut image = x.clone();
             image.resize(plan.read_len.max(x.len()), f32::NAN);
             let packed = pack_weights(&w, &s);
+            let expected = naive_forward(&x, &w, &bias, &s);
             let taps = s.taps();
-            let (oh, ow, k) = (s.out_height(), s.out_width(), s.kernel);
+            let (oh, ow) = (s.out_height(), s.out_width());
             for b in 0..filters / FILTER_BLOCK {
                 let mut out = vec![0.0f32; plan.block_len()];
                 conv_block(
@@ -299,12 +291,7 @@ mod tests {
                     let f = b * FILTER_BLOCK + j;
                     for y in 0..oh {
                         for xx in 0..ow {
-                            let mut e = bias[f];
-                            for t in 0..taps {
-                                let (c, ki, kj) = (t / (k * k), t / k % k, t % k);
-                                e += w[f * taps + t]
-                                    * x[(c * s.height + y + ki) * s.width + xx + kj];
-                            }
+                            let e = expected[(f * oh + y) * ow + xx];
                             let got = out[j * plan.filter_stride + y * plan.row_stride + xx];
                             // NaN past the image would show here if a valid output read it.
                             assert!(

@@ -15,6 +15,8 @@
 pub mod conv;
 pub mod direct;
 pub mod stage;
+#[cfg(test)]
+mod test_data;
 
 use std::sync::Arc;
 
