@@ -236,6 +236,8 @@ fn direct_forward(
         let image = if start + plan.read_len <= x.len() {
             &x[start..start + plan.read_len]
         } else {
+            // Allocated on first use: only the rayon job that holds the last image needs it.
+            padded.resize(plan.read_len.max(image_len), 0.0);
             padded[..image_len].copy_from_slice(&x[start..start + image_len]);
             &padded[..]
         };
@@ -255,12 +257,7 @@ fn direct_forward(
             arg,
         );
     };
-    let init = || {
-        (
-            vec![0.0f32; plan.read_len.max(image_len)],
-            vec![0.0f32; plan.block_len()],
-        )
-    };
+    let init = || (Vec::new(), vec![0.0f32; plan.block_len()]);
     let items = out.par_chunks_mut(item_len).enumerate();
     match argmax {
         Some(argmax) => items
