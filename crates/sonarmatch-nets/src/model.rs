@@ -11,7 +11,8 @@
 
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
-use burn::nn::{Dropout, DropoutConfig, Linear, LinearConfig, Relu};
+use burn::module::Param;
+use burn::nn::{Dropout, DropoutConfig, Initializer, Linear, LinearConfig, Relu};
 use burn::prelude::*;
 use burn::tensor::activation::{sigmoid, softmax};
 
@@ -57,6 +58,62 @@ impl Head {
         match self {
             Head::Class => 2,
             Head::Score => 1,
+        }
+    }
+}
+
+/// How the weights start.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Init {
+    /// burn's defaults, the same as PyTorch's: Kaiming uniform weights with a = sqrt(5)
+    /// and uniform biases in +-1/sqrt(fan_in).
+    #[default]
+    Default,
+    /// Glorot (Xavier) uniform weights and zero biases: what Keras did in 2017, when the
+    /// paper was written.
+    Glorot,
+}
+
+impl Init {
+    fn conv(self, channels_in: usize, channels_out: usize, device: &Device) -> Conv2d {
+        let config = Conv2dConfig::new([channels_in, channels_out], [KERNEL, KERNEL]);
+        match self {
+            Init::Default => config.init(device),
+            Init::Glorot => {
+                let mut conv = config
+                    .with_initializer(Initializer::XavierUniform { gain: 1.0 })
+                    .init(device);
+                conv.bias = Some(Param::from_tensor(Tensor::zeros([channels_out], device)));
+                conv
+            }
+        }
+    }
+
+    fn linear(self, inputs: usize, outputs: usize, device: &Device) -> Linear {
+        let config = LinearConfig::new(inputs, outputs);
+        match self {
+            Init::Default => config.init(device),
+            Init::Glorot => {
+                let mut linear = config
+                    .with_initializer(Initializer::XavierUniform { gain: 1.0 })
+                    .init(device);
+                linear.bias = Some(Param::from_tensor(Tensor::zeros([outputs], device)));
+                linear
+            }
+        }
+    }
+}
+
+impl std::str::FromStr for Init {
+    type Err = Error;
+    fn from_str(s: &str) -> Result<Self> {
+        match s {
+            "default" => Ok(Init::Default),
+            "glorot" => Ok(Init::Glorot),
+            other => Err(Error::Config(format!(
+                "unknown initialisation {other:?} (expected default or glorot)"
+            ))),
         }
     }
 }
@@ -115,9 +172,9 @@ pub struct ConvStage {
 }
 
 impl ConvStage {
-    fn new(channels_in: usize, channels_out: usize, device: &Device) -> ConvStage {
+    fn new(channels_in: usize, channels_out: usize, init: Init, device: &Device) -> ConvStage {
         ConvStage {
-            conv: Conv2dConfig::new([channels_in, channels_out], [KERNEL, KERNEL]).init(device),
+            conv: init.conv(channels_in, channels_out, device),
             pool: MaxPool2dConfig::new([POOL, POOL]).init(),
             activation: Relu::new(),
         }
@@ -140,11 +197,11 @@ pub struct ConvTower {
 
 impl ConvTower {
     /// A tower with `filters[i]` filters in stage `i`, reading `channels_in` channels.
-    fn new(channels_in: usize, filters: &[usize], device: &Device) -> ConvTower {
+    fn new(channels_in: usize, filters: &[usize], init: Init, device: &Device) -> ConvTower {
         let mut stages = Vec::with_capacity(filters.len());
         let mut channels = channels_in;
         for &f in filters {
-            stages.push(ConvStage::new(channels, f, device));
+            stages.push(ConvStage::new(channels, f, init, device));
             channels = f;
         }
         ConvTower { stages }
@@ -166,9 +223,9 @@ pub struct HiddenFc {
 }
 
 impl HiddenFc {
-    fn new(inputs: usize, outputs: usize, dropout: f64, device: &Device) -> HiddenFc {
+    fn new(inputs: usize, outputs: usize, dropout: f64, init: Init, device: &Device) -> HiddenFc {
         HiddenFc {
-            linear: LinearConfig::new(inputs, outputs).init(device),
+            linear: init.linear(inputs, outputs, device),
             activation: Relu::new(),
             dropout: DropoutConfig::new(dropout).init(),
         }
@@ -197,13 +254,13 @@ pub const TWO_CHAN_FILTERS: [usize; 4] = [16, 32, 32, 16];
 pub const TWO_CHAN_FC: [usize; 2] = [64, 32];
 
 impl TwoChannel {
-    fn new(head: Head, dropout: f64, device: &Device) -> TwoChannel {
+    fn new(head: Head, dropout: f64, init: Init, device: &Device) -> TwoChannel {
         let flat = TWO_CHAN_FILTERS[3] * FINAL_MAP * FINAL_MAP;
         TwoChannel {
-            tower: ConvTower::new(2, &TWO_CHAN_FILTERS, device),
-            fc1: HiddenFc::new(flat, TWO_CHAN_FC[0], dropout, device),
-            fc2: HiddenFc::new(TWO_CHAN_FC[0], TWO_CHAN_FC[1], dropout, device),
-            output: LinearConfig::new(TWO_CHAN_FC[1], head.outputs()).init(device),
+            tower: ConvTower::new(2, &TWO_CHAN_FILTERS, init, device),
+            fc1: HiddenFc::new(flat, TWO_CHAN_FC[0], dropout, init, device),
+            fc2: HiddenFc::new(TWO_CHAN_FC[0], TWO_CHAN_FC[1], dropout, init, device),
+            output: init.linear(TWO_CHAN_FC[1], head.outputs(), device),
         }
     }
 
@@ -234,12 +291,12 @@ pub const BRANCH_FEATURES: usize = 96;
 pub const DECISION_HIDDEN: usize = 64;
 
 impl Branch {
-    fn new(dropout: f64, device: &Device) -> Branch {
+    fn new(dropout: f64, init: Init, device: &Device) -> Branch {
         let flat = BRANCH_FILTERS[3] * FINAL_MAP * FINAL_MAP;
         Branch {
-            tower: ConvTower::new(1, &BRANCH_FILTERS, device),
-            fc1: HiddenFc::new(flat, BRANCH_FEATURES, dropout, device),
-            output: LinearConfig::new(BRANCH_FEATURES, BRANCH_FEATURES).init(device),
+            tower: ConvTower::new(1, &BRANCH_FILTERS, init, device),
+            fc1: HiddenFc::new(flat, BRANCH_FEATURES, dropout, init, device),
+            output: init.linear(BRANCH_FEATURES, BRANCH_FEATURES, device),
         }
     }
 
@@ -258,11 +315,11 @@ pub struct Siamese {
 }
 
 impl Siamese {
-    fn new(head: Head, dropout: f64, device: &Device) -> Siamese {
+    fn new(head: Head, dropout: f64, init: Init, device: &Device) -> Siamese {
         Siamese {
-            branch: Branch::new(dropout, device),
-            fc1: HiddenFc::new(2 * BRANCH_FEATURES, DECISION_HIDDEN, dropout, device),
-            output: LinearConfig::new(DECISION_HIDDEN, head.outputs()).init(device),
+            branch: Branch::new(dropout, init, device),
+            fc1: HiddenFc::new(2 * BRANCH_FEATURES, DECISION_HIDDEN, dropout, init, device),
+            output: init.linear(DECISION_HIDDEN, head.outputs(), device),
         }
     }
 
@@ -297,25 +354,27 @@ pub struct ModelConfig {
     /// Dropout probability after every hidden FC layer.
     #[config(default = 0.5)]
     pub dropout: f64,
+    /// How the weights start (runs saved before this option existed read as `Default`).
+    #[config(default = "Init::Default")]
+    pub init: Init,
 }
 
 impl ModelConfig {
-    /// A freshly initialised network on `device` (burn's default initialisers: Kaiming
-    /// uniform, as PyTorch's).
+    /// A freshly initialised network on `device`, its weights drawn as `init` says.
     pub fn init(&self, device: &Device) -> MatchNet {
         let head = self.architecture.head();
         match self.architecture {
             Architecture::TwoChanClass => {
-                MatchNet::TwoChanClass(TwoChannel::new(head, self.dropout, device))
+                MatchNet::TwoChanClass(TwoChannel::new(head, self.dropout, self.init, device))
             }
             Architecture::TwoChanScore => {
-                MatchNet::TwoChanScore(TwoChannel::new(head, self.dropout, device))
+                MatchNet::TwoChanScore(TwoChannel::new(head, self.dropout, self.init, device))
             }
             Architecture::SiameseClass => {
-                MatchNet::SiameseClass(Siamese::new(head, self.dropout, device))
+                MatchNet::SiameseClass(Siamese::new(head, self.dropout, self.init, device))
             }
             Architecture::SiameseScore => {
-                MatchNet::SiameseScore(Siamese::new(head, self.dropout, device))
+                MatchNet::SiameseScore(Siamese::new(head, self.dropout, self.init, device))
             }
         }
     }

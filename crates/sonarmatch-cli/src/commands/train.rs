@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use anyhow::Context;
 use sonarmatch_core::pairs::format;
-use sonarmatch_nets::model::{Architecture, ModelConfig};
+use sonarmatch_nets::model::{Architecture, Init, ModelConfig};
 use sonarmatch_nets::training::{DataConfig, TrainOptions, TrainingConfig};
 use sonarmatch_nets::DeviceKind;
 
@@ -51,6 +51,10 @@ pub struct Args {
     /// `--features wgpu`).
     #[arg(long, default_value = "cpu")]
     pub device: String,
+    /// Initial weights: default (burn's, as PyTorch's: Kaiming uniform) or glorot
+    /// (Glorot-uniform weights and zero biases, as Keras in 2017).
+    #[arg(long, default_value = "default")]
+    pub init: String,
     /// Continue the run in --out from its last complete epoch (same settings required).
     #[arg(long)]
     pub resume: bool,
@@ -67,7 +71,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         train_set.len(),
         val_set.len(),
     );
-    let config = TrainingConfig::paper(ModelConfig::new(architecture), data)
+    let init: Init = args.init.parse()?;
+    let config = TrainingConfig::paper(ModelConfig::new(architecture).with_init(init), data)
         .with_epochs(args.epochs)
         .with_batch_size(args.batch)
         .with_learning_rate(args.lr)
