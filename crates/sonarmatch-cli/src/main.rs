@@ -1,10 +1,12 @@
 //! `sonarmatch`: learn whether two forward-looking sonar patches show the same kind of
 //! object, and measure it against the classic methods.
 
-mod commands;
-mod reproduce;
+// The one unsafe call is the SIGPIPE reset below; everything else is safe code.
+#![deny(unsafe_code)]
 
-mod scorers;
+mod commands;
+mod reporter;
+mod values;
 
 use clap::Parser;
 
@@ -22,6 +24,7 @@ fn main() {
 
 /// Rust ignores SIGPIPE, so `sonarmatch pairs info x.pairs | head` would panic on the closed
 /// pipe; the default action ends the process quietly, as every Unix tool does.
+#[allow(unsafe_code)]
 fn restore_default_sigpipe() {
     #[cfg(unix)]
     // SAFETY: called first thing in `main`, before any thread exists; only resets the

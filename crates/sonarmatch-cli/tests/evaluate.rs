@@ -1,11 +1,14 @@
 //! `sonarmatch evaluate` end to end, on a pair file this test writes.
 
+mod common;
+
+use common::sonarmatch;
+
 use std::path::Path;
 
-use assert_cmd::Command;
 use predicates::str::contains;
-use sonarmatch_core::pairs::{format, Pair, PairKind, PairSet, PatchInfo};
-use sonarmatch_core::{Patch, PATCH_PIXELS};
+use sonarmatch::core::pairs::{format, Pair, PairKind, PairSet, PatchInfo};
+use sonarmatch::core::{Patch, PATCH_PIXELS};
 
 /// Patches of blocky random texture (8x8 blocks, so corner detectors find corners), and
 /// 12 pairs: 6 of a patch with itself (matches), 3 with another textured patch and 3 with
@@ -59,12 +62,6 @@ fn write_pairs(path: &Path) {
         meta: serde_json::json!({"made_by": "tests/evaluate.rs"}),
     };
     format::write(&set, path).unwrap();
-}
-
-fn sonarmatch() -> Command {
-    let mut cmd = Command::cargo_bin("sonarmatch").unwrap();
-    cmd.env("SONARMATCH_NO_PROGRESS", "1");
-    cmd
 }
 
 #[test]
@@ -153,7 +150,7 @@ fn an_unknown_scorer_and_a_missing_pair_file_are_named() {
         .assert()
         .failure()
         .stderr(contains("--scorer no-such-scorer"))
-        .stderr(contains("\"no-such-scorer\" is neither a built-in matcher"));
+        .stderr(contains("no-such-scorer: neither a built-in matcher"));
     let missing = dir.path().join("missing.pairs");
     sonarmatch()
         .args(["evaluate", "--scorer", "orb", "--pairs"])

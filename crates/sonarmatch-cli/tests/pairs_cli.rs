@@ -1,19 +1,16 @@
 //! The `pairs` and `inspect` commands on small hand-made data sets in a temp dir,
 //! including every kind of bad input the issue lists.
 
+mod common;
+
+use common::sonarmatch;
+
 use std::path::Path;
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 
 const FRAME_W: u32 = 120;
 const FRAME_H: u32 = 100;
-
-fn sonarmatch() -> Command {
-    let mut cmd = Command::cargo_bin("sonarmatch").unwrap();
-    cmd.env("SONARMATCH_NO_PROGRESS", "1");
-    cmd
-}
 
 /// Writes frame `name` with the given (class, x, y, w, h) boxes in the water-tank layout.
 fn write_frame(root: &Path, name: &str, boxes: &[(&str, u32, u32, u32, u32)]) {
@@ -232,6 +229,28 @@ fn csv_import_and_missing_file() {
         .assert()
         .failure()
         .stderr(predicate::str::contains("gone.png"));
+    // A first data line with a bad label is an error naming the line, not a header; the
+    // quoted first line of real data is kept.
+    std::fs::write(&csv, "a.png,b.png,yes\na.png,a.png,1\n").unwrap();
+    sonarmatch()
+        .args(["pairs", "import-csv"])
+        .arg(&csv)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "line 1: label \"yes\" is not 0 or 1",
+        ));
+    std::fs::write(&csv, "\"a.png\",\"b.png\",\"0\"\na.png,a.png,1\n").unwrap();
+    sonarmatch()
+        .args(["pairs", "import-csv", "--no-header"])
+        .arg(&csv)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("2 pairs"));
 }
 
 #[test]

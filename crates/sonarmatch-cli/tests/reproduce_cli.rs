@@ -1,14 +1,10 @@
 //! `reproduce` end to end on a small synthetic data set: every kind of step, the report,
 //! and resuming without redoing finished steps.
 
-use assert_cmd::Command;
-use predicates::prelude::*;
+mod common;
 
-fn sonarmatch() -> Command {
-    let mut cmd = Command::cargo_bin("sonarmatch").unwrap();
-    cmd.env("SONARMATCH_NO_PROGRESS", "1");
-    cmd
-}
+use common::{json, sonarmatch};
+use predicates::prelude::*;
 
 #[test]
 fn reproduce_runs_steps_writes_the_report_and_resumes() {
@@ -20,7 +16,7 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
         .arg(&data)
         .assert()
         .success();
-    let reproduce = |steps: &str| {
+    let reproduce_on = |data: &std::path::Path, steps: &str| {
         let mut cmd = sonarmatch();
         cmd.args([
             "reproduce",
@@ -39,19 +35,19 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
             steps,
         ])
         .arg("--data")
-        .arg(&data)
+        .arg(data)
         .arg("--out")
         .arg(&report);
         cmd
     };
+    let reproduce = |steps: &str| reproduce_on(&data, steps);
     reproduce("orb,rf-class,two-chan-class")
         .assert()
         .success()
         .stdout(predicate::str::contains("two-chan-class"))
         .stdout(predicate::str::contains("report:"));
 
-    let results: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(report.join("results.json")).unwrap()).unwrap();
+    let results = json(&report.join("results.json"));
     for scorer in ["orb", "rf-class", "two-chan-class"] {
         let auc = results["d"][scorer]["auc"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&auc), "{scorer}: AUC {auc}");
@@ -71,14 +67,47 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
     assert!(report.join("work/pairs/d/train.pairs").is_file());
     assert!(report.join("roc-d-all.png").is_file());
 
+    // The report names its data relative to itself, never by an absolute path.
+    assert!(
+        readme.contains("- Data: `../data` (relative to this report)"),
+        "{readme}"
+    );
+
     // A second run keeps the finished steps.
     reproduce("orb,two-chan-class")
         .assert()
         .success()
-        .stderr(predicate::str::contains("orb: done already"))
-        .stderr(predicate::str::contains("two-chan-class: done already"));
+        .stderr(predicate::str::contains("orb: AUC"))
+        .stderr(predicate::str::contains("(kept from an earlier run)"));
     reproduce("nonsense")
         .assert()
         .failure()
         .stderr(predicate::str::contains("unknown step"));
+
+    // Other data: the pairs and every step made from them are redone, never relabelled.
+    let other = tmp.path().join("other");
+    sonarmatch()
+        .args(["synth", "--frames", "40", "--seed", "6", "--out"])
+        .arg(&other)
+        .assert()
+        .success();
+    let before = json(&report.join("steps/orb.json"));
+    reproduce_on(&other, "orb")
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "pairs: the data set's files changed; redoing it",
+        ))
+        .stderr(predicate::str::contains(
+            "orb: the pair files changed; redoing it",
+        ))
+        .stderr(predicate::str::contains("rf-class: left out of the report"));
+    let after = json(&report.join("steps/orb.json"));
+    assert_ne!(before["inputs"], after["inputs"]);
+    let results = json(&report.join("results.json"));
+    assert!(
+        results["d"].get("rf-class").is_none(),
+        "a stale step is not reported"
+    );
+    assert!(results["d"]["orb"]["auc"].is_number());
 }

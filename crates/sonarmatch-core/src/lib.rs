@@ -1,5 +1,9 @@
 //! sonarmatch-core: everything sonarmatch needs that is not a neural network.
 //!
+//! In layers: without default features, the data, patches, pairs, pair files, the method
+//! registry and evaluation; feature `baselines` adds the keypoint and learned baselines,
+//! feature `plot` the figures and the report.
+//!
 //! - [`data`]: labelled sonar frames (water-tank layout, Pascal VOC, crop folders, pair CSVs).
 //! - [`patch`]: 96x96 patches cut from frames, and the sonar fan they must lie in.
 //! - [`pairs`]: the paper's Algorithm 1, the splits D and S, and the pair-set file format.
@@ -8,13 +12,18 @@
 //! - [`eval`]: ROC, AUC, FPR95, accuracy per pair kind, plots and reports.
 //! - [`synth`]: a synthetic forward-looking sonar, the built-in default data.
 
+#![forbid(unsafe_code)]
+
+#[cfg(feature = "baselines")]
 pub mod baselines;
 pub mod data;
 pub mod error;
 pub mod eval;
 pub mod fan;
+pub mod fit;
 pub mod geometry;
 pub mod io;
+pub mod method;
 pub mod pairs;
 pub mod patch;
 pub mod progress;
@@ -22,5 +31,6 @@ pub mod scorer;
 pub mod synth;
 
 pub use error::{Error, Result};
+pub use method::{Family, Method};
 pub use patch::{Patch, PATCH_PIXELS, PATCH_SIZE};
 pub use scorer::Scorer;

@@ -1,6 +1,7 @@
 //! Checks on the real water-tank data (PROTOCOL.md's figures). They need the data, which
 //! never enters the repository: set SONARMATCH_WATERTANK to its folder (`.ci/run` does).
 
+use sonarmatch_core::progress::Silent;
 use std::path::PathBuf;
 
 use sonarmatch_core::data::Dataset;
@@ -22,7 +23,7 @@ fn data_dir() -> Option<PathBuf> {
 #[test]
 fn watertank_split_d_matches_the_protocol() {
     let Some(dir) = data_dir() else { return };
-    let (dataset, report) = Dataset::load(&dir).expect("the water-tank data loads");
+    let (dataset, report) = Dataset::load(&dir, &Silent).expect("the water-tank data loads");
     assert_eq!(dataset.frames.len(), 1868);
     let counts = dataset.class_counts();
     assert_eq!(counts.values().sum::<usize>(), 3882);
@@ -32,7 +33,7 @@ fn watertank_split_d_matches_the_protocol() {
     assert!(report.warnings.is_empty(), "{:?}", report.warnings);
 
     let params = PairParams::watertank(SplitKind::D, 42).check().unwrap();
-    let (sets, warnings) = make_from_frames(&dataset, &params).unwrap();
+    let (sets, warnings) = make_from_frames(&dataset, &params, &Silent).unwrap();
     assert!(warnings.is_empty(), "{warnings:?}");
     let names: Vec<&str> = sets.iter().map(|(n, _)| n.as_str()).collect();
     assert_eq!(names, ["train", "val", "test"]);
@@ -112,9 +113,9 @@ fn watertank_split_d_matches_the_protocol() {
 #[test]
 fn watertank_split_s_holds_out_frames() {
     let Some(dir) = data_dir() else { return };
-    let (dataset, _) = Dataset::load(&dir).unwrap();
+    let (dataset, _) = Dataset::load(&dir, &Silent).unwrap();
     let params = PairParams::watertank(SplitKind::S, 42).check().unwrap();
-    let (sets, _) = make_from_frames(&dataset, &params).unwrap();
+    let (sets, _) = make_from_frames(&dataset, &params, &Silent).unwrap();
     assert_eq!(sets.len(), 1);
     let test = &sets[0].1;
     // round(0.15 * 1868) = 280 frames; about 15% of the 2,826 objects, 20 pairs each.

@@ -22,6 +22,9 @@ pub enum DeviceKind {
 }
 
 impl DeviceKind {
+    /// Every backend, built in or not (the error of [`DeviceKind::device`] says how to get one).
+    pub const ALL: [DeviceKind; 3] = [DeviceKind::Cpu, DeviceKind::Wgpu, DeviceKind::Ndarray];
+
     /// The `--device` name.
     pub fn name(self) -> &'static str {
         match self {
@@ -68,14 +71,9 @@ impl std::fmt::Display for DeviceKind {
 impl std::str::FromStr for DeviceKind {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "cpu" => Ok(DeviceKind::Cpu),
-            "wgpu" => Ok(DeviceKind::Wgpu),
-            "ndarray" => Ok(DeviceKind::Ndarray),
-            other => Err(Error::Device(
-                other.into(),
-                "expected cpu, wgpu or ndarray".into(),
-            )),
-        }
+        DeviceKind::ALL
+            .into_iter()
+            .find(|d| d.name() == s)
+            .ok_or_else(|| Error::Device(s.into(), "expected cpu, wgpu or ndarray".into()))
     }
 }

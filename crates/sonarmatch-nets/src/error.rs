@@ -19,9 +19,7 @@ pub enum Error {
         source: std::io::Error,
     },
     /// A `--model` name that is none of the four networks.
-    #[error(
-        "unknown network {0:?} (expected two-chan-class, two-chan-score, siamese-class or siamese-score)"
-    )]
+    #[error("unknown network {0:?} (expected one of {names})", names = sonarmatch_core::Method::names(Some(sonarmatch_core::Family::Network)).join(", "))]
     UnknownArchitecture(String),
     /// A `--device` name that this build does not offer.
     #[error("unknown or unavailable device {0:?} ({1})")]
@@ -35,9 +33,6 @@ pub enum Error {
     /// A training setting out of range, or data that cannot be trained on.
     #[error("invalid training setting: {0}")]
     Config(String),
-    /// A plot could not be drawn or encoded.
-    #[error("{path}: cannot write the plot: {message}")]
-    Plot { path: PathBuf, message: String },
 }
 
 impl Error {

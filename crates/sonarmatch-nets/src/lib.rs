@@ -5,6 +5,7 @@
 //!   `siamese-score`) as one [`MatchNet`] module.
 //! - [`data`]: u8 patch pairs to f32 `[B, 1, 96, 96]` tensors in [0, 1].
 //! - [`training`]: Adam, swapped pairs, early stopping on validation AUC, checkpoints, resume.
+//! - [`fit`]: a network behind the workspace's one `Fit` interface ([`NetworkSpec`]).
 //! - [`inference`]: [`Matcher`], a trained run directory loaded as a scorer.
 //! - [`run_dir`]: what a run directory holds and how it is checked.
 //! - [`kernels`]: the hand-written convolution (forward and backward) that flex runs.
@@ -13,6 +14,7 @@
 pub mod data;
 pub mod device;
 pub mod error;
+pub mod fit;
 pub mod inference;
 pub mod kernels;
 pub mod metrics;
@@ -23,6 +25,7 @@ pub mod training;
 
 pub use device::DeviceKind;
 pub use error::{Error, Result};
+pub use fit::{NetworkFit, NetworkSpec};
 pub use inference::Matcher;
 pub use model::{Architecture, MatchNet, ModelConfig};
 pub use training::{train, TrainOptions, TrainingConfig, TrainingSummary};

@@ -12,17 +12,10 @@ pub fn auc(scores: &[f32], labels: &[bool]) -> Option<f64> {
     sonarmatch_core::eval::auc(scores, labels).ok()
 }
 
-/// Fraction of pairs whose decision `p > 0.5` equals the label.
+/// Fraction of pairs whose decision `p > 0.5` equals the label
+/// (`sonarmatch_core::eval::metrics::accuracy` at 0.5).
 pub fn accuracy(probabilities: &[f32], labels: &[bool]) -> f64 {
-    if labels.is_empty() {
-        return 0.0;
-    }
-    let right = probabilities
-        .iter()
-        .zip(labels)
-        .filter(|(&p, &l)| (p > 0.5) == l)
-        .count();
-    right as f64 / labels.len() as f64
+    sonarmatch_core::eval::metrics::accuracy(probabilities, labels, 0.5)
 }
 
 /// Mean binary cross-entropy of match probabilities. For the class networks this equals

@@ -9,12 +9,14 @@
 //! sigmoid the paper puts at the output is applied by [`MatchNet::match_probability`] and,
 //! fused with the loss for numerical stability, by the training loss.
 
+use burn::module::Param;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
-use burn::module::Param;
 use burn::nn::{Dropout, DropoutConfig, Initializer, Linear, LinearConfig, Relu};
 use burn::prelude::*;
 use burn::tensor::activation::{sigmoid, softmax};
+
+use sonarmatch_core::Method;
 
 use crate::{Error, Result};
 
@@ -105,16 +107,30 @@ impl Init {
     }
 }
 
+impl Init {
+    /// Both initialisations.
+    pub const ALL: [Init; 2] = [Init::Default, Init::Glorot];
+
+    /// The `--init` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Init::Default => "default",
+            Init::Glorot => "glorot",
+        }
+    }
+}
+
 impl std::str::FromStr for Init {
     type Err = Error;
     fn from_str(s: &str) -> Result<Self> {
-        match s {
-            "default" => Ok(Init::Default),
-            "glorot" => Ok(Init::Glorot),
-            other => Err(Error::Config(format!(
-                "unknown initialisation {other:?} (expected default or glorot)"
-            ))),
-        }
+        Init::ALL
+            .into_iter()
+            .find(|i| i.name() == s)
+            .ok_or_else(|| {
+                Error::Config(format!(
+                    "unknown initialisation {s:?} (expected default or glorot)"
+                ))
+            })
     }
 }
 
@@ -127,14 +143,24 @@ impl Architecture {
         Architecture::SiameseScore,
     ];
 
-    /// The name used on the command line and in reports.
-    pub fn name(self) -> &'static str {
+    /// The registry's method.
+    pub fn method(self) -> Method {
         match self {
-            Architecture::TwoChanClass => "two-chan-class",
-            Architecture::TwoChanScore => "two-chan-score",
-            Architecture::SiameseClass => "siamese-class",
-            Architecture::SiameseScore => "siamese-score",
+            Architecture::TwoChanClass => Method::TwoChanClass,
+            Architecture::TwoChanScore => Method::TwoChanScore,
+            Architecture::SiameseClass => Method::SiameseClass,
+            Architecture::SiameseScore => Method::SiameseScore,
         }
+    }
+
+    /// The network behind a registry method, if it is one.
+    pub fn from_method(method: Method) -> Option<Architecture> {
+        Self::ALL.into_iter().find(|a| a.method() == method)
+    }
+
+    /// The name used on the command line and in reports (the registry's).
+    pub fn name(self) -> &'static str {
+        self.method().name()
     }
 
     /// The output layer's kind.

@@ -1,110 +1,53 @@
-//! `loss.png`: training loss (blue) and validation loss (orange) per epoch, on a shared
-//! vertical axis from 0 to the largest loss, one grid line an epoch. Drawn by hand
-//! with `image` so the crate needs no plotting library or font.
+//! `loss.png`: training and validation loss per epoch, drawn by the workspace's one
+//! plotter ([`sonarmatch_core::eval::plot::line_figure`]), the same one that draws the ROC
+//! figures.
 
 use std::path::Path;
 
-use image::{Rgb, RgbImage};
-use sonarmatch_core::io::write_bytes_atomic;
+use sonarmatch_core::eval::plot::{line_figure, Legend, LineChart};
 
 use crate::run_dir::EpochRecord;
-use crate::{Error, Result};
+use crate::Result;
 
-const WIDTH: u32 = 640;
-const HEIGHT: u32 = 400;
-/// Blank border around the plot area, in pixels.
-const MARGIN: u32 = 30;
-/// Side of the square drawn at each epoch's value.
-const MARK: i64 = 3;
-const BACKGROUND: Rgb<u8> = Rgb([255, 255, 255]);
-const GRID: Rgb<u8> = Rgb([220, 220, 220]);
-const AXIS: Rgb<u8> = Rgb([0, 0, 0]);
-/// Matplotlib's first two colours, so the figure reads like the PyTorch reference's.
-pub const TRAIN_COLOUR: Rgb<u8> = Rgb([31, 119, 180]);
-pub const VAL_COLOUR: Rgb<u8> = Rgb([255, 127, 14]);
-
-/// Picks one loss out of an epoch's record.
-type Series = fn(&EpochRecord) -> f64;
-
-/// Draws the loss curves of `history`.
-pub fn draw(history: &[EpochRecord]) -> RgbImage {
-    let mut img = RgbImage::from_pixel(WIDTH, HEIGHT, BACKGROUND);
-    let (x0, y0) = (MARGIN as f64, (HEIGHT - MARGIN) as f64);
-    let (w, h) = ((WIDTH - 2 * MARGIN) as f64, (HEIGHT - 2 * MARGIN) as f64);
+/// The chart of `history`: one line for the training loss, one for the validation loss,
+/// one marked point an epoch, the vertical axis from 0 to the largest finite loss.
+pub fn chart(history: &[EpochRecord]) -> LineChart<'static> {
     let max_loss = history
         .iter()
         .flat_map(|r| [r.train_loss, r.val_loss])
         .filter(|v| v.is_finite())
-        .fold(0.0f64, f64::max)
-        .max(f64::MIN_POSITIVE);
+        .fold(0.0f64, f64::max);
     let epochs = history.len().max(2);
-    let to_px = |i: usize, loss: f64| {
-        let x = x0 + w * i as f64 / (epochs - 1) as f64;
-        let y = y0 - h * (loss / max_loss).clamp(0.0, 1.0);
-        (x, y)
-    };
-    for i in 0..epochs {
-        let (x, _) = to_px(i, 0.0);
-        line(&mut img, (x, y0), (x, y0 - h), GRID);
-    }
-    line(&mut img, (x0, y0), (x0 + w, y0), AXIS);
-    line(&mut img, (x0, y0), (x0, y0 - h), AXIS);
-    let series: [(Series, Rgb<u8>); 2] = [
-        (|r| r.train_loss, TRAIN_COLOUR),
-        (|r| r.val_loss, VAL_COLOUR),
-    ];
-    for (value, colour) in series {
-        let points: Vec<(f64, f64)> = history
+    let points = |value: fn(&EpochRecord) -> f64| -> Vec<(f64, f64)> {
+        history
             .iter()
-            .enumerate()
-            .map(|(i, r)| to_px(i, value(r)))
-            .collect();
-        for pair in points.windows(2) {
-            line(&mut img, pair[0], pair[1], colour);
-        }
-        for &(x, y) in &points {
-            for dy in -MARK..=MARK {
-                for dx in -MARK..=MARK {
-                    put(&mut img, x as i64 + dx, y as i64 + dy, colour);
-                }
-            }
-        }
+            .map(|r| (r.epoch as f64, value(r)))
+            .filter(|(_, v)| v.is_finite())
+            .collect()
+    };
+    LineChart {
+        title: "Loss per epoch",
+        x_label: "Epoch",
+        y_label: "Loss",
+        x_range: 1.0..epochs as f64,
+        // Headroom above the largest loss, so its marker is not cut by the frame.
+        y_range: 0.0..(max_loss * 1.05).max(f64::MIN_POSITIVE),
+        ticks: (epochs.min(11), 6),
+        decimals: (0, 2),
+        series: vec![
+            ("training".to_string(), points(|r| r.train_loss)),
+            ("validation".to_string(), points(|r| r.val_loss)),
+        ],
+        markers: true,
+        diagonal: false,
+        legend: Legend::UpperRight,
     }
-    img
 }
 
-/// Draws the curves and writes them to `path` as PNG, atomically.
+/// Draws the curves of `history` and writes them to `path` (PNG or SVG), atomically.
 pub fn write(history: &[EpochRecord], path: &Path) -> Result<()> {
-    let img = draw(history);
-    let mut png = Vec::new();
-    img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
-        .map_err(|e| Error::Plot {
-            path: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
-    write_bytes_atomic(path, &png)?;
+    line_figure(&chart(history), path)?;
     Ok(())
-}
-
-fn put(img: &mut RgbImage, x: i64, y: i64, colour: Rgb<u8>) {
-    if x >= 0 && y >= 0 && (x as u32) < img.width() && (y as u32) < img.height() {
-        img.put_pixel(x as u32, y as u32, colour);
-    }
-}
-
-/// A straight line, sampled densely enough to leave no gaps.
-fn line(img: &mut RgbImage, from: (f64, f64), to: (f64, f64), colour: Rgb<u8>) {
-    let steps = (to.0 - from.0)
-        .abs()
-        .max((to.1 - from.1).abs())
-        .ceil()
-        .max(1.0) as usize;
-    for s in 0..=steps {
-        let t = s as f64 / steps as f64;
-        let x = from.0 + (to.0 - from.0) * t;
-        let y = from.1 + (to.1 - from.1) * t;
-        put(img, x.round() as i64, y.round() as i64, colour);
-    }
 }
 
 #[cfg(test)]
@@ -126,16 +69,28 @@ mod tests {
     }
 
     #[test]
-    fn curves_land_where_expected() {
-        // Two epochs, max loss 1.0: epoch 1's train loss 1.0 sits at the top-left corner of
-        // the plot area (x 30, y 30); epoch 2's val loss 0.5 half-way up the right edge
-        // (x 610, y 370 - 170 = 200).
-        let img = draw(&[record(1, 1.0, 0.8), record(2, 0.6, 0.5)]);
-        assert_eq!(*img.get_pixel(MARGIN, MARGIN), TRAIN_COLOUR);
-        assert_eq!(*img.get_pixel(WIDTH - MARGIN, 200), VAL_COLOUR);
-        assert_eq!(*img.get_pixel(5, 5), BACKGROUND);
-        // One epoch, or none, still draws.
-        draw(&[record(1, 0.7, 0.7)]);
-        draw(&[]);
+    fn chart_holds_one_point_an_epoch_and_axes_fit_the_losses() {
+        let c = chart(&[record(1, 1.0, 0.8), record(2, 0.6, f64::NAN)]);
+        assert_eq!(c.series[0].1, vec![(1.0, 1.0), (2.0, 0.6)]);
+        // A NaN loss is left out rather than drawn off the chart.
+        assert_eq!(c.series[1].1, vec![(1.0, 0.8)]);
+        assert_eq!(c.x_range, 1.0..2.0);
+        assert!((c.y_range.end - 1.05).abs() < 1e-12);
+        // One epoch, or none, still gives a drawable range.
+        assert_eq!(chart(&[record(1, 0.7, 0.7)]).x_range, 1.0..2.0);
+        assert!(chart(&[]).y_range.end > 0.0);
+    }
+
+    #[test]
+    fn png_has_both_colours() {
+        let dir = std::env::temp_dir().join(format!("sm-loss-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join("loss.png");
+        write(&[record(1, 1.0, 0.8), record(2, 0.6, 0.5)], &path).unwrap();
+        let img = image::open(&path).unwrap().to_rgb8();
+        // The plotter's first two line colours (Okabe and Ito vermillion and blue).
+        let has = |c: [u8; 3]| img.pixels().any(|p| p.0 == c);
+        assert!(has([213, 94, 0]) && has([0, 114, 178]));
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -27,8 +27,8 @@ use crate::{Error, Result};
 
 /// The run-directory format this build writes; it reads this version and older.
 pub const FORMAT_VERSION: u32 = 1;
-/// The `scorer_kind` that marks a network run for `sonarmatch_cli::scorers::load`.
-pub const SCORER_KIND: &str = "network";
+/// The `scorer_kind` that marks a network run for `sonarmatch::load`.
+pub const SCORER_KIND: &str = sonarmatch_core::Family::Network.scorer_kind();
 /// The run's configuration.
 pub const CONFIG_FILE: &str = "config.json";
 /// The selected (best validation AUC) weights.

@@ -19,7 +19,7 @@ use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use sonarmatch_core::io::{read_bytes, write_atomic, write_bytes_atomic, write_json_atomic};
 use sonarmatch_core::pairs::PairSet;
-use sonarmatch_core::progress;
+use sonarmatch_core::progress::Reporter;
 
 use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
@@ -54,7 +54,7 @@ pub struct DataConfig {
 /// Everything that defines a training run: saved as the run directory's `config.json`.
 #[derive(Config, Debug)]
 pub struct TrainingConfig {
-    /// Always `"network"`: tells `scorers::load` which crate reads this directory.
+    /// Always `"network"`: tells `sonarmatch::load` which family reads this directory.
     #[config(default = "SCORER_KIND.to_string()")]
     pub scorer_kind: String,
     /// Run-directory format version.
@@ -95,7 +95,7 @@ impl TrainingConfig {
         TrainingConfig::new(model, AdamConfig::new().with_epsilon(ADAM_EPSILON), data)
     }
 
-    fn validate(&self) -> Result<()> {
+    pub(crate) fn validate(&self) -> Result<()> {
         if self.epochs == 0 {
             return Err(Error::Config("epochs must be at least 1".into()));
         }
@@ -330,6 +330,7 @@ pub fn train(
     val_set: &PairSet,
     out: &Path,
     options: &TrainOptions,
+    reporter: &dyn Reporter,
 ) -> Result<TrainingSummary> {
     config.validate()?;
     check_sets(train_set, val_set, config)?;
@@ -393,9 +394,9 @@ pub fn train(
         device.seed(epoch_seed(config.seed, epoch));
         let order = epoch_order(train_set.len(), config.data.swap_pairs, config.seed, epoch);
         let batches = order.len().div_ceil(config.batch_size);
-        let bar = progress::bar(
-            batches as u64,
+        let bar = reporter.progress(
             &format!("epoch {}/{}", epoch + 1, config.epochs),
+            batches as u64,
         );
         let (mut loss_sum, mut right, mut seen) = (0.0f64, 0usize, 0usize);
         for chunk in order.chunks(config.batch_size) {
@@ -431,7 +432,7 @@ pub fn train(
                 .count();
             seen += items.len();
             let rate = seen as f64 / started.elapsed().as_secs_f64().max(1e-9);
-            bar.set_message(format!(
+            bar.set_status(&format!(
                 "epoch {}/{} loss {:.4} acc {:.3} {:.0} pairs/s",
                 epoch + 1,
                 config.epochs,
@@ -441,7 +442,7 @@ pub fn train(
             ));
             bar.inc(1);
         }
-        bar.finish_and_clear();
+        drop(bar);
         let train_seconds = started.elapsed().as_secs_f64();
 
         let inference = model.valid();
@@ -459,7 +460,7 @@ pub fn train(
             train_pairs_per_s: seen as f64 / train_seconds.max(1e-9),
             seconds: started.elapsed().as_secs_f64(),
         };
-        eprintln!(
+        reporter.info(&format!(
             "epoch {}/{}: train loss {:.4} acc {:.3} ({:.0} pairs/s) | val loss {:.4} acc {:.3} AUC {:.4} | {:.0} s",
             record.epoch,
             config.epochs,
@@ -470,7 +471,7 @@ pub fn train(
             record.val_accuracy,
             record.val_auc,
             record.seconds
-        );
+        ));
 
         if val_auc > state.best_val_auc {
             state.best_val_auc = val_auc;

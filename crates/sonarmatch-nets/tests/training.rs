@@ -3,6 +3,7 @@
 //! Matches are object-object pairs, non-matches object-background ones, the paper's two
 //! easiest kinds, so a few hundred steps suffice.
 
+use sonarmatch_core::progress::Silent;
 use std::path::{Path, PathBuf};
 
 use rand::{Rng, SeedableRng};
@@ -105,7 +106,15 @@ fn train_and_discard(
     name: &str,
 ) -> sonarmatch_nets::training::TrainingSummary {
     let dir = temp_dir(name);
-    let run = train(config, train_set, val_set, &dir, &TrainOptions::default()).unwrap();
+    let run = train(
+        config,
+        train_set,
+        val_set,
+        &dir,
+        &TrainOptions::default(),
+        &Silent,
+    )
+    .unwrap();
     std::fs::remove_dir_all(&dir).unwrap();
     run
 }
@@ -142,6 +151,7 @@ fn learns_saves_loads_and_scores_the_same() {
         &val_set,
         &dir,
         &TrainOptions::default(),
+        &Silent,
     )
     .unwrap();
     assert!(
@@ -188,6 +198,7 @@ fn learns_saves_loads_and_scores_the_same() {
         &val_set,
         &dir,
         &TrainOptions::default(),
+        &Silent,
     )
     .unwrap_err();
     assert!(err.to_string().contains("--resume"), "{err}");
@@ -207,13 +218,13 @@ fn resume_continues_from_the_checkpoint() {
         resume: false,
         stop_after: Some(1),
     };
-    let part = train(&config, &train_set, &val_set, &cut, &first).unwrap();
+    let part = train(&config, &train_set, &val_set, &cut, &first, &Silent).unwrap();
     assert_eq!(part.history.len(), 1);
     let resume = TrainOptions {
         resume: true,
         stop_after: None,
     };
-    let resumed = train(&config, &train_set, &val_set, &cut, &resume).unwrap();
+    let resumed = train(&config, &train_set, &val_set, &cut, &resume, &Silent).unwrap();
     assert_eq!(resumed.first_epoch, 2);
     assert_eq!(resumed.history.len(), 2);
     assert_eq!(resumed.history[0], part.history[0]);
@@ -231,7 +242,7 @@ fn resume_continues_from_the_checkpoint() {
 
     // Resuming under another seed is refused.
     let other = config.clone().with_seed(99);
-    let err = train(&other, &train_set, &val_set, &cut, &resume).unwrap_err();
+    let err = train(&other, &train_set, &val_set, &cut, &resume, &Silent).unwrap_err();
     assert!(err.to_string().contains("/seed"), "{err}");
     std::fs::remove_dir_all(&cut).unwrap();
 }
@@ -257,6 +268,7 @@ fn bad_run_directories_fail_clearly() {
         &val_set,
         &good,
         &TrainOptions::default(),
+        &Silent,
     )
     .unwrap();
     assert_eq!(Matcher::load(&good).unwrap().name(), "siamese-score");

@@ -4,12 +4,19 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::Context;
-use sonarmatch_core::baselines::learned::{
+use sonarmatch::core::baselines::keypoints::fit::KeypointSpec;
+use sonarmatch::core::baselines::keypoints::KeypointMethod;
+use sonarmatch::core::baselines::learned::{
     self, features::FeatureParams, forest::ForestParams, svm::SvmParams, LearnedMethod,
-    LearnedParams,
+    LearnedParams, LearnedSpec,
 };
-use sonarmatch_core::pairs::format;
-use sonarmatch_core::Scorer;
+use sonarmatch::core::fit::{Fit, FitData, ParamGuard};
+use sonarmatch::core::pairs::format;
+use sonarmatch::eval::{self, EvalOptions};
+use sonarmatch::{Family, FitSpec, Method};
+
+use crate::reporter::Terminal;
+use crate::values;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -19,11 +26,17 @@ pub struct Args {
 
 #[derive(Debug, clap::Subcommand)]
 pub enum Action {
-    /// Train a learned baseline on downsampled pixels and save it as a run directory.
+    /// Fit a learned baseline (or tune a keypoint matcher) and save it as a run directory.
     ///
-    /// Each pair becomes both patches box-averaged to SIDExSIDE and concatenated. The run
-    /// directory (config.json + model.postcard) works wherever a trained network does:
-    /// `sonarmatch evaluate --scorer RUN_DIR`, `sonarmatch score --scorer RUN_DIR`.
+    /// A learned baseline sees each pair as both patches box-averaged to SIDExSIDE and
+    /// concatenated; its run directory holds config.json + model.postcard. A keypoint
+    /// matcher's fit is the search for its detector threshold by AUC on --val (required);
+    /// its run directory holds config.json. Either works wherever a trained network does:
+    /// `sonarmatch evaluate --scorer RUN_DIR`, `sonarmatch score --model RUN_DIR`.
+    ///
+    /// Examples:
+    ///   sonarmatch baseline train --method rf-class --train d/train.pairs --val d/val.pairs --out runs/rf
+    ///   sonarmatch baseline train --method sift --train d/train.pairs --val d/val.pairs --out runs/sift
     Train(TrainArgs),
 }
 
@@ -31,14 +44,16 @@ pub enum Action {
 pub struct TrainArgs {
     /// Which baseline: rf-class (random forest, P(match) = share of trees voting match),
     /// rf-score (random forest regressing the 0/1 label), svm-class (RBF SVM, Platt-scaled
-    /// P(match)), svr-score (RBF support vector regression of the 0/1 label).
-    #[arg(long, value_parser = ["rf-class", "rf-score", "svm-class", "svr-score"])]
-    pub method: String,
+    /// P(match)), svr-score (RBF support vector regression of the 0/1 label), or a keypoint
+    /// matcher whose detector threshold is tuned on --val.
+    #[arg(long, value_parser = values::methods(&[Family::Learned, Family::Keypoint]))]
+    pub method: Method,
     /// Training pairs (a .pairs file from `sonarmatch pairs`).
     #[arg(long, value_name = "FILE.pairs")]
     pub train: PathBuf,
     /// Validation pairs: fits svm-class's Platt scaling and gives the validation AUC
-    /// printed and saved. Without it svm-class holds out part of the training pairs.
+    /// printed and saved (without it svm-class holds out part of the training pairs); a
+    /// keypoint matcher's threshold is tuned on them.
     #[arg(long, value_name = "FILE.pairs")]
     pub val: Option<PathBuf>,
     /// Run directory to write (created; an existing model there is replaced).
@@ -91,8 +106,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
 }
 
-fn train(args: TrainArgs) -> anyhow::Result<()> {
-    let method = LearnedMethod::from_name(&args.method)?;
+/// The command line as the library's unchecked fit.
+pub fn spec(args: &TrainArgs) -> FitSpec {
+    if let Some(method) = KeypointMethod::from_method(args.method) {
+        return FitSpec::Keypoint(KeypointSpec { method });
+    }
     let params = LearnedParams {
         features: FeatureParams {
             side: args.feature_side,
@@ -113,7 +131,15 @@ fn train(args: TrainArgs) -> anyhow::Result<()> {
         },
         ..LearnedParams::default()
     };
-    params.validate()?;
+    FitSpec::Learned(LearnedSpec {
+        method: LearnedMethod::from_method(args.method).unwrap_or(LearnedMethod::RfClass),
+        params,
+        seed: args.seed,
+    })
+}
+
+fn train(args: TrainArgs) -> anyhow::Result<()> {
+    let fit = spec(&args).check()?;
     let train_set = format::read(&args.train)
         .with_context(|| format!("reading training pairs {}", args.train.display()))?;
     let val_set = match &args.val {
@@ -122,74 +148,77 @@ fn train(args: TrainArgs) -> anyhow::Result<()> {
         ),
         None => None,
     };
-    eprintln!(
-        "training {method} on {} pairs ({} features a pair{})",
-        train_set.len(),
-        params.features.dim(),
-        if params.swap {
-            ", with swapped copies"
-        } else {
-            ""
-        }
-    );
-    let started = Instant::now();
-    let model = learned::train(method, &params, &train_set, val_set.as_ref(), args.seed)?;
-    model
-        .save(&args.out)
-        .with_context(|| format!("saving the model to {}", args.out.display()))?;
-    let info = model.info();
-    println!(
-        "{method}: fitted on {} rows in {:.1} s (model size {}{}), saved to {}",
-        info.fitted_rows,
-        info.fit_seconds,
-        info.model_size,
-        if method.is_kernel_machine() {
-            " support vectors"
-        } else {
-            " trees"
-        },
-        args.out.display()
-    );
-    if let Some(auc) = info.val_auc {
+    let data = FitData {
+        train: &train_set,
+        val: val_set.as_ref(),
+        train_path: Some(&args.train),
+        val_path: args.val.as_deref(),
+    };
+    let report = fit
+        .fit(&data, &args.out, &Terminal)
+        .with_context(|| format!("fitting {} into {}", args.method, args.out.display()))?;
+    let d = &report.details;
+    match d.pointer("/train/fitted_rows").and_then(|v| v.as_u64()) {
+        Some(rows) => println!(
+            "{}: fitted on {rows} rows in {:.1} s (model size {}{}), saved to {}",
+            args.method,
+            report.seconds,
+            d.pointer("/train/model_size")
+                .and_then(|v| v.as_u64())
+                .unwrap_or(0),
+            if matches!(args.method, Method::SvmClass | Method::SvrScore) {
+                " support vectors"
+            } else {
+                " trees"
+            },
+            args.out.display()
+        ),
+        None => println!(
+            "{}: detector threshold {} tuned in {:.1} s, saved to {}",
+            args.method,
+            d.pointer("/params/detector_threshold")
+                .unwrap_or(&serde_json::Value::Null),
+            report.seconds,
+            args.out.display()
+        ),
+    }
+    if let Some(auc) = report.val_auc {
         println!(
-            "validation AUC {auc:.4} on {} pairs ({:.1} s in all)",
-            info.val_pairs,
-            started.elapsed().as_secs_f64()
+            "validation AUC {auc:.4} on {} pairs",
+            val_set.as_ref().map_or(0, |v| v.len())
         );
     }
     if let Some(test_path) = &args.test {
         let test_set = format::read(test_path)
             .with_context(|| format!("reading test pairs {}", test_path.display()))?;
+        let scorer = sonarmatch::load(&args.out)?;
         let scoring = Instant::now();
-        let scores = model.score_set(&test_set)?;
+        let e = eval::evaluate(
+            scorer.as_ref(),
+            &test_set,
+            &EvalOptions::default(),
+            &Terminal,
+        )?;
         let predict_seconds = scoring.elapsed().as_secs_f64();
-        let labels: Vec<u32> = test_set.pairs.iter().map(|p| u32::from(p.label)).collect();
-        let auc = learned::auc::auc(&scores, &labels);
-        let right = scores
-            .iter()
-            .zip(&labels)
-            .filter(|(s, &l)| (**s > model.threshold()) == (l == 1))
-            .count();
-        let accuracy = right as f64 / test_set.len().max(1) as f64;
         println!(
-            "test: AUC {} accuracy {:.1}% on {} pairs, scored in {predict_seconds:.1} s",
-            auc.map_or("n/a (one class)".to_string(), |a| format!("{a:.4}")),
-            100.0 * accuracy,
+            "test: AUC {:.4} accuracy {:.1}% on {} pairs, scored in {predict_seconds:.1} s",
+            e.auc,
+            100.0 * e.accuracy,
             test_set.len()
         );
-        if let Some(report) = &args.report {
+        if let Some(report_path) = &args.report {
             let value = serde_json::json!({
-                "method": method.name(),
-                "fit_seconds": info.fit_seconds,
-                "fitted_rows": info.fitted_rows,
-                "model_size": info.model_size,
-                "val_auc": info.val_auc,
+                "method": args.method,
+                "fit_seconds": report.seconds,
+                "fitted_rows": d.pointer("/train/fitted_rows"),
+                "model_size": d.pointer("/train/model_size"),
+                "val_auc": report.val_auc,
                 "test_pairs": test_set.len(),
                 "predict_seconds": predict_seconds,
-                "test_auc": auc,
-                "test_accuracy": accuracy,
+                "test_auc": e.auc,
+                "test_accuracy": e.accuracy,
             });
-            sonarmatch_core::io::write_json_atomic(report, &value)?;
+            sonarmatch::core::io::write_json_atomic(report_path, &value)?;
         }
     }
     Ok(())

@@ -2,9 +2,11 @@
 
 use std::path::PathBuf;
 
-use sonarmatch_core::synth::{self, SynthConfig};
+use sonarmatch::core::synth::{self, SynthConfig};
+use sonarmatch::nets::DeviceKind;
 
 use super::reproduce;
+use crate::reporter::Terminal;
 
 /// Run the whole pipeline on built-in synthetic sonar, in minutes, and print the headline
 /// table.
@@ -27,6 +29,10 @@ pub struct Args {
     /// Network training epochs.
     #[arg(long, default_value_t = 2)]
     epochs: usize,
+    /// Use at most this many training, validation and test pairs each (default: the quick
+    /// budget's 2,500 / 400 / 1,000), for a smoke test in seconds.
+    #[arg(long, value_name = "N")]
+    max_pairs: Option<usize>,
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
@@ -39,8 +45,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             overwrite: true,
             ..SynthConfig::default()
         };
-        let summary = synth::generate(&config, &data)?;
-        eprintln!("synthetic data: {summary:?}");
+        let summary = synth::generate(&config, &data, &Terminal)?;
+        eprintln!("{}", super::synth::describe(&summary, &data));
     }
     let repro = reproduce::Args {
         data,
@@ -50,11 +56,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         steps: None,
         epochs: Some(args.epochs),
         patience: None,
-        max_train_pairs: None,
-        max_val_pairs: None,
-        max_test_pairs: None,
+        max_train_pairs: args.max_pairs,
+        max_val_pairs: args.max_pairs,
+        max_test_pairs: args.max_pairs,
         lr: 1e-3,
-        device: "cpu".into(),
+        device: DeviceKind::Cpu,
         title: "sonarmatch demo: the paper's experiment on synthetic sonar".into(),
     };
     let (plan, steps) = reproduce::plan(&repro)?;

@@ -4,25 +4,22 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use sonarmatch_core::eval::{self, plot, report, EvalOptions, Evaluation};
-use sonarmatch_core::pairs::{format, PairKind};
-use sonarmatch_core::{io, Scorer};
+use sonarmatch::core::eval::{self, plot, report, EvalOptions, Evaluation};
+use sonarmatch::core::pairs::{format, PairKind};
+use sonarmatch::core::{io, Scorer};
 
-use crate::scorers;
+use crate::reporter::Terminal;
 
 /// Arguments of `sonarmatch evaluate`.
 #[derive(Debug, clap::Args)]
 #[command(after_help = AFTER_HELP)]
 pub struct Args {
-    /// What to evaluate: a run directory written by `sonarmatch train` or
-    /// `sonarmatch baseline`, or a built-in keypoint matcher (sift, surf, orb, akaze;
-    /// `NAME:THRESHOLD` such as `akaze:0.0001` sets its detector threshold; with the
-    /// `opencv` build feature also opencv-sift, opencv-orb, opencv-akaze). Repeat the
-    /// flag to compare several scorers in one table and one ROC figure.
+    /// Repeat the flag to compare several scorers in one table and one ROC figure.
     #[arg(
         long = "scorer",
         required = true,
-        value_name = "RUN_DIR|sift|surf|orb|akaze"
+        value_name = "RUN_DIR|MATCHER",
+        help = crate::values::scorer_help()
     )]
     scorers: Vec<String>,
 
@@ -91,7 +88,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let loaded: Vec<Box<dyn Scorer>> = args
         .scorers
         .iter()
-        .map(|spec| scorers::load(spec).with_context(|| format!("--scorer {spec}")))
+        .map(|spec| sonarmatch::scorer(spec).with_context(|| format!("--scorer {spec}")))
         .collect::<anyhow::Result<_>>()?;
     let labels: Vec<bool> = pairs.pairs.iter().map(|p| p.label).collect();
     let kinds: Vec<PairKind> = pairs.pairs.iter().map(|p| p.kind).collect();
@@ -104,7 +101,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut evaluations = Vec::with_capacity(loaded.len());
     let mut all_scores = Vec::with_capacity(loaded.len());
     for (spec, scorer) in args.scorers.iter().zip(&loaded) {
-        let scores = eval::score_pairs(scorer.as_ref(), &pairs, &opts)
+        let scores = eval::score_pairs(scorer.as_ref(), &pairs, &opts, &Terminal)
             .with_context(|| format!("scoring {} with --scorer {spec}", args.pairs.display()))?;
         let evaluation = eval::evaluate_scores(
             &scorer.name(),
@@ -153,7 +150,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
     }
     if let Some(path) = &args.scores {
-        write_scores_csv(path, &evaluations, &all_scores, &labels, &kinds)?;
+        write_scores_csv(path, &pairs, &evaluations, &all_scores)?;
         eprintln!("wrote {}", path.display());
     }
     Ok(())
@@ -176,43 +173,17 @@ fn legend_labels(evaluations: &[Evaluation], specs: &[String]) -> Vec<String> {
         .collect()
 }
 
-/// A CSV field, quoted when it holds a comma, a quote or a line break.
-fn csv_field(text: &str) -> String {
-    if text.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", text.replace('"', "\"\""))
-    } else {
-        text.to_string()
-    }
-}
-
 fn write_scores_csv(
     path: &std::path::Path,
+    pairs: &sonarmatch::core::pairs::PairSet,
     evaluations: &[Evaluation],
     scores: &[Vec<f32>],
-    labels: &[bool],
-    kinds: &[PairKind],
 ) -> anyhow::Result<()> {
-    io::write_atomic(path, |w| {
-        writeln!(w, "scorer,index,label,kind,score")?;
-        for (e, scores) in evaluations.iter().zip(scores) {
-            let name = csv_field(&e.scorer);
-            for (i, ((score, &label), kind)) in scores.iter().zip(labels).zip(kinds).enumerate() {
-                writeln!(w, "{name},{i},{},{kind},{score}", u8::from(label))?;
-            }
-        }
-        Ok(())
-    })?;
+    let runs: Vec<(&str, &[f32])> = evaluations
+        .iter()
+        .zip(scores)
+        .map(|(e, s)| (e.scorer.as_str(), s.as_slice()))
+        .collect();
+    eval::scores_csv::write(path, pairs, &runs)?;
     Ok(())
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn csv_fields_are_quoted_only_when_needed() {
-        assert_eq!(csv_field("sift"), "sift");
-        assert_eq!(csv_field("a,b"), "\"a,b\"");
-        assert_eq!(csv_field("say \"hi\""), "\"say \"\"hi\"\"\"");
-    }
 }

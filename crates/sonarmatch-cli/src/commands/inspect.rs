@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use sonarmatch_core::data::{crops, Dataset};
+use sonarmatch::core::data::{crops, Dataset};
 
 /// Summarise a labelled data set: frames, classes, boxes per class, box-size percentiles,
 /// and every problem found (malformed XML and missing images stop it; boxes outside the
@@ -40,7 +40,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    let (dataset, report) = Dataset::load(&args.dir)?;
+    let (dataset, report) = Dataset::load(&args.dir, &crate::reporter::Terminal)?;
     let counts = dataset.class_counts();
     let boxes: usize = counts.values().sum();
     println!("{}", args.dir.display());

@@ -13,8 +13,6 @@ mod score;
 mod synth;
 mod train;
 
-pub use pairs::print_warnings;
-
 /// Learn and measure sonar image patch matching.
 ///
 /// sonarmatch reproduces "Improving Sonar Image Patch Matching via Deep Learning"
@@ -42,7 +40,7 @@ pub enum Command {
     Train(train::Args),
     /// Score patch pairs with a trained model or a built-in matcher.
     Score(score::Args),
-    /// Train a learned baseline (random forest, SVM).
+    /// Fit a learned baseline (random forest, SVM) or tune a keypoint matcher.
     Baseline(baseline::Args),
     /// Evaluate scorers on a pair file: ROC, AUC, FPR95, accuracy per pair kind.
     Evaluate(evaluate::Args),

@@ -5,12 +5,14 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use clap::{Subcommand, ValueEnum};
-use sonarmatch_core::data::{crops, csv_pairs, Dataset};
-use sonarmatch_core::pairs::generate::{NegativePool, PairCounts};
-use sonarmatch_core::pairs::make::{self, PairParams};
-use sonarmatch_core::pairs::split::SplitKind;
-use sonarmatch_core::pairs::{format, sheet, PairSet};
-use sonarmatch_core::patch::CropMode;
+use sonarmatch::core::data::{crops, csv_pairs, Dataset};
+
+use crate::reporter::Terminal;
+use sonarmatch::core::pairs::generate::{NegativePool, PairCounts};
+use sonarmatch::core::pairs::make::{self, PairParams};
+use sonarmatch::core::pairs::split::SplitKind;
+use sonarmatch::core::pairs::{format, sheet, PairSet};
+use sonarmatch::core::patch::CropMode;
 
 /// Make patch pairs from box-labelled frames, or work with pair files.
 ///
@@ -42,6 +44,13 @@ enum PairsCommand {
         /// The pair file to write.
         #[arg(long)]
         out: PathBuf,
+        /// The first line is a header, whatever it holds (by default it is one only when
+        /// it is exactly `a,b,label` or `a,b,label,kind`).
+        #[arg(long, conflicts_with = "no_header")]
+        header: bool,
+        /// Every line is a pair, the first too.
+        #[arg(long)]
+        no_header: bool,
     },
     /// Summarise a pair file: pairs, positives, kinds, classes, how it was made.
     Info {
@@ -173,8 +182,18 @@ fn params(args: &MakeArgs) -> anyhow::Result<PairParams> {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
-        Some(PairsCommand::ImportCsv { csv, out }) => {
-            let set = csv_pairs::import(&csv)?;
+        Some(PairsCommand::ImportCsv {
+            csv,
+            out,
+            header,
+            no_header,
+        }) => {
+            let header = match (header, no_header) {
+                (true, _) => csv_pairs::Header::Yes,
+                (_, true) => csv_pairs::Header::No,
+                _ => csv_pairs::Header::Auto,
+            };
+            let set = csv_pairs::import(&csv, header)?;
             format::write(&set, &out)?;
             println!(
                 "{}: {} pairs, {} patches",
@@ -216,9 +235,9 @@ fn make_pairs(args: &MakeArgs) -> anyhow::Result<()> {
         );
         make::make_from_crops(&set, &params)?
     } else {
-        let (dataset, report) = Dataset::load(data)?;
+        let (dataset, report) = Dataset::load(data, &Terminal)?;
         print_warnings(&report.warnings);
-        let (sets, warnings) = make::make_from_frames(&dataset, &params)?;
+        let (sets, warnings) = make::make_from_frames(&dataset, &params, &Terminal)?;
         print_warnings(&warnings);
         sets
     };

@@ -2,10 +2,16 @@
 
 use std::path::PathBuf;
 
-use crate::reproduce::{self, Budget, Plan, Step};
-use sonarmatch_core::pairs::make::PairParams;
-use sonarmatch_core::pairs::split::SplitKind;
-use sonarmatch_nets::DeviceKind;
+use std::time::Instant;
+
+use sonarmatch::core::pairs::make::PairParams;
+use sonarmatch::core::pairs::split::SplitKind;
+use sonarmatch::nets::DeviceKind;
+use sonarmatch::progress::Reporter;
+use sonarmatch::reproduce::{self, Budget, Plan, Step};
+
+use crate::reporter::Terminal;
+use crate::values;
 
 /// Regenerate the paper's Tables 1-4 and ROC figures on a labelled data set.
 ///
@@ -13,9 +19,11 @@ use sonarmatch_nets::DeviceKind;
 /// validation), trains the four learned baselines and the four networks, evaluates all on
 /// test split D and the networks also on S, and writes REPORT/README.md, results.json and
 /// the figures. Each step's result goes to REPORT/steps/<step>.json as soon as it finishes
-/// and is never redone: a killed run resumes where it stopped (a network mid-training
-/// resumes from its last epoch), and --steps runs a few steps at a time. Pair files and
-/// weights go to REPORT/work/ (large; keep them out of version control).
+/// with the inputs it was made from (a fingerprint of the data or of the pair files, the
+/// seed, the budget): it is kept while they are unchanged and redone when they changed. A
+/// killed run resumes where it stopped (a network mid-training resumes from its last
+/// epoch), and --steps runs a few steps at a time. Pair files and weights go to
+/// REPORT/work/ (large; keep them out of version control).
 ///
 /// Examples:
 ///   sonarmatch reproduce --data ../shared/data/watertank --out report/
@@ -51,8 +59,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1e-3)]
     pub lr: f64,
     /// Where the networks train: cpu, or wgpu (GPU; needs the wgpu build feature).
-    #[arg(long, default_value = "cpu")]
-    pub device: String,
+    #[arg(long, default_value = "cpu", value_parser = values::devices())]
+    pub device: DeviceKind,
     /// Use at most this many training pairs (a stratified seeded sample).
     #[arg(long)]
     pub max_train_pairs: Option<usize>,
@@ -88,17 +96,13 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
         }
     }
     budget.learning_rate = args.lr;
-    budget.device = match args.device.as_str() {
-        "cpu" => DeviceKind::Cpu,
-        "wgpu" => DeviceKind::Wgpu,
-        other => anyhow::bail!("unknown device {other:?}: expected cpu or wgpu"),
-    };
+    budget.device = args.device;
     let steps = match &args.steps {
         None => Step::all(),
         Some(names) => names
             .iter()
             .map(|n| Step::parse(n))
-            .collect::<anyhow::Result<_>>()?,
+            .collect::<sonarmatch::Result<_>>()?,
     };
     let plan = Plan {
         data: args.data.clone(),
@@ -110,19 +114,52 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     Ok((plan, steps))
 }
 
-/// Runs the steps of `plan` in order, then assembles the report; prints the headline table.
+/// Runs the steps of `plan` in order (the pairs first when a later step needs them), one
+/// line as each starts and ends, then assembles the report; prints the headline table.
 pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
     std::fs::create_dir_all(&plan.out)?;
-    let started = std::time::Instant::now();
-    for (i, step) in steps.iter().enumerate() {
-        eprintln!("[{}/{}] {}", i + 1, steps.len(), step.name());
-        reproduce::run_step(plan, step)?;
+    let started = Instant::now();
+    let mut todo: Vec<Step> = Vec::new();
+    if steps.iter().any(|s| *s != Step::Pairs) || steps.contains(&Step::Pairs) {
+        // Every method step reads the pair files; make sure they are current first.
+        todo.push(Step::Pairs);
     }
-    let table = reproduce::assemble(plan, title)?;
-    println!("{table}");
+    todo.extend(steps.iter().copied().filter(|s| *s != Step::Pairs));
+    for (i, step) in todo.iter().enumerate() {
+        let step_started = Instant::now();
+        eprintln!("[{}/{}] {} ...", i + 1, todo.len(), step.name());
+        let (record, kept) = reproduce::run_step(plan, step, &Terminal)?;
+        let result = match &record.d {
+            Some(d) => format!("AUC {:.3} on D", d.auc),
+            None => "pairs written".into(),
+        };
+        if kept {
+            eprintln!(
+                "[{}/{}] {}: {result} (kept from an earlier run)",
+                i + 1,
+                todo.len(),
+                step.name()
+            );
+        } else {
+            eprintln!(
+                "[{}/{}] {}: {result} ({:.0} s)",
+                i + 1,
+                todo.len(),
+                step.name(),
+                step_started.elapsed().as_secs_f64()
+            );
+        }
+    }
+    let assembled = reproduce::assemble(plan, title)?;
+    for (step, why) in &assembled.stale {
+        Terminal.warn(&format!(
+            "{step}: left out of the report, {why}; `--steps {step}` redoes it"
+        ));
+    }
+    println!("{}", assembled.table);
     println!(
         "report: {} ({:.0} s)",
-        plan.out.join("README.md").display(),
+        assembled.readme.display(),
         started.elapsed().as_secs_f64()
     );
     Ok(())

@@ -3,31 +3,31 @@
 use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
-use sonarmatch_core::data::image_io::read_gray;
-use sonarmatch_core::io::write_atomic;
-use sonarmatch_core::pairs::format;
-use sonarmatch_core::Patch;
+use sonarmatch::core::data::image_io::read_gray;
+use sonarmatch::core::pairs::format;
+use sonarmatch::eval::{self, scores_csv, EvalOptions};
+use sonarmatch::Patch;
 
-/// Pairs handed to the scorer at a time, so the progress bar moves and networks batch.
-const CHUNK: usize = 1024;
+use crate::reporter::Terminal;
 
 /// Score patch pairs with a trained run directory or a built-in matcher.
 ///
 /// With two images: prints their score (for a network, the match probability in [0, 1];
 /// a match when above 0.5). Images of any size are resized to 96x96 grey.
-/// With --pairs: scores every pair and writes `index,label,kind,score` rows to --out.
+/// With --pairs: scores every pair and writes `scorer,index,label,kind,score` rows to --out.
+///
+/// Examples:
+///   sonarmatch score --model runs/2ch a.png b.png
+///   sonarmatch score --model sift --pairs d/test.pairs --out scores.csv
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// A run directory from `sonarmatch train` or `sonarmatch baseline`, or a built-in
-    /// matcher name (sift, surf, orb, akaze; opencv-sift, opencv-orb, opencv-akaze in
-    /// a build with the `opencv` feature).
-    #[arg(long)]
+    #[arg(long, value_name = "RUN_DIR|MATCHER", help = crate::values::scorer_help())]
     pub model: String,
     /// Score every pair of this `.pairs` file instead of two images.
     #[arg(long, requires = "out", conflicts_with = "images")]
     pub pairs: Option<PathBuf>,
     /// CSV to write with --pairs.
-    #[arg(long, requires = "pairs")]
+    #[arg(long, requires = "pairs", value_name = "OUT.csv")]
     pub out: Option<PathBuf>,
     /// Two images, A and B.
     #[arg(num_args = 2, value_names = ["A", "B"])]
@@ -39,26 +39,14 @@ fn read_patch(path: &Path) -> anyhow::Result<Patch> {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let scorer = crate::scorers::load(&args.model)?;
+    let scorer = sonarmatch::scorer(&args.model)?;
     match (&args.pairs, &args.out) {
         (Some(pairs), Some(out)) => {
             let set = format::read(pairs)?;
-            let bar = sonarmatch_core::progress::bar(set.len() as u64, "scoring");
-            let mut scores = Vec::with_capacity(set.len());
-            for start in (0..set.len()).step_by(CHUNK) {
-                let end = (start + CHUNK).min(set.len());
-                let batch: Vec<_> = (start..end).map(|i| set.patches_of(i)).collect();
-                scores.extend(scorer.score_batch(&batch)?);
-                bar.inc((end - start) as u64);
-            }
-            bar.finish_and_clear();
-            write_atomic(out, |w| {
-                writeln!(w, "index,label,kind,score")?;
-                for (i, (pair, score)) in set.pairs.iter().zip(&scores).enumerate() {
-                    writeln!(w, "{i},{},{},{score}", u8::from(pair.label), pair.kind)?;
-                }
-                Ok(())
-            })?;
+            let scores =
+                eval::score_pairs(scorer.as_ref(), &set, &EvalOptions::default(), &Terminal)
+                    .with_context(|| format!("scoring {} with {}", pairs.display(), args.model))?;
+            scores_csv::write(out, &set, &[(scorer.name().as_str(), &scores)])?;
             eprintln!(
                 "scored {} pairs with {} into {}",
                 set.len(),

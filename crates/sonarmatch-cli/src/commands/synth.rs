@@ -3,7 +3,9 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use sonarmatch_core::synth::{self, SynthConfig};
+
+use crate::reporter::Terminal;
+use sonarmatch::core::synth::{self, SynthConfig};
 
 /// Write synthetic forward-looking sonar frames with box labels, in the water-tank layout
 /// (DIR/Images/*.png and DIR/BoxAnnotations/*.xml), so that every other command can read them
@@ -60,24 +62,30 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ..SynthConfig::default()
     };
     let started = std::time::Instant::now();
-    let summary = synth::generate(&config, &args.out)
+    let summary = synth::generate(&config, &args.out, &Terminal)
         .with_context(|| format!("writing synthetic frames to {}", args.out.display()))?;
-    let total: usize = summary.objects.values().sum();
     println!(
-        "wrote {} frames with {} objects and {} wall boxes to {} in {:.1} s",
-        summary.frames,
-        total,
-        summary.walls,
-        args.out.display(),
+        "{} in {:.1} s",
+        describe(&summary, &args.out),
         started.elapsed().as_secs_f64()
     );
     for (class, n) in &summary.objects {
         println!("  {class:<16} {n}");
     }
-    println!(
-        "split D on this data: train {} / test {}",
+    Ok(())
+}
+
+/// What was written, in two lines a person reads: frames, objects, classes and the split.
+pub fn describe(summary: &synth::SynthSummary, dir: &std::path::Path) -> String {
+    let total: usize = summary.objects.values().sum();
+    format!(
+        "synthetic sonar: {} frames with {total} objects of {} classes and {} wall views in {}\n\
+         split D: train on {}; test on the unseen {}",
+        summary.frames,
+        summary.objects.len(),
+        summary.walls,
+        dir.display(),
         synth::SYNTH_TRAIN_CLASSES.join(", "),
         synth::SYNTH_TEST_CLASSES.join(", ")
-    );
-    Ok(())
+    )
 }

@@ -3,32 +3,38 @@
 use std::path::PathBuf;
 
 use anyhow::Context;
-use sonarmatch_core::pairs::format;
-use sonarmatch_nets::model::{Architecture, Init, ModelConfig};
-use sonarmatch_nets::training::{DataConfig, TrainOptions, TrainingConfig};
-use sonarmatch_nets::DeviceKind;
+use sonarmatch::core::fit::{Fit, FitData, ParamGuard};
+use sonarmatch::core::pairs::format;
+use sonarmatch::nets::model::Init;
+use sonarmatch::nets::{DeviceKind, TrainingSummary};
+use sonarmatch::{FitSpec, Method};
+
+use crate::reporter::Terminal;
+use crate::values;
 
 /// Train a matching network (Adam, every pair also swapped, early stopping on validation
 /// AUC) and write a run directory that `score`, `evaluate` and `--scorer` accept.
 ///
 /// Input patches are scaled to [0, 1] (grey value / 255). The run directory receives
 /// config.json, model.bpk (weights of the epoch with the best validation AUC), log.csv
-/// (one row an epoch), loss.png (train loss blue, validation loss orange) and a checkpoint
-/// after every epoch, so that `--resume` continues a killed run from its last complete epoch.
+/// (one row an epoch), loss.png (training and validation loss) and a checkpoint after
+/// every epoch, so that `--resume` continues a killed run from its last complete epoch.
+///
+/// Example:
+///   sonarmatch train --model two-chan-class --train d/train.pairs --val d/val.pairs --out runs/2ch
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Network: two-chan-class, two-chan-score, siamese-class or siamese-score
-    /// (the paper's section III-B).
-    #[arg(long)]
-    pub model: String,
+    /// Network (the paper's section III-B).
+    #[arg(long, value_parser = values::networks())]
+    pub model: Method,
     /// Training pairs (a `.pairs` file from `sonarmatch pairs`).
-    #[arg(long)]
+    #[arg(long, value_name = "FILE.pairs")]
     pub train: PathBuf,
     /// Validation pairs, for early stopping and for choosing the epoch kept.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE.pairs")]
     pub val: PathBuf,
     /// Run directory to create (or to continue with --resume).
-    #[arg(long)]
+    #[arg(long, value_name = "RUN_DIR")]
     pub out: PathBuf,
     /// Most epochs to train (the paper trains 5).
     #[arg(long, default_value_t = 5)]
@@ -49,49 +55,47 @@ pub struct Args {
     pub seed: u64,
     /// Backend: cpu (burn's pure-Rust flex) or wgpu (GPU; needs a build with
     /// `--features wgpu`).
-    #[arg(long, default_value = "cpu")]
-    pub device: String,
+    #[arg(long, default_value = "cpu", value_parser = values::devices())]
+    pub device: DeviceKind,
     /// Initial weights: default (burn's, as PyTorch's: Kaiming uniform) or glorot
     /// (Glorot-uniform weights and zero biases, as Keras in 2017).
-    #[arg(long, default_value = "default")]
-    pub init: String,
+    #[arg(long, default_value = "default", value_parser = values::inits())]
+    pub init: Init,
     /// Continue the run in --out from its last complete epoch (same settings required).
     #[arg(long)]
     pub resume: bool,
 }
 
+/// The command line as the library's unchecked fit.
+pub fn spec(args: &Args) -> FitSpec {
+    let mut spec = FitSpec::defaults(args.model, args.seed);
+    if let FitSpec::Network(n) = &mut spec {
+        n.config.model.init = args.init;
+        n.config.epochs = args.epochs;
+        n.config.batch_size = args.batch;
+        n.config.learning_rate = args.lr;
+        n.config.patience = args.patience;
+        n.config.device = args.device;
+        n.options.resume = args.resume;
+    }
+    spec
+}
+
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let architecture: Architecture = args.model.parse()?;
-    let device: DeviceKind = args.device.parse()?;
+    let fit = spec(&args).check()?;
     let train_set = format::read(&args.train)?;
     let val_set = format::read(&args.val)?;
-    let data = DataConfig::new(
-        args.train.display().to_string(),
-        args.val.display().to_string(),
-        train_set.len(),
-        val_set.len(),
-    );
-    let init: Init = args.init.parse()?;
-    let config = TrainingConfig::paper(ModelConfig::new(architecture).with_init(init), data)
-        .with_epochs(args.epochs)
-        .with_batch_size(args.batch)
-        .with_learning_rate(args.lr)
-        .with_patience(args.patience)
-        .with_seed(args.seed)
-        .with_device(device);
-    eprintln!(
-        "training {architecture} on {} pairs ({} with swaps), validating on {}, {} on {device}",
-        train_set.len(),
-        2 * train_set.len(),
-        val_set.len(),
-        args.out.display()
-    );
-    let options = TrainOptions {
-        resume: args.resume,
-        stop_after: None,
+    let data = FitData {
+        train: &train_set,
+        val: Some(&val_set),
+        train_path: Some(&args.train),
+        val_path: Some(&args.val),
     };
-    let summary = sonarmatch_nets::train(&config, &train_set, &val_set, &args.out, &options)
+    let report = fit
+        .fit(&data, &args.out, &Terminal)
         .with_context(|| format!("training into {}", args.out.display()))?;
+    let summary: TrainingSummary = serde_json::from_value(report.details["summary"].clone())
+        .context("reading the training summary")?;
     let stop = if summary.stopped_early {
         " (stopped early)"
     } else {
@@ -102,7 +106,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         summary.best_epoch,
         summary.history.len(),
         summary.best_val_auc,
-        args.out.join("model.bpk").display()
+        args.out
+            .join(sonarmatch::nets::run_dir::WEIGHTS_FILE)
+            .display()
     );
     Ok(())
 }

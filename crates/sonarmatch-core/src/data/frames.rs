@@ -9,6 +9,7 @@ use image::GrayImage;
 use super::annotation::{self, Annotation};
 use super::image_io;
 use crate::geometry::BBox;
+use crate::progress::Reporter;
 use crate::{Error, Result};
 
 /// Folders that may hold the annotation XML files, in the order they are looked for.
@@ -69,7 +70,7 @@ impl Dataset {
     /// Malformed XML, a missing image or an unreadable folder is an error naming the file.
     /// A box of zero size or wholly outside its frame is dropped, and a box that crosses the
     /// frame edge is clipped; both are reported in the returned [`LoadReport`].
-    pub fn load(root: &Path) -> Result<(Dataset, LoadReport)> {
+    pub fn load(root: &Path, reporter: &dyn Reporter) -> Result<(Dataset, LoadReport)> {
         if !root.is_dir() {
             return Err(Error::Dataset(format!(
                 "{}: not a folder (expected Images/ and BoxAnnotations/ inside)",
@@ -101,12 +102,12 @@ impl Dataset {
         }
         let mut report = LoadReport::default();
         let mut frames = Vec::with_capacity(xml_files.len());
-        let bar = crate::progress::bar(xml_files.len() as u64, "annotations");
+        let bar = reporter.progress("annotations", xml_files.len() as u64);
         for xml in &xml_files {
             frames.push(load_frame(root, xml, &mut report)?);
             bar.inc(1);
         }
-        bar.finish_and_clear();
+        drop(bar);
         Ok((
             Dataset {
                 root: root.to_path_buf(),

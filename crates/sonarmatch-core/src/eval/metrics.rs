@@ -71,6 +71,20 @@ impl Evaluation {
 
 /// Evaluates saved scores: `scores[i]`, `labels[i]` (true = match) and `kinds[i]` describe
 /// pair `i`; a pair is decided a match when its score is above `threshold`.
+/// Share of pairs whose decision `score > threshold` equals the label: the one
+/// accuracy-at-threshold of the workspace (0 for no pairs).
+pub fn accuracy(scores: &[f32], labels: &[bool], threshold: f32) -> f64 {
+    if labels.is_empty() {
+        return 0.0;
+    }
+    let right = scores
+        .iter()
+        .zip(labels)
+        .filter(|(&s, &l)| (s > threshold) == l)
+        .count();
+    right as f64 / labels.len() as f64
+}
+
 pub fn evaluate_scores(
     name: &str,
     scores: &[f32],
@@ -103,7 +117,6 @@ pub fn evaluate_scores(
             *right.entry(kind).or_default() += 1;
         }
     }
-    let total_right: usize = right.values().sum();
     let per_kind: BTreeMap<PairKind, f64> = count
         .iter()
         .map(|(&k, &n)| (k, right.get(&k).copied().unwrap_or(0) as f64 / n as f64))
@@ -126,7 +139,7 @@ pub fn evaluate_scores(
         bootstrap_resamples: opts.bootstrap_resamples,
         bootstrap_seed: opts.seed,
         fpr95: roc.fpr95(),
-        accuracy: total_right as f64 / scores.len() as f64,
+        accuracy: accuracy(scores, labels, threshold),
         mean_accuracy,
         per_kind,
         per_kind_pairs: count,

@@ -6,7 +6,7 @@
 //! # fn demo(scorer: &dyn sonarmatch_core::Scorer) -> sonarmatch_core::Result<()> {
 //! use sonarmatch_core::{eval, pairs::format};
 //! let pairs = format::read("d/test.pairs".as_ref())?;
-//! let e = eval::evaluate(scorer, &pairs, &eval::EvalOptions::default())?;
+//! let e = eval::evaluate(scorer, &pairs, &eval::EvalOptions::default(), &sonarmatch_core::progress::Silent)?;
 //! println!("AUC {:.3} [{:.3}, {:.3}]", e.auc, e.auc_ci[0], e.auc_ci[1]);
 //! eval::plot::roc_figure(&[(e.scorer.as_str(), &e.roc)], "Test D", "roc.png".as_ref())?;
 //! # Ok(()) }
@@ -15,9 +15,12 @@
 pub mod bootstrap;
 pub mod metrics;
 pub mod paper;
+#[cfg(feature = "plot")]
 pub mod plot;
+#[cfg(feature = "plot")]
 pub mod report;
 pub mod roc;
+pub mod scores_csv;
 
 #[cfg(test)]
 #[rustfmt::skip]
@@ -27,7 +30,8 @@ pub use metrics::{evaluate_scores, Evaluation};
 pub use roc::{auc, fpr95, roc_curve, RocCurve};
 
 use crate::pairs::{PairKind, PairSet};
-use crate::{progress, Error, Result, Scorer};
+use crate::progress::Reporter;
+use crate::{Error, Result, Scorer};
 
 /// Pairs handed to [`Scorer::score_batch`] at a time when no other size is asked for:
 /// big enough for a network to batch well, small enough to show progress.
@@ -56,7 +60,12 @@ impl Default for EvalOptions {
 
 /// Scores every pair of `pairs` with `scorer` (in batches, with a progress bar) and
 /// returns the scores in pair order. Fails on the first scorer error, naming the batch.
-pub fn score_pairs(scorer: &dyn Scorer, pairs: &PairSet, opts: &EvalOptions) -> Result<Vec<f32>> {
+pub fn score_pairs(
+    scorer: &dyn Scorer,
+    pairs: &PairSet,
+    opts: &EvalOptions,
+    reporter: &dyn Reporter,
+) -> Result<Vec<f32>> {
     if opts.batch_size == 0 {
         return Err(Error::Config(
             "evaluation batch size must be at least 1, got 0".into(),
@@ -64,7 +73,7 @@ pub fn score_pairs(scorer: &dyn Scorer, pairs: &PairSet, opts: &EvalOptions) -> 
     }
     pairs.validate()?;
     let name = scorer.name();
-    let bar = progress::bar(pairs.len() as u64, &name);
+    let bar = reporter.progress(&name, pairs.len() as u64);
     let mut scores = Vec::with_capacity(pairs.len());
     for start in (0..pairs.len()).step_by(opts.batch_size) {
         let end = (start + opts.batch_size).min(pairs.len());
@@ -83,13 +92,18 @@ pub fn score_pairs(scorer: &dyn Scorer, pairs: &PairSet, opts: &EvalOptions) -> 
         scores.extend(got);
         bar.inc(batch.len() as u64);
     }
-    bar.finish_and_clear();
+    drop(bar);
     Ok(scores)
 }
 
 /// Evaluates `scorer` on every pair of `pairs` at the scorer's own threshold.
-pub fn evaluate(scorer: &dyn Scorer, pairs: &PairSet, opts: &EvalOptions) -> Result<Evaluation> {
-    let scores = score_pairs(scorer, pairs, opts)?;
+pub fn evaluate(
+    scorer: &dyn Scorer,
+    pairs: &PairSet,
+    opts: &EvalOptions,
+    reporter: &dyn Reporter,
+) -> Result<Evaluation> {
+    let scores = score_pairs(scorer, pairs, opts, reporter)?;
     let labels: Vec<bool> = pairs.pairs.iter().map(|p| p.label).collect();
     let kinds: Vec<PairKind> = pairs.pairs.iter().map(|p| p.kind).collect();
     evaluate_scores(
@@ -156,6 +170,7 @@ pub(crate) mod test_support {
 mod tests {
     use super::test_support::*;
     use super::*;
+    use crate::progress::Silent;
     use PairKind::*;
 
     #[test]
@@ -184,26 +199,26 @@ mod tests {
             batch_size: 2,
             ..EvalOptions::default()
         };
-        let e = evaluate(&BrightnessScorer, &set, &opts).unwrap();
+        let e = evaluate(&BrightnessScorer, &set, &opts, &Silent).unwrap();
         assert_eq!(e.scorer, "brightness");
         assert_eq!(e.pairs, 5);
         assert!((e.auc - 0.75).abs() < 1e-6, "{}", e.auc);
         assert!((e.accuracy - 0.8).abs() < 1e-12);
         assert_eq!(e.kind_accuracy(ObjObjNeg), Some(0.0));
         assert_eq!(e.kind_accuracy(ObjObjPos), Some(1.0));
-        let whole = evaluate(&BrightnessScorer, &set, &EvalOptions::default()).unwrap();
+        let whole = evaluate(&BrightnessScorer, &set, &EvalOptions::default(), &Silent).unwrap();
         assert_eq!(whole, e);
     }
 
     #[test]
     fn zero_batch_size_and_bad_indices_are_errors() {
         let set = pair_set(&[0], &[(0, 1, true, ObjObjPos)]);
-        let err = evaluate(&BrightnessScorer, &set, &EvalOptions::default()).unwrap_err();
+        let err = evaluate(&BrightnessScorer, &set, &EvalOptions::default(), &Silent).unwrap_err();
         assert!(err.to_string().contains("refers to patch 1"), "{err}");
         let opts = EvalOptions {
             batch_size: 0,
             ..EvalOptions::default()
         };
-        assert!(evaluate(&BrightnessScorer, &set, &opts).is_err());
+        assert!(evaluate(&BrightnessScorer, &set, &opts, &Silent).is_err());
     }
 }

@@ -3,6 +3,8 @@
 
 use std::fmt;
 
+use crate::method::Method;
+
 /// The two test splits of the paper.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum TestSplit {
@@ -42,74 +44,19 @@ impl fmt::Display for TestSplit {
     }
 }
 
-/// A method of the paper, by the scorer name sonarmatch gives it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Method {
-    /// The scorer name: the key of `results.json`.
-    pub scorer: &'static str,
-    /// How the paper's tables name it.
-    pub label: &'static str,
-    /// For the networks, the paper's "Network Type" and "Output" columns.
-    pub network: Option<(&'static str, &'static str)>,
-}
+/// The paper's methods are the registry's ([`crate::method::REGISTRY`]): its names,
+/// labels and table columns live there.
+pub use crate::method::{Entry as PaperMethod, REGISTRY as METHODS};
 
-/// Every method of the paper, in the order of its Table 1 (networks last, then the two
-/// the paper leaves out of Table 1).
-pub const METHODS: [Method; 12] = [
-    classic("sift", "SIFT"),
-    classic("surf", "SURF"),
-    classic("orb", "ORB"),
-    classic("akaze", "AKAZE"),
-    classic("rf-score", "RF-Score"),
-    classic("rf-class", "RF-Class"),
-    classic("svr-score", "SVR-Score"),
-    classic("svm-class", "SVM-Class"),
-    network(
-        "two-chan-class",
-        "2-Chan CNN Class",
-        "2-Chan CNN",
-        "2 Class",
-    ),
-    network("two-chan-score", "2-Chan CNN Score", "2-Chan CNN", "Score"),
-    network(
-        "siamese-class",
-        "Siamese CNN Class",
-        "Siamese CNN",
-        "2 Class",
-    ),
-    network("siamese-score", "Siamese CNN Score", "Siamese CNN", "Score"),
-];
-
-const fn classic(scorer: &'static str, label: &'static str) -> Method {
-    Method {
-        scorer,
-        label,
-        network: None,
-    }
-}
-
-const fn network(
-    scorer: &'static str,
-    label: &'static str,
-    kind: &'static str,
-    output: &'static str,
-) -> Method {
-    Method {
-        scorer,
-        label,
-        network: Some((kind, output)),
-    }
-}
-
-/// The method named `scorer`, if the paper has it.
-pub fn method(scorer: &str) -> Option<&'static Method> {
-    METHODS.iter().find(|m| m.scorer == scorer)
+/// The registry entry of the method named `scorer`, if the paper has it.
+pub fn method(scorer: &str) -> Option<&'static PaperMethod> {
+    Method::from_name(scorer).map(Method::entry)
 }
 
 /// One row of the paper's results. Accuracies in percent, as printed.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct PaperFigures {
-    pub scorer: &'static str,
+    pub method: Method,
     pub split: TestSplit,
     pub auc: f64,
     /// The paper's "Mean Accuracy".
@@ -119,14 +66,14 @@ pub struct PaperFigures {
 }
 
 const fn row(
-    scorer: &'static str,
+    method: Method,
     split: TestSplit,
     auc: f64,
     mean_accuracy: f64,
     per_kind: [f64; 3],
 ) -> PaperFigures {
     PaperFigures {
-        scorer,
+        method,
         split,
         auc,
         mean_accuracy,
@@ -138,65 +85,89 @@ const fn row(
 /// and 3 the networks' AUC and mean accuracy on D and S; Table 4 the networks' accuracy
 /// per kind on both (the Siamese rows on D come from it, as Table 1 leaves them out).
 pub const PAPER: [PaperFigures; 16] = [
-    row("sift", TestSplit::D, 0.610, 54.0, [74.5, 43.6, 44.0]),
-    row("surf", TestSplit::D, 0.679, 48.1, [89.9, 18.6, 35.9]),
-    row("orb", TestSplit::D, 0.682, 54.9, [72.3, 41.9, 60.5]),
-    row("akaze", TestSplit::D, 0.634, 52.2, [95.1, 4.8, 56.8]),
-    row("rf-score", TestSplit::D, 0.741, 57.6, [22.5, 88.2, 97.2]),
-    row("rf-class", TestSplit::D, 0.795, 69.9, [12.5, 97.7, 99.7]),
-    row("svr-score", TestSplit::D, 0.663, 70.5, [57.2, 66.6, 87.5]),
-    row("svm-class", TestSplit::D, 0.652, 67.1, [54.4, 69.1, 90.5]),
+    row(Method::Sift, TestSplit::D, 0.610, 54.0, [74.5, 43.6, 44.0]),
+    row(Method::Surf, TestSplit::D, 0.679, 48.1, [89.9, 18.6, 35.9]),
+    row(Method::Orb, TestSplit::D, 0.682, 54.9, [72.3, 41.9, 60.5]),
+    row(Method::Akaze, TestSplit::D, 0.634, 52.2, [95.1, 4.8, 56.8]),
     row(
-        "two-chan-class",
+        Method::RfScore,
+        TestSplit::D,
+        0.741,
+        57.6,
+        [22.5, 88.2, 97.2],
+    ),
+    row(
+        Method::RfClass,
+        TestSplit::D,
+        0.795,
+        69.9,
+        [12.5, 97.7, 99.7],
+    ),
+    row(
+        Method::SvrScore,
+        TestSplit::D,
+        0.663,
+        70.5,
+        [57.2, 66.6, 87.5],
+    ),
+    row(
+        Method::SvmClass,
+        TestSplit::D,
+        0.652,
+        67.1,
+        [54.4, 69.1, 90.5],
+    ),
+    row(
+        Method::TwoChanClass,
         TestSplit::D,
         0.910,
         86.2,
         [67.3, 95.2, 96.1],
     ),
     row(
-        "two-chan-score",
+        Method::TwoChanScore,
         TestSplit::D,
         0.894,
         82.9,
         [68.0, 96.1, 84.5],
     ),
     row(
-        "siamese-class",
+        Method::SiameseClass,
         TestSplit::D,
         0.855,
         82.9,
         [62.9, 89.9, 96.0],
     ),
     row(
-        "siamese-score",
+        Method::SiameseScore,
         TestSplit::D,
         0.826,
         77.0,
         [49.2, 84.7, 97.0],
     ),
     row(
-        "two-chan-class",
+        Method::TwoChanClass,
         TestSplit::S,
         0.944,
         86.7,
         [86.6, 75.7, 97.8],
     ),
     row(
-        "two-chan-score",
+        Method::TwoChanScore,
         TestSplit::S,
         0.934,
         85.4,
         [85.0, 77.5, 93.7],
     ),
     row(
-        "siamese-class",
+        Method::SiameseClass,
         TestSplit::S,
         0.864,
         75.8,
         [92.2, 39.4, 95.8],
     ),
     row(
-        "siamese-score",
+        Method::SiameseScore,
         TestSplit::S,
         0.895,
         80.6,
@@ -206,9 +177,10 @@ pub const PAPER: [PaperFigures; 16] = [
 
 /// The paper's figures for `scorer` on `split`, if it gives any.
 pub fn figures(scorer: &str, split: TestSplit) -> Option<&'static PaperFigures> {
+    let method = Method::from_name(scorer)?;
     PAPER
         .iter()
-        .find(|r| r.scorer == scorer && r.split == split)
+        .find(|r| r.method == method && r.split == split)
 }
 
 /// Later results on the same data (Mallick, Ploeger and Valdenegro-Toro 2021,
@@ -234,38 +206,41 @@ mod tests {
         // Each printed figure is rounded to 0.05, so a mean of rounded figures is within
         // 0.05 of the true mean, and its printed value within 0.05 more.
         const ROUNDING: f64 = 0.1 + 1e-9;
-        let off = ["orb", "rf-score", "svm-class"];
+        let off = [Method::Orb, Method::RfScore, Method::SvmClass];
         for r in &PAPER {
             let mean = r.per_kind.iter().sum::<f64>() / 3.0;
             let matches = (mean - r.mean_accuracy).abs() < ROUNDING;
             assert_eq!(
                 matches,
-                !off.contains(&r.scorer),
+                !off.contains(&r.method),
                 "{} {}",
-                r.scorer,
+                r.method,
                 r.split
             );
         }
         let weighted =
             |r: &PaperFigures| (2.0 * r.per_kind[0] + r.per_kind[1] + r.per_kind[2]) / 4.0;
-        for name in ["rf-score", "svm-class"] {
-            let r = figures(name, TestSplit::D).unwrap();
-            assert!((weighted(r) - r.mean_accuracy).abs() < ROUNDING, "{name}");
+        for m in [Method::RfScore, Method::SvmClass] {
+            let r = figures(m.name(), TestSplit::D).unwrap();
+            assert!((weighted(r) - r.mean_accuracy).abs() < ROUNDING, "{m}");
         }
     }
 
     #[test]
     fn every_method_has_figures_on_d_and_networks_on_s() {
         for m in &METHODS {
-            assert!(figures(m.scorer, TestSplit::D).is_some(), "{}", m.scorer);
+            assert!(figures(m.name, TestSplit::D).is_some(), "{}", m.name);
             assert_eq!(
-                figures(m.scorer, TestSplit::S).is_some(),
-                m.network.is_some(),
+                figures(m.name, TestSplit::S).is_some(),
+                m.network_columns.is_some(),
                 "{}",
-                m.scorer
+                m.name
             );
         }
-        assert_eq!(method("two-chan-class").unwrap().label, "2-Chan CNN Class");
+        assert_eq!(
+            method(Method::TwoChanClass.name()).unwrap().label,
+            "2-Chan CNN Class"
+        );
         assert!(method("densenet").is_none());
     }
 }

@@ -1,5 +1,6 @@
-//! ROC figures like the paper's Fig. 2 and 3: several curves on one chart, with the chance
-//! diagonal, as PNG or SVG.
+//! The workspace's one plotter: line charts as PNG or SVG ([`line_figure`]), used for the
+//! ROC figures like the paper's Fig. 2 and 3 (several curves and the chance diagonal,
+//! [`roc_figure`]) and for the networks' loss curves (`sonarmatch-nets`' `loss.png`).
 //!
 //! Pure Rust: the PNG text is drawn with a DejaVu Sans subset compiled into the crate
 //! (`font/`), so no system font library (fontconfig, freetype) is needed. The figure is
@@ -48,6 +49,34 @@ const COLOURS: [RGBColor; 7] = [
 ];
 const CHANCE_COLOUR: RGBColor = RGBColor(150, 150, 150);
 
+/// A line chart: what [`line_figure`] draws.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LineChart<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub x_range: std::ops::Range<f64>,
+    pub y_range: std::ops::Range<f64>,
+    /// Tick labels on each axis.
+    pub ticks: (usize, usize),
+    /// Decimals of the tick labels on each axis.
+    pub decimals: (usize, usize),
+    /// Legend label and points of each line, in legend order.
+    pub series: Vec<(String, Vec<(f64, f64)>)>,
+    /// Also draw each point as a small square (few points, such as one an epoch).
+    pub markers: bool,
+    /// Draw the dashed chance diagonal from (0, 0) to (1, 1) (ROC charts).
+    pub diagonal: bool,
+    pub legend: Legend,
+}
+
+/// Where a chart's legend sits.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Legend {
+    LowerRight,
+    UpperRight,
+}
+
 /// Writes a ROC figure of `curves` (legend label, curve) titled `title` to `path`; the
 /// extension picks the format: `.png` or `.svg`. Each legend entry gets the curve's AUC.
 pub fn roc_figure(curves: &[(&str, &RocCurve)], title: &str, path: &Path) -> Result<()> {
@@ -57,6 +86,36 @@ pub fn roc_figure(curves: &[(&str, &RocCurve)], title: &str, path: &Path) -> Res
             path.display()
         )));
     }
+    let series = curves
+        .iter()
+        .map(|(name, curve)| {
+            let points = curve
+                .fpr
+                .iter()
+                .copied()
+                .zip(curve.tpr.iter().copied())
+                .collect();
+            (format!("{name} (AUC {:.3})", curve.auc()), points)
+        })
+        .collect();
+    let chart = LineChart {
+        title,
+        x_label: "False positive rate",
+        y_label: "True positive rate",
+        x_range: 0.0..1.0,
+        y_range: 0.0..1.0,
+        ticks: (11, 11),
+        decimals: (1, 1),
+        series,
+        markers: false,
+        diagonal: true,
+        legend: Legend::LowerRight,
+    };
+    line_figure(&chart, path)
+}
+
+/// Writes `chart` to `path`; the extension picks the format: `.png` or `.svg`.
+pub fn line_figure(chart: &LineChart<'_>, path: &Path) -> Result<()> {
     match figure_format(path)? {
         FigureFormat::Png => {
             register_embedded_font(path)?;
@@ -64,7 +123,7 @@ pub fn roc_figure(curves: &[(&str, &RocCurve)], title: &str, path: &Path) -> Res
             {
                 let root =
                     BitMapBackend::with_buffer(&mut rgb, (WIDTH, HEIGHT)).into_drawing_area();
-                draw(&root, curves, title).map_err(|e| draw_error(path, e))?;
+                draw(&root, chart).map_err(|e| draw_error(path, e))?;
                 root.present().map_err(|e| draw_error(path, e))?;
             }
             let png = encode_png(rgb, path)?;
@@ -74,7 +133,7 @@ pub fn roc_figure(curves: &[(&str, &RocCurve)], title: &str, path: &Path) -> Res
             let mut svg = String::new();
             {
                 let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
-                draw(&root, curves, title).map_err(|e| draw_error(path, e))?;
+                draw(&root, chart).map_err(|e| draw_error(path, e))?;
                 root.present().map_err(|e| draw_error(path, e))?;
             }
             io::write_bytes_atomic(path, svg.as_bytes())
@@ -123,7 +182,7 @@ fn register_embedded_font(path: &Path) -> Result<()> {
 }
 
 fn draw_error(path: &Path, e: impl std::fmt::Display) -> Error {
-    Error::format(path, format!("cannot draw the ROC figure: {e}"))
+    Error::format(path, format!("cannot draw the figure: {e}"))
 }
 
 fn encode_png(rgb: Vec<u8>, path: &Path) -> Result<Vec<u8>> {
@@ -146,54 +205,55 @@ fn line_style(i: usize) -> (RGBColor, usize) {
 
 fn draw<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
-    curves: &[(&str, &RocCurve)],
-    title: &str,
+    c: &LineChart<'_>,
 ) -> std::result::Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
     root.fill(&WHITE)?;
     let mut chart = ChartBuilder::on(root)
-        .caption(title, (FONT_FAMILY, TITLE_SIZE))
+        .caption(c.title, (FONT_FAMILY, TITLE_SIZE))
         .margin(MARGIN)
         .margin_right(RIGHT_MARGIN)
         .x_label_area_size(AXIS_AREA)
         .y_label_area_size(AXIS_AREA)
-        .build_cartesian_2d(0.0..1.0, 0.0..1.0)?;
+        .build_cartesian_2d(c.x_range.clone(), c.y_range.clone())?;
+    let (xd, yd) = c.decimals;
     chart
         .configure_mesh()
-        .x_desc("False positive rate")
-        .y_desc("True positive rate")
+        .x_desc(c.x_label)
+        .y_desc(c.y_label)
         .axis_desc_style((FONT_FAMILY, LABEL_SIZE))
         .label_style((FONT_FAMILY, LABEL_SIZE))
-        .x_labels(11)
-        .y_labels(11)
-        .x_label_formatter(&|v| format!("{v:.1}"))
-        .y_label_formatter(&|v| format!("{v:.1}"))
+        .x_labels(c.ticks.0)
+        .y_labels(c.ticks.1)
+        .x_label_formatter(&|v| format!("{v:.xd$}"))
+        .y_label_formatter(&|v| format!("{v:.yd$}"))
         .light_line_style(WHITE)
         .bold_line_style(RGBColor(225, 225, 225))
         .draw()?;
 
-    chart.draw_series(DashedLineSeries::new(
-        [(0.0, 0.0), (1.0, 1.0)],
-        DASH.0,
-        DASH.1,
-        CHANCE_COLOUR.stroke_width(1),
-    ))?;
+    if c.diagonal {
+        chart.draw_series(DashedLineSeries::new(
+            [(0.0, 0.0), (1.0, 1.0)],
+            DASH.0,
+            DASH.1,
+            CHANCE_COLOUR.stroke_width(1),
+        ))?;
+    }
 
-    for (i, (name, curve)) in curves.iter().enumerate() {
+    for (i, (label, points)) in c.series.iter().enumerate() {
         let (colour, pattern) = line_style(i);
         let style = colour.stroke_width(LINE_WIDTH);
-        let points: Vec<(f64, f64)> = curve
-            .fpr
-            .iter()
-            .copied()
-            .zip(curve.tpr.iter().copied())
-            .collect();
-        let label = format!("{name} (AUC {:.3})", curve.auc());
+        let points = points.clone();
+        if c.markers {
+            chart.draw_series(points.iter().map(|&p| {
+                EmptyElement::at(p) + Rectangle::new([(-3, -3), (3, 3)], colour.filled())
+            }))?;
+        }
         let series = match pattern {
             0 => chart.draw_series(LineSeries::new(points, style))?,
             1 => chart.draw_series(DashedLineSeries::new(points, DASH.0, DASH.1, style))?,
             _ => chart.draw_series(DashedLineSeries::new(points, DOT.0, DOT.1, style))?,
         };
-        series.label(label).legend(move |(x, y)| {
+        series.label(label.clone()).legend(move |(x, y)| {
             let ends = vec![(x, y), (x + 24, y)];
             match pattern {
                 0 => DashedPathElement::new(ends, 24, 0, style),
@@ -203,10 +263,13 @@ fn draw<DB: DrawingBackend>(
         });
     }
 
-    if !curves.is_empty() {
+    if !c.series.is_empty() {
         chart
             .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
+            .position(match c.legend {
+                Legend::LowerRight => SeriesLabelPosition::LowerRight,
+                Legend::UpperRight => SeriesLabelPosition::UpperRight,
+            })
             .label_font((FONT_FAMILY, LEGEND_SIZE))
             .background_style(WHITE.mix(0.9))
             .border_style(RGBColor(160, 160, 160))

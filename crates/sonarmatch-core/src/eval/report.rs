@@ -14,6 +14,7 @@ use std::path::{Path, PathBuf};
 
 use super::paper::{self, PaperFigures, TestSplit};
 use super::{plot, Evaluation, RocCurve};
+use crate::method::Method;
 use crate::pairs::PairKind;
 use crate::{io, Error, Result};
 
@@ -45,15 +46,15 @@ fn rows<'a>(
 ) -> Vec<Row<'a>> {
     let mut rows = Vec::new();
     for m in paper::METHODS.iter() {
-        if networks_only && m.network.is_none() {
+        if networks_only && m.network_columns.is_none() {
             continue;
         }
-        let paper = paper::figures(m.scorer, split);
-        let ours = results.get(m.scorer);
+        let paper = paper::figures(m.name, split);
+        let ours = results.get(m.name);
         if paper.is_none() && ours.is_none() {
             continue;
         }
-        let labels = match (networks_only, m.network) {
+        let labels = match (networks_only, m.network_columns) {
             (true, Some((kind, output))) => vec![kind.into(), output.into()],
             _ => vec![m.label.into()],
         };
@@ -338,7 +339,7 @@ struct FigureSpec {
     title: &'static str,
     caption: &'static str,
     /// (scorer, split) of each curve, in legend order.
-    curves: &'static [(&'static str, TestSplit)],
+    curves: &'static [(Method, TestSplit)],
 }
 
 const FIGURES: [FigureSpec; 3] = [
@@ -347,18 +348,18 @@ const FIGURES: [FigureSpec; 3] = [
         title: "Test split D: every method",
         caption: "ROC curves of the networks, learned baselines and keypoint matchers on test split D (the paper's Fig. 2)",
         curves: &[
-            ("two-chan-class", TestSplit::D),
-            ("two-chan-score", TestSplit::D),
-            ("siamese-class", TestSplit::D),
-            ("siamese-score", TestSplit::D),
-            ("svm-class", TestSplit::D),
-            ("svr-score", TestSplit::D),
-            ("rf-class", TestSplit::D),
-            ("rf-score", TestSplit::D),
-            ("sift", TestSplit::D),
-            ("surf", TestSplit::D),
-            ("orb", TestSplit::D),
-            ("akaze", TestSplit::D),
+            (Method::TwoChanClass, TestSplit::D),
+            (Method::TwoChanScore, TestSplit::D),
+            (Method::SiameseClass, TestSplit::D),
+            (Method::SiameseScore, TestSplit::D),
+            (Method::SvmClass, TestSplit::D),
+            (Method::SvrScore, TestSplit::D),
+            (Method::RfClass, TestSplit::D),
+            (Method::RfScore, TestSplit::D),
+            (Method::Sift, TestSplit::D),
+            (Method::Surf, TestSplit::D),
+            (Method::Orb, TestSplit::D),
+            (Method::Akaze, TestSplit::D),
         ],
     },
     FigureSpec {
@@ -366,10 +367,10 @@ const FIGURES: [FigureSpec; 3] = [
         title: "2-channel networks on S and D",
         caption: "ROC curves of the 2-channel networks on test splits S and D (the paper's Fig. 3a)",
         curves: &[
-            ("two-chan-class", TestSplit::S),
-            ("two-chan-score", TestSplit::S),
-            ("two-chan-class", TestSplit::D),
-            ("two-chan-score", TestSplit::D),
+            (Method::TwoChanClass, TestSplit::S),
+            (Method::TwoChanScore, TestSplit::S),
+            (Method::TwoChanClass, TestSplit::D),
+            (Method::TwoChanScore, TestSplit::D),
         ],
     },
     FigureSpec {
@@ -377,10 +378,10 @@ const FIGURES: [FigureSpec; 3] = [
         title: "Siamese networks on S and D",
         caption: "ROC curves of the Siamese networks on test splits S and D (the paper's Fig. 3b)",
         curves: &[
-            ("siamese-class", TestSplit::S),
-            ("siamese-score", TestSplit::S),
-            ("siamese-class", TestSplit::D),
-            ("siamese-score", TestSplit::D),
+            (Method::SiameseClass, TestSplit::S),
+            (Method::SiameseScore, TestSplit::S),
+            (Method::SiameseClass, TestSplit::D),
+            (Method::SiameseScore, TestSplit::D),
         ],
     },
 ];
@@ -400,14 +401,13 @@ pub fn write_roc_figures(dir: &Path, d: &Results, s: &Results) -> Result<Vec<Fig
     let mut written = Vec::new();
     for spec in &FIGURES {
         let mut curves: Vec<(String, &RocCurve)> = Vec::new();
-        for &(scorer, split) in spec.curves {
+        for &(method, split) in spec.curves {
             let results = match split {
                 TestSplit::D => d,
                 TestSplit::S => s,
             };
-            if let Some(e) = results.get(scorer).filter(|e| !e.roc.is_empty()) {
-                let label = paper::method(scorer).map_or(scorer, |m| m.label);
-                curves.push((format!("{label} {split}"), &e.roc));
+            if let Some(e) = results.get(method.name()).filter(|e| !e.roc.is_empty()) {
+                curves.push((format!("{} {split}", method.label()), &e.roc));
             }
         }
         if curves.is_empty() {
@@ -662,8 +662,16 @@ mod tests {
     #[test]
     fn write_report_assembles_readme_results_and_figures() {
         let dir = std::env::temp_dir().join(format!("sm-report-all-{}", std::process::id()));
-        let d: Results = [("siamese-score".to_string(), toy("siamese-score"))].into();
-        let s: Results = [("siamese-score".to_string(), toy("siamese-score"))].into();
+        let d: Results = [(
+            Method::SiameseScore.name().to_string(),
+            toy(Method::SiameseScore.name()),
+        )]
+        .into();
+        let s: Results = [(
+            Method::SiameseScore.name().to_string(),
+            toy(Method::SiameseScore.name()),
+        )]
+        .into();
         let readme = write_report(&dir, "# Report\n\nIntro.\n", &d, &s).unwrap();
         let text = std::fs::read_to_string(&readme).unwrap();
         assert!(
@@ -677,7 +685,7 @@ mod tests {
         let results: serde_json::Value =
             serde_json::from_str(&std::fs::read_to_string(dir.join(RESULTS_NAME)).unwrap())
                 .unwrap();
-        assert_eq!(results["s"]["siamese-score"]["pairs"], 6);
+        assert_eq!(results["s"][Method::SiameseScore.name()]["pairs"], 6);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

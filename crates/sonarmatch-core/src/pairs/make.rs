@@ -14,6 +14,7 @@ use crate::data::Dataset;
 use crate::fan::FanMask;
 use crate::geometry::BBox;
 use crate::patch::{extract_patch, CropMode};
+use crate::progress::Reporter;
 use crate::{Error, Patch, Result};
 
 /// A background box may overlap no ground-truth box by this much or more (IoU).
@@ -261,7 +262,11 @@ impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
 
 /// Makes the pair sets of a split from a frame data set: `[("train", ..), ("val", ..),
 /// ("test", ..)]` for D, `[("test", ..)]` for S. Also returns warnings (classes left out).
-pub fn make_from_frames(dataset: &Dataset, params: &PairParams) -> Result<(SideSets, Vec<String>)> {
+pub fn make_from_frames(
+    dataset: &Dataset,
+    params: &PairParams,
+    reporter: &dyn Reporter,
+) -> Result<(SideSets, Vec<String>)> {
     let objects: Vec<Object> = dataset
         .frames
         .iter()
@@ -330,7 +335,7 @@ pub fn make_from_frames(dataset: &Dataset, params: &PairParams) -> Result<(SideS
             needed[f] = true;
         }
     }
-    let frames = load_frames(dataset, &needed)?;
+    let frames = load_frames(dataset, &needed, reporter)?;
 
     let dataset_name = dataset
         .root
@@ -339,7 +344,7 @@ pub fn make_from_frames(dataset: &Dataset, params: &PairParams) -> Result<(SideS
         .unwrap_or_default();
     let all_objects: Vec<usize> = (0..objects.len()).collect();
     let total: usize = sides.iter().map(|s| s.objects.len()).sum();
-    let bar = crate::progress::bar(total as u64, "pairs");
+    let bar = reporter.progress("pairs", total as u64);
     let mut out = Vec::with_capacity(sides.len());
     for (i, side) in sides.iter().enumerate() {
         let mut source = FrameSource {
@@ -366,7 +371,7 @@ pub fn make_from_frames(dataset: &Dataset, params: &PairParams) -> Result<(SideS
         )?;
         out.push((side.name.to_string(), set));
     }
-    bar.finish_and_clear();
+    drop(bar);
     Ok((out, warnings))
 }
 
@@ -395,9 +400,13 @@ fn drop_single_object_classes(side: &mut Side, keys: &[ObjectKey]) -> Vec<String
         .collect()
 }
 
-fn load_frames(dataset: &Dataset, needed: &[bool]) -> Result<Vec<Option<LoadedFrame>>> {
+fn load_frames(
+    dataset: &Dataset,
+    needed: &[bool],
+    reporter: &dyn Reporter,
+) -> Result<Vec<Option<LoadedFrame>>> {
     use rayon::prelude::*;
-    let bar = crate::progress::bar(needed.iter().filter(|&&n| n).count() as u64, "frames");
+    let bar = reporter.progress("frames", needed.iter().filter(|&&n| n).count() as u64);
     let frames = dataset
         .frames
         .par_iter()
@@ -412,7 +421,7 @@ fn load_frames(dataset: &Dataset, needed: &[bool]) -> Result<Vec<Option<LoadedFr
             Ok(Some(LoadedFrame { image, fan }))
         })
         .collect::<Result<Vec<_>>>();
-    bar.finish_and_clear();
+    drop(bar);
     frames
 }
 

@@ -219,7 +219,11 @@ fn encode_png(image: &GrayImage, path: &Path) -> Result<Vec<u8>> {
 
 /// Writes the synthetic data set `config` describes under `out_dir` in the water-tank layout,
 /// with a progress bar, and says what it wrote.
-pub fn generate(config: &SynthConfig, out_dir: &Path) -> Result<SynthSummary> {
+pub fn generate(
+    config: &SynthConfig,
+    out_dir: &Path,
+    reporter: &dyn crate::progress::Reporter,
+) -> Result<SynthSummary> {
     config.validate()?;
     let images_dir = out_dir.join(IMAGES_DIR);
     let annotations_dir = out_dir.join(ANNOTATIONS_DIR);
@@ -231,7 +235,7 @@ pub fn generate(config: &SynthConfig, out_dir: &Path) -> Result<SynthSummary> {
         .map(|c| (c.name().to_string(), 0))
         .collect();
     let mut walls = 0;
-    let bar = crate::progress::bar(config.frames as u64, "synth");
+    let bar = reporter.progress("synth", config.frames as u64);
     // Frames are independent (each has its own random stream), so they are rendered in
     // parallel, each thread taking every `threads`-th frame; the files do not depend on it.
     let threads = std::thread::available_parallelism()
@@ -280,7 +284,7 @@ pub fn generate(config: &SynthConfig, out_dir: &Path) -> Result<SynthSummary> {
             }
         }
     }
-    bar.finish_and_clear();
+    drop(bar);
     Ok(SynthSummary {
         frames: config.frames,
         objects,
@@ -293,6 +297,7 @@ pub fn generate(config: &SynthConfig, out_dir: &Path) -> Result<SynthSummary> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::progress::Silent;
 
     fn temp_dir(tag: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("sm-synth-{tag}-{}", std::process::id()));
@@ -326,9 +331,9 @@ mod tests {
     #[test]
     fn same_seed_same_bytes_other_seed_other_bytes() {
         let (a, b, c) = (temp_dir("a"), temp_dir("b"), temp_dir("c"));
-        let sa = generate(&small(9), &a).unwrap();
-        generate(&small(9), &b).unwrap();
-        generate(&small(10), &c).unwrap();
+        let sa = generate(&small(9), &a, &Silent).unwrap();
+        generate(&small(9), &b, &Silent).unwrap();
+        generate(&small(10), &c, &Silent).unwrap();
         let (fa, fb, fc) = (read_all(&a), read_all(&b), read_all(&c));
         assert_eq!(fa.len(), 12);
         assert_eq!(sa.frames, 6);
@@ -344,19 +349,19 @@ mod tests {
     #[test]
     fn refuses_an_occupied_folder_unless_told_to_overwrite() {
         let dir = temp_dir("over");
-        generate(&small(1), &dir).unwrap();
-        let again = generate(&small(1), &dir).unwrap_err().to_string();
+        generate(&small(1), &dir, &Silent).unwrap();
+        let again = generate(&small(1), &dir, &Silent).unwrap_err().to_string();
         assert!(again.contains("overwrite"), "{again}");
         let over = SynthConfig {
             frames: 2,
             overwrite: true,
             ..small(1)
         };
-        generate(&over, &dir).unwrap();
+        generate(&over, &dir, &Silent).unwrap();
         // The 6 old frames are gone, not mixed with the 2 new ones.
         assert_eq!(std::fs::read_dir(dir.join(IMAGES_DIR)).unwrap().count(), 2);
         std::fs::write(dir.join(IMAGES_DIR).join("real.png"), b"x").unwrap();
-        let foreign = generate(&over, &dir).unwrap_err().to_string();
+        let foreign = generate(&over, &dir, &Silent).unwrap_err().to_string();
         assert!(foreign.contains("real.png"), "{foreign}");
         std::fs::remove_dir_all(dir).unwrap();
     }

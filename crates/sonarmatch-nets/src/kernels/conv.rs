@@ -164,8 +164,8 @@ pub(crate) fn matmul(
     rhs: View<'_>,
     threads: gemm::Parallelism,
 ) {
-    // The one unsafe call of the crate: gemm reads and writes through raw strides, so every
-    // extent is checked against its slice first. A failure is a bug in this module.
+    // gemm reads and writes through raw strides, so every extent is checked against its
+    // slice first. A failure is a bug in this module.
     assert!(
         dst.len() >= m * n && lhs.fits(m, k) && rhs.fits(k, n),
         "matmul: a {m}x{k} by {k}x{n} product does not fit its buffers"

@@ -31,17 +31,27 @@ const VECTORS: usize = 3;
 /// Output positions per micro-tile.
 pub const TILE: usize = LANES * VECTORS;
 
-/// Whether this CPU runs the direct kernel (AVX-512F, checked at run time: the build targets
-/// x86-64-v3, which does not have it).
+/// The environment variable that forces the portable path (im2col and a matrix product,
+/// what a CPU without AVX-512 runs) everywhere, so that path is tested on any machine.
+pub const PORTABLE_ENV: &str = "SONARMATCH_PORTABLE";
+
+/// Whether this CPU runs the direct kernel: AVX-512F, checked at run time (the build
+/// targets x86-64-v3, which does not have it), and [`PORTABLE_ENV`] not set.
 pub fn available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx512f")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    static AVAILABLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *AVAILABLE.get_or_init(|| {
+        if std::env::var_os(PORTABLE_ENV).is_some_and(|v| !v.is_empty() && v != "0") {
+            return false;
+        }
+        #[cfg(target_arch = "x86_64")]
+        {
+            std::arch::is_x86_feature_detected!("avx512f")
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            false
+        }
+    })
 }
 
 /// Whether a convolution of shape `s` can take the direct kernel on this CPU.
@@ -50,6 +60,11 @@ pub fn applies(s: &ConvShape) -> bool {
 }
 
 /// Where each tap and tile of one convolution shape reads and writes.
+///
+/// Every field is private and derived from one shape by [`Plan::new`], so that the bounds
+/// [`conv_block`] checks before its unsafe loads and stores are the true ones: a caller
+/// cannot shrink `read_len` or widen `filter_stride` and so make the kernel read or write
+/// past a buffer.
 #[derive(Debug, Clone)]
 pub struct Plan {
     /// Image offset of each tap `(c, ki, kj)`, in im2col row order.
@@ -57,11 +72,11 @@ pub struct Plan {
     /// Micro-tiles covering the `(h - k + 1) * w` output positions.
     tiles: usize,
     /// Row stride of the output: the input width.
-    pub row_stride: usize,
+    row_stride: usize,
     /// Elements between two filters' outputs in a block's output buffer.
-    pub filter_stride: usize,
+    filter_stride: usize,
     /// Image elements the tiles read: the image plus the overrun of the last tile.
-    pub read_len: usize,
+    read_len: usize,
 }
 
 impl Plan {
@@ -88,6 +103,21 @@ impl Plan {
             filter_stride,
             read_len,
         }
+    }
+
+    /// Row stride of the output: the input width.
+    pub fn row_stride(&self) -> usize {
+        self.row_stride
+    }
+
+    /// Elements between two filters' outputs in a block's output buffer.
+    pub fn filter_stride(&self) -> usize {
+        self.filter_stride
+    }
+
+    /// Image elements the tiles read: the image plus the overrun of the last tile.
+    pub fn read_len(&self) -> usize {
+        self.read_len
     }
 
     /// Elements of one block's output buffer.
@@ -186,9 +216,14 @@ mod avx512 {
         stride: usize,
     ) {
         // Each sum starts from its bias, so the bias is added once, with no pass of its own.
-        let mut acc: [[__m512; VECTORS]; FILTER_BLOCK] =
-            std::array::from_fn(|f| [_mm512_set1_ps(unsafe { *bias.add(f) }); VECTORS]);
+        let mut acc: [[__m512; VECTORS]; FILTER_BLOCK] = std::array::from_fn(|f| {
+            // SAFETY: f < FILTER_BLOCK, and `bias` holds FILTER_BLOCK values (the contract).
+            [_mm512_set1_ps(unsafe { *bias.add(f) }); VECTORS]
+        });
         for (t, &offset) in offsets.iter().enumerate() {
+            // SAFETY: `src + offset .. + TILE` is readable (the contract), and the loads
+            // cover j * LANES .. + LANES for j < VECTORS, that is .. TILE; t < offsets.len(),
+            // so `w + t * FILTER_BLOCK` is within `w`'s offsets.len() * FILTER_BLOCK values.
             let (v, wt) = unsafe {
                 let p = src.add(offset);
                 let v: [__m512; VECTORS] =
@@ -196,6 +231,7 @@ mod avx512 {
                 (v, w.add(t * FILTER_BLOCK))
             };
             for (f, row) in acc.iter_mut().enumerate() {
+                // SAFETY: f < FILTER_BLOCK values from `wt`, inside `w` (see above).
                 let weight = _mm512_set1_ps(unsafe { *wt.add(f) });
                 for (sum, &x) in row.iter_mut().zip(&v) {
                     *sum = _mm512_fmadd_ps(weight, x, *sum);
@@ -204,6 +240,8 @@ mod avx512 {
         }
         for (f, row) in acc.iter().enumerate() {
             for (j, &sum) in row.iter().enumerate() {
+                // SAFETY: `dst + f * stride .. + TILE` is writable for f < FILTER_BLOCK (the
+                // contract), and j * LANES + LANES <= TILE.
                 unsafe { _mm512_storeu_ps(dst.add(f * stride + j * LANES), sum) };
             }
         }
@@ -248,8 +286,8 @@ mod tests {
         };
         let plan = Plan::new(&s);
         assert_eq!(plan.tiles, 184);
-        assert_eq!(plan.filter_stride, 8832);
-        assert_eq!(plan.read_len, 18436);
+        assert_eq!(plan.filter_stride(), 8832);
+        assert_eq!(plan.read_len(), 18436);
         assert_eq!(plan.offsets[26], 9216 + 1);
     }
 
@@ -273,7 +311,7 @@ mod tests {
             let w = pseudo_random(s.weight_len(), 2);
             let bias = pseudo_random(s.filters, 3);
             let mut image = x.clone();
-            image.resize(plan.read_len.max(x.len()), f32::NAN);
+            image.resize(plan.read_len().max(x.len()), f32::NAN);
             let packed = pack_weights(&w, &s);
             let expected = naive_forward(&x, &w, &bias, &s);
             let taps = s.taps();
@@ -292,7 +330,7 @@ mod tests {
                     for y in 0..oh {
                         for xx in 0..ow {
                             let e = expected[(f * oh + y) * ow + xx];
-                            let got = out[j * plan.filter_stride + y * plan.row_stride + xx];
+                            let got = out[j * plan.filter_stride() + y * plan.row_stride() + xx];
                             // NaN past the image would show here if a valid output read it.
                             assert!(
                                 (got - e).abs() < 1e-4,

@@ -233,11 +233,11 @@ fn direct_forward(
         let start = i * image_len;
         // The tiles read a little past the image: the next image's pixels serve for all but
         // the last, which is copied into a buffer with room after it.
-        let image = if start + plan.read_len <= x.len() {
-            &x[start..start + plan.read_len]
+        let image = if start + plan.read_len() <= x.len() {
+            &x[start..start + plan.read_len()]
         } else {
             // Allocated on first use: only the rayon job that holds the last image needs it.
-            padded.resize(plan.read_len.max(image_len), 0.0);
+            padded.resize(plan.read_len().max(image_len), 0.0);
             padded[..image_len].copy_from_slice(&x[start..start + image_len]);
             &padded[..]
         };
@@ -251,7 +251,7 @@ fn direct_forward(
         );
         pool(
             z,
-            [plan.filter_stride, plan.row_stride],
+            [plan.filter_stride(), plan.row_stride()],
             [fb, ph, pw],
             y,
             arg,

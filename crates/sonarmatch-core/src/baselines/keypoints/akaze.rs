@@ -25,7 +25,7 @@ pub(crate) fn describe(patch: &Patch, detector_threshold: f64) -> Result<Descrip
         patch.pixels().to_vec(),
     )
     .ok_or_else(|| Error::Scorer {
-        scorer: "akaze".into(),
+        scorer: crate::method::Method::Akaze.name().into(),
         message: format!("cannot view a patch as a {PATCH_SIZE}x{PATCH_SIZE} image"),
     })?;
     let extractor = akaze::Akaze::new(detector_threshold);

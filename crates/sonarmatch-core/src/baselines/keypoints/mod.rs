@@ -17,6 +17,7 @@
 //! they find almost nothing, so [`tune`] picks thresholds on validation patches.
 
 pub mod akaze;
+pub mod fit;
 pub mod matching;
 #[cfg(feature = "opencv")]
 pub mod opencv;

@@ -28,7 +28,7 @@ pub(crate) fn describe(patch: &Patch, fast_threshold: f64) -> Result<Descriptors
         ..OrbDetector::default()
     };
     let fail = |e: kornia_image::ImageError| Error::Scorer {
-        scorer: "orb".into(),
+        scorer: crate::method::Method::Orb.name().into(),
         message: format!("kornia ORB failed (FAST threshold {fast_threshold}): {e}"),
     };
     let size = ImageSize {

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::{akaze, orb, sift, surf};
+use crate::method::Method;
 use crate::{Error, Result};
 
 /// Lowe's ratio (PROTOCOL.md: 0.75).
@@ -31,14 +32,24 @@ impl KeypointMethod {
         KeypointMethod::Akaze,
     ];
 
-    /// The scorer name: `sift`, `surf`, `orb` or `akaze`.
-    pub fn name(self) -> &'static str {
+    /// The registry's method.
+    pub fn method(self) -> Method {
         match self {
-            KeypointMethod::Sift => "sift",
-            KeypointMethod::Surf => "surf",
-            KeypointMethod::Orb => "orb",
-            KeypointMethod::Akaze => "akaze",
+            KeypointMethod::Sift => Method::Sift,
+            KeypointMethod::Surf => Method::Surf,
+            KeypointMethod::Orb => Method::Orb,
+            KeypointMethod::Akaze => Method::Akaze,
         }
+    }
+
+    /// The keypoint method behind a registry method, if it is one.
+    pub fn from_method(method: Method) -> Option<KeypointMethod> {
+        Self::ALL.into_iter().find(|k| k.method() == method)
+    }
+
+    /// The scorer name (the registry's): `sift`, `surf`, `orb` or `akaze`.
+    pub fn name(self) -> &'static str {
+        self.method().name()
     }
 
     /// The method with this scorer name (case-insensitive), if any.

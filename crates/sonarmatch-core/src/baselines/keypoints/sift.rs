@@ -31,7 +31,7 @@ pub(crate) fn describe(patch: &Patch, contrast_threshold: f64) -> Result<Descrip
         false,
     )
     .map_err(|e| Error::Scorer {
-        scorer: "sift".into(),
+        scorer: crate::method::Method::Sift.name().into(),
         message: format!("kornia SIFT failed (contrast threshold {contrast_threshold}): {e}"),
     })?;
     Ok(Descriptors::Float {

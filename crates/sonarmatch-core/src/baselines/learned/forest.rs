@@ -147,7 +147,8 @@ impl ClassForest {
                     Some(d) => p.with_max_depth(d),
                     None => p,
                 };
-                ClassTree::fit(&x, &table.y, p).map_err(|e| smartcore_error("rf-class", e))
+                ClassTree::fit(&x, &table.y, p)
+                    .map_err(|e| smartcore_error(crate::method::Method::RfClass.name(), e))
             })
             .collect::<Result<Vec<_>>>()?;
         Ok(ClassForest { trees })
@@ -158,7 +159,10 @@ impl ClassForest {
         let votes = self
             .trees
             .par_iter()
-            .map(|t| t.predict(x).map_err(|e| smartcore_error("rf-class", e)))
+            .map(|t| {
+                t.predict(x)
+                    .map_err(|e| smartcore_error(crate::method::Method::RfClass.name(), e))
+            })
             .collect::<Result<Vec<_>>>()?;
         let rows = smartcore::linalg::basic::arrays::Array::shape(x).0;
         let mut count = vec![0u32; rows];
@@ -201,7 +205,8 @@ impl ScoreForest {
                     Some(d) => p.with_max_depth(d),
                     None => p,
                 };
-                ScoreTree::fit(&x, &y, p).map_err(|e| smartcore_error("rf-score", e))
+                ScoreTree::fit(&x, &y, p)
+                    .map_err(|e| smartcore_error(crate::method::Method::RfScore.name(), e))
             })
             .collect::<Result<Vec<_>>>()?;
         Ok(ScoreForest { trees })
@@ -212,7 +217,10 @@ impl ScoreForest {
         let outputs = self
             .trees
             .par_iter()
-            .map(|t| t.predict(x).map_err(|e| smartcore_error("rf-score", e)))
+            .map(|t| {
+                t.predict(x)
+                    .map_err(|e| smartcore_error(crate::method::Method::RfScore.name(), e))
+            })
             .collect::<Result<Vec<_>>>()?;
         let rows = smartcore::linalg::basic::arrays::Array::shape(x).0;
         let mut sum = vec![0f64; rows];

@@ -23,6 +23,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use crate::method::{Family, Method};
 use crate::pairs::PairSet;
 use crate::{Error, Patch, Result, Scorer};
 use features::{FeatureParams, Table};
@@ -54,26 +55,31 @@ impl LearnedMethod {
         LearnedMethod::SvrScore,
     ];
 
-    /// The name on the command line and in reports.
-    pub fn name(&self) -> &'static str {
+    /// The registry's method.
+    pub fn method(&self) -> Method {
         match self {
-            LearnedMethod::RfClass => "rf-class",
-            LearnedMethod::RfScore => "rf-score",
-            LearnedMethod::SvmClass => "svm-class",
-            LearnedMethod::SvrScore => "svr-score",
+            LearnedMethod::RfClass => Method::RfClass,
+            LearnedMethod::RfScore => Method::RfScore,
+            LearnedMethod::SvmClass => Method::SvmClass,
+            LearnedMethod::SvrScore => Method::SvrScore,
         }
+    }
+
+    /// The learned baseline behind a registry method, if it is one.
+    pub fn from_method(method: Method) -> Option<LearnedMethod> {
+        Self::ALL.into_iter().find(|l| l.method() == method)
+    }
+
+    /// The name on the command line and in reports (the registry's).
+    pub fn name(&self) -> &'static str {
+        self.method().name()
     }
 
     /// The method called `name`.
     pub fn from_name(name: &str) -> Result<LearnedMethod> {
-        LearnedMethod::ALL
-            .into_iter()
-            .find(|m| m.name() == name)
-            .ok_or_else(|| {
-                Error::Config(format!(
-                    "unknown learned baseline {name:?} (expected rf-class, rf-score, svm-class or svr-score)"
-                ))
-            })
+        let method = Method::parse_in(name, Some(Family::Learned))?;
+        LearnedMethod::from_method(method)
+            .ok_or_else(|| Error::Config(format!("{name:?} is not a learned baseline")))
     }
 
     /// True for the kernel machines, which train on a subset.
@@ -394,3 +400,67 @@ pub fn train(
 
 #[cfg(test)]
 mod tests;
+
+/// What to fit: a learned baseline, its parameters and its seed, unchecked.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearnedSpec {
+    pub method: LearnedMethod,
+    pub params: LearnedParams,
+    pub seed: u64,
+}
+
+/// A [`LearnedSpec`] whose parameters passed [`LearnedParams::validate`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct LearnedFit {
+    spec: LearnedSpec,
+}
+
+impl LearnedFit {
+    pub fn spec(&self) -> &LearnedSpec {
+        &self.spec
+    }
+}
+
+impl crate::fit::ParamGuard for LearnedSpec {
+    type Checked = LearnedFit;
+    type Error = Error;
+    fn check(self) -> Result<LearnedFit> {
+        self.params.validate()?;
+        Ok(LearnedFit { spec: self })
+    }
+}
+
+impl crate::fit::Fit for LearnedFit {
+    type Error = Error;
+    fn fit(
+        &self,
+        data: &crate::fit::FitData<'_>,
+        run_dir: &std::path::Path,
+        reporter: &dyn crate::progress::Reporter,
+    ) -> Result<crate::fit::FitReport> {
+        let LearnedSpec {
+            method,
+            params,
+            seed,
+        } = &self.spec;
+        reporter.info(&format!(
+            "{method}: training on {} pairs ({} features a pair{})",
+            data.train.len(),
+            params.features.dim(),
+            if params.swap {
+                ", with swapped copies"
+            } else {
+                ""
+            }
+        ));
+        let started = Instant::now();
+        let model = train(*method, params, data.train, data.val, *seed)?;
+        model.save(run_dir)?;
+        Ok(crate::fit::FitReport {
+            method: method.method(),
+            val_auc: model.info().val_auc,
+            seconds: started.elapsed().as_secs_f64(),
+            details: serde_json::json!({ "params": params, "train": model.info() }),
+        })
+    }
+}

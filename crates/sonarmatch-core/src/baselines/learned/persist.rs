@@ -13,7 +13,7 @@ use super::{Body, LearnedMethod, LearnedModel, LearnedParams, TrainInfo};
 use crate::{io, Error, Result};
 
 /// The `scorer_kind` of a learned baseline's run directory.
-pub const SCORER_KIND: &str = "learned-baseline";
+pub const SCORER_KIND: &str = crate::method::Family::Learned.scorer_kind();
 /// Version of the run directory's layout; bumped when an older reader could misread it.
 pub const FORMAT_VERSION: u32 = 1;
 /// The run directory's description.

@@ -147,9 +147,16 @@ impl KernelExpansion {
         let (Some(instances), Some(weights)) = (parts.instances, parts.w) else {
             return Err(fail("the fitted model has no support vectors".into()));
         };
-        if instances.len() != weights.len() || instances.iter().any(|s| s.len() != dim) {
+        if let Some(bad) = instances.iter().position(|s| s.len() != dim) {
             return Err(fail(format!(
-                "{} support vectors, {} weights, expected {dim} features each",
+                "support vector {bad} of {} has {} features, expected {dim}",
+                instances.len(),
+                instances[bad].len()
+            )));
+        }
+        if instances.len() != weights.len() {
+            return Err(fail(format!(
+                "{} support vectors but {} weights",
                 instances.len(),
                 weights.len()
             )));
@@ -249,19 +256,34 @@ pub fn fit_svc(table: &Table, params: &SvmParams) -> Result<KernelExpansion> {
         .with_tol(params.tol)
         .with_kernel(Kernels::rbf().with_gamma(gamma));
     let fitted = SVC::fit(&x, &table.y, &p).map_err(|e| Error::Scorer {
-        scorer: "svm-class".into(),
+        scorer: crate::method::Method::SvmClass.name().into(),
         message: e.to_string(),
     })?;
     let value = serde_json::to_value(&fitted).map_err(|e| Error::Scorer {
-        scorer: "svm-class".into(),
+        scorer: crate::method::Method::SvmClass.name().into(),
         message: format!("cannot serialise the fitted model: {e}"),
     })?;
-    KernelExpansion::from_fitted("svm-class", value, table.dim, gamma)
+    KernelExpansion::from_fitted(
+        crate::method::Method::SvmClass.name(),
+        value,
+        table.dim,
+        gamma,
+    )
 }
 
 /// Trains an RBF epsilon-SVR of the 0/1 label on `table`.
 pub fn fit_svr(table: &Table, params: &SvmParams) -> Result<KernelExpansion> {
     params.validate()?;
+    // smartcore 0.7.0's SVR keeps its support vectors cut to the number of training rows,
+    // like its SVC (see `fit_svc`): refuse the case rather than fail after fitting.
+    if table.rows() < table.dim {
+        return Err(Error::Config(format!(
+            "svr-score needs at least as many training rows as features ({} rows, {} features): \
+             raise the SVM subset or lower the feature side",
+            table.rows(),
+            table.dim
+        )));
+    }
     let gamma = gamma_for(table, params);
     let x = as_f64_matrix(table)?;
     let y: Vec<f64> = table.y.iter().map(|&v| v as f64).collect();
@@ -271,14 +293,19 @@ pub fn fit_svr(table: &Table, params: &SvmParams) -> Result<KernelExpansion> {
         .with_tol(params.tol)
         .with_kernel(Kernels::rbf().with_gamma(gamma));
     let fitted = SVR::fit(&x, &y, &p).map_err(|e| Error::Scorer {
-        scorer: "svr-score".into(),
+        scorer: crate::method::Method::SvrScore.name().into(),
         message: e.to_string(),
     })?;
     let value = serde_json::to_value(&fitted).map_err(|e| Error::Scorer {
-        scorer: "svr-score".into(),
+        scorer: crate::method::Method::SvrScore.name().into(),
         message: format!("cannot serialise the fitted model: {e}"),
     })?;
-    KernelExpansion::from_fitted("svr-score", value, table.dim, gamma)
+    KernelExpansion::from_fitted(
+        crate::method::Method::SvrScore.name(),
+        value,
+        table.dim,
+        gamma,
+    )
 }
 
 #[cfg(test)]

@@ -3,10 +3,51 @@
 
 use std::fmt::Write as _;
 
+use std::path::{Component, Path, PathBuf};
+
 use sonarmatch_core::eval::report::{self, Results};
 use sonarmatch_core::pairs::generate::NegativePool;
 
-use super::steps::{read_record, Plan, Step, StepRecord};
+use super::steps::{read_record, record_state, Plan, RecordState, Step, StepRecord};
+use crate::Result;
+
+/// What [`assemble`] wrote, for the caller to show.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Assembled {
+    /// The headline table (test split D, best first) as plain text.
+    pub table: String,
+    /// The report's Markdown file.
+    pub readme: PathBuf,
+    /// Steps whose records were left out, with why (made from other inputs).
+    pub stale: Vec<(String, String)>,
+}
+
+/// `target` relative to the folder `base` (both made absolute first), so that a committed
+/// report names its data without the path of the machine that made it.
+pub fn relative_to(target: &Path, base: &Path) -> PathBuf {
+    let absolute = |p: &Path| {
+        std::fs::canonicalize(p).unwrap_or_else(|_| {
+            std::env::current_dir()
+                .map(|cwd| cwd.join(p))
+                .unwrap_or_else(|_| p.to_path_buf())
+        })
+    };
+    let (target, base) = (absolute(target), absolute(base));
+    let t: Vec<Component> = target.components().collect();
+    let b: Vec<Component> = base.components().collect();
+    let common = t.iter().zip(&b).take_while(|(x, y)| x == y).count();
+    let mut rel = PathBuf::new();
+    for _ in common..b.len() {
+        rel.push("..");
+    }
+    for c in &t[common..] {
+        rel.push(c);
+    }
+    if rel.as_os_str().is_empty() {
+        rel.push(".");
+    }
+    rel
+}
 
 /// The machine, in a line: CPU model and the cores the process may use.
 fn machine() -> String {
@@ -23,13 +64,17 @@ fn machine() -> String {
     format!("{cpu}, {cores} cores available, {}", std::env::consts::OS)
 }
 
-/// Writes the report from the finished steps; returns the headline table (test split D)
-/// for the terminal.
-pub fn assemble(plan: &Plan, title: &str) -> anyhow::Result<String> {
+/// Writes the report from the finished steps made from the plan's inputs; returns the
+/// headline table (test split D) for the terminal and the steps left out as stale.
+pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     let mut records: Vec<StepRecord> = Vec::new();
+    let mut stale = Vec::new();
     for step in Step::all() {
-        if let Some(r) = read_record(&plan.record_path(&step))? {
-            records.push(r);
+        let record = read_record(&plan.record_path(&step))?;
+        match record_state(record.as_ref(), plan.inputs(&step)?.as_ref()) {
+            RecordState::Current => records.extend(record),
+            RecordState::Stale(why) => stale.push((step.name().to_string(), why)),
+            RecordState::Missing => {}
         }
     }
     let mut d = Results::new();
@@ -51,10 +96,10 @@ pub fn assemble(plan: &Plan, title: &str) -> anyhow::Result<String> {
          PROTOCOL.md) stand beside ours.\n",
         env!("CARGO_PKG_VERSION")
     );
-    let missing: Vec<String> = Step::all()
+    let missing: Vec<&str> = Step::all()
         .iter()
         .map(Step::name)
-        .filter(|n| !records.iter().any(|r| &r.step == n))
+        .filter(|n| !records.iter().any(|r| r.step == *n))
         .collect();
     if !missing.is_empty() {
         let _ = writeln!(
@@ -65,16 +110,25 @@ pub fn assemble(plan: &Plan, title: &str) -> anyhow::Result<String> {
         );
     }
     md += &how_it_was_made(plan, &records);
-    report::write_report(&plan.out, &md, &d, &s)?;
+
+    let readme = report::write_report(&plan.out, &md, &d, &s)?;
 
     let mut headline: Vec<_> = d.values().map(|e| e.without_roc()).collect();
     headline.sort_by(|a, b| b.auc.total_cmp(&a.auc));
-    Ok(report::text_table(&headline))
+    Ok(Assembled {
+        table: report::text_table(&headline),
+        readme,
+        stale,
+    })
 }
 
 fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
     let mut md = String::from("## How it was made\n\n");
-    let _ = writeln!(md, "- Data: `{}`", plan.data.display());
+    let _ = writeln!(
+        md,
+        "- Data: `{}` (relative to this report)",
+        relative_to(&plan.data, &plan.out).display()
+    );
     let _ = writeln!(
         md,
         "- Seed: {} (pairs, splits, training, bootstrap)",
@@ -152,4 +206,24 @@ fn step_note(r: &StepRecord) -> String {
         return format!("pairs written: {p}");
     }
     String::new()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn relative_paths_climb_and_descend() {
+        let root = tempfile::tempdir().unwrap();
+        let data = root.path().join("shared/data/watertank");
+        let out = root.path().join("main/docs/results/watertank");
+        std::fs::create_dir_all(&data).unwrap();
+        std::fs::create_dir_all(&out).unwrap();
+        assert_eq!(
+            relative_to(&data, &out),
+            Path::new("../../../../shared/data/watertank")
+        );
+        assert_eq!(relative_to(&out, &out), Path::new("."));
+        assert_eq!(relative_to(&out.join("x"), &out), Path::new("x"));
+    }
 }

@@ -1,0 +1,84 @@
+//! Command-line values parsed through the library's enums: `--model`, `--method`,
+//! `--device` and `--init` list their possible values in `--help`, and a typo gets the
+//! list (and a suggestion) from clap. The names come from the registry and the enums,
+//! never from strings here.
+
+use std::ffi::OsStr;
+
+use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+use sonarmatch::nets::model::Init;
+use sonarmatch::nets::DeviceKind;
+use sonarmatch::{Family, Method};
+
+/// A value that is one of a fixed list of named choices.
+#[derive(Clone)]
+pub struct Choice<T: Clone + Send + Sync + 'static> {
+    options: Vec<(&'static str, T)>,
+}
+
+impl<T: Clone + Send + Sync + 'static> TypedValueParser for Choice<T> {
+    type Value = T;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &OsStr,
+    ) -> Result<T, clap::Error> {
+        let names: Vec<&'static str> = self.options.iter().map(|(n, _)| *n).collect();
+        // clap's own parser gives the standard message with the list and a suggestion.
+        let name = PossibleValuesParser::new(names).parse_ref(cmd, arg, value)?;
+        self.options
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, v)| v.clone())
+            .ok_or_else(|| clap::Error::new(clap::error::ErrorKind::InvalidValue).with_cmd(cmd))
+    }
+
+    fn possible_values(&self) -> Option<Box<dyn Iterator<Item = PossibleValue> + '_>> {
+        Some(Box::new(
+            self.options.iter().map(|(n, _)| PossibleValue::new(*n)),
+        ))
+    }
+}
+
+/// The methods of `families`, in registry order.
+pub fn methods(families: &[Family]) -> Choice<Method> {
+    Choice {
+        options: Method::ALL
+            .into_iter()
+            .filter(|m| families.contains(&m.family()))
+            .map(|m| (m.name(), m))
+            .collect(),
+    }
+}
+
+/// The network methods (`train --model`).
+pub fn networks() -> Choice<Method> {
+    methods(&[Family::Network])
+}
+
+/// The backends (`--device`).
+pub fn devices() -> Choice<DeviceKind> {
+    Choice {
+        options: DeviceKind::ALL.into_iter().map(|d| (d.name(), d)).collect(),
+    }
+}
+
+/// The weight initialisations (`--init`).
+pub fn inits() -> Choice<Init> {
+    Choice {
+        options: Init::ALL.into_iter().map(|i| (i.name(), i)).collect(),
+    }
+}
+
+/// Help text naming every built-in matcher, from the registry.
+pub fn scorer_help() -> String {
+    let keypoints = Method::names(Some(Family::Keypoint)).join(", ");
+    format!(
+        "What to use: a run directory written by `sonarmatch train` or `sonarmatch baseline \
+         train`, or a built-in keypoint matcher ({keypoints}; `NAME:THRESHOLD` such as \
+         `akaze:0.0001` sets its detector threshold; with the `opencv` build feature also \
+         opencv-sift, opencv-orb, opencv-akaze)"
+    )
+}

@@ -1,0 +1,67 @@
+//! What every CLI integration test shares: the binary with progress bars off, and a small
+//! synthetic data set with its pairs, made once per test in a temporary folder.
+
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+
+use assert_cmd::Command;
+
+/// The `sonarmatch` binary of this build, quiet about progress.
+pub fn sonarmatch() -> Command {
+    let mut cmd = Command::cargo_bin("sonarmatch").expect("the sonarmatch binary is built");
+    cmd.env("SONARMATCH_NO_PROGRESS", "1");
+    cmd
+}
+
+/// A small synthetic data set and its split-D pairs in a temporary folder.
+pub struct Fixture {
+    pub tmp: tempfile::TempDir,
+    pub data: PathBuf,
+    pub pairs: PathBuf,
+}
+
+impl Fixture {
+    /// `frames` synthetic frames (seed 5) and split D pairs of them (seed 1).
+    pub fn new(frames: usize) -> Fixture {
+        let tmp = tempfile::tempdir().expect("a temporary folder");
+        let data = tmp.path().join("data");
+        let pairs = tmp.path().join("pairs");
+        sonarmatch()
+            .args([
+                "synth",
+                "--frames",
+                &frames.to_string(),
+                "--seed",
+                "5",
+                "--out",
+            ])
+            .arg(&data)
+            .assert()
+            .success();
+        sonarmatch()
+            .args(["pairs", "--split", "d", "--seed", "1", "--data"])
+            .arg(&data)
+            .arg("--out")
+            .arg(&pairs)
+            .assert()
+            .success();
+        Fixture { tmp, data, pairs }
+    }
+
+    /// A path inside the temporary folder.
+    pub fn path(&self, name: &str) -> PathBuf {
+        self.tmp.path().join(name)
+    }
+
+    /// The pair file of one side of split D.
+    pub fn side(&self, side: &str) -> PathBuf {
+        self.pairs.join(format!("{side}.pairs"))
+    }
+}
+
+/// Reads a JSON file.
+pub fn json(path: &Path) -> serde_json::Value {
+    let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    serde_json::from_slice(&bytes).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+}

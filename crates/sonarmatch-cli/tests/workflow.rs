@@ -1,0 +1,203 @@
+//! `train`, `baseline train`, `score` and `evaluate` together at tiny budgets: every
+//! family fits into a run directory that the others load, and the registry's names are
+//! what `--help` lists and a typo is answered with.
+
+mod common;
+
+use common::{json, sonarmatch, Fixture};
+use predicates::prelude::*;
+
+#[test]
+fn train_score_and_evaluate_a_network() {
+    let fx = Fixture::new(40);
+    let run = fx.path("run");
+    sonarmatch()
+        .args([
+            "train",
+            "--model",
+            "two-chan-score",
+            "--epochs",
+            "1",
+            "--batch",
+            "64",
+        ])
+        .arg("--train")
+        .arg(fx.side("train"))
+        .arg("--val")
+        .arg(fx.side("val"))
+        .arg("--out")
+        .arg(&run)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("best epoch 1 of 1"));
+    let config = json(&run.join("config.json"));
+    assert_eq!(config["scorer_kind"], "network");
+    assert_eq!(config["model"]["architecture"], "two-chan-score");
+    assert!(run.join("loss.png").is_file() && run.join("log.csv").is_file());
+
+    let csv = fx.path("scores.csv");
+    sonarmatch()
+        .args(["score", "--model"])
+        .arg(&run)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .arg("--out")
+        .arg(&csv)
+        .assert()
+        .success();
+    let mut reader = csv::Reader::from_path(&csv).unwrap();
+    assert_eq!(
+        reader.headers().unwrap().iter().collect::<Vec<_>>(),
+        ["scorer", "index", "label", "kind", "score"]
+    );
+    let scores: Vec<f64> = reader
+        .records()
+        .map(|r| r.unwrap()[4].parse().unwrap())
+        .collect();
+    assert!(!scores.is_empty() && scores.iter().all(|s| (0.0..=1.0).contains(s)));
+
+    // The same scores give the same AUC through `evaluate`.
+    let out = fx.path("eval.json");
+    sonarmatch()
+        .args(["evaluate", "--scorer"])
+        .arg(&run)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .arg("--json")
+        .arg(&out)
+        .assert()
+        .success();
+    assert_eq!(json(&out)["pairs"].as_u64().unwrap() as usize, scores.len());
+}
+
+#[test]
+fn baseline_train_fits_a_forest_and_tunes_a_keypoint_matcher() {
+    let fx = Fixture::new(40);
+    for (method, extra) in [("rf-class", vec!["--trees", "3"]), ("orb", vec![])] {
+        let run = fx.path(method);
+        let report = fx.path(&format!("{method}.json"));
+        sonarmatch()
+            .args(["baseline", "train", "--method", method])
+            .args(extra)
+            .arg("--train")
+            .arg(fx.side("train"))
+            .arg("--val")
+            .arg(fx.side("val"))
+            .arg("--out")
+            .arg(&run)
+            .arg("--test")
+            .arg(fx.side("test"))
+            .arg("--report")
+            .arg(&report)
+            .assert()
+            .success()
+            .stdout(predicate::str::contains("test: AUC"));
+        let auc = json(&report)["test_auc"].as_f64().unwrap();
+        assert!((0.0..=1.0).contains(&auc), "{method}: {auc}");
+        // The run directory is a scorer wherever one is taken.
+        sonarmatch()
+            .args(["evaluate", "--scorer"])
+            .arg(&run)
+            .arg("--pairs")
+            .arg(fx.side("test"))
+            .assert()
+            .success()
+            .stdout(predicate::str::contains(method));
+    }
+    // A keypoint matcher cannot be tuned without validation pairs.
+    sonarmatch()
+        .args(["baseline", "train", "--method", "sift", "--train"])
+        .arg(fx.side("train"))
+        .arg("--out")
+        .arg(fx.path("sift"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("needs validation pairs"));
+}
+
+#[test]
+fn method_names_come_from_the_registry() {
+    let help = sonarmatch().args(["train", "--help"]).output().unwrap();
+    let help = String::from_utf8(help.stdout).unwrap();
+    // The list may wrap; every network is named in it, in registry order.
+    let names = [
+        "two-chan-class",
+        "two-chan-score",
+        "siamese-class",
+        "siamese-score",
+    ];
+    let at: Vec<usize> = names
+        .iter()
+        .map(|n| help.find(n).unwrap_or(usize::MAX))
+        .collect();
+    assert!(
+        at.windows(2).all(|w| w[0] < w[1] && w[1] != usize::MAX),
+        "{help}"
+    );
+    assert!(help.contains("[possible values: two-chan-class"), "{help}");
+    sonarmatch()
+        .args([
+            "train",
+            "--model",
+            "siamese-scroe",
+            "--train",
+            "a",
+            "--val",
+            "b",
+            "--out",
+            "c",
+        ])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("invalid value 'siamese-scroe'"))
+        .stderr(predicate::str::contains("siamese-score"));
+    sonarmatch()
+        .args([
+            "baseline",
+            "train",
+            "--method",
+            "two-chan-class",
+            "--train",
+            "a",
+            "--out",
+            "c",
+        ])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "possible values: sift, surf, orb, akaze, rf-score",
+        ));
+    sonarmatch()
+        .args(["reproduce", "--data", "d", "--out", "o", "--device", "tpu"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "possible values: cpu, wgpu, ndarray",
+        ));
+}
+
+#[test]
+fn demo_runs_end_to_end_on_a_tiny_budget() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("demo");
+    sonarmatch()
+        .args([
+            "demo",
+            "--frames",
+            "40",
+            "--epochs",
+            "1",
+            "--max-pairs",
+            "700",
+            "--out",
+        ])
+        .arg(&out)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("synthetic sonar: 40 frames"))
+        .stdout(predicate::str::contains("report:"));
+    let results = json(&out.join("report/results.json"));
+    for m in ["sift", "rf-class", "two-chan-class", "siamese-score"] {
+        assert!(results["d"][m]["auc"].is_number(), "{m}");
+    }
+}

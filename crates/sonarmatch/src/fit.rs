@@ -1,0 +1,134 @@
+//! One fit for every method: a [`FitSpec`] (the method's family and its parameters) is
+//! checked once into a [`CheckedFit`], which fits into a run directory; [`crate::load`]
+//! gives the scorer back. `train`, `baseline train` and every `reproduce` step go through
+//! here.
+
+use std::path::Path;
+
+use sonarmatch_core::baselines::keypoints::fit::{KeypointFit, KeypointSpec};
+use sonarmatch_core::baselines::keypoints::KeypointMethod;
+use sonarmatch_core::baselines::learned::{LearnedFit, LearnedMethod, LearnedParams, LearnedSpec};
+use sonarmatch_core::fit::{Fit, FitData, FitReport, ParamGuard};
+use sonarmatch_core::progress::Reporter;
+use sonarmatch_core::{Family, Method};
+use sonarmatch_nets::{Architecture, ModelConfig, NetworkFit, NetworkSpec};
+
+use crate::{Error, Result};
+
+/// What to fit, unchecked: one variant a family, each holding that family's parameters.
+#[derive(Debug, Clone)]
+pub enum FitSpec {
+    Keypoint(KeypointSpec),
+    Learned(LearnedSpec),
+    Network(NetworkSpec),
+}
+
+impl FitSpec {
+    /// The registry's defaults for `method`: the paper's training for a network
+    /// (PROTOCOL.md: Adam 1e-3, batch 128, 5 epochs), the report's parameters for a learned
+    /// baseline, a validation-AUC threshold search for a keypoint matcher.
+    pub fn defaults(method: Method, seed: u64) -> FitSpec {
+        match method.family() {
+            Family::Keypoint => FitSpec::Keypoint(KeypointSpec {
+                method: keypoint(method),
+            }),
+            Family::Learned => FitSpec::Learned(LearnedSpec {
+                method: learned(method),
+                params: LearnedParams::default(),
+                seed,
+            }),
+            Family::Network => {
+                let mut spec = NetworkSpec::paper(ModelConfig::new(network(method)));
+                spec.config.seed = seed;
+                FitSpec::Network(spec)
+            }
+        }
+    }
+
+    /// The method this spec fits.
+    pub fn method(&self) -> Method {
+        match self {
+            FitSpec::Keypoint(s) => s.method.method(),
+            FitSpec::Learned(s) => s.method.method(),
+            FitSpec::Network(s) => s.config.model.architecture.method(),
+        }
+    }
+}
+
+// The registry lists each family's methods, and each family enum converts every one of
+// them (checked by `every_method_has_defaults`), so the fallbacks below are never taken;
+// they keep these conversions free of a panic path.
+fn keypoint(method: Method) -> KeypointMethod {
+    KeypointMethod::from_method(method).unwrap_or(KeypointMethod::Sift)
+}
+fn learned(method: Method) -> LearnedMethod {
+    LearnedMethod::from_method(method).unwrap_or(LearnedMethod::RfClass)
+}
+fn network(method: Method) -> Architecture {
+    Architecture::from_method(method).unwrap_or(Architecture::TwoChanClass)
+}
+
+/// A [`FitSpec`] whose parameters are in range.
+#[derive(Debug, Clone)]
+pub enum CheckedFit {
+    Keypoint(KeypointFit),
+    Learned(LearnedFit),
+    Network(NetworkFit),
+}
+
+impl ParamGuard for FitSpec {
+    type Checked = CheckedFit;
+    type Error = Error;
+    fn check(self) -> Result<CheckedFit> {
+        Ok(match self {
+            FitSpec::Keypoint(s) => CheckedFit::Keypoint(s.check()?),
+            FitSpec::Learned(s) => CheckedFit::Learned(s.check()?),
+            FitSpec::Network(s) => CheckedFit::Network(s.check()?),
+        })
+    }
+}
+
+impl Fit for CheckedFit {
+    type Error = Error;
+    fn fit(
+        &self,
+        data: &FitData<'_>,
+        run_dir: &Path,
+        reporter: &dyn Reporter,
+    ) -> Result<FitReport> {
+        Ok(match self {
+            CheckedFit::Keypoint(f) => f.fit(data, run_dir, reporter)?,
+            CheckedFit::Learned(f) => f.fit(data, run_dir, reporter)?,
+            CheckedFit::Network(f) => f.fit(data, run_dir, reporter)?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_method_has_defaults_of_its_own_method() {
+        for m in Method::ALL {
+            let spec = FitSpec::defaults(m, 7);
+            assert_eq!(spec.method(), m);
+            assert!(spec.check().is_ok(), "{m}");
+        }
+    }
+
+    #[test]
+    fn out_of_range_parameters_are_refused_once_at_check() {
+        let FitSpec::Network(mut spec) = FitSpec::defaults(Method::SiameseScore, 1) else {
+            unreachable!()
+        };
+        spec.config.epochs = 0;
+        let err = FitSpec::Network(spec).check().err().unwrap().to_string();
+        assert!(err.contains("epochs must be at least 1"), "{err}");
+        let FitSpec::Learned(mut spec) = FitSpec::defaults(Method::RfClass, 1) else {
+            unreachable!()
+        };
+        spec.params.forest.n_trees = 0;
+        assert!(FitSpec::Learned(spec).check().is_err());
+    }
+}

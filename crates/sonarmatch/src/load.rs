@@ -1,0 +1,147 @@
+//! Any fitted method back as a [`Scorer`]: the one loader the command line, reproductions
+//! and library users call.
+//!
+//! A run directory's `config.json` says in its `"scorer_kind"` which family wrote it
+//! ([`Family::scorer_kind`]); keypoint matchers also go by name without fitting (`sift`,
+//! `NAME:THRESHOLD`, `opencv-sift` in a build with the `opencv` feature).
+
+use std::path::Path;
+
+use sonarmatch_core::baselines::keypoints::{
+    self, KeypointBackend, KeypointMatcher, KeypointMethod, KeypointParams,
+};
+use sonarmatch_core::baselines::learned;
+use sonarmatch_core::{io, Family, Scorer};
+use sonarmatch_nets::DeviceKind;
+
+use crate::{Error, Result};
+
+/// The family whose run directory `dir` is, from its `config.json`.
+///
+/// # Errors
+/// When `dir` is no folder, has no readable `config.json`, or records no known kind.
+pub fn family_of(dir: &Path) -> Result<Family> {
+    let config_path = dir.join("config.json");
+    if !dir.is_dir() {
+        return Err(Error::run_dir(dir, "not a run directory (no such folder)"));
+    }
+    let bytes = io::read_bytes(&config_path)?;
+    let config: serde_json::Value = serde_json::from_slice(&bytes)
+        .map_err(|e| Error::run_dir(&config_path, format!("not valid JSON: {e}")))?;
+    match config.get("scorer_kind").and_then(|k| k.as_str()) {
+        Some(kind) => Family::from_scorer_kind(kind)
+            .ok_or_else(|| Error::run_dir(&config_path, format!("unknown scorer_kind {kind:?}"))),
+        None => Err(Error::run_dir(
+            &config_path,
+            "no \"scorer_kind\" field; not a sonarmatch run directory",
+        )),
+    }
+}
+
+/// The scorer fitted into `run_dir`, whatever its family (networks on the CPU).
+pub fn load(run_dir: &Path) -> Result<Box<dyn Scorer>> {
+    load_on(run_dir, DeviceKind::Cpu)
+}
+
+/// [`load`], with a network put on `device` (other families ignore it).
+pub fn load_on(run_dir: &Path, device: DeviceKind) -> Result<Box<dyn Scorer>> {
+    Ok(match family_of(run_dir)? {
+        Family::Network => Box::new(sonarmatch_nets::Matcher::load_on(run_dir, device)?),
+        Family::Learned => Box::new(learned::load(run_dir)?),
+        Family::Keypoint => Box::new(keypoints::fit::load(run_dir)?),
+    })
+}
+
+/// The scorer `spec` names: a built-in keypoint matcher (`sift`, `akaze:0.0001` with its
+/// detector threshold, `opencv-orb`) or a run directory.
+pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
+    if let Some(matcher) = builtin(spec)? {
+        return Ok(Box::new(matcher));
+    }
+    let dir = Path::new(spec);
+    if !dir.is_dir() {
+        let names: Vec<String> = KeypointMethod::ALL
+            .iter()
+            .flat_map(|&m| {
+                let mut names = vec![m.name().to_string()];
+                // OpenCV's SURF is in the non-free xfeatures2d, absent from Debian's build.
+                if m != KeypointMethod::Surf {
+                    names.push(KeypointBackend::OpenCv.scorer_name(m));
+                }
+                names
+            })
+            .collect();
+        return Err(Error::run_dir(
+            dir,
+            format!(
+                "neither a built-in matcher ({}) nor a run directory",
+                names.join(", ")
+            ),
+        ));
+    }
+    load(dir)
+}
+
+/// Keypoint matchers by name; `None` when `spec` names none.
+///
+/// The defaults are the libraries' (OpenCV's thresholds, ratio 0.75); `NAME:THRESHOLD`
+/// sets the detector threshold, since the defaults find few keypoints on 96x96 patches.
+fn builtin(spec: &str) -> Result<Option<KeypointMatcher>> {
+    let (name, threshold) = match spec.split_once(':') {
+        Some((name, t)) => (name, Some(t)),
+        None => (spec, None),
+    };
+    let Some((method, backend)) = KeypointBackend::parse_scorer_name(name) else {
+        return Ok(None);
+    };
+    let mut params = KeypointParams::default_for(method);
+    if let Some(t) = threshold {
+        params.detector_threshold = t.parse().map_err(|_| {
+            sonarmatch_core::Error::Config(format!(
+                "{spec:?}: {t:?} is not a number (the {})",
+                method.threshold_meaning()
+            ))
+        })?;
+    }
+    let matcher = KeypointMatcher::with_backend(method, params, backend)
+        .map_err(|e| sonarmatch_core::Error::Config(format!("{spec:?}: {e}")))?;
+    Ok(Some(matcher))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_and_thresholds_give_matchers() {
+        let s = scorer("orb").unwrap();
+        assert_eq!(s.name(), sonarmatch_core::Method::Orb.name());
+        assert!(scorer("akaze:0.0001").is_ok());
+        let err = scorer("akaze:lots").err().unwrap().to_string();
+        assert!(err.contains("\"lots\" is not a number"), "{err}");
+    }
+
+    #[test]
+    fn a_missing_dir_lists_the_builtin_names() {
+        let err = scorer("no/such/run").err().unwrap().to_string();
+        assert!(
+            err.contains("no/such/run: neither a built-in matcher (sift, opencv-sift, surf, orb"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn a_folder_without_kind_is_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("config.json"), "{}").unwrap();
+        let err = load(dir.path()).err().unwrap().to_string();
+        assert!(err.contains("no \"scorer_kind\" field"), "{err}");
+        std::fs::write(
+            dir.path().join("config.json"),
+            r#"{"scorer_kind": "magic"}"#,
+        )
+        .unwrap();
+        let err = load(dir.path()).err().unwrap().to_string();
+        assert!(err.contains("unknown scorer_kind \"magic\""), "{err}");
+    }
+}

@@ -1,0 +1,482 @@
+//! The steps of a reproduction and how each runs: every method step fits through
+//! [`crate::fit`], loads through [`crate::load`] and evaluates through
+//! [`sonarmatch_core::eval::evaluate`], the same functions as `train`, `baseline train`,
+//! `evaluate` and `score`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::{Deserialize, Serialize};
+use sonarmatch_core::baselines::keypoints;
+use sonarmatch_core::data::Dataset;
+use sonarmatch_core::eval::{self, EvalOptions, Evaluation, RocCurve};
+use sonarmatch_core::fit::{Fit, FitData, ParamGuard};
+use sonarmatch_core::io;
+use sonarmatch_core::pairs::make::{make_from_frames, PairParams};
+use sonarmatch_core::pairs::split::SplitKind;
+use sonarmatch_core::pairs::{format, PairSet};
+use sonarmatch_core::progress::Reporter;
+use sonarmatch_core::{Family, Method, Scorer};
+use sonarmatch_nets::DeviceKind;
+
+use super::{fingerprint, STEPS_DIR, WORK_DIR};
+use crate::fit::FitSpec;
+use crate::{Error, Result};
+
+/// Most ROC points kept per curve in a step's result: enough for any figure, and it keeps
+/// the committed results small (a curve has one point per distinct score).
+const MAX_ROC_POINTS: usize = 600;
+/// Validation pairs used to tune keypoint thresholds: the tuning scores each pair once
+/// per grid threshold (up to 25 of them), and 600 pairs pin the AUC to about 0.02, well
+/// below the differences between thresholds that matter.
+const KEYPOINT_TUNING_PAIRS: usize = 600;
+/// The name of the step that makes the pairs.
+pub const PAIRS_STEP: &str = "pairs";
+
+/// One step of a reproduction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Step {
+    /// Pairs of split D (train, val, test) and S (test).
+    Pairs,
+    /// Fitting one method and evaluating it on D (networks also on S).
+    Method(Method),
+}
+
+impl Step {
+    /// Every step, in the order a full run takes them (cheap before long): the pairs, the
+    /// keypoint matchers, the learned baselines, the networks.
+    pub fn all() -> Vec<Step> {
+        let mut steps = vec![Step::Pairs];
+        for family in [Family::Keypoint, Family::Learned, Family::Network] {
+            steps.extend(Method::of_family(family).map(Step::Method));
+        }
+        steps
+    }
+
+    pub fn name(&self) -> &'static str {
+        match self {
+            Step::Pairs => PAIRS_STEP,
+            Step::Method(m) => m.name(),
+        }
+    }
+
+    /// The step called `name`.
+    ///
+    /// # Errors
+    /// Naming every step.
+    pub fn parse(name: &str) -> Result<Step> {
+        Step::all()
+            .into_iter()
+            .find(|s| s.name() == name)
+            .ok_or_else(|| {
+                let names: Vec<&str> = Step::all().iter().map(Step::name).collect();
+                Error::Reproduce(format!(
+                    "unknown step {name:?}; steps are {}",
+                    names.join(", ")
+                ))
+            })
+    }
+}
+
+/// How much work each step may do: the full protocol, or a small budget (`--quick`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Budget {
+    pub epochs: usize,
+    pub batch_size: usize,
+    pub learning_rate: f64,
+    pub patience: Option<usize>,
+    /// Training pairs used (a stratified seeded sample), all when `None`.
+    pub max_train_pairs: Option<usize>,
+    /// Validation pairs used for early stopping and tuning, all when `None`.
+    pub max_val_pairs: Option<usize>,
+    /// Test pairs evaluated, all when `None`.
+    pub max_test_pairs: Option<usize>,
+    pub device: DeviceKind,
+}
+
+impl Budget {
+    /// PROTOCOL.md: 5 epochs, batch 128, Adam 1e-3, every pair.
+    pub fn full() -> Budget {
+        Budget {
+            epochs: 5,
+            batch_size: 128,
+            learning_rate: 1e-3,
+            patience: None,
+            max_train_pairs: None,
+            max_val_pairs: None,
+            max_test_pairs: None,
+            device: DeviceKind::Cpu,
+        }
+    }
+
+    /// A budget that runs every step on 2 cores in minutes, for the demo and smoke tests.
+    /// Batches of 32 give the networks four times the updates of 128 on so few pairs.
+    pub fn quick() -> Budget {
+        Budget {
+            epochs: 2,
+            batch_size: 32,
+            max_train_pairs: Some(2500),
+            max_val_pairs: Some(400),
+            max_test_pairs: Some(1000),
+            ..Budget::full()
+        }
+    }
+}
+
+/// What a reproduction runs on, and how.
+#[derive(Debug, Clone)]
+pub struct Plan {
+    pub data: PathBuf,
+    pub out: PathBuf,
+    pub seed: u64,
+    pub budget: Budget,
+    /// Pair parameters of split D (split S takes the same, with `split` set to S).
+    pub pairs: PairParams,
+}
+
+/// Everything a step's result depends on. A finished step is kept only while these are
+/// unchanged; otherwise it is redone.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StepInputs {
+    /// The pairs step: a fingerprint of the data set's files. A method step: the
+    /// fingerprint of the pair files it read.
+    pub fingerprint: String,
+    pub seed: u64,
+    /// The budget (method steps) or the pair parameters (the pairs step), as JSON.
+    pub settings: serde_json::Value,
+}
+
+/// What a finished step leaves in `steps/<name>.json`.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct StepRecord {
+    pub step: String,
+    /// What the result was made from; `None` in records of sonarmatch before 0.1 kept
+    /// them, which are therefore redone rather than trusted.
+    #[serde(default)]
+    pub inputs: Option<StepInputs>,
+    /// Wall time of the step, seconds.
+    pub seconds: f64,
+    /// The budget the step ran under.
+    pub budget: Budget,
+    /// Evaluation on test split D (with a thinned ROC curve).
+    pub d: Option<Evaluation>,
+    /// Evaluation on test split S (networks only, as in the paper).
+    pub s: Option<Evaluation>,
+    /// Step-specific facts: configuration, tuned thresholds, keypoints per patch, counts;
+    /// for the pairs step, `"output"`: the fingerprint of the pair files it wrote.
+    pub details: serde_json::Value,
+}
+
+impl Plan {
+    fn work(&self) -> PathBuf {
+        self.out.join(WORK_DIR)
+    }
+    /// Where split `split`'s pair files are, relative to the report folder.
+    fn pairs_rel(split: &str) -> PathBuf {
+        Path::new(WORK_DIR).join("pairs").join(split)
+    }
+    fn pairs_dir(&self, split: &str) -> PathBuf {
+        self.out.join(Self::pairs_rel(split))
+    }
+    /// The run directory of `method`'s step.
+    pub fn run_dir(&self, method: Method) -> PathBuf {
+        self.work().join("runs").join(method.name())
+    }
+    pub fn record_path(&self, step: &Step) -> PathBuf {
+        self.out
+            .join(STEPS_DIR)
+            .join(format!("{}.json", step.name()))
+    }
+    fn options(&self) -> EvalOptions {
+        EvalOptions {
+            seed: self.seed,
+            ..EvalOptions::default()
+        }
+    }
+    fn pair_files(&self) -> Vec<PathBuf> {
+        ["train", "val", "test"]
+            .iter()
+            .map(|side| self.pairs_dir("d").join(format!("{side}.pairs")))
+            .chain(std::iter::once(self.pairs_dir("s").join("test.pairs")))
+            .collect()
+    }
+
+    fn read_pairs(&self, split: &str, side: &str, max: Option<usize>) -> Result<PairSet> {
+        let path = self.pairs_dir(split).join(format!("{side}.pairs"));
+        let set = format::read(&path)?;
+        Ok(match max {
+            Some(m) => set.sample(m, self.seed)?,
+            None => set,
+        })
+    }
+
+    /// The inputs `step` would be made from now. For a method step, `None` while the pair
+    /// files are missing.
+    pub fn inputs(&self, step: &Step) -> Result<Option<StepInputs>> {
+        Ok(Some(match step {
+            Step::Pairs => StepInputs {
+                fingerprint: fingerprint::of_tree(&self.data)?,
+                seed: self.seed,
+                settings: to_json(&self.pairs)?,
+            },
+            Step::Method(_) => {
+                let files = self.pair_files();
+                if files.iter().any(|f| !f.is_file()) {
+                    return Ok(None);
+                }
+                let refs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+                StepInputs {
+                    fingerprint: fingerprint::of_files(&refs)?,
+                    seed: self.seed,
+                    settings: to_json(&self.budget)?,
+                }
+            }
+        }))
+    }
+}
+
+fn to_json<T: Serialize>(value: &T) -> Result<serde_json::Value> {
+    serde_json::to_value(value)
+        .map_err(|e| Error::Reproduce(format!("cannot record the step's inputs: {e}")))
+}
+
+/// Reads a finished step's record, if there is one.
+pub fn read_record(path: &Path) -> Result<Option<StepRecord>> {
+    if !path.is_file() {
+        return Ok(None);
+    }
+    let bytes = io::read_bytes(path)?;
+    let record = serde_json::from_slice(&bytes).map_err(|e| {
+        Error::Reproduce(format!(
+            "{}: not a step record ({e}); delete it to redo the step",
+            path.display()
+        ))
+    })?;
+    Ok(Some(record))
+}
+
+/// Thins a curve to at most `max` points, keeping both ends, so records stay small.
+fn thin(roc: &RocCurve, max: usize) -> RocCurve {
+    let n = roc.fpr.len();
+    if n <= max || max < 2 {
+        return roc.clone();
+    }
+    let pick: Vec<usize> = (0..max).map(|i| i * (n - 1) / (max - 1)).collect();
+    RocCurve {
+        fpr: pick.iter().map(|&i| roc.fpr[i]).collect(),
+        tpr: pick.iter().map(|&i| roc.tpr[i]).collect(),
+        thresholds: pick.iter().map(|&i| roc.thresholds[i]).collect(),
+    }
+}
+
+fn evaluate(
+    scorer: &dyn Scorer,
+    set: &PairSet,
+    plan: &Plan,
+    reporter: &dyn Reporter,
+) -> Result<Evaluation> {
+    let mut e = eval::evaluate(scorer, set, &plan.options(), reporter)?;
+    e.roc = thin(&e.roc, MAX_ROC_POINTS);
+    Ok(e)
+}
+
+/// Whether a step's record can be kept, and if not, why.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum RecordState {
+    /// No record yet.
+    Missing,
+    /// Made from the current inputs.
+    Current,
+    /// Made from other inputs: what changed.
+    Stale(String),
+}
+
+/// Compares a record's inputs with the plan's.
+pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> RecordState {
+    let Some(record) = record else {
+        return RecordState::Missing;
+    };
+    let (Some(then), Some(now)) = (&record.inputs, now) else {
+        return RecordState::Stale(
+            "its record names no inputs (an older sonarmatch, or missing pair files)".into(),
+        );
+    };
+    let mut changed = Vec::new();
+    if then.fingerprint != now.fingerprint {
+        changed.push(if record.step == PAIRS_STEP {
+            "the data set's files"
+        } else {
+            "the pair files"
+        });
+    }
+    if then.seed != now.seed {
+        changed.push("the seed");
+    }
+    if then.settings != now.settings {
+        changed.push(if record.step == PAIRS_STEP {
+            "the pair parameters"
+        } else {
+            "the budget"
+        });
+    }
+    if changed.is_empty() {
+        RecordState::Current
+    } else {
+        RecordState::Stale(format!("{} changed", changed.join(" and ")))
+    }
+}
+
+/// Runs `step` unless a record made from the same inputs exists; returns its record and
+/// whether it was kept. A record made from other inputs is redone (a network's stale run
+/// directory is removed first, so that it is not resumed).
+pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(StepRecord, bool)> {
+    let path = plan.record_path(step);
+    let inputs = plan.inputs(step)?;
+    let record = read_record(&path)?;
+    match record_state(record.as_ref(), inputs.as_ref()) {
+        RecordState::Current => {
+            if let Some(record) = record {
+                return Ok((record, true));
+            }
+        }
+        RecordState::Stale(why) => {
+            reporter.warn(&format!("{}: {why}; redoing it", step.name()));
+            if let Step::Method(m) = step {
+                remove_stale_run(plan, *m)?;
+            }
+        }
+        RecordState::Missing => {}
+    }
+    let Some(inputs) = inputs else {
+        return Err(Error::Reproduce(format!(
+            "{}: the pair files are missing; run the pairs step first",
+            step.name()
+        )));
+    };
+    let started = Instant::now();
+    let (d, s, details) = match step {
+        Step::Pairs => (None, None, make_pairs(plan, reporter)?),
+        Step::Method(method) => method_step(plan, *method, reporter)?,
+    };
+    let record = StepRecord {
+        step: step.name().to_string(),
+        inputs: Some(inputs),
+        seconds: started.elapsed().as_secs_f64(),
+        budget: plan.budget.clone(),
+        d,
+        s,
+        details,
+    };
+    io::write_json_atomic(&path, &record)?;
+    Ok((record, false))
+}
+
+/// Removes the run directory a stale step left, which must be one of ours.
+fn remove_stale_run(plan: &Plan, method: Method) -> Result<()> {
+    let dir = plan.run_dir(method);
+    if dir.is_dir() {
+        std::fs::remove_dir_all(&dir).map_err(|e| sonarmatch_core::Error::io(&dir, e))?;
+    }
+    Ok(())
+}
+
+type StepOutput = (Option<Evaluation>, Option<Evaluation>, serde_json::Value);
+
+fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value> {
+    let (dataset, report) = Dataset::load(&plan.data, reporter)?;
+    for w in &report.warnings {
+        reporter.warn(w);
+    }
+    let mut counts = serde_json::Map::new();
+    for split in [SplitKind::D, SplitKind::S] {
+        let params = PairParams {
+            split,
+            seed: plan.seed,
+            ..plan.pairs.clone()
+        }
+        .check()?;
+        let (sets, warnings) = make_from_frames(&dataset, &params, reporter)?;
+        for w in &warnings {
+            reporter.warn(w);
+        }
+        let key = if split == SplitKind::D { "d" } else { "s" };
+        for (side, set) in &sets {
+            format::write(set, &plan.pairs_dir(key).join(format!("{side}.pairs")))?;
+            counts.insert(format!("{key}/{side}"), set.len().into());
+        }
+    }
+    let files = plan.pair_files();
+    let refs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+    Ok(serde_json::json!({
+        "frames": dataset.frames.len(),
+        "pairs": counts,
+        "params": plan.pairs,
+        "output": fingerprint::of_files(&refs)?,
+    }))
+}
+
+/// The fit of `method` under the plan's budget and seed.
+fn fit_spec(plan: &Plan, method: Method) -> FitSpec {
+    let mut spec = FitSpec::defaults(method, plan.seed);
+    if let FitSpec::Network(n) = &mut spec {
+        let b = &plan.budget;
+        n.config.epochs = b.epochs;
+        n.config.batch_size = b.batch_size;
+        n.config.learning_rate = b.learning_rate;
+        n.config.patience = b.patience;
+        n.config.device = b.device;
+        // A run killed mid-training left a checkpoint: continue it.
+        n.options.resume = plan.run_dir(method).join("config.json").is_file();
+    }
+    spec
+}
+
+fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<StepOutput> {
+    let b = &plan.budget;
+    let val_cap = match method.family() {
+        // The threshold search scores every validation pair once per grid point.
+        Family::Keypoint => Some(
+            b.max_val_pairs
+                .unwrap_or(KEYPOINT_TUNING_PAIRS)
+                .min(KEYPOINT_TUNING_PAIRS),
+        ),
+        _ => b.max_val_pairs,
+    };
+    let val = plan.read_pairs("d", "val", val_cap)?;
+    // Keypoint matchers learn nothing from training pairs (their fit reads only the
+    // validation pairs), so the training file is not read for them.
+    let train = match method.family() {
+        Family::Keypoint => None,
+        _ => Some(plan.read_pairs("d", "train", b.max_train_pairs)?),
+    };
+    let train_path = Plan::pairs_rel("d").join("train.pairs");
+    let val_path = Plan::pairs_rel("d").join("val.pairs");
+    let data = FitData {
+        train: train.as_ref().unwrap_or(&val),
+        val: Some(&val),
+        train_path: Some(&train_path),
+        val_path: Some(&val_path),
+    };
+    let dir = plan.run_dir(method);
+    let report = fit_spec(plan, method).check()?.fit(&data, &dir, reporter)?;
+    let scorer = crate::load::load_on(&dir, b.device)?;
+    let d_test = plan.read_pairs("d", "test", b.max_test_pairs)?;
+    let mut details = report.details;
+    if method.family() == Family::Keypoint {
+        let matcher = keypoints::fit::load(&dir)?;
+        let patches: Vec<&sonarmatch_core::Patch> = d_test.patches.iter().collect();
+        let per_patch = keypoints::keypoints_per_patch(&matcher, &patches)?;
+        if let Some(map) = details.as_object_mut() {
+            map.insert("keypoints_per_test_patch".into(), per_patch.into());
+        }
+    }
+    let d = evaluate(scorer.as_ref(), &d_test, plan, reporter)?;
+    // The paper evaluates only the networks on split S.
+    let s = if method.family() == Family::Network {
+        let s_test = plan.read_pairs("s", "test", b.max_test_pairs)?;
+        Some(evaluate(scorer.as_ref(), &s_test, plan, reporter)?)
+    } else {
+        None
+    };
+    Ok((Some(d), s, details))
+}
