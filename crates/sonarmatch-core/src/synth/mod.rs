@@ -173,10 +173,12 @@ pub fn render_frame(
     (image, scene.labels().to_vec())
 }
 
-/// Makes `dir` ready to receive frames: creates it, and refuses (or with `overwrite`,
-/// removes) frames of an earlier run; refuses a folder that holds anything else.
-fn prepare_dir(dir: &Path, extension: &str, overwrite: bool) -> Result<()> {
-    std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+/// Checks that `dir` (if it exists) holds only frames of an earlier run, and those only when
+/// `overwrite` allows replacing them; refuses a folder that holds anything else.
+fn check_existing(dir: &Path, extension: &str, overwrite: bool) -> Result<()> {
+    if !dir.exists() {
+        return Ok(());
+    }
     let entries = std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))?;
     for entry in entries {
         let path = entry.map_err(|e| Error::io(dir, e))?.path();
@@ -195,7 +197,6 @@ fn prepare_dir(dir: &Path, extension: &str, overwrite: bool) -> Result<()> {
                 dir.display()
             )));
         }
-        std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
     }
     Ok(())
 }
@@ -221,10 +222,19 @@ fn encode_png(image: &GrayImage, path: &Path) -> Result<Vec<u8>> {
 /// with a progress bar, and says what it wrote.
 pub fn generate(config: &SynthConfig, out_dir: &Path) -> Result<SynthSummary> {
     config.validate()?;
-    let images_dir = out_dir.join(IMAGES_DIR);
-    let annotations_dir = out_dir.join(ANNOTATIONS_DIR);
-    prepare_dir(&images_dir, ".png", config.overwrite)?;
-    prepare_dir(&annotations_dir, ".xml", config.overwrite)?;
+    // The whole set is staged beside `out_dir` and swapped in at the end (io::OutputSet), so
+    // that a kill, a full disk or a second writer never leaves a frame whose PNG and XML come
+    // from different runs, and an older set is replaced whole.
+    let staged = crate::io::OutputSet::begin(out_dir, |name, is_dir| {
+        is_dir && (name == IMAGES_DIR || name == ANNOTATIONS_DIR)
+    })?;
+    check_existing(&out_dir.join(IMAGES_DIR), ".png", config.overwrite)?;
+    check_existing(&out_dir.join(ANNOTATIONS_DIR), ".xml", config.overwrite)?;
+    let images_dir = staged.path().join(IMAGES_DIR);
+    let annotations_dir = staged.path().join(ANNOTATIONS_DIR);
+    for dir in [&images_dir, &annotations_dir] {
+        std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
+    }
     let shapes = instances(config);
     let mut objects: BTreeMap<String, usize> = ObjectClass::ALL
         .iter()
@@ -281,12 +291,13 @@ pub fn generate(config: &SynthConfig, out_dir: &Path) -> Result<SynthSummary> {
         }
     }
     bar.finish_and_clear();
+    staged.commit()?;
     Ok(SynthSummary {
         frames: config.frames,
         objects,
         walls,
-        images_dir,
-        annotations_dir,
+        images_dir: out_dir.join(IMAGES_DIR),
+        annotations_dir: out_dir.join(ANNOTATIONS_DIR),
     })
 }
 
@@ -358,6 +369,45 @@ mod tests {
         std::fs::write(dir.join(IMAGES_DIR).join("real.png"), b"x").unwrap();
         let foreign = generate(&over, &dir).unwrap_err().to_string();
         assert!(foreign.contains("real.png"), "{foreign}");
+        std::fs::remove_dir_all(dir).unwrap();
+    }
+
+    #[test]
+    fn a_set_is_written_whole_under_a_lock() {
+        let dir = temp_dir("whole");
+        generate(&small(1), &dir).unwrap();
+        let before = read_all(&dir);
+        // A second writer (here: a held lock) is refused, naming the lock file, and the set
+        // already there is left as it was.
+        let lock = crate::io::OutputLock::acquire(&dir).unwrap();
+        let over = SynthConfig {
+            overwrite: true,
+            ..small(2)
+        };
+        let err = generate(&over, &dir).unwrap_err().to_string();
+        assert!(
+            err.contains(".lock") && err.contains("another sonarmatch"),
+            "{err}"
+        );
+        drop(lock);
+        assert_eq!(read_all(&dir), before);
+        // A top-level entry that is not part of the set is refused rather than deleted.
+        std::fs::write(dir.join("notes.txt"), b"mine").unwrap();
+        let err = generate(&over, &dir).unwrap_err().to_string();
+        assert!(err.contains("notes.txt"), "{err}");
+        std::fs::remove_file(dir.join("notes.txt")).unwrap();
+        generate(&over, &dir).unwrap();
+        assert_ne!(read_all(&dir), before);
+        // Nothing staged is left beside the set.
+        let parent = dir.parent().unwrap();
+        let name = dir.file_name().unwrap().to_string_lossy().into_owned();
+        let leftovers: Vec<_> = std::fs::read_dir(parent)
+            .unwrap()
+            .filter_map(|e| e.ok())
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n.starts_with(&format!(".{name}")))
+            .collect();
+        assert!(leftovers.is_empty(), "{leftovers:?}");
         std::fs::remove_dir_all(dir).unwrap();
     }
 
