@@ -111,6 +111,25 @@ fn smartcore_error(what: &str, e: smartcore::error::Failed) -> Error {
     }
 }
 
+/// The feature count smartcore recorded when it fitted `tree` (its `num_features` field,
+/// present in both the classifier's trees and the regressor's forest), found through the
+/// tree's serde form because smartcore keeps it private. `None` when it is not recorded.
+fn recorded_features<T: Serialize>(tree: &T) -> Option<usize> {
+    fn find(value: &serde_json::Value) -> Option<u64> {
+        match value {
+            serde_json::Value::Object(map) => map
+                .get("num_features")
+                .and_then(serde_json::Value::as_u64)
+                .filter(|&n| n > 0)
+                .or_else(|| map.values().find_map(find)),
+            serde_json::Value::Array(items) => items.iter().find_map(find),
+            _ => None,
+        }
+    }
+    let value = serde_json::to_value(tree).ok()?;
+    find(&value).and_then(|n| usize::try_from(n).ok())
+}
+
 /// One seed a tree, all drawn from `seed` before training starts.
 fn tree_seeds(seed: u64, n: usize) -> Vec<u64> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -176,6 +195,12 @@ impl ClassForest {
         self.trees.len()
     }
 
+    /// Features a row the forest was fitted on (read from its first tree; all are fitted on
+    /// the same table), `None` when the model does not record it.
+    pub fn features(&self) -> Option<usize> {
+        self.trees.first().and_then(recorded_features)
+    }
+
     /// True for a forest without trees (never made by [`ClassForest::fit`]).
     pub fn is_empty(&self) -> bool {
         self.trees.is_empty()
@@ -228,6 +253,12 @@ impl ScoreForest {
     /// Number of trees.
     pub fn len(&self) -> usize {
         self.trees.len()
+    }
+
+    /// Features a row the forest was fitted on (read from its first tree; all are fitted on
+    /// the same table), `None` when the model does not record it.
+    pub fn features(&self) -> Option<usize> {
+        self.trees.first().and_then(recorded_features)
     }
 
     /// True for a forest without trees (never made by [`ScoreForest::fit`]).

@@ -189,6 +189,15 @@ impl Body {
         }
     }
 
+    /// Features a pair the fitted model takes, `None` when the model does not record it.
+    fn features(&self) -> Option<usize> {
+        match self {
+            Body::RfClass(f) => f.features(),
+            Body::RfScore(f) => f.features(),
+            Body::SvmClass { machine, .. } | Body::SvrScore(machine) => Some(machine.dim()),
+        }
+    }
+
     fn size(&self) -> usize {
         match self {
             Body::RfClass(f) => f.len(),

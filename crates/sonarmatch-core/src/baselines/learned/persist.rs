@@ -33,7 +33,66 @@ struct Config {
     training: TrainInfo,
 }
 
+/// The feature side whose pairs have `dim` features (2 side^2), for messages.
+fn side_of(dim: usize) -> String {
+    let side = ((dim / 2) as f64).sqrt().round() as usize;
+    if 2 * side * side == dim {
+        side.to_string()
+    } else {
+        "?".to_string()
+    }
+}
+
+/// Refuses a config that disagrees with its model: another feature side (a forest then
+/// indexes past the end of each row inside smartcore and panics, or silently scores a
+/// different image than it learned), another number of trees.
+fn check_agreement(
+    config: &Config,
+    body: &Body,
+    config_path: &Path,
+    model_path: &Path,
+) -> Result<()> {
+    let dim = config.params.features.dim();
+    let side = config.params.features.side;
+    match body.features() {
+        Some(found) if found == dim => {}
+        Some(found) => {
+            return Err(Error::format(
+                config_path,
+                format!(
+                    "says feature side {side} ({dim} features a pair), but {} was fitted on \
+                     {found} features a pair (feature side {}); was config.json edited?",
+                    model_path.display(),
+                    side_of(found)
+                ),
+            ))
+        }
+        None => {
+            return Err(Error::format(
+                model_path,
+                "does not record how many features it was fitted on (corrupt?)",
+            ))
+        }
+    }
+    if matches!(body, Body::RfClass(_) | Body::RfScore(_))
+        && body.size() != config.params.forest.n_trees
+    {
+        return Err(Error::format(
+            config_path,
+            format!(
+                "says {} trees, but {} holds {}; was config.json edited?",
+                config.params.forest.n_trees,
+                model_path.display(),
+                body.size()
+            ),
+        ));
+    }
+    Ok(())
+}
+
 pub(super) fn save(model: &LearnedModel, dir: &Path) -> Result<()> {
+    // A network run's directory would lose its config.json to this one.
+    io::check_run_dir_kind(dir, SCORER_KIND)?;
     let model_path = dir.join(MODEL_FILE);
     let bytes = postcard::to_stdvec(&model.body)
         .map_err(|e| Error::format(&model_path, format!("cannot encode the model: {e}")))?;
@@ -54,7 +113,7 @@ pub(super) fn save(model: &LearnedModel, dir: &Path) -> Result<()> {
 /// Loads the learned baseline saved in `dir` by [`LearnedModel::save`].
 pub fn load(dir: &Path) -> Result<LearnedModel> {
     let config_path = dir.join(CONFIG_FILE);
-    let text = io::read_bytes(&config_path)?;
+    let text = io::read_bytes_limited(&config_path, io::MAX_JSON_BYTES)?;
     // The kind and version are read first, on their own, so that a newer or foreign config
     // gets a message about that rather than about a missing field.
     let head: serde_json::Value = serde_json::from_slice(&text)
@@ -119,18 +178,7 @@ pub fn load(dir: &Path) -> Result<LearnedModel> {
             ),
         ));
     }
-    let dim = config.params.features.dim();
-    if let Body::SvmClass { machine, .. } | Body::SvrScore(machine) = &body {
-        if machine.dim() != dim {
-            return Err(Error::format(
-                &model_path,
-                format!(
-                    "support vectors have {} features but the config's features have {dim}",
-                    machine.dim()
-                ),
-            ));
-        }
-    }
+    check_agreement(&config, &body, &config_path, &model_path)?;
     Ok(LearnedModel {
         method,
         params: config.params,

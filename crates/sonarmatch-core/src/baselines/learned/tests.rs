@@ -221,6 +221,46 @@ fn bad_run_directories_give_clear_errors() {
 }
 
 #[test]
+fn a_config_that_disagrees_with_its_model_is_refused() {
+    let train_set = easy_set(100, 1);
+    let test_set = easy_set(20, 3);
+    for method in LearnedMethod::ALL {
+        let model = train(method, &fast_params(), &train_set, None, 5).unwrap();
+        let dir = temp_dir(&format!("agree-{method}"));
+        model.save(&dir).unwrap();
+        let config_path = dir.join(CONFIG_FILE);
+        let good = std::fs::read_to_string(&config_path).unwrap();
+        // Side 6 is what the model was fitted on (72 features); 3 gives fewer features (a
+        // forest would index past each row and panic in smartcore), 12 more (silently wrong).
+        for side in [3, 12] {
+            let edited = good.replace("\"side\": 6", &format!("\"side\": {side}"));
+            assert_ne!(edited, good);
+            std::fs::write(&config_path, edited).unwrap();
+            let e = load(&dir).unwrap_err().to_string();
+            assert!(
+                e.contains(CONFIG_FILE)
+                    && e.contains(&format!("feature side {side}"))
+                    && e.contains("72 features"),
+                "{method}: {e}"
+            );
+        }
+        if !method.is_kernel_machine() {
+            let edited = good.replace("\"n_trees\": 15", "\"n_trees\": 16");
+            assert_ne!(edited, good);
+            std::fs::write(&config_path, edited).unwrap();
+            let e = load(&dir).unwrap_err().to_string();
+            assert!(
+                e.contains("16 trees") && e.contains("holds 15"),
+                "{method}: {e}"
+            );
+        }
+        std::fs::write(&config_path, &good).unwrap();
+        assert!(load(&dir).unwrap().score_set(&test_set).is_ok());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
+
+#[test]
 fn invalid_params_are_refused_before_training() {
     let set = easy_set(20, 1);
     let mut p = fast_params();
