@@ -2,6 +2,7 @@
 //! `ROOT/<class>/**/*.png`, each image one object of that class (of any size), and
 //! optionally `ROOT/background/**/*.png` for background patches.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
 use super::image_io;
@@ -25,15 +26,37 @@ pub struct CropSet {
     pub backgrounds: Vec<Crop>,
 }
 
-fn images_under(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
-    let mut entries: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map_err(|e| Error::io(dir, e))?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .collect();
+/// Folders already read, by canonical path, with the path they were first reached by.
+type Visited = HashMap<PathBuf, PathBuf>;
+
+/// Records that `dir` is being read; refuses a folder reached a second time, through a
+/// symbolic link (`loop -> .` inside a class folder would otherwise count every crop once
+/// per trip round the loop, silently) or two links to one folder (each crop twice).
+fn visit(dir: &Path, visited: &mut Visited) -> Result<()> {
+    let canonical = std::fs::canonicalize(dir).map_err(|e| Error::io(dir, e))?;
+    if let Some(first) = visited.get(&canonical) {
+        return Err(Error::Dataset(format!(
+            "{}: leads to the folder {} already read as {} (a symbolic link loop or a second \
+             link to one folder); its crops would count twice, so remove the link",
+            dir.display(),
+            canonical.display(),
+            first.display()
+        )));
+    }
+    visited.insert(canonical, dir.to_path_buf());
+    Ok(())
+}
+
+fn images_under(dir: &Path, out: &mut Vec<PathBuf>, visited: &mut Visited) -> Result<()> {
+    visit(dir, visited)?;
+    let mut entries: Vec<PathBuf> = Vec::new();
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        entries.push(entry.map_err(|e| Error::io(dir, e))?.path());
+    }
     entries.sort();
     for path in entries {
         if path.is_dir() {
-            images_under(&path, out)?;
+            images_under(&path, out, visited)?;
         } else if path
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("png"))
@@ -44,15 +67,24 @@ fn images_under(dir: &Path, out: &mut Vec<PathBuf>) -> Result<()> {
     Ok(())
 }
 
-/// True when `root` looks like a crop set: sub-folders, no annotation folder.
+/// True when `root` looks like a crop set: sub-folders, no annotation folder, and no image
+/// folder of a frame set (`Images/` without `BoxAnnotations/` is a frame set that lost its
+/// annotations; [`super::Dataset::load`] then says so instead of reading a class "Images").
 pub fn is_crop_set(root: &Path) -> bool {
     root.is_dir()
-        && !root.join("BoxAnnotations").is_dir()
-        && !root.join("Annotations").is_dir()
+        && !super::frames::ANNOTATION_DIRS
+            .iter()
+            .any(|d| root.join(d).is_dir())
+        && !super::frames::FRAME_IMAGE_DIRS
+            .iter()
+            .any(|d| root.join(d).is_dir())
         && std::fs::read_dir(root)
             .map(|mut d| d.any(|e| e.is_ok_and(|e| e.path().is_dir())))
             .unwrap_or(false)
 }
+
+/// The layout of a crop set, in words, for the commands to say what they recognised.
+pub const LAYOUT: &str = "crop set (one folder of PNG crops per class)";
 
 /// Reads every crop under `root`. An empty class folder is an error: it is almost always
 /// a mistake, and silently dropping it would change the split.
@@ -70,13 +102,16 @@ pub fn load(root: &Path) -> Result<CropSet> {
         )));
     }
     let mut set = CropSet::default();
+    // The root itself counts as read, so that a link back to it is caught too.
+    let mut visited = Visited::new();
+    visit(root, &mut visited)?;
     for dir in classes {
         let name = dir
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
             .unwrap_or_default();
         let mut files = Vec::new();
-        images_under(&dir, &mut files)?;
+        images_under(&dir, &mut files, &mut visited)?;
         if files.is_empty() {
             return Err(Error::Dataset(format!(
                 "{}: class folder holds no PNG image",
@@ -133,6 +168,50 @@ mod tests {
         std::fs::create_dir_all(dir.join("Empty")).unwrap();
         let e = load(&dir).unwrap_err().to_string();
         assert!(e.contains("Empty"), "{e}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_frame_set_without_annotations_is_not_a_crop_set() {
+        let dir = std::env::temp_dir().join(format!("sm-crops-images-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("Images")).unwrap();
+        image::GrayImage::from_pixel(8, 8, image::Luma([9]))
+            .save(dir.join("Images").join("f.png"))
+            .unwrap();
+        assert!(!is_crop_set(&dir));
+        let e = crate::data::Dataset::load(&dir).unwrap_err().to_string();
+        assert!(
+            e.contains("has Images/ but no BoxAnnotations/") && e.contains("rename"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn symbolic_link_loops_are_refused_not_counted_again() {
+        let dir = std::env::temp_dir().join(format!("sm-crops-loop-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("Can")).unwrap();
+        std::fs::create_dir_all(dir.join("Tire")).unwrap();
+        for class in ["Can", "Tire"] {
+            image::GrayImage::from_pixel(8, 8, image::Luma([9]))
+                .save(dir.join(class).join("0.png"))
+                .unwrap();
+        }
+        assert_eq!(load(&dir).unwrap().objects.len(), 2);
+        // `loop -> .` inside a class folder.
+        std::os::unix::fs::symlink(".", dir.join("Can").join("loop")).unwrap();
+        let e = load(&dir).unwrap_err().to_string();
+        assert!(e.contains("loop") && e.contains("count twice"), "{e}");
+        std::fs::remove_file(dir.join("Can").join("loop")).unwrap();
+        // A link back to the root, and a second link to a class folder.
+        std::os::unix::fs::symlink("..", dir.join("Tire").join("up")).unwrap();
+        assert!(load(&dir).unwrap_err().to_string().contains("up"));
+        std::fs::remove_file(dir.join("Tire").join("up")).unwrap();
+        std::os::unix::fs::symlink("../Can", dir.join("Tire").join("cans")).unwrap();
+        assert!(load(&dir).unwrap_err().to_string().contains("cans"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }

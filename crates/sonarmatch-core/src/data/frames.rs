@@ -12,9 +12,12 @@ use crate::geometry::BBox;
 use crate::{Error, Result};
 
 /// Folders that may hold the annotation XML files, in the order they are looked for.
-const ANNOTATION_DIRS: &[&str] = &["BoxAnnotations", "Annotations"];
+pub const ANNOTATION_DIRS: &[&str] = &["BoxAnnotations", "Annotations"];
 /// Folders that may hold the images an annotation names.
 const IMAGE_DIRS: &[&str] = &["Images", "JPEGImages", "images", "."];
+/// Image folders of a frame set: a folder of these names without an annotation folder
+/// beside it is a frame set that lost its annotations, not a crop set with such a class.
+pub const FRAME_IMAGE_DIRS: &[&str] = &["Images", "JPEGImages", "images"];
 
 /// One labelled frame.
 #[derive(Debug, Clone, PartialEq)]
@@ -53,6 +56,8 @@ impl Frame {
 /// Problems found while loading that did not stop it: each is counted and shown.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct LoadReport {
+    /// Which layout was recognised, in words (e.g. "frames: Images/ + BoxAnnotations/").
+    pub layout: String,
     pub warnings: Vec<String>,
 }
 
@@ -76,17 +81,22 @@ impl Dataset {
                 root.display()
             )));
         }
-        let annotation_dir = ANNOTATION_DIRS
-            .iter()
-            .map(|d| root.join(d))
-            .find(|d| d.is_dir())
-            .ok_or_else(|| {
-                Error::Dataset(format!(
-                    "{}: no BoxAnnotations/ or Annotations/ folder; a frame data set has \
-                     Images/*.png and BoxAnnotations/*.xml",
+        let Some(annotation_name) = ANNOTATION_DIRS.iter().find(|d| root.join(d).is_dir()) else {
+            if let Some(images) = FRAME_IMAGE_DIRS.iter().find(|d| root.join(d).is_dir()) {
+                return Err(Error::Dataset(format!(
+                    "{}: has {images}/ but no BoxAnnotations/ or Annotations/ folder beside it: \
+                     a frame set whose annotations are missing? (Read as a crop set it would \
+                     have a class named {images:?}; if it is one, rename that folder.)",
                     root.display()
-                ))
-            })?;
+                )));
+            }
+            return Err(Error::Dataset(format!(
+                "{}: no BoxAnnotations/ or Annotations/ folder; a frame data set has \
+                 Images/*.png and BoxAnnotations/*.xml",
+                root.display()
+            )));
+        };
+        let annotation_dir = root.join(annotation_name);
         let mut xml_files: Vec<PathBuf> = std::fs::read_dir(&annotation_dir)
             .map_err(|e| Error::io(&annotation_dir, e))?
             .filter_map(|entry| entry.ok().map(|e| e.path()))
@@ -99,7 +109,14 @@ impl Dataset {
                 annotation_dir.display()
             )));
         }
-        let mut report = LoadReport::default();
+        let images = FRAME_IMAGE_DIRS
+            .iter()
+            .find(|d| root.join(d).is_dir())
+            .map_or("images beside the XML".to_string(), |d| format!("{d}/"));
+        let mut report = LoadReport {
+            layout: format!("box-labelled frames ({images} + {annotation_name}/)"),
+            warnings: Vec::new(),
+        };
         let mut frames = Vec::with_capacity(xml_files.len());
         let bar = crate::progress::bar(xml_files.len() as u64, "annotations");
         for xml in &xml_files {
@@ -114,6 +131,16 @@ impl Dataset {
             },
             report,
         ))
+    }
+
+    /// Decodes every frame's image and checks its size against its annotation: one problem
+    /// (naming the file) for each image that is empty, truncated, not an image or of another
+    /// size. Loading reads only image headers, so `inspect` calls this to vouch for them.
+    pub fn check_images(&self) -> Vec<String> {
+        self.frames
+            .iter()
+            .filter_map(|f| f.load_image().err().map(|e| e.to_string()))
+            .collect()
     }
 
     /// Boxes per class over all frames, sorted by class name.
