@@ -13,12 +13,29 @@ pub fn read_gray(path: &Path) -> Result<GrayImage> {
     decode_gray(&bytes, path)
 }
 
+/// Most bytes a decoded image may take (128 MiB: an 8-bit grey frame of 11,500 x 11,500,
+/// far beyond any sonar frame). A PNG's header states its size, so without this bound a
+/// corrupt or hostile file of a few bytes could make the decoder allocate gigabytes (the
+/// `image` crate's own default allows 512 MiB).
+pub const MAX_DECODED_BYTES: u64 = 128 << 20;
+/// Largest width or height accepted.
+pub const MAX_SIDE: u32 = 1 << 15;
+
 /// Decodes image bytes; `path` names the file in errors.
 pub fn decode_gray(bytes: &[u8], path: &Path) -> Result<GrayImage> {
-    let image = image::load_from_memory(bytes).map_err(|source| Error::Image {
+    let image_error = |source| Error::Image {
         path: path.to_path_buf(),
         source,
-    })?;
+    };
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .map_err(|e| Error::io(path, e))?;
+    let mut limits = image::Limits::default();
+    limits.max_alloc = Some(MAX_DECODED_BYTES);
+    limits.max_image_width = Some(MAX_SIDE);
+    limits.max_image_height = Some(MAX_SIDE);
+    reader.limits(limits);
+    let image = reader.decode().map_err(image_error)?;
     Ok(match image {
         DynamicImage::ImageLuma8(g) => g,
         other => other.to_luma8(),
@@ -28,6 +45,7 @@ pub fn decode_gray(bytes: &[u8], path: &Path) -> Result<GrayImage> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use image::ImageEncoder;
 
     #[test]
     fn sixteen_bit_and_rgb_become_8_bit_grey() {
@@ -47,6 +65,17 @@ mod tests {
         std::fs::write(&bad, b"\x89PNG\r\n\x1a\nnot really").unwrap();
         let err = read_gray(&bad).unwrap_err().to_string();
         assert!(err.contains("bad.png"), "{err}");
+        // A header claiming 40000 x 40000 pixels is refused before anything is allocated.
+        let mut png = Vec::new();
+        image::codecs::png::PngEncoder::new(&mut png)
+            .write_image(&[0], 1, 1, image::ExtendedColorType::L8)
+            .unwrap();
+        png[16..20].copy_from_slice(&40_000u32.to_be_bytes());
+        png[20..24].copy_from_slice(&40_000u32.to_be_bytes());
+        let err = decode_gray(&png, Path::new("huge.png"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("huge.png"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
