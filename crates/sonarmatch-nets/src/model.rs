@@ -9,9 +9,9 @@
 //! sigmoid the paper puts at the output is applied by [`MatchNet::match_probability`] and,
 //! fused with the loss for numerical stability, by the training loss.
 
+use burn::module::Param;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
-use burn::module::Param;
 use burn::nn::{Dropout, DropoutConfig, Initializer, Linear, LinearConfig, Relu};
 use burn::prelude::*;
 use burn::tensor::activation::{sigmoid, softmax};

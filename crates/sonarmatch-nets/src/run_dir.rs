@@ -8,11 +8,18 @@
 //! RUN_DIR/checkpoint/state.json           the last complete epoch: history, best so far
 //! RUN_DIR/checkpoint/model-NNN.bpk        weights after epoch NNN
 //! RUN_DIR/checkpoint/optimizer-NNN.bpk    Adam's moments after epoch NNN
+//! RUN_DIR/checkpoint/best-NNN.bpk         weights of the best epoch NNN so far
 //! ```
 //!
 //! Every file is written atomically (temporary file, then rename), and `state.json` is
-//! written last: it is the commit point of a checkpoint, naming the two files it belongs to,
-//! so a kill at any moment leaves the previous complete epoch to resume from.
+//! written last: it is the commit point of a checkpoint, naming the three files it belongs
+//! to, so a kill at any moment leaves the previous complete epoch to resume from. `model.bpk`
+//! is copied from the committed state's best file only after the commit (and again on
+//! resume), so it never runs ahead of the state that says which epoch it holds.
+//!
+//! The file names in `state.json` are checked on reading: a plain name of the expected
+//! pattern (`model-NNN.bpk`, ...), never a path, so that an edited state cannot make a resume
+//! read or delete a file outside the checkpoint folder.
 
 use std::path::{Path, PathBuf};
 
@@ -20,7 +27,9 @@ use burn::store::burn_pack::Reader;
 use burn::store::{BurnpackStore, ModuleSnapshot};
 use burn::tensor::Bytes;
 use serde::{Deserialize, Serialize};
-use sonarmatch_core::io::{read_bytes, write_bytes_atomic, write_json_atomic};
+use sonarmatch_core::io::{
+    read_bytes, read_bytes_limited, write_bytes_atomic, write_json_atomic, MAX_JSON_BYTES,
+};
 
 use crate::model::{Architecture, MatchNet};
 use crate::{Error, Result};
@@ -73,6 +82,10 @@ pub struct CheckpointState {
     pub optimizer_file: String,
     /// The epoch whose weights are in `model.bpk`.
     pub best_epoch: usize,
+    /// Weights of `best_epoch`, relative to the checkpoint folder (`best-NNN.bpk`); empty in
+    /// states written before it existed, whose `model.bpk` was written before the state.
+    #[serde(default)]
+    pub best_file: String,
     /// Its validation AUC.
     pub best_val_auc: f64,
     /// Every epoch so far.
@@ -94,8 +107,14 @@ pub fn read_config_json(dir: &Path) -> Result<serde_json::Value> {
     if !dir.is_dir() {
         return Err(Error::run_dir(dir, "not a directory"));
     }
-    let bytes = read_bytes(&path)?;
-    let value: serde_json::Value = serde_json::from_slice(&bytes)
+    let bytes = read_bytes_limited(&path, MAX_JSON_BYTES)?;
+    parse_config_json(&bytes, &path)
+}
+
+/// Parses `config.json`'s bytes and checks its header; `path` names the file in errors.
+pub fn parse_config_json(bytes: &[u8], path: &Path) -> Result<serde_json::Value> {
+    let path = path.to_path_buf();
+    let value: serde_json::Value = serde_json::from_slice(bytes)
         .map_err(|e| Error::run_dir(&path, format!("not valid JSON: {e}")))?;
     let header: Header = serde_json::from_value(value.clone())
         .map_err(|e| Error::run_dir(&path, format!("malformed header: {e}")))?;
@@ -198,16 +217,111 @@ pub fn checkpoint_path(dir: &Path, file: &str) -> PathBuf {
     dir.join(CHECKPOINT_DIR).join(file)
 }
 
-/// Reads the checkpoint's commit record, `None` when there is no checkpoint yet.
+/// The name of a checkpoint file of `epoch`: `PREFIX-NNN.bpk`.
+pub fn checkpoint_file(prefix: &str, epoch: usize) -> String {
+    format!("{prefix}-{epoch:03}.bpk")
+}
+
+/// The epoch of a checkpoint file name `PREFIX-NNN.bpk` (three or more digits), `None` for
+/// anything else: a path, `..`, another prefix or extension.
+pub fn checkpoint_file_epoch(name: &str, prefix: &str) -> Option<usize> {
+    let digits = name
+        .strip_prefix(prefix)?
+        .strip_prefix('-')?
+        .strip_suffix(".bpk")?;
+    if digits.len() < 3 || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    digits.parse().ok()
+}
+
+/// Most epochs a state may record: far beyond any real run, and a bound on what a corrupt
+/// state can make a resume allocate.
+const MAX_EPOCHS: usize = 1_000_000;
+
+/// Checks a state read from disk: every file name it gives is the expected plain name of
+/// its own epoch, and the epochs agree with each other and with the history.
+fn check_state(state: &CheckpointState, path: &Path) -> Result<()> {
+    let bad = |message: String| Err(Error::run_dir(path, message));
+    if state.epoch == 0 || state.epoch > MAX_EPOCHS {
+        return bad(format!("epoch {} is not 1 to {MAX_EPOCHS}", state.epoch));
+    }
+    let files = [
+        ("model_file", "model", &state.model_file, state.epoch),
+        (
+            "optimizer_file",
+            "optimizer",
+            &state.optimizer_file,
+            state.epoch,
+        ),
+    ];
+    for (field, prefix, name, epoch) in files {
+        if checkpoint_file_epoch(name, prefix) != Some(epoch) {
+            return bad(format!(
+                "{field} {name:?} is not {:?}: a checkpoint names its own files in the \
+                 checkpoint folder, never a path",
+                checkpoint_file(prefix, epoch)
+            ));
+        }
+    }
+    // best_epoch 0: no epoch has had a validation AUC above -infinity yet (a NaN AUC).
+    if state.best_epoch > state.epoch {
+        return bad(format!(
+            "best_epoch {} is beyond the checkpoint's epoch {}",
+            state.best_epoch, state.epoch
+        ));
+    }
+    if !state.best_file.is_empty()
+        && checkpoint_file_epoch(&state.best_file, "best") != Some(state.best_epoch)
+    {
+        return bad(format!(
+            "best_file {:?} is not {:?}: a checkpoint names its own files in the checkpoint \
+             folder, never a path",
+            state.best_file,
+            checkpoint_file("best", state.best_epoch)
+        ));
+    }
+    if state.history.len() != state.epoch {
+        return bad(format!(
+            "history holds {} epochs but epoch is {}",
+            state.history.len(),
+            state.epoch
+        ));
+    }
+    if let Some((i, r)) = state
+        .history
+        .iter()
+        .enumerate()
+        .find(|(i, r)| r.epoch != i + 1)
+    {
+        return bad(format!(
+            "history row {} says epoch {}, expected {}",
+            i + 1,
+            r.epoch,
+            i + 1
+        ));
+    }
+    Ok(())
+}
+
+/// Reads the checkpoint's commit record, `None` when there is no checkpoint yet. A state
+/// whose file names are not the plain names of its epoch, or whose epochs disagree, is
+/// refused with a message naming `state.json`.
 pub fn read_state(dir: &Path) -> Result<Option<CheckpointState>> {
     let path = checkpoint_path(dir, STATE_FILE);
     if !path.exists() {
         return Ok(None);
     }
-    let bytes = read_bytes(&path)?;
-    serde_json::from_slice(&bytes)
-        .map(Some)
-        .map_err(|e| Error::run_dir(&path, format!("malformed checkpoint state: {e}")))
+    let bytes = read_bytes_limited(&path, MAX_JSON_BYTES)?;
+    parse_state(&bytes, &path).map(Some)
+}
+
+/// Parses and checks `state.json`'s bytes; `path` names the file in errors.
+pub fn parse_state(bytes: &[u8], path: &Path) -> Result<CheckpointState> {
+    let state: CheckpointState = serde_json::from_slice(bytes)
+        .map_err(|e| Error::run_dir(path, format!("malformed checkpoint state: {e}")))?;
+    check_state(&state, path)?;
+    Ok(state)
 }
 
 /// Writes the checkpoint's commit record atomically.
@@ -260,6 +374,95 @@ mod tests {
         let fresh = ModelConfig::new(Architecture::TwoChanScore).init(&device);
         let err = load_weights(fresh, &cut).unwrap_err().to_string();
         assert!(err.contains("cut.bpk"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    fn state(epoch: usize) -> CheckpointState {
+        CheckpointState {
+            epoch,
+            model_file: checkpoint_file("model", epoch),
+            optimizer_file: checkpoint_file("optimizer", epoch),
+            best_epoch: 1,
+            best_val_auc: 0.75,
+            best_file: checkpoint_file("best", 1),
+            history: (1..=epoch)
+                .map(|e| EpochRecord {
+                    epoch: e,
+                    train_loss: 0.5,
+                    train_accuracy: 0.5,
+                    val_loss: 0.5,
+                    val_accuracy: 0.5,
+                    val_auc: 0.75,
+                    train_items: 10,
+                    train_pairs_per_s: 1.0,
+                    seconds: 1.0,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn checkpoint_file_names_are_plain_names_of_their_epoch() {
+        assert_eq!(checkpoint_file("model", 2), "model-002.bpk");
+        assert_eq!(checkpoint_file_epoch("model-002.bpk", "model"), Some(2));
+        assert_eq!(checkpoint_file_epoch("model-1234.bpk", "model"), Some(1234));
+        for bad in [
+            "../../V/precious.bpk",
+            "/tmp/model-002.bpk",
+            "../model-002.bpk",
+            "model-02.bpk",
+            "model-002.bpk/..",
+            "optimizer-002.bpk",
+            "model-00x.bpk",
+            "",
+        ] {
+            assert_eq!(checkpoint_file_epoch(bad, "model"), None, "{bad}");
+        }
+    }
+
+    #[test]
+    fn a_state_naming_a_path_or_disagreeing_epochs_is_refused() {
+        let dir = temp_dir("state");
+        write_state(&dir, &state(2)).unwrap();
+        assert_eq!(read_state(&dir).unwrap(), Some(state(2)));
+        let path = checkpoint_path(&dir, STATE_FILE);
+        let cases: Vec<(Box<dyn Fn(&mut CheckpointState)>, &str)> = vec![
+            (
+                Box::new(|s| s.model_file = "../../V/precious.bpk".into()),
+                "model_file",
+            ),
+            (
+                Box::new(|s| s.optimizer_file = "/etc/passwd".into()),
+                "optimizer_file",
+            ),
+            (
+                Box::new(|s| s.best_file = "../model.bpk".into()),
+                "best_file",
+            ),
+            (
+                Box::new(|s| s.model_file = "model-001.bpk".into()),
+                "model_file",
+            ),
+            (Box::new(|s| s.best_epoch = 3), "best_epoch"),
+            (Box::new(|s| s.best_epoch = 2), "best_file"),
+            (
+                Box::new(|s| s.history.pop().map(drop).unwrap_or(())),
+                "history",
+            ),
+            (Box::new(|s| s.history[1].epoch = 7), "history row 2"),
+        ];
+        for (change, field) in cases {
+            let mut bad = state(2);
+            change(&mut bad);
+            std::fs::write(&path, serde_json::to_vec(&bad).unwrap()).unwrap();
+            let err = read_state(&dir).unwrap_err().to_string();
+            assert!(err.contains("state.json") && err.contains(field), "{err}");
+        }
+        // A state written before best_file existed still reads.
+        let mut old = serde_json::to_value(state(2)).unwrap();
+        old.as_object_mut().unwrap().remove("best_file");
+        std::fs::write(&path, serde_json::to_vec(&old).unwrap()).unwrap();
+        assert_eq!(read_state(&dir).unwrap().unwrap().best_file, "");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

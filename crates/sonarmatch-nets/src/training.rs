@@ -49,6 +49,60 @@ pub struct DataConfig {
     /// How grey values become network input.
     #[config(default = "\"v / 255 in [0, 1], no mean subtraction\".to_string()")]
     pub input_scaling: String,
+    /// A hash of what the network is fed: both pair sets' patches and pairs, and the swap
+    /// setting ([`data_fingerprint`]). Set by [`train`]; `--resume` refuses a run whose
+    /// data changed under the same file names. `None` in runs written before it existed.
+    pub fingerprint: Option<String>,
+}
+
+/// 64-bit FNV-1a, in two lanes with different offset bases: a fingerprint that changes
+/// with any byte, not a cryptographic hash (it guards against mistakes, not attackers).
+struct Fnv2 {
+    lanes: [u64; 2],
+}
+
+impl Fnv2 {
+    const PRIME: u64 = 0x0000_0100_0000_01B3;
+
+    fn new() -> Fnv2 {
+        // FNV's offset basis, and the same with its halves swapped for the second lane.
+        Fnv2 {
+            lanes: [0xCBF2_9CE4_8422_2325, 0x8422_2325_CBF2_9CE4],
+        }
+    }
+
+    fn bytes(&mut self, bytes: &[u8]) {
+        for lane in &mut self.lanes {
+            for &b in bytes {
+                *lane ^= u64::from(b);
+                *lane = lane.wrapping_mul(Self::PRIME);
+            }
+        }
+    }
+
+    fn hex(&self) -> String {
+        format!("{:016x}{:016x}", self.lanes[0], self.lanes[1])
+    }
+}
+
+/// The fingerprint of the data a run is fed: every patch and pair (indices, label, kind) of
+/// the training and validation sets, with their sizes, and whether pairs are also swapped.
+pub fn data_fingerprint(train: &PairSet, val: &PairSet, swap_pairs: bool) -> String {
+    let mut h = Fnv2::new();
+    for set in [train, val] {
+        h.bytes(&(set.patches.len() as u64).to_le_bytes());
+        for patch in &set.patches {
+            h.bytes(patch.pixels());
+        }
+        h.bytes(&(set.pairs.len() as u64).to_le_bytes());
+        for p in &set.pairs {
+            h.bytes(&p.a.to_le_bytes());
+            h.bytes(&p.b.to_le_bytes());
+            h.bytes(&[u8::from(p.label), p.kind as u8]);
+        }
+    }
+    h.bytes(&[u8::from(swap_pairs)]);
+    h.hex()
 }
 
 /// Everything that defines a training run: saved as the run directory's `config.json`.
@@ -246,6 +300,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/learning_rate",
         "/seed",
         "/data/train",
+        "/data/swap_pairs",
     ] {
         if saved.pointer(key) != now.pointer(key) {
             return Err(Error::run_dir(
@@ -254,6 +309,20 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
                     "cannot resume: {key} was {} and is now {}",
                     saved.pointer(key).unwrap_or(&serde_json::Value::Null),
                     now.pointer(key).unwrap_or(&serde_json::Value::Null)
+                ),
+            ));
+        }
+    }
+    // Runs written before the fingerprint existed have none to compare.
+    let saved_print = saved.pointer("/data/fingerprint").and_then(|v| v.as_str());
+    if let (Some(saved_print), Some(now_print)) = (saved_print, &config.data.fingerprint) {
+        if saved_print != now_print {
+            return Err(Error::run_dir(
+                dir.join(run_dir::CONFIG_FILE),
+                format!(
+                    "cannot resume: the training data changed (fingerprint {saved_print}, now \
+                     {now_print}): {} or {} holds other pairs than the run was started on",
+                    config.data.train, config.data.val
                 ),
             ));
         }
@@ -311,11 +380,53 @@ fn load_checkpoint(
     let optim = optim
         .from_bytes(bytes)
         .map_err(|e| Error::weights(&optim_path, e))?;
+    // A kill after the state's commit but before model.bpk was copied leaves model.bpk one
+    // best epoch behind: the committed state says which weights it must hold.
+    publish_best(dir, &state)?;
+    prune_checkpoint(dir, &state)?;
     Ok(Resumed {
         model,
         optim,
         state,
     })
+}
+
+/// Copies the committed state's best weights to `model.bpk` (atomically). States written
+/// before `best_file` existed wrote `model.bpk` themselves and are left as they are.
+fn publish_best(dir: &Path, state: &CheckpointState) -> Result<()> {
+    if state.best_file.is_empty() {
+        return Ok(());
+    }
+    let best = run_dir::checkpoint_path(dir, &state.best_file);
+    let bytes = read_bytes(&best)?;
+    write_bytes_atomic(&dir.join(run_dir::WEIGHTS_FILE), &bytes)?;
+    Ok(())
+}
+
+/// Removes the checkpoint files the committed state does not name: those of an epoch that
+/// a kill interrupted before its commit, and those an earlier epoch left when killed right
+/// after its commit. Only names of the checkpoint's own patterns are touched.
+fn prune_checkpoint(dir: &Path, state: &CheckpointState) -> Result<()> {
+    let folder = dir.join(run_dir::CHECKPOINT_DIR);
+    let entries = std::fs::read_dir(&folder).map_err(|e| Error::io(&folder, e))?;
+    let keep = [&state.model_file, &state.optimizer_file, &state.best_file];
+    for entry in entries {
+        let entry = entry.map_err(|e| Error::io(&folder, e))?;
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let is_checkpoint_file = |n: &str| {
+            ["model", "optimizer", "best"]
+                .iter()
+                .any(|p| run_dir::checkpoint_file_epoch(n, p).is_some())
+        };
+        // A temporary file of a checkpoint file, left by the killed writer.
+        let stale_temp = sonarmatch_core::io::stale_temp_base(&name)
+            .is_some_and(|base| is_checkpoint_file(base) || base == run_dir::STATE_FILE);
+        if stale_temp || (is_checkpoint_file(&name) && !keep.iter().any(|k| **k == name)) {
+            let path = entry.path();
+            std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
+        }
+    }
+    Ok(())
 }
 
 /// Trains `config.model` on `train_set`, selecting by AUC on `val_set`, into `out`.
@@ -333,6 +444,11 @@ pub fn train(
 ) -> Result<TrainingSummary> {
     config.validate()?;
     check_sets(train_set, val_set, config)?;
+    let mut config = config.clone();
+    config.data.fingerprint = Some(data_fingerprint(train_set, val_set, config.data.swap_pairs));
+    let config = &config;
+    // A learned baseline's directory would lose its config.json to this run.
+    sonarmatch_core::io::check_run_dir_kind(out, SCORER_KIND)?;
     let existing = run_dir::read_state(out)?;
     match (&existing, options.resume) {
         (Some(state), false) => {
@@ -369,6 +485,7 @@ pub fn train(
                 optimizer_file: String::new(),
                 best_epoch: 0,
                 best_val_auc: f64::NEG_INFINITY,
+                best_file: String::new(),
                 history: Vec::new(),
             },
         },
@@ -472,24 +589,34 @@ pub fn train(
             record.seconds
         );
 
+        let previous = [
+            state.model_file.clone(),
+            state.optimizer_file.clone(),
+            state.best_file.clone(),
+        ];
+        // The best weights go to the checkpoint folder under their epoch's name, and reach
+        // model.bpk only after the state naming them is committed (see `publish_best`).
         if val_auc > state.best_val_auc {
             state.best_val_auc = val_auc;
             state.best_epoch = epoch + 1;
-            run_dir::save_weights(&inference, &out.join(run_dir::WEIGHTS_FILE))?;
+            state.best_file = run_dir::checkpoint_file("best", epoch + 1);
+            let best_path = run_dir::checkpoint_path(out, &state.best_file);
+            run_dir::save_weights(&inference, &best_path)?;
         }
-        let previous = (state.model_file.clone(), state.optimizer_file.clone());
         state.epoch = epoch + 1;
-        state.model_file = format!("model-{:03}.bpk", state.epoch);
-        state.optimizer_file = format!("optimizer-{:03}.bpk", state.epoch);
+        state.model_file = run_dir::checkpoint_file("model", state.epoch);
+        state.optimizer_file = run_dir::checkpoint_file("optimizer", state.epoch);
         state.history.push(record);
         let model_path = run_dir::checkpoint_path(out, &state.model_file);
         run_dir::save_weights(&model, &model_path)?;
         let optim_path = run_dir::checkpoint_path(out, &state.optimizer_file);
         write_bytes_atomic(&optim_path, &optimizer_to_bytes(&optim, &optim_path)?)?;
         run_dir::write_state(out, &state)?;
+        publish_best(out, &state)?;
         // Only now, with the new checkpoint committed, is the previous one unneeded.
-        for old in [previous.0, previous.1] {
-            if !old.is_empty() {
+        let keep = [&state.model_file, &state.optimizer_file, &state.best_file];
+        for old in previous {
+            if !old.is_empty() && !keep.contains(&&old) {
                 let path = run_dir::checkpoint_path(out, &old);
                 std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
             }

@@ -225,9 +225,32 @@ fn resume_continues_from_the_checkpoint() {
         (b.train_loss, b.train_accuracy, b.val_loss, b.val_auc)
     );
     assert_eq!(resumed.best_epoch, uninterrupted.best_epoch);
-    // Only the last checkpoint is kept.
-    let kept: Vec<_> = std::fs::read_dir(cut.join("checkpoint")).unwrap().collect();
-    assert_eq!(kept.len(), 3);
+    // Only the last checkpoint is kept: its state, weights, Adam state and best weights,
+    // which model.bpk is a copy of (made after the state's commit).
+    let mut kept: Vec<String> = std::fs::read_dir(cut.join("checkpoint"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    kept.sort();
+    let best = format!("best-{:03}.bpk", resumed.best_epoch);
+    let mut expected = vec![
+        best.clone(),
+        "model-002.bpk".to_string(),
+        "optimizer-002.bpk".to_string(),
+        "state.json".to_string(),
+    ];
+    expected.sort();
+    assert_eq!(kept, expected);
+    assert_eq!(
+        std::fs::read(cut.join("model.bpk")).unwrap(),
+        std::fs::read(cut.join("checkpoint").join(&best)).unwrap()
+    );
+
+    // Resuming on other pairs under the same file name is refused (the fingerprint).
+    let mut changed = train_set.clone();
+    changed.pairs[0].label = !changed.pairs[0].label;
+    let err = train(&config, &changed, &val_set, &cut, &resume).unwrap_err();
+    assert!(err.to_string().contains("training data changed"), "{err}");
 
     // Resuming under another seed is refused.
     let other = config.clone().with_seed(99);
