@@ -93,6 +93,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
 fn train(args: TrainArgs) -> anyhow::Result<()> {
     let method = LearnedMethod::from_name(&args.method)?;
+    sonarmatch_core::io::refuse_output_over_input(&args.out, &[&args.train])?;
+    sonarmatch_core::io::check_run_dir_kind(&args.out, learned::SCORER_KIND)?;
     let params = LearnedParams {
         features: FeatureParams {
             side: args.feature_side,

@@ -87,6 +87,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     for path in &args.roc {
         plot::figure_format(path)?;
     }
+    for out in args.json.iter().chain(&args.roc).chain(&args.scores) {
+        io::refuse_output_over_input(out, &[&args.pairs])?;
+    }
     let pairs = format::read(&args.pairs)?;
     let loaded: Vec<Box<dyn Scorer>> = args
         .scorers

@@ -32,7 +32,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 .entry(c.info.class.clone().unwrap_or_default())
                 .or_default() += 1;
         }
-        println!("{} (crop set)", args.dir.display());
+        println!("{} ({})", args.dir.display(), crops::LAYOUT);
         println!("  objects     {}", set.objects.len());
         println!("  background  {}", set.backgrounds.len());
         for (c, n) in counts {
@@ -40,10 +40,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         }
         return Ok(());
     }
-    let (dataset, report) = Dataset::load(&args.dir)?;
+    let (dataset, mut report) = Dataset::load(&args.dir)?;
+    report.warnings.extend(dataset.check_images());
     let counts = dataset.class_counts();
     let boxes: usize = counts.values().sum();
-    println!("{}", args.dir.display());
+    println!("{} ({})", args.dir.display(), report.layout);
     println!("  frames      {}", dataset.frames.len());
     println!("  boxes       {boxes} in {} classes", counts.len());
     let empty = dataset

@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use clap::{Subcommand, ValueEnum};
 use sonarmatch_core::data::{crops, csv_pairs, Dataset};
 use sonarmatch_core::pairs::generate::{NegativePool, PairCounts};
@@ -174,6 +173,7 @@ fn params(args: &MakeArgs) -> anyhow::Result<PairParams> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     match args.command {
         Some(PairsCommand::ImportCsv { csv, out }) => {
+            sonarmatch_core::io::refuse_output_over_input(&out, &[&csv])?;
             let set = csv_pairs::import(&csv)?;
             format::write(&set, &out)?;
             println!(
@@ -191,6 +191,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             per_kind,
             seed,
         }) => {
+            sonarmatch_core::io::refuse_output_over_input(&out, &[&file])?;
             let set = format::read(&file)?;
             sheet::write_sheet(&set, per_kind, seed, &out)?;
             println!("wrote {}", out.display());
@@ -205,6 +206,7 @@ fn make_pairs(args: &MakeArgs) -> anyhow::Result<()> {
         anyhow::bail!("--data and --out are required");
     };
     let params = params(args)?;
+    let staged = sonarmatch_core::io::OutputSet::begin(out, format::is_set_entry)?;
     let started = std::time::Instant::now();
     let sets = if crops::is_crop_set(data) {
         let set = crops::load(data)?;
@@ -217,15 +219,15 @@ fn make_pairs(args: &MakeArgs) -> anyhow::Result<()> {
         make::make_from_crops(&set, &params)?
     } else {
         let (dataset, report) = Dataset::load(data)?;
+        eprintln!("{}: {}", data.display(), report.layout);
         print_warnings(&report.warnings);
         let (sets, warnings) = make::make_from_frames(&dataset, &params)?;
         print_warnings(&warnings);
         sets
     };
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     for (side, set) in &sets {
         let path = out.join(format!("{side}.pairs"));
-        format::write(set, &path)?;
+        format::write(set, &staged.path().join(format!("{side}.pairs")))?;
         println!(
             "{}: {} pairs ({} positive) from {} objects",
             path.display(),
@@ -234,6 +236,7 @@ fn make_pairs(args: &MakeArgs) -> anyhow::Result<()> {
             set.class_counts().iter().map(|(_, n)| n).sum::<usize>()
         );
     }
+    staged.commit()?;
     let total: usize = sets.iter().map(|(_, s)| s.len()).sum();
     let secs = started.elapsed().as_secs_f64();
     eprintln!(

@@ -63,6 +63,7 @@ pub struct Args {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let architecture: Architecture = args.model.parse()?;
     let device: DeviceKind = args.device.parse()?;
+    sonarmatch_core::io::refuse_output_over_input(&args.out, &[&args.train, &args.val])?;
     let train_set = format::read(&args.train)?;
     let val_set = format::read(&args.val)?;
     let data = DataConfig::new(

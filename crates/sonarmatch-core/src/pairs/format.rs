@@ -26,6 +26,12 @@ pub const FORMAT_NAME: &str = "sonarmatch-pairs";
 pub const FORMAT_VERSION: u32 = 1;
 const METADATA_KEY: &str = "sonarmatch";
 
+/// True for the entries of a folder of pair files that `pairs --out` replaces whole (see
+/// [`crate::io::OutputSet`]): pair files, and temporary ones an older run left behind.
+pub fn is_set_entry(name: &str, is_dir: bool) -> bool {
+    !is_dir && (name.ends_with(".pairs") || name.contains(".pairs.tmp"))
+}
+
 fn view<'a>(
     dtype: Dtype,
     shape: Vec<usize>,
