@@ -1,0 +1,236 @@
+//! Fault injection on the real binary: a `train` killed with SIGKILL after its first
+//! checkpoint and resumed ends exactly where an uninterrupted run does, leaves no temporary
+//! file, re-derives `model.bpk` from the committed checkpoint, and refuses a checkpoint that
+//! names a file outside its folder or training data that changed under the same name.
+
+use std::path::{Path, PathBuf};
+use std::process::Stdio;
+use std::time::{Duration, Instant};
+
+use assert_cmd::Command;
+use predicates::prelude::*;
+
+fn sonarmatch() -> Command {
+    let mut cmd = Command::cargo_bin("sonarmatch").unwrap();
+    cmd.env("SONARMATCH_NO_PROGRESS", "1");
+    cmd
+}
+
+/// Tiny synthetic data: 40 frames, few pairs an object, so that an epoch takes a second.
+fn make_pairs(root: &Path, seed: &str) -> PathBuf {
+    let data = root.join(format!("data-{seed}"));
+    sonarmatch()
+        .args(["synth", "--frames", "40", "--seed", seed, "--out"])
+        .arg(&data)
+        .assert()
+        .success();
+    let pairs = root.join(format!("d-{seed}"));
+    sonarmatch()
+        .args(["pairs", "--data"])
+        .arg(&data)
+        .args([
+            "--split",
+            "d",
+            "--positives",
+            "2",
+            "--object-negatives",
+            "1",
+            "--background-negatives",
+            "1",
+            "--out",
+        ])
+        .arg(&pairs)
+        .assert()
+        .success();
+    pairs
+}
+
+fn train_args(pairs: &Path, out: &Path, epochs: &str) -> Vec<std::ffi::OsString> {
+    let mut args: Vec<std::ffi::OsString> = ["train", "--model", "two-chan-score", "--train"]
+        .iter()
+        .map(Into::into)
+        .collect();
+    args.push(pairs.join("train.pairs").into());
+    args.push("--val".into());
+    args.push(pairs.join("val.pairs").into());
+    args.push("--out".into());
+    args.push(out.into());
+    for a in ["--epochs", epochs, "--batch", "32", "--seed", "7"] {
+        args.push(a.into());
+    }
+    args
+}
+
+/// `log.csv` without the timing columns (pairs a second, seconds), which differ run to run.
+fn log_without_timing(run: &Path) -> Vec<String> {
+    std::fs::read_to_string(run.join("log.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').take(7).collect::<Vec<_>>().join(","))
+        .collect()
+}
+
+/// Every file under `dir`, relative, sorted.
+fn files_under(dir: &Path) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for entry in std::fs::read_dir(&d).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else {
+                out.push(
+                    path.strip_prefix(dir)
+                        .unwrap()
+                        .to_string_lossy()
+                        .into_owned(),
+                );
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+fn state(run: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(run.join("checkpoint/state.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn a_killed_training_resumes_to_the_uninterrupted_result() {
+    let tmp = tempfile::tempdir().unwrap();
+    let pairs = make_pairs(tmp.path(), "3");
+
+    let whole = tmp.path().join("whole");
+    sonarmatch()
+        .args(train_args(&pairs, &whole, "3"))
+        .assert()
+        .success();
+    // model.bpk is the committed best epoch's weights.
+    let best_file = state(&whole)["best_file"].as_str().unwrap().to_string();
+    assert_eq!(
+        std::fs::read(whole.join("model.bpk")).unwrap(),
+        std::fs::read(whole.join("checkpoint").join(&best_file)).unwrap()
+    );
+
+    let killed = tmp.path().join("killed");
+    let bin = assert_cmd::cargo::cargo_bin("sonarmatch");
+    let mut child = std::process::Command::new(bin)
+        .args(train_args(&pairs, &killed, "3"))
+        .env("SONARMATCH_NO_PROGRESS", "1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let state_path = killed.join("checkpoint/state.json");
+    let started = Instant::now();
+    while !state_path.exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(600),
+            "no checkpoint after 10 minutes"
+        );
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    // SIGKILL: no destructor, no cleanup runs.
+    let _ = child.kill();
+    child.wait().unwrap();
+    let at_kill = state(&killed)["epoch"].as_u64().unwrap();
+    eprintln!("killed after epoch {at_kill} was committed");
+    // What a kill between the state's commit and the copy to model.bpk leaves: a stale
+    // model.bpk. The resume must re-derive it from the committed state.
+    std::fs::write(killed.join("model.bpk"), b"stale weights").unwrap();
+
+    sonarmatch()
+        .args(train_args(&pairs, &killed, "3"))
+        .arg("--resume")
+        .assert()
+        .success();
+    assert_eq!(log_without_timing(&killed), log_without_timing(&whole));
+    let (a, b) = (state(&whole), state(&killed));
+    for key in [
+        "epoch",
+        "best_epoch",
+        "best_val_auc",
+        "best_file",
+        "model_file",
+    ] {
+        assert_eq!(a[key], b[key], "{key}");
+    }
+    // The selected weights score the validation pairs identically (the files' bytes differ:
+    // burnpack records per-process parameter ids).
+    let scores = |run: &Path| {
+        let csv = tmp.path().join(format!(
+            "{}.csv",
+            run.file_name().unwrap().to_string_lossy()
+        ));
+        sonarmatch()
+            .args(["score", "--model"])
+            .arg(run)
+            .arg("--pairs")
+            .arg(pairs.join("val.pairs"))
+            .arg("--out")
+            .arg(&csv)
+            .assert()
+            .success();
+        let text = std::fs::read_to_string(&csv).unwrap();
+        std::fs::remove_file(&csv).unwrap();
+        text
+    };
+    assert!(
+        scores(&killed) == scores(&whole),
+        "the resumed run's selected weights score differently"
+    );
+    // Nothing temporary or stale is left: the same files as the uninterrupted run.
+    assert_eq!(files_under(&killed), files_under(&whole));
+    let leftovers: Vec<String> = files_under(tmp.path())
+        .into_iter()
+        .filter(|f| f.contains(".tmp") || f.contains(".staging-") || f.ends_with(".lock"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+
+    // Training data changed under the same file name: refused.
+    let other = make_pairs(tmp.path(), "4");
+    let changed = tmp.path().join("changed");
+    std::fs::create_dir_all(&changed).unwrap();
+    for f in ["train.pairs", "val.pairs"] {
+        std::fs::copy(pairs.join(f), changed.join(f)).unwrap();
+    }
+    let run = tmp.path().join("run-changed");
+    sonarmatch()
+        .args(train_args(&changed, &run, "1"))
+        .assert()
+        .success();
+    std::fs::copy(other.join("train.pairs"), changed.join("train.pairs")).unwrap();
+    sonarmatch()
+        .args(train_args(&changed, &run, "2"))
+        .arg("--resume")
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("training data changed"))
+        .stderr(predicate::str::contains("config.json"));
+
+    // A checkpoint that names a file outside its folder is refused, and the file survives.
+    let precious = tmp.path().join("V").join("precious.bpk");
+    std::fs::create_dir_all(precious.parent().unwrap()).unwrap();
+    std::fs::write(&precious, b"precious").unwrap();
+    let mut edited = state(&killed);
+    edited["model_file"] = "../../V/precious.bpk".into();
+    std::fs::write(
+        killed.join("checkpoint/state.json"),
+        serde_json::to_vec(&edited).unwrap(),
+    )
+    .unwrap();
+    sonarmatch()
+        .args(train_args(&pairs, &killed, "4"))
+        .arg("--resume")
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("state.json"))
+        .stderr(predicate::str::contains("model_file"))
+        .stderr(predicate::str::contains("panicked").not());
+    assert_eq!(std::fs::read(&precious).unwrap(), b"precious");
+}
