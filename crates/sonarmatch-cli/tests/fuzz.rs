@@ -1,0 +1,532 @@
+//! A seeded mutation fuzzer for every parser a user can feed: box XML, PNG frames, `.pairs`
+//! files, run directories' `config.json` (network and learned baseline) and checkpoint
+//! `state.json`.
+//!
+//! Nightly Rust (and so cargo-fuzz) is not available, so this is a plain test: it takes real
+//! files written by sonarmatch's own code, applies seeded byte mutations (bit flips, byte
+//! overwrites with boundary values, truncation, insertion, splicing of a chunk from elsewhere
+//! in the file), and checks that the parser returns `Ok` or `Err` and neither panics
+//! (`catch_unwind`) nor asks the allocator for more than [`MAX_ALLOCATION`] at once.
+//!
+//! `cargo test --test fuzz` runs a few hundred cases a target in seconds. For longer runs:
+//! `bench/fuzz.sh TARGET SECONDS` (the ignored test `fuzz_for_a_while`). Every crash found is
+//! kept as a regression case in `regressions` below; RELIABILITY.md records the runs.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, OnceLock};
+use std::time::{Duration, Instant};
+
+use sonarmatch_core::baselines::learned::{self, features::FeatureParams, LearnedParams};
+use sonarmatch_core::data::{annotation, image_io};
+use sonarmatch_core::pairs::{format, Pair, PairKind, PairSet, PatchInfo};
+use sonarmatch_core::synth::{self, SynthConfig};
+use sonarmatch_core::Patch;
+use sonarmatch_nets::model::{Architecture, ModelConfig};
+use sonarmatch_nets::run_dir::{self, CheckpointState, EpochRecord};
+use sonarmatch_nets::training::{DataConfig, TrainingConfig};
+
+/// Largest single allocation a parser may ask for on inputs of a few hundred kilobytes: a
+/// decoded frame is at most [`image_io::MAX_DECODED_BYTES`]; anything larger is an input
+/// that claims sizes it does not hold.
+const MAX_ALLOCATION: usize = 160 << 20;
+
+/// Counts the largest allocation request since the last reset.
+struct Tracking;
+
+static LARGEST: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Tracking {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from `System.alloc` with this layout.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        LARGEST.fetch_max(new_size, Ordering::Relaxed);
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: Tracking = Tracking;
+
+/// SplitMix64: a tiny seeded generator, so that a case is reproduced from its seed alone.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^ (z >> 31)
+    }
+    fn below(&mut self, n: usize) -> usize {
+        if n == 0 {
+            0
+        } else {
+            (self.next() % n as u64) as usize
+        }
+    }
+}
+
+/// Values that break parsers more often than random bytes: boundaries and digits.
+const INTERESTING: &[u8] = &[
+    0, 1, 0x7f, 0x80, 0xff, b'0', b'9', b'-', b'"', b'<', b'>', b'/', b'{', b'}', b'[', b']', b'.',
+    b'e',
+];
+
+/// Applies one to four seeded mutations to `seed`.
+fn mutate(seed: &[u8], rng: &mut Rng) -> Vec<u8> {
+    let mut data = seed.to_vec();
+    for _ in 0..1 + rng.below(4) {
+        let len = data.len();
+        match rng.below(6) {
+            // Flip one bit.
+            0 if len > 0 => {
+                let i = rng.below(len);
+                data[i] ^= 1 << rng.below(8);
+            }
+            // Overwrite a byte with an interesting value.
+            1 if len > 0 => {
+                let i = rng.below(len);
+                data[i] = INTERESTING[rng.below(INTERESTING.len())];
+            }
+            // Truncate.
+            2 => data.truncate(rng.below(len + 1)),
+            // Insert random bytes.
+            3 => {
+                let at = rng.below(len + 1);
+                let n = 1 + rng.below(16);
+                let bytes: Vec<u8> = (0..n).map(|_| rng.next() as u8).collect();
+                data.splice(at..at, bytes);
+            }
+            // Splice: copy a chunk of the file over another place (or insert it).
+            4 | 5 if len > 1 => {
+                let from = rng.below(len);
+                let n = 1 + rng.below((len - from).min(64));
+                let chunk = data[from..from + n].to_vec();
+                let at = rng.below(len);
+                if rng.below(2) == 0 {
+                    let end = (at + n).min(len);
+                    data.splice(at..end, chunk);
+                } else {
+                    data.splice(at..at, chunk);
+                }
+            }
+            _ => data.push(rng.next() as u8),
+        }
+    }
+    data
+}
+
+/// One parser under test: its name, its seed files and what it does with bytes.
+struct Target {
+    name: &'static str,
+    seeds: Vec<Vec<u8>>,
+    run: Box<dyn Fn(&[u8]) -> Result<(), String> + Sync + Send>,
+}
+
+/// What running one target found.
+#[derive(Debug, Default)]
+struct Outcome {
+    cases: usize,
+    ok: usize,
+    errors: usize,
+    crashes: Vec<String>,
+}
+
+/// Cases run one at a time: the allocation high-water mark is process-wide.
+static SERIAL: Mutex<()> = Mutex::new(());
+
+fn run_case(target: &Target, input: &[u8]) -> Result<bool, String> {
+    LARGEST.store(0, Ordering::Relaxed);
+    let result = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| (target.run)(input)));
+    let largest = LARGEST.load(Ordering::Relaxed);
+    match result {
+        Err(panic) => {
+            let message = panic
+                .downcast_ref::<String>()
+                .cloned()
+                .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
+                .unwrap_or_default();
+            Err(format!("panicked: {message}"))
+        }
+        Ok(_) if largest > MAX_ALLOCATION => Err(format!(
+            "asked for {largest} bytes at once on a {}-byte input",
+            input.len()
+        )),
+        Ok(r) => Ok(r.is_ok()),
+    }
+}
+
+/// Runs `target` for `cases` cases, or until `budget` has passed, from `seed`.
+fn fuzz(target: &Target, seed: u64, cases: usize, budget: Duration) -> Outcome {
+    let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+    let mut rng = Rng(seed);
+    let mut outcome = Outcome::default();
+    let started = Instant::now();
+    // Quiet the default hook: a caught panic is a finding, reported below, not noise.
+    let hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(|_| {}));
+    while outcome.cases < cases && started.elapsed() < budget {
+        let case_seed = rng.next();
+        let mut case_rng = Rng(case_seed);
+        let base = &target.seeds[case_rng.below(target.seeds.len())];
+        let input = mutate(base, &mut case_rng);
+        outcome.cases += 1;
+        match run_case(target, &input) {
+            Ok(true) => outcome.ok += 1,
+            Ok(false) => outcome.errors += 1,
+            Err(why) => outcome
+                .crashes
+                .push(format!("{}: case seed {case_seed:#x}: {why}", target.name)),
+        }
+    }
+    std::panic::set_hook(hook);
+    outcome
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("sm-fuzz-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+/// A small pair set with two classes of patches.
+fn small_pairs() -> PairSet {
+    let patches: Vec<Patch> = (0..8u8)
+        .map(|i| Patch::from_pixels(vec![i * 30; sonarmatch_core::PATCH_PIXELS]).unwrap())
+        .collect();
+    let patch_info = (0..8)
+        .map(|i| PatchInfo {
+            source: format!("f{i}.png"),
+            class: Some(format!("c{}", i % 2)),
+            bbox: None,
+            box_index: Some(0),
+        })
+        .collect();
+    let pairs = (0..40u32)
+        .map(|i| {
+            // Even i: a patch of the same class (same parity); odd i: of the other.
+            let a = (i / 2) % 8;
+            let label = i % 2 == 0;
+            let b = if label { (a + 2) % 8 } else { (a + 1) % 8 };
+            Pair {
+                a,
+                b,
+                label,
+                kind: if label {
+                    PairKind::ObjObjPos
+                } else {
+                    PairKind::ObjObjNeg
+                },
+            }
+        })
+        .collect();
+    PairSet {
+        patches,
+        patch_info,
+        pairs,
+        meta: serde_json::json!({"split": "d", "side": "train", "seed": 1}),
+    }
+}
+
+/// The targets, with seed files written by sonarmatch itself; built once per process.
+fn targets() -> &'static [Target] {
+    static TARGETS: OnceLock<Vec<Target>> = OnceLock::new();
+    TARGETS.get_or_init(build_targets)
+}
+
+fn build_targets() -> Vec<Target> {
+    let root = scratch("seeds");
+    // Box XML and PNG frames: two synthetic frames as `synth` writes them.
+    let data = root.join("synth");
+    let config = SynthConfig {
+        frames: 2,
+        ..SynthConfig::default()
+    };
+    synth::generate(&config, &data).unwrap();
+    let read_dir = |dir: PathBuf| -> Vec<Vec<u8>> {
+        let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        files.sort();
+        files.iter().map(|p| std::fs::read(p).unwrap()).collect()
+    };
+    let xml_seeds = read_dir(data.join(synth::ANNOTATIONS_DIR));
+    let png_seeds = read_dir(data.join(synth::IMAGES_DIR));
+
+    // A pair file as `pairs` writes it.
+    let set = small_pairs();
+    let pairs_seed = format::to_bytes(&set).unwrap();
+
+    // A network run directory: config.json as `train` writes it, and weights of the
+    // architecture it names (untrained: loading does not care).
+    let net_dir = root.join("net");
+    std::fs::create_dir_all(&net_dir).unwrap();
+    let model = ModelConfig::new(Architecture::TwoChanScore);
+    let data_config = DataConfig::new("t.pairs".into(), "v.pairs".into(), 40, 40);
+    let training = TrainingConfig::paper(model.clone(), data_config);
+    let net_config = serde_json::to_vec_pretty(&training).unwrap();
+    let device = sonarmatch_nets::DeviceKind::Cpu.device().unwrap();
+    run_dir::save_weights(&model.init(&device), &net_dir.join(run_dir::WEIGHTS_FILE)).unwrap();
+
+    // A learned baseline as `baseline train` writes it (a small forest).
+    let learned_dir = root.join("learned");
+    let params = LearnedParams {
+        features: FeatureParams { side: 4 },
+        forest: learned::forest::ForestParams {
+            n_trees: 3,
+            ..Default::default()
+        },
+        ..LearnedParams::default()
+    };
+    let forest = learned::train(learned::LearnedMethod::RfClass, &params, &set, None, 1).unwrap();
+    forest.save(&learned_dir).unwrap();
+    let learned_config = std::fs::read(learned_dir.join(learned::CONFIG_FILE)).unwrap();
+
+    // A checkpoint state as training commits it, after epoch 2 of 2.
+    let record = |epoch| EpochRecord {
+        epoch,
+        train_loss: 0.69,
+        train_accuracy: 0.5,
+        val_loss: 0.68,
+        val_accuracy: 0.55,
+        val_auc: 0.61,
+        train_items: 80,
+        train_pairs_per_s: 400.0,
+        seconds: 0.2,
+    };
+    let state = CheckpointState {
+        epoch: 2,
+        model_file: run_dir::checkpoint_file("model", 2),
+        optimizer_file: run_dir::checkpoint_file("optimizer", 2),
+        best_epoch: 1,
+        best_val_auc: 0.61,
+        best_file: run_dir::checkpoint_file("best", 1),
+        history: vec![record(1), record(2)],
+    };
+    let state_seed = serde_json::to_vec_pretty(&state).unwrap();
+
+    // Each case writes its mutated config into a copy of the run directory.
+    let net_case = root.join("net-case");
+    let learned_case = root.join("learned-case");
+    for (dir, from) in [(&net_case, &net_dir), (&learned_case, &learned_dir)] {
+        std::fs::create_dir_all(dir).unwrap();
+        for entry in std::fs::read_dir(from).unwrap() {
+            let path = entry.unwrap().path();
+            std::fs::copy(&path, dir.join(path.file_name().unwrap())).unwrap();
+        }
+    }
+
+    vec![
+        Target {
+            name: "xml",
+            seeds: xml_seeds,
+            run: Box::new(|bytes| {
+                // `annotation::read` refuses non-UTF-8 text as an I/O error; parse the rest.
+                let Ok(text) = std::str::from_utf8(bytes) else {
+                    return Err("not UTF-8".into());
+                };
+                annotation::parse(text, Path::new("f.xml"))
+                    .map(drop)
+                    .map_err(|e| e.to_string())
+            }),
+        },
+        Target {
+            name: "png",
+            seeds: png_seeds,
+            run: Box::new(|bytes| {
+                image_io::decode_gray(bytes, Path::new("f.png"))
+                    .map(drop)
+                    .map_err(|e| e.to_string())
+            }),
+        },
+        Target {
+            name: "pairs",
+            seeds: vec![pairs_seed],
+            run: Box::new(|bytes| {
+                format::from_bytes(bytes, Path::new("f.pairs"))
+                    .and_then(|set| set.validate().map(|_| set))
+                    .map(drop)
+                    .map_err(|e| e.to_string())
+            }),
+        },
+        Target {
+            name: "net-config",
+            seeds: vec![net_config],
+            run: Box::new(move |bytes| {
+                std::fs::write(net_case.join(run_dir::CONFIG_FILE), bytes)
+                    .map_err(|e| e.to_string())?;
+                sonarmatch_nets::Matcher::load(&net_case)
+                    .map(drop)
+                    .map_err(|e| e.to_string())
+            }),
+        },
+        Target {
+            name: "learned-config",
+            seeds: vec![learned_config],
+            run: Box::new(move |bytes| {
+                std::fs::write(learned_case.join(learned::CONFIG_FILE), bytes)
+                    .map_err(|e| e.to_string())?;
+                let model = learned::load(&learned_case).map_err(|e| e.to_string())?;
+                // A loaded model must also score without panicking.
+                let a = Patch::zeros();
+                use sonarmatch_core::Scorer;
+                model.score(&a, &a).map(drop).map_err(|e| e.to_string())
+            }),
+        },
+        Target {
+            name: "state",
+            seeds: vec![state_seed],
+            run: Box::new(|bytes| {
+                run_dir::parse_state(bytes, Path::new("state.json"))
+                    .map(drop)
+                    .map_err(|e| e.to_string())
+            }),
+        },
+    ]
+}
+
+fn target(name: &str) -> &'static Target {
+    targets()
+        .iter()
+        .find(|t| t.name == name)
+        .unwrap_or_else(|| panic!("no fuzz target {name:?}"))
+}
+
+/// Cases a target runs in `cargo test`: enough to catch the shallow crashes in seconds.
+const SHORT_CASES: usize = 300;
+
+fn short(name: &str, seed: u64) {
+    let outcome = fuzz(target(name), seed, SHORT_CASES, Duration::from_secs(60));
+    eprintln!(
+        "fuzz {name}: {} cases, {} ok, {} errors, {} crashes",
+        outcome.cases,
+        outcome.ok,
+        outcome.errors,
+        outcome.crashes.len()
+    );
+    assert!(outcome.crashes.is_empty(), "{:#?}", outcome.crashes);
+    // The mutations must reach past the first check, or the target tests nothing.
+    assert!(outcome.errors > 0, "{name}: no mutated input was refused");
+}
+
+#[test]
+fn fuzz_xml() {
+    short("xml", 1);
+}
+
+#[test]
+fn fuzz_png() {
+    short("png", 2);
+}
+
+#[test]
+fn fuzz_pairs() {
+    short("pairs", 3);
+}
+
+#[test]
+fn fuzz_net_config() {
+    short("net-config", 4);
+}
+
+#[test]
+fn fuzz_learned_config() {
+    short("learned-config", 5);
+}
+
+#[test]
+fn fuzz_state() {
+    short("state", 6);
+}
+
+/// `bench/fuzz.sh TARGET SECONDS`: runs one target (or `all`) for a while from a seed of
+/// the clock, and prints what it found.
+#[test]
+#[ignore = "long: run through bench/fuzz.sh"]
+fn fuzz_for_a_while() {
+    let name = std::env::var("FUZZ_TARGET").unwrap_or_else(|_| "all".into());
+    let seconds: u64 = std::env::var("FUZZ_SECONDS")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(60);
+    let seed: u64 = std::env::var("FUZZ_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map_or(0, |d| d.as_nanos() as u64)
+        });
+    let chosen: Vec<&Target> = targets()
+        .iter()
+        .filter(|t| name == "all" || t.name == name)
+        .collect();
+    assert!(!chosen.is_empty(), "no fuzz target {name:?}");
+    let each = Duration::from_secs(seconds) / chosen.len() as u32;
+    let mut crashes = Vec::new();
+    for t in chosen {
+        let outcome = fuzz(t, seed, usize::MAX, each);
+        println!(
+            "fuzz {}: seed {seed}, {} cases in {:.0} s, {} ok, {} errors, {} crashes",
+            t.name,
+            outcome.cases,
+            each.as_secs_f64(),
+            outcome.ok,
+            outcome.errors,
+            outcome.crashes.len()
+        );
+        crashes.extend(outcome.crashes);
+    }
+    assert!(crashes.is_empty(), "{crashes:#?}");
+}
+
+/// Inputs the fuzzer once crashed on, kept so that the fixes stay fixed.
+mod regressions {
+    use super::*;
+
+    fn must_not_crash(name: &str, input: &[u8]) {
+        let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
+        if let Err(why) = run_case(target(name), input) {
+            panic!("{name}: {why}");
+        }
+    }
+
+    #[test]
+    fn state_with_best_epoch_beyond_epoch() {
+        // Training computes `epoch - best_epoch` for patience: this underflowed.
+        must_not_crash(
+            "state",
+            br#"{"epoch":1,"model_file":"model-001.bpk","optimizer_file":"optimizer-001.bpk",
+                "best_epoch":5,"best_val_auc":0.5,"history":[]}"#,
+        );
+    }
+
+    #[test]
+    fn png_claiming_a_huge_frame() {
+        // A 1x1 grey PNG whose header claims 60000 x 60000 pixels.
+        let mut png = Vec::new();
+        image::codecs::png::PngEncoder::new(&mut png)
+            .write_image(&[0], 1, 1, image::ExtendedColorType::L8)
+            .unwrap();
+        // IHDR's width and height sit at bytes 16..24 (after the 8-byte signature and
+        // the chunk's length and type).
+        png[16..20].copy_from_slice(&60_000u32.to_be_bytes());
+        png[20..24].copy_from_slice(&60_000u32.to_be_bytes());
+        must_not_crash("png", &png);
+    }
+
+    use image::ImageEncoder;
+}
