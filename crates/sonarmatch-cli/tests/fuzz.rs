@@ -127,11 +127,162 @@ fn mutate(seed: &[u8], rng: &mut Rng) -> Vec<u8> {
     data
 }
 
+/// CRC-32 (IEEE, as PNG chunks use), bitwise: slow but tiny, and inputs are small.
+fn crc32(bytes: &[u8]) -> u32 {
+    let mut crc = 0xFFFF_FFFFu32;
+    for &b in bytes {
+        crc ^= u32::from(b);
+        for _ in 0..8 {
+            crc = if crc & 1 == 1 {
+                (crc >> 1) ^ 0xEDB8_8320
+            } else {
+                crc >> 1
+            };
+        }
+    }
+    !crc
+}
+
+/// Rewrites every PNG chunk's CRC so that a mutation reaches the decoder instead of
+/// stopping at the checksum (which nearly every byte change breaks).
+fn fix_png_crcs(data: &mut [u8]) {
+    let mut at = 8;
+    while at + 12 <= data.len() {
+        let len = u32::from_be_bytes([data[at], data[at + 1], data[at + 2], data[at + 3]]) as usize;
+        let Some(end) = (at + 8).checked_add(len) else {
+            return;
+        };
+        if end + 4 > data.len() {
+            return;
+        }
+        let crc = crc32(&data[at + 4..end]);
+        data[end..end + 4].copy_from_slice(&crc.to_be_bytes());
+        at = end + 4;
+    }
+}
+
+/// Values a JSON leaf is replaced with: boundaries, wrong types, paths out of the folder.
+fn interesting_json(rng: &mut Rng) -> serde_json::Value {
+    use serde_json::json;
+    let choices = [
+        json!(0),
+        json!(1),
+        json!(-1),
+        json!(2),
+        json!(3),
+        json!(7),
+        json!(48),
+        json!(96),
+        json!(u32::MAX),
+        json!(u64::MAX),
+        json!(i64::MIN),
+        json!(1e308),
+        json!(-1e308),
+        json!(0.5),
+        json!(""),
+        json!("../../V/precious.bpk"),
+        json!("/etc/passwd"),
+        json!(null),
+        json!(true),
+        json!([]),
+        json!({}),
+    ];
+    choices[rng.below(choices.len())].clone()
+}
+
+/// Mutates the JSON document `seed` in its structure: replaces a random leaf with an
+/// interesting value, or removes a random object key, or duplicates an array element.
+fn mutate_json(seed: &[u8], rng: &mut Rng) -> Option<Vec<u8>> {
+    fn leaves(v: &serde_json::Value, path: &mut Vec<String>, out: &mut Vec<Vec<String>>) {
+        match v {
+            serde_json::Value::Object(m) => {
+                for (k, x) in m {
+                    path.push(k.clone());
+                    out.push(path.clone());
+                    leaves(x, path, out);
+                    path.pop();
+                }
+            }
+            serde_json::Value::Array(a) => {
+                for (i, x) in a.iter().enumerate() {
+                    path.push(i.to_string());
+                    out.push(path.clone());
+                    leaves(x, path, out);
+                    path.pop();
+                }
+            }
+            _ => {}
+        }
+    }
+    let mut doc: serde_json::Value = serde_json::from_slice(seed).ok()?;
+    for _ in 0..1 + rng.below(3) {
+        let mut all = Vec::new();
+        leaves(&doc, &mut Vec::new(), &mut all);
+        if all.is_empty() {
+            break;
+        }
+        let path = &all[rng.below(all.len())];
+        let pointer: String = path.iter().map(|p| format!("/{p}")).collect();
+        let parent_pointer: String = path[..path.len() - 1]
+            .iter()
+            .map(|p| format!("/{p}"))
+            .collect();
+        match rng.below(4) {
+            0 => {
+                if let Some(serde_json::Value::Object(m)) = doc.pointer_mut(&parent_pointer) {
+                    m.remove(&path[path.len() - 1]);
+                }
+            }
+            1 => {
+                if let Some(serde_json::Value::Array(a)) = doc.pointer_mut(&parent_pointer) {
+                    if let Some(x) = a.first().cloned() {
+                        a.push(x);
+                    }
+                }
+            }
+            _ => {
+                let value = interesting_json(rng);
+                if let Some(slot) = doc.pointer_mut(&pointer) {
+                    *slot = value;
+                }
+            }
+        }
+    }
+    serde_json::to_vec_pretty(&doc).ok()
+}
+
+/// How a target's inputs are mutated beyond plain bytes.
+#[derive(Clone, Copy, PartialEq)]
+enum Structure {
+    Bytes,
+    /// PNG: half the cases get their chunk CRCs repaired after the byte mutations.
+    Png,
+    /// JSON: half the cases are mutated as a document (see [`mutate_json`]).
+    Json,
+}
+
 /// One parser under test: its name, its seed files and what it does with bytes.
 struct Target {
     name: &'static str,
+    structure: Structure,
     seeds: Vec<Vec<u8>>,
     run: Box<dyn Fn(&[u8]) -> Result<(), String> + Sync + Send>,
+}
+
+/// The input of one case, from the case's own generator.
+fn case_input(target: &Target, rng: &mut Rng) -> Vec<u8> {
+    let base = &target.seeds[rng.below(target.seeds.len())];
+    match target.structure {
+        Structure::Json if rng.below(2) == 0 => {
+            mutate_json(base, rng).unwrap_or_else(|| mutate(base, rng))
+        }
+        Structure::Png if rng.below(2) == 0 => {
+            let mut data = mutate(base, rng);
+            fix_png_crcs(&mut data);
+            data
+        }
+        _ => mutate(base, rng),
+    }
 }
 
 /// What running one target found.
@@ -178,9 +329,7 @@ fn fuzz(target: &Target, seed: u64, cases: usize, budget: Duration) -> Outcome {
     std::panic::set_hook(Box::new(|_| {}));
     while outcome.cases < cases && started.elapsed() < budget {
         let case_seed = rng.next();
-        let mut case_rng = Rng(case_seed);
-        let base = &target.seeds[case_rng.below(target.seeds.len())];
-        let input = mutate(base, &mut case_rng);
+        let input = case_input(target, &mut Rng(case_seed));
         outcome.cases += 1;
         match run_case(target, &input) {
             Ok(true) => outcome.ok += 1,
@@ -332,6 +481,7 @@ fn build_targets() -> Vec<Target> {
     vec![
         Target {
             name: "xml",
+            structure: Structure::Bytes,
             seeds: xml_seeds,
             run: Box::new(|bytes| {
                 // `annotation::read` refuses non-UTF-8 text as an I/O error; parse the rest.
@@ -345,6 +495,7 @@ fn build_targets() -> Vec<Target> {
         },
         Target {
             name: "png",
+            structure: Structure::Png,
             seeds: png_seeds,
             run: Box::new(|bytes| {
                 image_io::decode_gray(bytes, Path::new("f.png"))
@@ -354,6 +505,7 @@ fn build_targets() -> Vec<Target> {
         },
         Target {
             name: "pairs",
+            structure: Structure::Bytes,
             seeds: vec![pairs_seed],
             run: Box::new(|bytes| {
                 format::from_bytes(bytes, Path::new("f.pairs"))
@@ -364,6 +516,7 @@ fn build_targets() -> Vec<Target> {
         },
         Target {
             name: "net-config",
+            structure: Structure::Json,
             seeds: vec![net_config],
             run: Box::new(move |bytes| {
                 std::fs::write(net_case.join(run_dir::CONFIG_FILE), bytes)
@@ -375,6 +528,7 @@ fn build_targets() -> Vec<Target> {
         },
         Target {
             name: "learned-config",
+            structure: Structure::Json,
             seeds: vec![learned_config],
             run: Box::new(move |bytes| {
                 std::fs::write(learned_case.join(learned::CONFIG_FILE), bytes)
@@ -388,6 +542,7 @@ fn build_targets() -> Vec<Target> {
         },
         Target {
             name: "state",
+            structure: Structure::Json,
             seeds: vec![state_seed],
             run: Box::new(|bytes| {
                 run_dir::parse_state(bytes, Path::new("state.json"))
@@ -512,6 +667,18 @@ mod regressions {
             br#"{"epoch":1,"model_file":"model-001.bpk","optimizer_file":"optimizer-001.bpk",
                 "best_epoch":5,"best_val_auc":0.5,"history":[]}"#,
         );
+    }
+
+    #[test]
+    fn net_config_with_dropout_out_of_range() {
+        // Found by fuzz_net_config (case seed 0xfa95808dbbd04df): burn's dropout panicked
+        // while Matcher::load built the model from a config with dropout -9.2e18.
+        for dropout in [serde_json::json!(i64::MIN), serde_json::json!(1.0)] {
+            let mut config: serde_json::Value =
+                serde_json::from_slice(&target("net-config").seeds[0]).unwrap();
+            config["model"]["dropout"] = dropout;
+            must_not_crash("net-config", &serde_json::to_vec(&config).unwrap());
+        }
     }
 
     #[test]

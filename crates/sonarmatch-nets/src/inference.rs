@@ -51,6 +51,14 @@ impl Matcher {
                 Error::run_dir(dir.join(CONFIG_FILE), format!("malformed \"model\": {e}"))
             })?
             .unwrap_or_else(|| ModelConfig::new(architecture));
+        // burn's dropout panics on a probability outside [0, 1) when the model is built:
+        // an edited config must fail here, by name, instead (found by tests/fuzz.rs).
+        if !(0.0..1.0).contains(&model_config.dropout) {
+            return Err(Error::run_dir(
+                dir.join(CONFIG_FILE),
+                format!("model.dropout {} is not in [0, 1)", model_config.dropout),
+            ));
+        }
         let device: Device = device.device()?;
         let model = run_dir::load_weights(model_config.init(&device), &dir.join(WEIGHTS_FILE))?;
         Ok(Matcher {
