@@ -261,12 +261,15 @@ enum Structure {
     Json,
 }
 
+/// What a target does with one input: `Err` for a refused input.
+type Parse = Box<dyn Fn(&[u8]) -> Result<(), String> + Sync + Send>;
+
 /// One parser under test: its name, its seed files and what it does with bytes.
 struct Target {
     name: &'static str,
     structure: Structure,
     seeds: Vec<Vec<u8>>,
-    run: Box<dyn Fn(&[u8]) -> Result<(), String> + Sync + Send>,
+    run: Parse,
 }
 
 /// The input of one case, from the case's own generator.
@@ -652,21 +655,26 @@ fn fuzz_for_a_while() {
 mod regressions {
     use super::*;
 
-    fn must_not_crash(name: &str, input: &[u8]) {
+    /// Runs one input; panics on a crash, else says whether the parser accepted it.
+    fn must_not_crash(name: &str, input: &[u8]) -> bool {
+        let t = target(name);
         let _serial = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
-        if let Err(why) = run_case(target(name), input) {
-            panic!("{name}: {why}");
+        match run_case(t, input) {
+            Ok(accepted) => accepted,
+            Err(why) => panic!("{name}: {why}"),
         }
     }
 
     #[test]
     fn state_with_best_epoch_beyond_epoch() {
-        // Training computes `epoch - best_epoch` for patience: this underflowed.
-        must_not_crash(
+        // Training computes `epoch - best_epoch` for patience: this would underflow on
+        // resume, so reading the state must refuse it.
+        let accepted = must_not_crash(
             "state",
             br#"{"epoch":1,"model_file":"model-001.bpk","optimizer_file":"optimizer-001.bpk",
                 "best_epoch":5,"best_val_auc":0.5,"history":[]}"#,
         );
+        assert!(!accepted);
     }
 
     #[test]
@@ -677,22 +685,27 @@ mod regressions {
             let mut config: serde_json::Value =
                 serde_json::from_slice(&target("net-config").seeds[0]).unwrap();
             config["model"]["dropout"] = dropout;
-            must_not_crash("net-config", &serde_json::to_vec(&config).unwrap());
+            assert!(!must_not_crash(
+                "net-config",
+                &serde_json::to_vec(&config).unwrap()
+            ));
         }
     }
 
     #[test]
     fn png_claiming_a_huge_frame() {
-        // A 1x1 grey PNG whose header claims 60000 x 60000 pixels.
+        // A 1x1 grey PNG whose header claims 20000 x 20000 pixels (400 MB decoded: under
+        // the `image` crate's own 512 MiB default limit, so it used to be allocated).
         let mut png = Vec::new();
         image::codecs::png::PngEncoder::new(&mut png)
             .write_image(&[0], 1, 1, image::ExtendedColorType::L8)
             .unwrap();
         // IHDR's width and height sit at bytes 16..24 (after the 8-byte signature and
         // the chunk's length and type).
-        png[16..20].copy_from_slice(&60_000u32.to_be_bytes());
-        png[20..24].copy_from_slice(&60_000u32.to_be_bytes());
-        must_not_crash("png", &png);
+        png[16..20].copy_from_slice(&20_000u32.to_be_bytes());
+        png[20..24].copy_from_slice(&20_000u32.to_be_bytes());
+        fix_png_crcs(&mut png);
+        assert!(!must_not_crash("png", &png));
     }
 
     use image::ImageEncoder;

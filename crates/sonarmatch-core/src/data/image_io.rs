@@ -47,6 +47,22 @@ mod tests {
     use super::*;
     use image::ImageEncoder;
 
+    /// CRC-32 as PNG chunks use it (bitwise; the test's one chunk is 17 bytes).
+    fn crc32(bytes: &[u8]) -> u32 {
+        let mut crc = 0xFFFF_FFFFu32;
+        for &b in bytes {
+            crc ^= u32::from(b);
+            for _ in 0..8 {
+                crc = if crc & 1 == 1 {
+                    (crc >> 1) ^ 0xEDB8_8320
+                } else {
+                    crc >> 1
+                };
+            }
+        }
+        !crc
+    }
+
     #[test]
     fn sixteen_bit_and_rgb_become_8_bit_grey() {
         let dir = std::env::temp_dir().join(format!("sm-img-{}", std::process::id()));
@@ -65,17 +81,24 @@ mod tests {
         std::fs::write(&bad, b"\x89PNG\r\n\x1a\nnot really").unwrap();
         let err = read_gray(&bad).unwrap_err().to_string();
         assert!(err.contains("bad.png"), "{err}");
-        // A header claiming 40000 x 40000 pixels is refused before anything is allocated.
+        // A header claiming 20000 x 20000 pixels (400 MB, under the `image` crate's own
+        // 512 MiB default) is refused by our memory limit before anything is allocated.
         let mut png = Vec::new();
         image::codecs::png::PngEncoder::new(&mut png)
             .write_image(&[0], 1, 1, image::ExtendedColorType::L8)
             .unwrap();
-        png[16..20].copy_from_slice(&40_000u32.to_be_bytes());
-        png[20..24].copy_from_slice(&40_000u32.to_be_bytes());
+        png[16..20].copy_from_slice(&20_000u32.to_be_bytes());
+        png[20..24].copy_from_slice(&20_000u32.to_be_bytes());
+        // IHDR's CRC covers its type and data (bytes 12..29), stored at 29..33.
+        let crc = crc32(&png[12..29]);
+        png[29..33].copy_from_slice(&crc.to_be_bytes());
         let err = decode_gray(&png, Path::new("huge.png"))
             .unwrap_err()
             .to_string();
-        assert!(err.contains("huge.png"), "{err}");
+        assert!(
+            err.contains("huge.png") && err.contains("Memory limit exceeded"),
+            "{err}"
+        );
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
