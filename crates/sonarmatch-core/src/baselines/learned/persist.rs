@@ -153,7 +153,18 @@ pub fn load(dir: &Path) -> Result<LearnedModel> {
         .validate()
         .map_err(|e| Error::format(&config_path, e.to_string()))?;
     // The model file's name is fixed, not read from the config, so a config cannot point
-    // outside its directory.
+    // outside its directory; one that names another file was edited, and is refused rather
+    // than silently read with another model.
+    if config.model_file != MODEL_FILE {
+        return Err(Error::format(
+            &config_path,
+            format!(
+                "model_file is {:?}; a learned baseline's model is always {MODEL_FILE:?} in \
+                 its own run directory, never a path",
+                config.model_file
+            ),
+        ));
+    }
     let model_path = dir.join(MODEL_FILE);
     let bytes = io::read_bytes(&model_path)?;
     let (body, rest): (Body, &[u8]) = postcard::take_from_bytes(&bytes).map_err(|e| {

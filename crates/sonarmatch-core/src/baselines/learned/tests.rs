@@ -203,6 +203,15 @@ fn bad_run_directories_give_clear_errors() {
         "{e}"
     );
 
+    // A config naming a model file outside its directory.
+    std::fs::write(
+        &config_path,
+        good_config.replace("\"model.postcard\"", "\"../../V/precious.postcard\""),
+    )
+    .unwrap();
+    let e = load(&dir).unwrap_err().to_string();
+    assert!(e.contains(CONFIG_FILE) && e.contains("model_file"), "{e}");
+
     // A newer format version.
     let newer = good_config.replace(
         &format!("\"format_version\": {FORMAT_VERSION}"),
