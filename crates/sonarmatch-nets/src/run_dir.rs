@@ -426,7 +426,8 @@ mod tests {
         write_state(&dir, &state(2)).unwrap();
         assert_eq!(read_state(&dir).unwrap(), Some(state(2)));
         let path = checkpoint_path(&dir, STATE_FILE);
-        let cases: Vec<(Box<dyn Fn(&mut CheckpointState)>, &str)> = vec![
+        type Change = Box<dyn Fn(&mut CheckpointState)>;
+        let cases: Vec<(Change, &str)> = vec![
             (
                 Box::new(|s| s.model_file = "../../V/precious.bpk".into()),
                 "model_file",
