@@ -171,6 +171,27 @@ fn outputs_never_replace_inputs_or_another_kind_of_run() {
         .assert()
         .success();
     let rf_config = std::fs::read(rf.join("config.json")).unwrap();
+    // Nor are the files a scorer loads from its run directory outputs of that scorer.
+    sonarmatch()
+        .args(["evaluate", "--scorer"])
+        .arg(&rf)
+        .arg("--pairs")
+        .arg(&val)
+        .arg("--json")
+        .arg(rf.join("config.json"))
+        .assert()
+        .failure()
+        .stderr(contains("is the input"));
+    sonarmatch()
+        .args(["score", "--model"])
+        .arg(&rf)
+        .arg("--pairs")
+        .arg(&val)
+        .arg("--out")
+        .arg(rf.join("model.postcard"))
+        .assert()
+        .failure()
+        .stderr(contains("is the input"));
     sonarmatch()
         .args([
             "train",

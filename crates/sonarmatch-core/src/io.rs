@@ -245,6 +245,29 @@ pub fn refuse_output_over_input<P: AsRef<Path>>(out: &Path, inputs: &[P]) -> Res
     Ok(())
 }
 
+/// Files a scorer loads from a run directory (networks: `config.json`, `model.bpk`; learned
+/// baselines: `config.json`, `model.postcard`), so that an output path can be checked
+/// against them too: `evaluate --json RUN/config.json` would otherwise destroy the run.
+const RUN_DIR_INPUTS: &[&str] = &["config.json", "model.bpk", "model.postcard"];
+
+/// The inputs of a command that reads `files` and scores with `specs` (a run directory or a
+/// matcher name such as `sift`): the files, and for each spec that is a folder, the folder
+/// and the files a scorer loads from it.
+pub fn inputs_with_scorers<P: AsRef<Path>, S: AsRef<str>>(
+    files: &[P],
+    specs: &[S],
+) -> Vec<PathBuf> {
+    let mut inputs: Vec<PathBuf> = files.iter().map(|f| f.as_ref().to_path_buf()).collect();
+    for spec in specs {
+        let dir = Path::new(spec.as_ref());
+        if dir.is_dir() {
+            inputs.push(dir.to_path_buf());
+            inputs.extend(RUN_DIR_INPUTS.iter().map(|f| dir.join(f)));
+        }
+    }
+    inputs
+}
+
 /// Refuses to write a run of kind `kind` (`"network"`, `"learned-baseline"`) into `dir` when
 /// `dir` already holds a run of another kind (or a `config.json` that is no run's), which
 /// the new run's `config.json` would replace.
@@ -712,6 +735,16 @@ mod tests {
         }
         assert!(refuse_output_over_input(&dir, &[&input]).is_err());
         assert!(refuse_output_over_input(&dir.join("scores.csv"), &[&input]).is_ok());
+        // A run directory's own files count as inputs of the scorer that loads it.
+        let run = dir.join("run");
+        std::fs::create_dir_all(&run).unwrap();
+        std::fs::write(run.join("config.json"), b"{}").unwrap();
+        let inputs = inputs_with_scorers(&[&input], &[run.to_str().unwrap(), "sift"]);
+        let err = refuse_output_over_input(&run.join("config.json"), &inputs)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("config.json"), "{err}");
+        assert!(refuse_output_over_input(&run.join("eval.json"), &inputs).is_ok());
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

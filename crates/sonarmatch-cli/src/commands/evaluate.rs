@@ -88,7 +88,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         plot::figure_format(path)?;
     }
     for out in args.json.iter().chain(&args.roc).chain(&args.scores) {
-        io::refuse_output_over_input(out, &[&args.pairs])?;
+        io::refuse_output_over_input(out, &io::inputs_with_scorers(&[&args.pairs], &args.scorers))?;
     }
     let pairs = format::read(&args.pairs)?;
     let loaded: Vec<Box<dyn Scorer>> = args

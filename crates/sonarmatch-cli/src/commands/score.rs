@@ -42,10 +42,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let scorer = crate::scorers::load(&args.model)?;
     match (&args.pairs, &args.out) {
         (Some(pairs), Some(out)) => {
-            sonarmatch_core::io::refuse_output_over_input(
-                out,
-                &[pairs.as_path(), Path::new(&args.model)],
-            )?;
+            let inputs = sonarmatch_core::io::inputs_with_scorers(&[pairs], &[&args.model]);
+            sonarmatch_core::io::refuse_output_over_input(out, &inputs)?;
             let set = format::read(pairs)?;
             let bar = sonarmatch_core::progress::bar(set.len() as u64, "scoring");
             let mut scores = Vec::with_capacity(set.len());
