@@ -270,3 +270,26 @@ fn a_frame_set_without_annotations_is_refused_not_read_as_crops() {
             .stderr(contains("has Images/ but no BoxAnnotations/"));
     }
 }
+
+#[test]
+fn inspect_lists_every_bad_crop_of_a_crop_set() {
+    let tmp = tempfile::tempdir().unwrap();
+    let crops = tmp.path().join("crops");
+    for class in ["A", "B"] {
+        std::fs::create_dir_all(crops.join(class)).unwrap();
+        image::GrayImage::from_pixel(20, 20, image::Luma([50]))
+            .save(crops.join(class).join("0.png"))
+            .unwrap();
+    }
+    std::fs::write(crops.join("A").join("zero.png"), b"").unwrap();
+    std::fs::write(crops.join("B").join("text.png"), b"text").unwrap();
+    sonarmatch()
+        .arg("inspect")
+        .arg(&crops)
+        .assert()
+        .success()
+        .stdout(contains("crop set"))
+        .stdout(contains("problems    2"))
+        .stdout(contains("zero.png"))
+        .stdout(contains("text.png"));
+}

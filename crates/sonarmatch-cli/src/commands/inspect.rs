@@ -25,7 +25,7 @@ fn percentile(sorted: &[f32], q: f64) -> f32 {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     if crops::is_crop_set(&args.dir) {
-        let set = crops::load(&args.dir)?;
+        let (set, problems) = crops::load_checked(&args.dir)?;
         let mut counts = std::collections::BTreeMap::<String, usize>::new();
         for c in &set.objects {
             *counts
@@ -38,6 +38,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         for (c, n) in counts {
             println!("    {c:<18} {n}");
         }
+        println!("  problems    {}", problems.len());
+        problems.iter().for_each(|p| println!("    {p}"));
         return Ok(());
     }
     let (dataset, mut report) = Dataset::load(&args.dir)?;

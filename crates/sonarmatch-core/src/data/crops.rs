@@ -89,6 +89,20 @@ pub const LAYOUT: &str = "crop set (one folder of PNG crops per class)";
 /// Reads every crop under `root`. An empty class folder is an error: it is almost always
 /// a mistake, and silently dropping it would change the split.
 pub fn load(root: &Path) -> Result<CropSet> {
+    load_with(root, None)
+}
+
+/// Reads every crop under `root` like [`load`], but an image that does not decode is a
+/// problem in the returned list (naming the file) instead of the end of the load, so that
+/// `inspect` can report every bad image at once. Everything else is still an error.
+pub fn load_checked(root: &Path) -> Result<(CropSet, Vec<String>)> {
+    let mut problems = Vec::new();
+    let set = load_with(root, Some(&mut problems))?;
+    Ok((set, problems))
+}
+
+/// [`load`] with undecodable images collected into `problems` when it is given.
+fn load_with(root: &Path, mut problems: Option<&mut Vec<String>>) -> Result<CropSet> {
     let mut classes: Vec<PathBuf> = std::fs::read_dir(root)
         .map_err(|e| Error::io(root, e))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -120,7 +134,14 @@ pub fn load(root: &Path) -> Result<CropSet> {
         }
         let is_background = name.eq_ignore_ascii_case(BACKGROUND_FOLDER);
         for file in files {
-            let image = image_io::read_gray(&file)?;
+            let image = match (image_io::read_gray(&file), problems.as_deref_mut()) {
+                (Ok(image), _) => image,
+                (Err(e), Some(problems)) => {
+                    problems.push(e.to_string());
+                    continue;
+                }
+                (Err(e), None) => return Err(e),
+            };
             let rel = file
                 .strip_prefix(root)
                 .unwrap_or(&file)
@@ -168,6 +189,16 @@ mod tests {
         std::fs::create_dir_all(dir.join("Empty")).unwrap();
         let e = load(&dir).unwrap_err().to_string();
         assert!(e.contains("Empty"), "{e}");
+        std::fs::remove_dir_all(dir.join("Empty")).unwrap();
+        // Bad images stop `load` at the first, and are each listed by `load_checked`.
+        std::fs::write(dir.join("Can").join("empty.png"), b"").unwrap();
+        std::fs::write(dir.join("Tire").join("text.png"), b"not a png").unwrap();
+        let e = load(&dir).unwrap_err().to_string();
+        assert!(e.contains("empty.png"), "{e}");
+        let (set, problems) = load_checked(&dir).unwrap();
+        assert_eq!(set.objects.len(), 5);
+        assert_eq!(problems.len(), 2, "{problems:?}");
+        assert!(problems[0].contains("empty.png") && problems[1].contains("text.png"));
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
