@@ -390,6 +390,19 @@ impl Drop for OutputLock {
 /// The parent folder and final name of `target`, made absolute when it is relative, so
 /// that `.` or `out/` get a real name to stage beside.
 fn split_target(target: &Path) -> Result<(PathBuf, OsString)> {
+    // A symbolic link to a folder: the set goes where it points, and the link stays (the
+    // swap would otherwise replace the link by a folder and leave the old set behind it).
+    let is_link = std::fs::symlink_metadata(target).is_ok_and(|m| m.file_type().is_symlink());
+    if is_link {
+        let resolved = std::fs::canonicalize(target).map_err(|e| Error::io(target, e))?;
+        return match (resolved.parent(), resolved.file_name()) {
+            (Some(parent), Some(name)) => Ok((parent.to_path_buf(), name.to_os_string())),
+            _ => Err(Error::Config(format!(
+                "{}: links to the root folder, which cannot hold a set of files",
+                target.display()
+            ))),
+        };
+    }
     let absolute = if target.is_absolute() {
         target.to_path_buf()
     } else {
@@ -817,6 +830,27 @@ mod tests {
         let err = OutputSet::begin(&target, pairs).unwrap_err().to_string();
         assert!(err.contains("notes.txt"), "{err}");
         assert!(target.join("notes.txt").exists());
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_set_behind_a_symbolic_link_is_replaced_where_it_points() {
+        let dir = temp_dir("link");
+        let real = dir.join("real");
+        std::fs::create_dir_all(&real).unwrap();
+        std::fs::write(real.join("test.pairs"), b"old").unwrap();
+        let link = dir.join("d");
+        std::os::unix::fs::symlink(&real, &link).unwrap();
+        let set = OutputSet::begin(&link, |n, _| n.ends_with(".pairs")).unwrap();
+        std::fs::write(set.path().join("test.pairs"), b"new").unwrap();
+        set.commit().unwrap();
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read(real.join("test.pairs")).unwrap(), b"new");
+        assert_eq!(names(&dir), ["d", "real"]);
         std::fs::remove_dir_all(&dir).unwrap();
     }
 
