@@ -491,6 +491,12 @@ pub fn train(
         },
     };
     write_json_atomic(&out.join(run_dir::CONFIG_FILE), config)?;
+    if !state.history.is_empty() {
+        // log.csv and loss.png are written after the commit: a kill in between leaves them an
+        // epoch behind the state, and a resume with no epoch left to train would keep them so.
+        write_log(&state.history, &out.join(run_dir::LOG_FILE))?;
+        plot::write(&state.history, &out.join(run_dir::PLOT_FILE))?;
+    }
 
     let head = config.model.architecture.head();
     let batcher = PairBatcher::new(device.clone());

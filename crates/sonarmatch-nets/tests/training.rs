@@ -246,6 +246,19 @@ fn resume_continues_from_the_checkpoint() {
         std::fs::read(cut.join("checkpoint").join(&best)).unwrap()
     );
 
+    // A kill after the last commit but before log.csv was written: resuming a run with no
+    // epoch left re-derives log.csv (and model.bpk) from the committed state.
+    std::fs::write(cut.join("log.csv"), "stale").unwrap();
+    std::fs::write(cut.join("model.bpk"), "stale").unwrap();
+    let again = train(&config, &train_set, &val_set, &cut, &resume).unwrap();
+    assert_eq!(again.history, resumed.history);
+    let log = std::fs::read_to_string(cut.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 3, "{log}");
+    assert_eq!(
+        std::fs::read(cut.join("model.bpk")).unwrap(),
+        std::fs::read(cut.join("checkpoint").join(&best)).unwrap()
+    );
+
     // Resuming on other pairs under the same file name is refused (the fingerprint).
     let mut changed = train_set.clone();
     changed.pairs[0].label = !changed.pairs[0].label;
