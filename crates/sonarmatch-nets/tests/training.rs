@@ -236,9 +236,45 @@ fn resume_continues_from_the_checkpoint() {
         (b.train_loss, b.train_accuracy, b.val_loss, b.val_auc)
     );
     assert_eq!(resumed.best_epoch, uninterrupted.best_epoch);
-    // Only the last checkpoint is kept.
-    let kept: Vec<_> = std::fs::read_dir(cut.join("checkpoint")).unwrap().collect();
-    assert_eq!(kept.len(), 3);
+    // Only the last checkpoint is kept: its state, weights, Adam state and best weights,
+    // which model.bpk is a copy of (made after the state's commit).
+    let mut kept: Vec<String> = std::fs::read_dir(cut.join("checkpoint"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    kept.sort();
+    let best = format!("best-{:03}.bpk", resumed.best_epoch);
+    let mut expected = vec![
+        best.clone(),
+        "model-002.bpk".to_string(),
+        "optimizer-002.bpk".to_string(),
+        "state.json".to_string(),
+    ];
+    expected.sort();
+    assert_eq!(kept, expected);
+    assert_eq!(
+        std::fs::read(cut.join("model.bpk")).unwrap(),
+        std::fs::read(cut.join("checkpoint").join(&best)).unwrap()
+    );
+
+    // A kill after the last commit but before log.csv was written: resuming a run with no
+    // epoch left re-derives log.csv (and model.bpk) from the committed state.
+    std::fs::write(cut.join("log.csv"), "stale").unwrap();
+    std::fs::write(cut.join("model.bpk"), "stale").unwrap();
+    let again = train(&config, &train_set, &val_set, &cut, &resume, &Silent).unwrap();
+    assert_eq!(again.history, resumed.history);
+    let log = std::fs::read_to_string(cut.join("log.csv")).unwrap();
+    assert_eq!(log.lines().count(), 3, "{log}");
+    assert_eq!(
+        std::fs::read(cut.join("model.bpk")).unwrap(),
+        std::fs::read(cut.join("checkpoint").join(&best)).unwrap()
+    );
+
+    // Resuming on other pairs under the same file name is refused (the fingerprint).
+    let mut changed = train_set.clone();
+    changed.pairs[0].label = !changed.pairs[0].label;
+    let err = train(&config, &changed, &val_set, &cut, &resume, &Silent).unwrap_err();
+    assert!(err.to_string().contains("training data changed"), "{err}");
 
     // Resuming under another seed is refused.
     let other = config.clone().with_seed(99);

@@ -140,6 +140,8 @@ pub fn spec(args: &TrainArgs) -> FitSpec {
 
 fn train(args: TrainArgs) -> anyhow::Result<()> {
     let fit = spec(&args).check()?;
+    sonarmatch::core::io::refuse_output_over_input(&args.out, &[&args.train])?;
+    sonarmatch::core::io::check_run_dir_kind(&args.out, args.method.family().scorer_kind())?;
     let train_set = format::read(&args.train)
         .with_context(|| format!("reading training pairs {}", args.train.display()))?;
     let val_set = match &args.val {

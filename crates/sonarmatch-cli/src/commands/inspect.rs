@@ -25,25 +25,28 @@ fn percentile(sorted: &[f32], q: f64) -> f32 {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     if crops::is_crop_set(&args.dir) {
-        let set = crops::load(&args.dir)?;
+        let (set, problems) = crops::load_checked(&args.dir)?;
         let mut counts = std::collections::BTreeMap::<String, usize>::new();
         for c in &set.objects {
             *counts
                 .entry(c.info.class.clone().unwrap_or_default())
                 .or_default() += 1;
         }
-        println!("{} (crop set)", args.dir.display());
+        println!("{} ({})", args.dir.display(), crops::LAYOUT);
         println!("  objects     {}", set.objects.len());
         println!("  background  {}", set.backgrounds.len());
         for (c, n) in counts {
             println!("    {c:<18} {n}");
         }
+        println!("  problems    {}", problems.len());
+        problems.iter().for_each(|p| println!("    {p}"));
         return Ok(());
     }
-    let (dataset, report) = Dataset::load(&args.dir, &crate::reporter::Terminal)?;
+    let (dataset, mut report) = Dataset::load(&args.dir, &crate::reporter::Terminal)?;
+    report.warnings.extend(dataset.check_images());
     let counts = dataset.class_counts();
     let boxes: usize = counts.values().sum();
-    println!("{}", args.dir.display());
+    println!("{} ({})", args.dir.display(), report.layout);
     println!("  frames      {}", dataset.frames.len());
     println!("  boxes       {boxes} in {} classes", counts.len());
     let empty = dataset

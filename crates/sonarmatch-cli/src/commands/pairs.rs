@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
 use clap::{Subcommand, ValueEnum};
 use sonarmatch::core::data::{crops, csv_pairs, Dataset};
 
@@ -194,6 +193,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 _ => csv_pairs::Header::Auto,
             };
             let set = csv_pairs::import(&csv, header)?;
+            sonarmatch::core::io::refuse_output_over_input(&out, &[&csv])?;
             format::write(&set, &out)?;
             println!(
                 "{}: {} pairs, {} patches",
@@ -210,6 +210,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             per_kind,
             seed,
         }) => {
+            sonarmatch::core::io::refuse_output_over_input(&out, &[&file])?;
             let set = format::read(&file)?;
             sheet::write_sheet(&set, per_kind, seed, &out)?;
             println!("wrote {}", out.display());
@@ -224,6 +225,7 @@ fn make_pairs(args: &MakeArgs) -> anyhow::Result<()> {
         anyhow::bail!("--data and --out are required");
     };
     let params = params(args)?;
+    let staged = sonarmatch::core::io::OutputSet::begin(out, format::is_set_entry)?;
     let started = std::time::Instant::now();
     let sets = if crops::is_crop_set(data) {
         let set = crops::load(data)?;
@@ -236,15 +238,15 @@ fn make_pairs(args: &MakeArgs) -> anyhow::Result<()> {
         make::make_from_crops(&set, &params)?
     } else {
         let (dataset, report) = Dataset::load(data, &Terminal)?;
+        eprintln!("{}: {}", data.display(), report.layout);
         print_warnings(&report.warnings);
         let (sets, warnings) = make::make_from_frames(&dataset, &params, &Terminal)?;
         print_warnings(&warnings);
         sets
     };
-    std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
     for (side, set) in &sets {
         let path = out.join(format!("{side}.pairs"));
-        format::write(set, &path)?;
+        format::write(set, &staged.path().join(format!("{side}.pairs")))?;
         println!(
             "{}: {} pairs ({} positive) from {} objects",
             path.display(),
@@ -253,6 +255,7 @@ fn make_pairs(args: &MakeArgs) -> anyhow::Result<()> {
             set.class_counts().iter().map(|(_, n)| n).sum::<usize>()
         );
     }
+    staged.commit()?;
     let total: usize = sets.iter().map(|(_, s)| s.len()).sum();
     let secs = started.elapsed().as_secs_f64();
     eprintln!(

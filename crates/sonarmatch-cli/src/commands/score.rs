@@ -42,6 +42,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let scorer = sonarmatch::scorer(&args.model)?;
     match (&args.pairs, &args.out) {
         (Some(pairs), Some(out)) => {
+            let inputs = sonarmatch::core::io::inputs_with_scorers(&[pairs], &[&args.model]);
+            sonarmatch::core::io::refuse_output_over_input(out, &inputs)?;
             let set = format::read(pairs)?;
             let scores =
                 eval::score_pairs(scorer.as_ref(), &set, &EvalOptions::default(), &Terminal)

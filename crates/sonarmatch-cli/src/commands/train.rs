@@ -83,6 +83,7 @@ pub fn spec(args: &Args) -> FitSpec {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     let fit = spec(&args).check()?;
+    sonarmatch::core::io::refuse_output_over_input(&args.out, &[&args.train, &args.val])?;
     let train_set = format::read(&args.train)?;
     let val_set = format::read(&args.val)?;
     let data = FitData {
