@@ -3,18 +3,15 @@
 //! file, re-derives `model.bpk` from the committed checkpoint, and refuses a checkpoint that
 //! names a file outside its folder or training data that changed under the same name.
 
+mod common;
+
+use common::sonarmatch;
+
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
-use assert_cmd::Command;
 use predicates::prelude::*;
-
-fn sonarmatch() -> Command {
-    let mut cmd = Command::cargo_bin("sonarmatch").unwrap();
-    cmd.env("SONARMATCH_NO_PROGRESS", "1");
-    cmd
-}
 
 /// Tiny synthetic data: 40 frames, few pairs an object, so that an epoch takes a second.
 fn make_pairs(root: &Path, seed: &str) -> PathBuf {
@@ -233,4 +230,103 @@ fn a_killed_training_resumes_to_the_uninterrupted_result() {
         .stderr(predicate::str::contains("model_file"))
         .stderr(predicate::str::contains("panicked").not());
     assert_eq!(std::fs::read(&precious).unwrap(), b"precious");
+}
+
+fn reproduce_args(data: &Path, out: &Path) -> Vec<std::ffi::OsString> {
+    let mut args: Vec<std::ffi::OsString> = [
+        "reproduce",
+        "--quick",
+        "--epochs",
+        "2",
+        "--max-train-pairs",
+        "300",
+        "--max-val-pairs",
+        "100",
+        "--max-test-pairs",
+        "150",
+        "--steps",
+        "orb,two-chan-score",
+        "--data",
+    ]
+    .iter()
+    .map(Into::into)
+    .collect();
+    args.push(data.into());
+    args.push("--out".into());
+    args.push(out.into());
+    args
+}
+
+/// A report's results.json (evaluations only; step times live in the step records).
+fn results_of(report: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(report.join("results.json")).unwrap()).unwrap()
+}
+
+#[test]
+fn a_killed_reproduce_resumes_to_the_uninterrupted_report() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    sonarmatch()
+        .args(["synth", "--frames", "40", "--seed", "8", "--out"])
+        .arg(&data)
+        .assert()
+        .success();
+    let whole = tmp.path().join("whole");
+    sonarmatch()
+        .args(reproduce_args(&data, &whole))
+        .assert()
+        .success();
+
+    // Killed while the network trains (after its first checkpoint), then rerun.
+    let killed = tmp.path().join("killed");
+    let bin = assert_cmd::cargo::cargo_bin("sonarmatch");
+    let mut child = std::process::Command::new(bin)
+        .args(reproduce_args(&data, &killed))
+        .env("SONARMATCH_NO_PROGRESS", "1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let state_path = killed.join("work/runs/two-chan-score/checkpoint/state.json");
+    let started = Instant::now();
+    while !state_path.exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(600),
+            "no checkpoint after 10 minutes"
+        );
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let _ = child.kill();
+    child.wait().unwrap();
+    assert!(
+        !killed.join("steps/two-chan-score.json").exists(),
+        "killed before the network's step finished"
+    );
+    sonarmatch()
+        .args(reproduce_args(&data, &killed))
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("orb: AUC"))
+        .stderr(predicate::str::contains("(kept from an earlier run)"));
+    let (a, b) = (results_of(&whole), results_of(&killed));
+    for split in ["d", "s"] {
+        for m in ["orb", "two-chan-score"] {
+            if split == "s" && m == "orb" {
+                continue;
+            }
+            assert_eq!(a[split][m]["auc"], b[split][m]["auc"], "{split} {m}");
+            assert_eq!(
+                a[split][m]["accuracy"], b[split][m]["accuracy"],
+                "{split} {m}"
+            );
+        }
+    }
+    let leftovers: Vec<String> = files_under(&killed)
+        .into_iter()
+        .filter(|f| f.contains(".tmp") || f.contains(".staging-") || f.ends_with(".lock"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
 }

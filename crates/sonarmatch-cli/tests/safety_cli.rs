@@ -2,17 +2,14 @@
 //! another kind, output sets are written whole under a lock, `inspect` decodes every image,
 //! and a frame set without annotations is not read as a crop set.
 
+mod common;
+
+use common::sonarmatch;
+
 use std::path::Path;
 
-use assert_cmd::Command;
 use predicates::prelude::*;
 use predicates::str::contains;
-
-fn sonarmatch() -> Command {
-    let mut cmd = Command::cargo_bin("sonarmatch").unwrap();
-    cmd.env("SONARMATCH_NO_PROGRESS", "1");
-    cmd
-}
 
 fn synth(out: &Path, frames: &str, seed: &str) {
     sonarmatch()
