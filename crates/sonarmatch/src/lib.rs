@@ -9,9 +9,12 @@
 //!
 //! ```no_run
 //! # fn main() -> Result<(), sonarmatch::Error> {
-//! use sonarmatch::{eval, pairs::format, progress::Silent};
+//! use sonarmatch::{eval, pairs::format, progress::Silent, Fit, FitData, FitSpec, Method, ParamGuard};
+//! let (train, val) = (format::read("d/train.pairs".as_ref())?, format::read("d/val.pairs".as_ref())?);
+//! let data = FitData { train: &train, val: Some(&val), train_path: None, val_path: None };
+//! FitSpec::defaults(Method::TwoChanClass, 1).check()?.fit(&data, "runs/2ch".as_ref(), &Silent)?;
+//! let scorer = sonarmatch::load("runs/2ch".as_ref())?; // any run directory
 //! let test = format::read("d/test.pairs".as_ref())?;
-//! let scorer = sonarmatch::load("runs/two-chan-class".as_ref())?;
 //! let e = eval::evaluate(scorer.as_ref(), &test, &eval::EvalOptions::default(), &Silent)?;
 //! assert!(e.auc > 0.5);
 //! # Ok(()) }
