@@ -140,7 +140,14 @@ pub fn spec(args: &TrainArgs) -> FitSpec {
 
 fn train(args: TrainArgs) -> anyhow::Result<()> {
     let fit = spec(&args).check()?;
-    sonarmatch::core::io::refuse_output_over_input(&args.out, &[&args.train])?;
+    let inputs: Vec<&std::path::Path> = std::iter::once(args.train.as_path())
+        .chain(args.val.as_deref())
+        .chain(args.test.as_deref())
+        .collect();
+    sonarmatch::core::io::refuse_output_over_input(&args.out, &inputs)?;
+    if let Some(report) = &args.report {
+        sonarmatch::core::io::refuse_output_over_input(report, &inputs)?;
+    }
     sonarmatch::core::io::check_run_dir_kind(&args.out, args.method.family().scorer_kind())?;
     let train_set = format::read(&args.train)
         .with_context(|| format!("reading training pairs {}", args.train.display()))?;
