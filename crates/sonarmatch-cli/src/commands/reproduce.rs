@@ -120,8 +120,8 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
     std::fs::create_dir_all(&plan.out)?;
     let started = Instant::now();
     let mut todo: Vec<Step> = Vec::new();
-    if steps.iter().any(|s| *s != Step::Pairs) || steps.contains(&Step::Pairs) {
-        // Every method step reads the pair files; make sure they are current first.
+    if !steps.is_empty() {
+        // Every method step reads the pair files: the pairs step runs (or is kept) first.
         todo.push(Step::Pairs);
     }
     todo.extend(steps.iter().copied().filter(|s| *s != Step::Pairs));
