@@ -69,9 +69,21 @@ fn machine() -> String {
 pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     let mut records: Vec<StepRecord> = Vec::new();
     let mut stale = Vec::new();
+    // Every method step reads the same pair files under the same seed and budget, so their
+    // inputs are fingerprinted once here, not once a step (the files are tens of MB).
+    let pairs_inputs = plan.inputs(&Step::Pairs)?;
+    let mut method_inputs = None;
     for step in Step::all() {
         let record = read_record(&plan.record_path(&step))?;
-        match record_state(record.as_ref(), plan.inputs(&step)?.as_ref()) {
+        let now = match step {
+            Step::Pairs => pairs_inputs.clone(),
+            Step::Method(_) => match &method_inputs {
+                Some(inputs) => inputs,
+                None => method_inputs.insert(plan.inputs(&step)?),
+            }
+            .clone(),
+        };
+        match record_state(record.as_ref(), now.as_ref()) {
             RecordState::Current => records.extend(record),
             RecordState::Stale(why) => stale.push((step.name().to_string(), why)),
             RecordState::Missing => {}
