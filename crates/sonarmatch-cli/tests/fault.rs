@@ -90,6 +90,32 @@ fn files_under(dir: &Path) -> Vec<String> {
     out
 }
 
+/// Runs `sonarmatch args` and kills it with SIGKILL (no destructor, no cleanup runs) as
+/// soon as `path` exists (or when it ends by itself first).
+fn kill_when_written(args: Vec<std::ffi::OsString>, path: &Path) {
+    let bin = assert_cmd::cargo::cargo_bin("sonarmatch");
+    let mut child = std::process::Command::new(bin)
+        .args(args)
+        .env("SONARMATCH_NO_PROGRESS", "1")
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let started = Instant::now();
+    while !path.exists() {
+        assert!(
+            started.elapsed() < Duration::from_secs(600),
+            "no checkpoint after 10 minutes"
+        );
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let _ = child.kill();
+    child.wait().unwrap();
+}
+
 fn state(run: &Path) -> serde_json::Value {
     serde_json::from_slice(&std::fs::read(run.join("checkpoint/state.json")).unwrap()).unwrap()
 }
@@ -112,29 +138,10 @@ fn a_killed_training_resumes_to_the_uninterrupted_result() {
     );
 
     let killed = tmp.path().join("killed");
-    let bin = assert_cmd::cargo::cargo_bin("sonarmatch");
-    let mut child = std::process::Command::new(bin)
-        .args(train_args(&pairs, &killed, "3"))
-        .env("SONARMATCH_NO_PROGRESS", "1")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let state_path = killed.join("checkpoint/state.json");
-    let started = Instant::now();
-    while !state_path.exists() {
-        assert!(
-            started.elapsed() < Duration::from_secs(600),
-            "no checkpoint after 10 minutes"
-        );
-        if child.try_wait().unwrap().is_some() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    // SIGKILL: no destructor, no cleanup runs.
-    let _ = child.kill();
-    child.wait().unwrap();
+    kill_when_written(
+        train_args(&pairs, &killed, "3"),
+        &killed.join("checkpoint/state.json"),
+    );
     let at_kill = state(&killed)["epoch"].as_u64().unwrap();
     eprintln!("killed after epoch {at_kill} was committed");
     // What a kill between the state's commit and the copy to model.bpk leaves: a stale
@@ -279,28 +286,10 @@ fn a_killed_reproduce_resumes_to_the_uninterrupted_report() {
 
     // Killed while the network trains (after its first checkpoint), then rerun.
     let killed = tmp.path().join("killed");
-    let bin = assert_cmd::cargo::cargo_bin("sonarmatch");
-    let mut child = std::process::Command::new(bin)
-        .args(reproduce_args(&data, &killed))
-        .env("SONARMATCH_NO_PROGRESS", "1")
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .spawn()
-        .unwrap();
-    let state_path = killed.join("work/runs/two-chan-score/checkpoint/state.json");
-    let started = Instant::now();
-    while !state_path.exists() {
-        assert!(
-            started.elapsed() < Duration::from_secs(600),
-            "no checkpoint after 10 minutes"
-        );
-        if child.try_wait().unwrap().is_some() {
-            break;
-        }
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    let _ = child.kill();
-    child.wait().unwrap();
+    kill_when_written(
+        reproduce_args(&data, &killed),
+        &killed.join("work/runs/two-chan-score/checkpoint/state.json"),
+    );
     assert!(
         !killed.join("steps/two-chan-score.json").exists(),
         "killed before the network's step finished"
