@@ -59,7 +59,8 @@ enum PairsCommand {
         #[arg(long)]
         json: bool,
     },
-    /// Draw a contact sheet of sample pairs of each kind (like the paper's Fig. 1).
+    /// Draw a contact sheet of sample pairs of each kind (like the paper's Fig. 1): a row
+    /// per kind, a frame coloured by label, each patch captioned with its class.
     Sheet {
         /// The pair file.
         file: PathBuf,

@@ -166,6 +166,44 @@ pub fn figure_format(path: &Path) -> Result<FigureFormat> {
     }
 }
 
+/// A line of text to set into an image by [`draw_text`]: its top-left corner in pixels and
+/// its height.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Text {
+    pub text: String,
+    pub x: i32,
+    pub y: i32,
+    pub size: u32,
+    pub colour: [u8; 3],
+}
+
+/// Sets `texts` into `image` in the embedded font (the figures' font, so no system font
+/// library is needed). `path` is the file the image is for, named in errors.
+pub fn draw_text(image: &mut image::RgbImage, texts: &[Text], path: &Path) -> Result<()> {
+    register_embedded_font(path)?;
+    let (width, height) = image.dimensions();
+    let buffer: &mut [u8] = image;
+    let root = BitMapBackend::with_buffer(buffer, (width, height)).into_drawing_area();
+    for t in texts {
+        let [r, g, b] = t.colour;
+        let colour = RGBColor(r, g, b);
+        let style = TextStyle::from((FONT_FAMILY, t.size).into_font()).color(&colour);
+        root.draw_text(&t.text, &style, (t.x, t.y))
+            .map_err(|e| draw_error(path, e))?;
+    }
+    root.present().map_err(|e| draw_error(path, e))
+}
+
+/// The width in pixels of `text` at height `size` in the embedded font.
+pub fn text_width(text: &str, size: u32, path: &Path) -> Result<u32> {
+    register_embedded_font(path)?;
+    let font = (FONT_FAMILY, size).into_font();
+    let (w, _) = font
+        .box_size(text)
+        .map_err(|e| Error::format(path, format!("cannot measure the text {text:?}: {e}")))?;
+    Ok(w)
+}
+
 /// Registers the embedded font with plotters, once per process.
 fn register_embedded_font(path: &Path) -> Result<()> {
     static REGISTERED: OnceLock<bool> = OnceLock::new();

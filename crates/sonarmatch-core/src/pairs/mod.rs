@@ -4,6 +4,7 @@
 pub mod format;
 pub mod generate;
 pub mod make;
+#[cfg(feature = "plot")]
 pub mod sheet;
 pub mod split;
 
