@@ -55,6 +55,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         seed: args.seed,
         steps: None,
         epochs: Some(args.epochs),
+        batch: None,
         patience: None,
         max_train_pairs: args.max_pairs,
         max_val_pairs: args.max_pairs,

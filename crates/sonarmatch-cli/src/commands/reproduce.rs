@@ -4,8 +4,10 @@ use std::path::PathBuf;
 
 use std::time::Instant;
 
+use sonarmatch::core::eval::report::PaperColumns;
 use sonarmatch::core::pairs::make::PairParams;
 use sonarmatch::core::pairs::split::SplitKind;
+use sonarmatch::core::synth;
 use sonarmatch::nets::DeviceKind;
 use sonarmatch::progress::Reporter;
 use sonarmatch::reproduce::{self, Budget, Plan, Step};
@@ -52,6 +54,9 @@ pub struct Args {
     /// Training epochs of the networks (default 5, or 2 with --quick).
     #[arg(long)]
     pub epochs: Option<usize>,
+    /// Pairs per batch of the networks (default 128, or 32 with --quick).
+    #[arg(long)]
+    pub batch: Option<usize>,
     /// Stop a network after this many epochs without a better validation AUC.
     #[arg(long)]
     pub patience: Option<usize>,
@@ -85,6 +90,9 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     if let Some(e) = args.epochs {
         budget.epochs = e;
     }
+    if let Some(b) = args.batch {
+        budget.batch_size = b;
+    }
     budget.patience = args.patience;
     for (cap, arg) in [
         (&mut budget.max_train_pairs, args.max_train_pairs),
@@ -110,6 +118,12 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
         seed: args.seed,
         budget,
         pairs: PairParams::watertank(SplitKind::D, args.seed).check()?,
+        // The paper's figures are for comparing only on its data under its protocol.
+        paper_columns: if args.quick || synth::is_synthetic(&args.data) {
+            PaperColumns::Reference
+        } else {
+            PaperColumns::Compare
+        },
     };
     Ok((plan, steps))
 }
@@ -157,6 +171,9 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
         ));
     }
     println!("{}", assembled.table);
+    if let Some(t) = &assembled.takeaway {
+        println!("{t}\n");
+    }
     println!(
         "report: {} ({:.0} s)",
         assembled.readme.display(),

@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 use super::paper::{self, PaperFigures, TestSplit};
 use super::{plot, Evaluation, RocCurve};
-use crate::method::Method;
+use crate::method::{Family, Method};
 use crate::pairs::PairKind;
 use crate::{io, Error, Result};
 
@@ -28,6 +28,50 @@ const KIND_HEADERS: [&str; 3] = ["Obj-Obj+", "Obj-Obj-", "Obj-Bg-"];
 /// What a cell shows when there is no figure.
 const NONE: &str = "—";
 const NOT_RUN: &str = "not run";
+
+/// How the paper's figures stand beside ours.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PaperColumns {
+    /// Same data and protocol: the paper's figure and the difference (ours minus paper).
+    #[default]
+    Compare,
+    /// Other data or a smaller budget (the synthetic demo, `--quick`): the paper's
+    /// real-data figure as a reference only, without a difference that would invite
+    /// comparing the two.
+    Reference,
+}
+
+impl PaperColumns {
+    /// The headers of the paper's columns.
+    fn paper_headers(self) -> Vec<&'static str> {
+        match self {
+            PaperColumns::Compare => vec!["Paper", "Δ"],
+            PaperColumns::Reference => vec!["Paper (real data)"],
+        }
+    }
+
+    /// The headers of a figure column `h` with the paper's beside it.
+    fn headers(self, h: &'static str) -> Vec<&'static str> {
+        let mut headers = vec![h];
+        headers.extend(self.paper_headers());
+        headers
+    }
+
+    /// The paper's cells: its figure, and the difference when it is shown.
+    fn paper_cells(self, paper: String, delta: String) -> Vec<String> {
+        match self {
+            PaperColumns::Compare => vec![paper, delta],
+            PaperColumns::Reference => vec![paper],
+        }
+    }
+
+    /// Our figure with the paper's cells beside it.
+    fn cells(self, [ours, paper, delta]: [String; 3]) -> Vec<String> {
+        let mut cells = vec![ours];
+        cells.extend(self.paper_cells(paper, delta));
+        cells
+    }
+}
 
 /// One row of a comparison table: what to call it, our evaluation, the paper's figures.
 struct Row<'a> {
@@ -118,45 +162,55 @@ fn delta_points(ours: Option<f64>, paper: Option<f64>) -> String {
 }
 
 /// The AUC cells: ours, its interval, the paper's, the difference, and FPR95.
-fn auc_cells(row: &Row) -> Vec<String> {
+fn auc_cells(row: &Row, cols: PaperColumns) -> Vec<String> {
     let ours = row.ours.map(|e| e.auc);
     let paper = row.paper.map(|p| p.auc);
-    vec![
+    let mut cells = vec![
         row.ours.map_or(NOT_RUN.into(), |e| auc_cell(Some(e.auc))),
         row.ours.map_or(NONE.into(), |e| {
             format!("{:.3}–{:.3}", e.auc_ci[0], e.auc_ci[1])
         }),
-        auc_cell(paper),
-        delta_auc(ours, paper),
+    ];
+    cells.extend(cols.paper_cells(auc_cell(paper), delta_auc(ours, paper)));
+    cells.push(
         row.ours
             .map_or(NONE.into(), |e| format!("{:.1}", 100.0 * e.fpr95)),
-    ]
+    );
+    cells
 }
 
-fn mean_accuracy_cells(row: &Row) -> Vec<String> {
+fn mean_accuracy_cells(row: &Row, cols: PaperColumns) -> Vec<String> {
     let ours = row.ours.and_then(|e| e.mean_accuracy);
     let paper = row.paper.map(|p| p.mean_accuracy);
-    vec![
+    cols.cells([
         percent_cell(ours.map(|v| 100.0 * v)),
         percent_cell(paper),
         delta_points(ours, paper),
-    ]
+    ])
 }
 
-fn kind_cells(row: &Row) -> Vec<String> {
+fn kind_cells(row: &Row, cols: PaperColumns) -> Vec<String> {
     KINDS
         .iter()
         .enumerate()
         .flat_map(|(i, &k)| {
             let ours = row.ours.and_then(|e| e.kind_accuracy(k));
             let paper = row.paper.map(|p| p.per_kind[i]);
-            [
+            cols.cells([
                 percent_cell(ours.map(|v| 100.0 * v)),
                 percent_cell(paper),
                 delta_points(ours, paper),
-            ]
+            ])
         })
         .collect()
+}
+
+/// The headers of [`auc_cells`].
+fn auc_headers(cols: PaperColumns) -> Vec<&'static str> {
+    let mut h = vec!["AUC", "95% CI"];
+    h.extend(cols.paper_headers());
+    h.push("FPR95 %");
+    h
 }
 
 /// A Markdown table; every cell but those of the first `left` columns right-aligned.
@@ -180,25 +234,23 @@ fn markdown(header: &[&str], left: usize, body: &[Vec<String>]) -> String {
     out
 }
 
-const AUC_HEADERS: [&str; 5] = ["AUC", "95% CI", "Paper", "Δ", "FPR95 %"];
-const MEAN_HEADERS: [&str; 3] = ["Mean acc. %", "Paper", "Δ"];
-
 /// The paper's Table 1: every method on test split D, AUC, mean accuracy and accuracy per
-/// kind (in percent), ours beside the paper's with the difference (ours minus paper).
-pub fn table1(d: &Results) -> String {
+/// kind (in percent), ours beside the paper's (with the difference, ours minus paper,
+/// under [`PaperColumns::Compare`]).
+pub fn table1(d: &Results, cols: PaperColumns) -> String {
     let mut header = vec!["Method"];
-    header.extend(AUC_HEADERS);
-    header.extend(MEAN_HEADERS);
+    header.extend(auc_headers(cols));
+    header.extend(cols.headers("Mean acc. %"));
     for h in KIND_HEADERS {
-        header.extend([h, "Paper", "Δ"]);
+        header.extend(cols.headers(h));
     }
     let body: Vec<Vec<String>> = rows(d, TestSplit::D, false, true)
         .iter()
         .map(|r| {
             let mut cells = r.labels.clone();
-            cells.extend(auc_cells(r));
-            cells.extend(mean_accuracy_cells(r));
-            cells.extend(kind_cells(r));
+            cells.extend(auc_cells(r, cols));
+            cells.extend(mean_accuracy_cells(r, cols));
+            cells.extend(kind_cells(r, cols));
             cells
         })
         .collect();
@@ -206,17 +258,17 @@ pub fn table1(d: &Results) -> String {
 }
 
 /// The paper's Tables 2 (D) and 3 (S): the networks' AUC and mean accuracy.
-pub fn network_table(results: &Results, split: TestSplit) -> String {
+pub fn network_table(results: &Results, split: TestSplit, cols: PaperColumns) -> String {
     let mut header = vec!["Network Type", "Output", "Test Objects"];
-    header.extend(AUC_HEADERS);
-    header.extend(MEAN_HEADERS);
+    header.extend(auc_headers(cols));
+    header.extend(cols.headers("Mean acc. %"));
     let body: Vec<Vec<String>> = rows(results, split, true, true)
         .iter()
         .map(|r| {
             let mut cells = r.labels.clone();
             cells.push(split.objects().into());
-            cells.extend(auc_cells(r));
-            cells.extend(mean_accuracy_cells(r));
+            cells.extend(auc_cells(r, cols));
+            cells.extend(mean_accuracy_cells(r, cols));
             cells
         })
         .collect();
@@ -224,20 +276,20 @@ pub fn network_table(results: &Results, split: TestSplit) -> String {
 }
 
 /// The paper's Table 2: networks on test split D.
-pub fn table2(d: &Results) -> String {
-    network_table(d, TestSplit::D)
+pub fn table2(d: &Results, cols: PaperColumns) -> String {
+    network_table(d, TestSplit::D, cols)
 }
 
 /// The paper's Table 3: networks on test split S.
-pub fn table3(s: &Results) -> String {
-    network_table(s, TestSplit::S)
+pub fn table3(s: &Results, cols: PaperColumns) -> String {
+    network_table(s, TestSplit::S, cols)
 }
 
 /// The paper's Table 4: the networks' accuracy per kind on D and on S (one row each).
-pub fn table4(d: &Results, s: &Results) -> String {
+pub fn table4(d: &Results, s: &Results, cols: PaperColumns) -> String {
     let mut header = vec!["Network Type", "Output", "Test Objects"];
     for h in KIND_HEADERS {
-        header.extend([h, "Paper", "Δ"]);
+        header.extend(cols.headers(h));
     }
     let d_rows = rows(d, TestSplit::D, true, true);
     let s_rows = rows(s, TestSplit::S, true, true);
@@ -254,7 +306,7 @@ pub fn table4(d: &Results, s: &Results) -> String {
             if let Some(r) = split_rows.iter().find(|r| &r.labels == labels) {
                 let mut cells = labels.clone();
                 cells.push(split.objects().into());
-                cells.extend(kind_cells(r));
+                cells.extend(kind_cells(r, cols));
                 body.push(cells);
             }
         }
@@ -264,20 +316,32 @@ pub fn table4(d: &Results, s: &Results) -> String {
 
 /// All four tables with headings and the definitions a reader needs, as one Markdown
 /// section (headings at level `##`).
-pub fn tables_markdown(d: &Results, s: &Results) -> String {
+pub fn tables_markdown(d: &Results, s: &Results, cols: PaperColumns) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
         "## Table 1: keypoint matchers, learned baselines and networks, test split D\n\n{}",
-        table1(d)
+        table1(d, cols)
     );
-    let _ = writeln!(out, "## Table 2: networks, test split D\n\n{}", table2(d));
-    let _ = writeln!(out, "## Table 3: networks, test split S\n\n{}", table3(s));
+    let _ = writeln!(
+        out,
+        "## Table 2: networks, test split D\n\n{}",
+        table2(d, cols)
+    );
+    let _ = writeln!(
+        out,
+        "## Table 3: networks, test split S\n\n{}",
+        table3(s, cols)
+    );
     let _ = writeln!(
         out,
         "## Table 4: networks' accuracy by pair kind, D and S\n\n{}",
-        table4(d, s)
+        table4(d, s, cols)
     );
+    out += match cols {
+        PaperColumns::Compare => NOTES_COMPARE,
+        PaperColumns::Reference => NOTES_REFERENCE,
+    };
     out += NOTES;
     out += &later_work_markdown();
     out
@@ -295,6 +359,60 @@ fn later_work_markdown() -> String {
     )
 }
 
+/// The one sentence a reader should take away from test split D: how the best network
+/// compares with the best keypoint matcher and the best learned baseline, in figures.
+/// `None` without a network or without either other family to compare it with.
+pub fn takeaway(d: &Results) -> Option<String> {
+    let best = |family: Family| {
+        d.iter()
+            .filter_map(|(name, e)| {
+                Method::from_name(name)
+                    .filter(|m| m.family() == family)
+                    .map(|m| (m, e.auc))
+            })
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+    };
+    let (net, net_auc) = best(Family::Network)?;
+    let others: Vec<(&str, Method, f64)> = [
+        ("keypoint matcher", Family::Keypoint),
+        ("learned baseline", Family::Learned),
+    ]
+    .into_iter()
+    .filter_map(|(what, f)| best(f).map(|(m, auc)| (what, m, auc)))
+    .collect();
+    if others.is_empty() {
+        return None;
+    }
+    let compared: Vec<String> = others
+        .iter()
+        .map(|(what, m, auc)| {
+            let margin = rounded(net_auc, 3) - rounded(*auc, 3);
+            let verb = if margin > 0.0 { "above" } else { "below" };
+            format!(
+                "{:.3} {verb} the best {what}, {} ({:.3})",
+                margin.abs(),
+                m.label(),
+                rounded(*auc, 3)
+            )
+        })
+        .collect();
+    let beats_all = others.iter().all(|(_, _, auc)| net_auc > *auc);
+    let verdict = if beats_all {
+        "learned matching beats keypoint matching and hand-made features on unseen objects, \
+         as the paper found"
+    } else {
+        "here the networks do not beat every classic method on unseen objects, unlike in the \
+         paper"
+    };
+    Some(format!(
+        "On objects of classes never seen in training (test split D), the best network, {} \
+         (AUC {:.3}), is {}: {verdict}.",
+        net.label(),
+        rounded(net_auc, 3),
+        compared.join(", and ")
+    ))
+}
+
 /// The file names [`write_report`] writes inside the report folder.
 pub const README_NAME: &str = "README.md";
 pub const RESULTS_NAME: &str = "results.json";
@@ -303,11 +421,17 @@ pub const RESULTS_NAME: &str = "results.json";
 /// the ROC figures), `results.json`, and the figures as PNG and SVG. `intro` is Markdown
 /// the caller writes: title, data, configuration, which options were used. Returns the
 /// README's path.
-pub fn write_report(dir: &Path, intro: &str, d: &Results, s: &Results) -> Result<PathBuf> {
+pub fn write_report(
+    dir: &Path,
+    intro: &str,
+    d: &Results,
+    s: &Results,
+    cols: PaperColumns,
+) -> Result<PathBuf> {
     let figures = write_roc_figures(dir, d, s)?;
     let mut readme = intro.trim_end().to_string();
     readme += "\n\n";
-    readme += &tables_markdown(d, s);
+    readme += &tables_markdown(d, s, cols);
     if !figures.is_empty() {
         readme += "\n## ROC curves\n\n";
         readme += &figures_markdown(&figures, dir);
@@ -318,11 +442,21 @@ pub fn write_report(dir: &Path, intro: &str, d: &Results, s: &Results) -> Result
     Ok(path)
 }
 
-/// How to read the tables.
-const NOTES: &str = "\
+/// How to read the paper's columns, by [`PaperColumns`].
+const NOTES_COMPARE: &str = "\
 How to read these tables:
 - *Paper* is the figure printed in Valdenegro-Toro (2017); *Δ* is ours minus the paper's
   (AUC in AUC units, accuracies in percentage points).
+";
+const NOTES_REFERENCE: &str = "\
+How to read these tables:
+- *Paper (real data)* is the figure printed in Valdenegro-Toro (2017), measured on the real
+  water-tank sonar data under the full protocol. These tables come from other data or a
+  smaller budget, so that column is a reference for the shape of the results (which family
+  leads), not a figure to subtract from ours; no difference is shown.
+";
+/// How to read the rest of the tables.
+const NOTES: &str = "\
 - AUC is the exact area under the ROC curve (tied scores count one half); *95% CI* is a
   stratified percentile bootstrap interval of it. *FPR95* is the false positive rate at the
   first threshold reaching 95% true positive rate (lower is better); the paper has none.
@@ -552,7 +686,7 @@ mod tests {
     #[test]
     fn table1_puts_the_paper_beside_ours_with_the_difference() {
         let d: Results = [("sift".to_string(), toy("sift"))].into();
-        let t = table1(&d);
+        let t = table1(&d, PaperColumns::Compare);
         // SIFT: ours 0.750, paper 0.610, delta +0.140; mean 66.7 vs 54.0: +12.7;
         // obj-obj+ 50.0 vs 74.5: -24.5; obj-obj- 50.0 vs 43.6: +6.4; obj-bg- 100 vs 44: +56.
         let sift = line_of(&t, "| SIFT |");
@@ -602,9 +736,9 @@ mod tests {
     #[test]
     fn scorers_the_paper_lacks_get_rows_without_its_figures() {
         let d: Results = [("densenet".to_string(), toy("densenet"))].into();
-        let t = table1(&d);
+        let t = table1(&d, PaperColumns::Compare);
         assert!(line_of(&t, "| densenet | 0.750 |").contains("| — | — |"));
-        let t2 = table2(&d);
+        let t2 = table2(&d, PaperColumns::Compare);
         assert!(line_of(&t2, "| densenet | — | Different | 0.750 |").len() > 10);
     }
 
@@ -612,20 +746,20 @@ mod tests {
     fn network_tables_and_table4_cover_both_splits() {
         let d: Results = [("two-chan-class".to_string(), toy("two-chan-class"))].into();
         let s: Results = [("two-chan-class".to_string(), toy("two-chan-class"))].into();
-        let t3 = table3(&s);
+        let t3 = table3(&s, PaperColumns::Compare);
         // Paper S: AUC 0.944, mean 86.7: deltas -0.194 and -20.0.
         let row = line_of(&t3, "| 2-Chan CNN | 2 Class | Same | 0.750 |");
         assert!(row.contains("| 0.944 | -0.194 |"), "{row}");
         assert!(row.ends_with("| 66.7 | 86.7 | -20.0 |"), "{row}");
         // Siamese rows are there with the paper's figures even though not run.
         assert!(line_of(&t3, "| Siamese CNN | Score | Same | not run |").contains("0.895"));
-        let t4 = table4(&d, &s);
+        let t4 = table4(&d, &s, PaperColumns::Compare);
         let rows: Vec<&str> = t4.lines().skip(2).collect();
         // Four networks, each on D then S.
         assert_eq!(rows.len(), 8, "{t4}");
         assert!(rows[0].starts_with("| 2-Chan CNN | 2 Class | Different | 50.0 | 67.3 | -17.3 |"));
         assert!(rows[1].starts_with("| 2-Chan CNN | 2 Class | Same | 50.0 | 86.6 | -36.6 |"));
-        let all = tables_markdown(&d, &s);
+        let all = tables_markdown(&d, &s, PaperColumns::Compare);
         assert_eq!(all.matches("\n## Table").count() + 1, 4);
     }
 
@@ -672,7 +806,8 @@ mod tests {
             toy(Method::SiameseScore.name()),
         )]
         .into();
-        let readme = write_report(&dir, "# Report\n\nIntro.\n", &d, &s).unwrap();
+        let readme =
+            write_report(&dir, "# Report\n\nIntro.\n", &d, &s, PaperColumns::Compare).unwrap();
         let text = std::fs::read_to_string(&readme).unwrap();
         assert!(
             text.starts_with("# Report\n\nIntro.\n\n## Table 1"),
@@ -687,6 +822,71 @@ mod tests {
                 .unwrap();
         assert_eq!(results["s"][Method::SiameseScore.name()]["pairs"], 6);
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    /// [`toy`] with its AUC set to `auc`.
+    fn with_auc(name: &str, auc: f64) -> (String, Evaluation) {
+        let mut e = toy(name);
+        e.auc = auc;
+        (name.to_string(), e)
+    }
+
+    #[test]
+    fn the_takeaway_compares_the_best_of_each_family() {
+        let d: Results = [
+            with_auc("two-chan-class", 0.91),
+            with_auc("siamese-score", 0.70),
+            with_auc("sift", 0.61),
+            with_auc("orb", 0.65),
+            with_auc("rf-score", 0.78),
+        ]
+        .into();
+        let t = takeaway(&d).unwrap();
+        // 0.910 - 0.650 (ORB, the better keypoint matcher) and 0.910 - 0.780 (RF-Score).
+        assert!(t.contains("2-Chan CNN Class (AUC 0.910)"), "{t}");
+        assert!(
+            t.contains("0.260 above the best keypoint matcher, ORB (0.650)"),
+            "{t}"
+        );
+        assert!(
+            t.contains("0.130 above the best learned baseline, RF-Score (0.780)"),
+            "{t}"
+        );
+        assert!(t.contains("as the paper found"), "{t}");
+        let d: Results = [with_auc("two-chan-class", 0.70), with_auc("sift", 0.80)].into();
+        let t = takeaway(&d).unwrap();
+        assert!(
+            t.contains("0.100 below the best keypoint matcher, SIFT (0.800)"),
+            "{t}"
+        );
+        assert!(t.contains("unlike in the paper"), "{t}");
+        assert!(!t.contains("learned baseline"), "{t}");
+        // Nothing to compare: no sentence.
+        assert_eq!(takeaway(&[with_auc("sift", 0.8)].into()), None);
+        assert_eq!(takeaway(&[with_auc("two-chan-class", 0.8)].into()), None);
+    }
+
+    #[test]
+    fn reference_columns_show_the_paper_without_a_difference() {
+        let d: Results = [("sift".to_string(), toy("sift"))].into();
+        let t = table1(&d, PaperColumns::Reference);
+        assert!(!t.contains('Δ'), "{t}");
+        let header = t.lines().next().unwrap();
+        assert!(header.starts_with("| Method | AUC | 95% CI | Paper (real data) | FPR95 % |"));
+        // SIFT: ours 0.750 beside the paper's 0.610, then mean 66.7 beside 54.0.
+        let sift = line_of(&t, "| SIFT |");
+        assert!(sift.starts_with("| SIFT | 0.750 |"), "{sift}");
+        assert!(
+            sift.contains("| 0.610 |") && !sift.contains("+0.140"),
+            "{sift}"
+        );
+        assert_eq!(
+            sift.split('|').count(),
+            header.split('|').count(),
+            "{header}\n{sift}"
+        );
+        let all = tables_markdown(&d, &Results::new(), PaperColumns::Reference);
+        assert!(all.contains("not a figure to subtract"), "{all}");
     }
 
     #[test]

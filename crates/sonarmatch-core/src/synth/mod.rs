@@ -143,6 +143,28 @@ pub struct SynthSummary {
     pub annotations_dir: PathBuf,
 }
 
+/// Whether the data set in `data` is one [`generate`] wrote: it has frames, and every
+/// frame's name starts with [`FRAME_PREFIX`]. A report on such data shows the paper's
+/// real-data figures as references, not as figures to compare with.
+pub fn is_synthetic(data: &Path) -> bool {
+    let Ok(entries) = std::fs::read_dir(data.join(IMAGES_DIR)) else {
+        return false;
+    };
+    let mut any = false;
+    for entry in entries {
+        let Ok(entry) = entry else { return false };
+        if !entry
+            .file_name()
+            .to_string_lossy()
+            .starts_with(FRAME_PREFIX)
+        {
+            return false;
+        }
+        any = true;
+    }
+    any
+}
+
 /// The file stem of frame `index`: zero-padded so that names sort in frame order.
 pub fn frame_name(index: usize) -> String {
     format!("{FRAME_PREFIX}{index:05}")

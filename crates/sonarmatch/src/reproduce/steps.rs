@@ -9,6 +9,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 use sonarmatch_core::baselines::keypoints;
 use sonarmatch_core::data::Dataset;
+use sonarmatch_core::eval::report::PaperColumns;
 use sonarmatch_core::eval::{self, EvalOptions, Evaluation, RocCurve};
 use sonarmatch_core::fit::{Fit, FitData, ParamGuard};
 use sonarmatch_core::io;
@@ -30,6 +31,13 @@ const MAX_ROC_POINTS: usize = 600;
 /// per grid threshold (up to 25 of them), and 600 pairs pin the AUC to about 0.02, well
 /// below the differences between thresholds that matter.
 const KEYPOINT_TUNING_PAIRS: usize = 600;
+/// The quick budget's: 200 pairs pin the AUC to about 0.035, and halve SIFT's share of the
+/// demo, whose time is better spent training the networks.
+const QUICK_KEYPOINT_TUNING_PAIRS: usize = 200;
+
+fn default_keypoint_tuning_pairs() -> usize {
+    KEYPOINT_TUNING_PAIRS
+}
 /// The name of the step that makes the pairs.
 pub const PAIRS_STEP: &str = "pairs";
 
@@ -91,6 +99,10 @@ pub struct Budget {
     pub max_val_pairs: Option<usize>,
     /// Test pairs evaluated, all when `None`.
     pub max_test_pairs: Option<usize>,
+    /// Most validation pairs a keypoint matcher's threshold search scores (it scores each
+    /// once per grid point); also capped by `max_val_pairs`.
+    #[serde(default = "default_keypoint_tuning_pairs")]
+    pub keypoint_tuning_pairs: usize,
     pub device: DeviceKind,
 }
 
@@ -105,6 +117,7 @@ impl Budget {
             max_train_pairs: None,
             max_val_pairs: None,
             max_test_pairs: None,
+            keypoint_tuning_pairs: KEYPOINT_TUNING_PAIRS,
             device: DeviceKind::Cpu,
         }
     }
@@ -118,6 +131,7 @@ impl Budget {
             max_train_pairs: Some(2500),
             max_val_pairs: Some(400),
             max_test_pairs: Some(1000),
+            keypoint_tuning_pairs: QUICK_KEYPOINT_TUNING_PAIRS,
             ..Budget::full()
         }
     }
@@ -132,6 +146,9 @@ pub struct Plan {
     pub budget: Budget,
     /// Pair parameters of split D (split S takes the same, with `split` set to S).
     pub pairs: PairParams,
+    /// Whether the report sets the paper's figures beside ours as a comparison (the real
+    /// data under the full protocol) or as real-data references only.
+    pub paper_columns: PaperColumns,
 }
 
 /// Everything a step's result depends on. A finished step is kept only while these are
@@ -437,8 +454,8 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
         // The threshold search scores every validation pair once per grid point.
         Family::Keypoint => Some(
             b.max_val_pairs
-                .unwrap_or(KEYPOINT_TUNING_PAIRS)
-                .min(KEYPOINT_TUNING_PAIRS),
+                .unwrap_or(b.keypoint_tuning_pairs)
+                .min(b.keypoint_tuning_pairs),
         ),
         _ => b.max_val_pairs,
     };
