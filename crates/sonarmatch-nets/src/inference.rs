@@ -104,6 +104,15 @@ impl Matcher {
             .ok_or_else(|| Error::run_dir(&self.dir, "the network returned no score for one pair"))
     }
 
+    /// The network as an ONNX model (see [`crate::onnx`] for its inputs and output).
+    pub fn to_onnx(&self) -> Result<Vec<u8>> {
+        let model = self
+            .model
+            .lock()
+            .map_err(|_| Error::run_dir(&self.dir, "the network's lock was poisoned by a panic"))?;
+        crate::onnx::export(&model, self.architecture)
+    }
+
     fn to_core(&self, e: Error) -> sonarmatch_core::Error {
         sonarmatch_core::Error::Scorer {
             scorer: self.architecture.name().to_string(),

@@ -7,6 +7,7 @@
 //! - [`training`]: Adam, swapped pairs, early stopping on validation AUC, checkpoints, resume.
 //! - [`fit`]: a network behind the workspace's one `Fit` interface ([`NetworkSpec`]).
 //! - [`inference`]: [`Matcher`], a trained run directory loaded as a scorer.
+//! - [`onnx`]: a trained network as an ONNX model, for inference outside sonarmatch.
 //! - [`run_dir`]: what a run directory holds and how it is checked.
 //! - [`kernels`]: the hand-written convolution (forward and backward) that flex runs.
 //! - [`device`]: the CPU (flex) and optional GPU (wgpu) backends.
@@ -19,6 +20,7 @@ pub mod inference;
 pub mod kernels;
 pub mod metrics;
 pub mod model;
+pub mod onnx;
 pub mod plot;
 pub mod run_dir;
 pub mod training;

@@ -206,6 +206,11 @@ impl ConvStage {
         }
     }
 
+    /// The convolution (for the ONNX export).
+    pub(crate) fn conv(&self) -> &Conv2d {
+        &self.conv
+    }
+
     /// `[B, C_in, H, W]` -> `[B, C_out, (H - 4) / 2, (W - 4) / 2]`.
     fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         crate::kernels::conv_relu_pool(&self.conv, x, |x| {
@@ -233,6 +238,11 @@ impl ConvTower {
         ConvTower { stages }
     }
 
+    /// The stages, first to last (for the ONNX export).
+    pub(crate) fn stages(&self) -> &[ConvStage] {
+        &self.stages
+    }
+
     /// `[B, C, 96, 96]` -> `[B, F * 2 * 2]` with F the last stage's filters.
     fn forward(&self, x: Tensor<4>) -> Tensor<2> {
         let x = self.stages.iter().fold(x, |x, stage| stage.forward(x));
@@ -255,6 +265,12 @@ impl HiddenFc {
             activation: Relu::new(),
             dropout: DropoutConfig::new(dropout).init(),
         }
+    }
+
+    /// The linear layer (for the ONNX export; ReLU follows it, dropout is inference's
+    /// identity).
+    pub(crate) fn linear(&self) -> &Linear {
+        &self.linear
     }
 
     /// `[B, inputs]` -> `[B, outputs]`.
@@ -288,6 +304,20 @@ impl TwoChannel {
             fc2: HiddenFc::new(TWO_CHAN_FC[0], TWO_CHAN_FC[1], dropout, init, device),
             output: init.linear(TWO_CHAN_FC[1], head.outputs(), device),
         }
+    }
+
+    // The layers, for the ONNX export.
+    pub(crate) fn tower(&self) -> &ConvTower {
+        &self.tower
+    }
+    pub(crate) fn fc1(&self) -> &HiddenFc {
+        &self.fc1
+    }
+    pub(crate) fn fc2(&self) -> &HiddenFc {
+        &self.fc2
+    }
+    pub(crate) fn output(&self) -> &Linear {
+        &self.output
     }
 
     /// `a, b: [B, 1, 96, 96]` -> logits `[B, 2|1]`.
@@ -326,6 +356,17 @@ impl Branch {
         }
     }
 
+    // The layers, for the ONNX export.
+    pub(crate) fn tower(&self) -> &ConvTower {
+        &self.tower
+    }
+    pub(crate) fn fc1(&self) -> &HiddenFc {
+        &self.fc1
+    }
+    pub(crate) fn output(&self) -> &Linear {
+        &self.output
+    }
+
     /// `[B, 1, 96, 96]` -> features `[B, 96]` in (0, 1).
     fn forward(&self, x: Tensor<4>) -> Tensor<2> {
         sigmoid(self.output.forward(self.fc1.forward(self.tower.forward(x))))
@@ -347,6 +388,17 @@ impl Siamese {
             fc1: HiddenFc::new(2 * BRANCH_FEATURES, DECISION_HIDDEN, dropout, init, device),
             output: init.linear(DECISION_HIDDEN, head.outputs(), device),
         }
+    }
+
+    // The layers, for the ONNX export.
+    pub(crate) fn branch(&self) -> &Branch {
+        &self.branch
+    }
+    pub(crate) fn fc1(&self) -> &HiddenFc {
+        &self.fc1
+    }
+    pub(crate) fn output(&self) -> &Linear {
+        &self.output
     }
 
     /// `a, b: [B, 1, 96, 96]` -> logits `[B, 2|1]`.

@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 mod baseline;
 mod demo;
 mod evaluate;
+mod export;
 mod inspect;
 mod pairs;
 mod reproduce;
@@ -44,6 +45,8 @@ pub enum Command {
     Baseline(baseline::Args),
     /// Evaluate scorers on a pair file: ROC, AUC, FPR95, accuracy per pair kind.
     Evaluate(evaluate::Args),
+    /// Export a trained network as an ONNX model for inference outside sonarmatch.
+    Export(export::Args),
     /// Regenerate the paper's tables and figures on a labelled data set.
     Reproduce(reproduce::Args),
     /// Run the whole pipeline on built-in synthetic sonar and print the headline table.
@@ -59,6 +62,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Score(args) => score::run(args),
         Command::Baseline(args) => baseline::run(args),
         Command::Evaluate(args) => evaluate::run(args),
+        Command::Export(args) => export::run(args),
         Command::Reproduce(args) => reproduce::run(args),
         Command::Demo(args) => demo::run(args),
     }

@@ -1,0 +1,63 @@
+//! `sonarmatch export`: a trained network as an ONNX model.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use sonarmatch::nets::{onnx, Matcher};
+
+/// Export a trained network as an ONNX model, for ONNX Runtime, OpenCV's DNN module or
+/// TensorRT on an onboard computer.
+///
+/// The graph uses only Conv, Relu, MaxPool, Flatten, Gemm, Concat and Sigmoid (opset 13).
+/// Inputs `a` and `b`: float32 [N, 1, 96, 96] holding grey values 0 to 255 (the scaling to
+/// 0-1 is inside the graph); N, the batch size, is dynamic. Output `match_probability`:
+/// float32 [N, 1], the same probability `sonarmatch score` gives.
+///
+/// Examples:
+///   sonarmatch export --model runs/2ch --out 2ch.onnx
+///   sonarmatch export --model runs/2ch --out 2ch.onnx --force
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// A trained network's run directory (what `sonarmatch train --out` wrote).
+    #[arg(long, value_name = "RUN_DIR")]
+    pub model: PathBuf,
+    /// The ONNX file to write.
+    #[arg(long, value_name = "OUT.onnx")]
+    pub out: PathBuf,
+    /// Replace --out if it exists.
+    #[arg(long)]
+    pub force: bool,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if !args.model.is_dir() {
+        bail!(
+            "{}: not a run directory; export takes a trained network's run directory (what \
+             `sonarmatch train --out` writes), not a built-in matcher or a baseline",
+            args.model.display()
+        );
+    }
+    if args.out.exists() && !args.force {
+        bail!("{}: exists; pass --force to replace it", args.out.display());
+    }
+    if args.out.is_dir() {
+        bail!("{}: is a directory, not an ONNX file", args.out.display());
+    }
+    sonarmatch::core::io::refuse_output_over_input(&args.out, &[&args.model])?;
+    let matcher = Matcher::load(&args.model)
+        .with_context(|| format!("loading the network in {}", args.model.display()))?;
+    let bytes = matcher.to_onnx()?;
+    sonarmatch::core::io::write_bytes_atomic(&args.out, &bytes)?;
+    eprintln!(
+        "wrote {} ({}, ONNX opset {}, {} KB): inputs {} and {} float32 [N, 1, 96, 96] with grey \
+         values 0-255, output {} float32 [N, 1]",
+        args.out.display(),
+        matcher.architecture(),
+        onnx::OPSET,
+        bytes.len().div_ceil(1024),
+        onnx::INPUT_A,
+        onnx::INPUT_B,
+        onnx::OUTPUT
+    );
+    Ok(())
+}

@@ -1,0 +1,446 @@
+//! ONNX export of the four networks, for inference outside sonarmatch (ONNX Runtime,
+//! OpenCV's DNN module, TensorRT) on an AUV's onboard computer.
+//!
+//! The graph uses only Conv, Relu, MaxPool, Flatten, Gemm, Concat and Sigmoid (opset
+//! [`OPSET`]) and has the same interface for every network:
+//!
+//! - inputs `a` and `b`: `float32 [N, 1, 96, 96]`, grey values **0 to 255** as stored in a
+//!   patch (the 1/255 scaling of training is folded into the first convolution's weights);
+//!   `N` is a dynamic batch size;
+//! - output `match_probability`: `float32 [N, 1]`, the probability that a and b show the
+//!   same object, as `sonarmatch score` prints it.
+//!
+//! A class network's softmax over {no match, match} is exported as a sigmoid of the
+//! difference of its two logits (`softmax(l)[1] = sigmoid(l1 - l0)`), folded into its
+//! output layer, so that all four networks end in one sigmoid. Dropout is the identity at
+//! inference and is left out.
+//!
+//! The ONNX protobuf is written by the small encoder below (ONNX's `onnx.proto`, the
+//! fields this graph needs), so the export needs no protobuf dependency.
+
+use burn::module::Param;
+use burn::nn::conv::Conv2d;
+use burn::nn::Linear;
+use burn::prelude::*;
+
+use crate::data::INPUT_SCALE;
+use crate::model::{Architecture, Branch, ConvTower, MatchNet, Siamese, TwoChannel, KERNEL, POOL};
+use crate::{Error, Result};
+
+/// The ONNX operator set the graph is written for.
+pub const OPSET: i64 = 13;
+/// ONNX IR version 8 (ONNX 1.10 and later read it).
+const IR_VERSION: i64 = 8;
+/// The graph's input and output names.
+pub const INPUT_A: &str = "a";
+pub const INPUT_B: &str = "b";
+pub const OUTPUT: &str = "match_probability";
+/// The name of the dynamic batch dimension.
+pub const BATCH_DIM: &str = "N";
+
+/// A float tensor to store in the graph.
+struct Initializer {
+    name: String,
+    dims: Vec<i64>,
+    values: Vec<f32>,
+}
+
+/// One graph node.
+struct Node {
+    op: &'static str,
+    inputs: Vec<String>,
+    output: String,
+    attributes: Vec<(&'static str, Attribute)>,
+}
+
+enum Attribute {
+    Int(i64),
+    Ints(Vec<i64>),
+}
+
+/// The graph under construction: nodes in order, each output named after its node.
+#[derive(Default)]
+struct Graph {
+    nodes: Vec<Node>,
+    initializers: Vec<Initializer>,
+}
+
+impl Graph {
+    /// Adds a node and returns the name of its output.
+    fn node(
+        &mut self,
+        op: &'static str,
+        inputs: Vec<String>,
+        attributes: Vec<(&'static str, Attribute)>,
+    ) -> String {
+        let output = format!("{}_{}", op.to_ascii_lowercase(), self.nodes.len());
+        self.nodes.push(Node {
+            op,
+            inputs,
+            output: output.clone(),
+            attributes,
+        });
+        output
+    }
+
+    fn initializer(&mut self, name: String, dims: Vec<i64>, values: Vec<f32>) -> String {
+        self.initializers.push(Initializer {
+            name: name.clone(),
+            dims,
+            values,
+        });
+        name
+    }
+}
+
+fn values<const D: usize>(t: Tensor<D>, what: &str) -> Result<Vec<f32>> {
+    t.into_data()
+        .try_to_vec::<f32>()
+        .map_err(|e| Error::Config(format!("cannot read the {what} weights: {e:?}")))
+}
+
+fn bias<const D: usize>(b: &Option<Param<Tensor<D>>>, len: usize, what: &str) -> Result<Vec<f32>> {
+    match b {
+        Some(b) => values(b.val(), what),
+        None => Ok(vec![0.0; len]),
+    }
+}
+
+/// The weights of a convolution as `(W [out, in, k, k], b [out])`, W multiplied by `scale`.
+fn conv_weights(conv: &Conv2d, scale: f32, what: &str) -> Result<(Vec<i64>, Vec<f32>, Vec<f32>)> {
+    let w = conv.weight.val();
+    let dims: Vec<i64> = w.dims().iter().map(|&d| d as i64).collect();
+    let mut wv = values(w, what)?;
+    for v in &mut wv {
+        *v *= scale;
+    }
+    let out = dims.first().copied().unwrap_or(0) as usize;
+    Ok((dims, wv, bias(&conv.bias, out, what)?))
+}
+
+/// The weights of a linear layer as `(W [in, out], b [out])` (burn's layout, which is
+/// Gemm's B without transposition).
+fn linear_weights(linear: &Linear, what: &str) -> Result<(usize, usize, Vec<f32>, Vec<f32>)> {
+    let w = linear.weight.val();
+    let [inputs, outputs] = w.dims();
+    Ok((
+        inputs,
+        outputs,
+        values(w, what)?,
+        bias(&linear.bias, outputs, what)?,
+    ))
+}
+
+/// Emits the conv tower on `x`: Conv (valid 5x5) -> Relu -> MaxPool (2x2, stride 2) per
+/// stage, then Flatten. `input_scale` multiplies the first stage's weights.
+fn tower(
+    g: &mut Graph,
+    t: &ConvTower,
+    x: String,
+    prefix: &str,
+    input_scale: f32,
+) -> Result<String> {
+    let mut x = x;
+    for (i, stage) in t.stages().iter().enumerate() {
+        let scale = if i == 0 { input_scale } else { 1.0 };
+        let what = format!("{prefix}conv{}", i + 1);
+        let (dims, w, b) = conv_weights(stage.conv(), scale, &what)?;
+        let out = dims[0];
+        let w = g.initializer(format!("{what}.weight"), dims, w);
+        let b = g.initializer(format!("{what}.bias"), vec![out], b);
+        let k = KERNEL as i64;
+        x = g.node(
+            "Conv",
+            vec![x, w, b],
+            vec![
+                ("kernel_shape", Attribute::Ints(vec![k, k])),
+                ("pads", Attribute::Ints(vec![0, 0, 0, 0])),
+                ("strides", Attribute::Ints(vec![1, 1])),
+            ],
+        );
+        x = g.node("Relu", vec![x], vec![]);
+        let p = POOL as i64;
+        x = g.node(
+            "MaxPool",
+            vec![x],
+            vec![
+                ("kernel_shape", Attribute::Ints(vec![p, p])),
+                ("strides", Attribute::Ints(vec![p, p])),
+            ],
+        );
+    }
+    Ok(g.node("Flatten", vec![x], vec![("axis", Attribute::Int(1))]))
+}
+
+/// Emits `x W + b` (Gemm) from `linear`'s weights, named `what`.
+fn gemm(g: &mut Graph, linear: &Linear, x: String, what: &str) -> Result<String> {
+    let (inputs, outputs, w, b) = linear_weights(linear, what)?;
+    gemm_from(g, x, what, (inputs, outputs, w, b))
+}
+
+fn gemm_from(
+    g: &mut Graph,
+    x: String,
+    what: &str,
+    (inputs, outputs, w, b): (usize, usize, Vec<f32>, Vec<f32>),
+) -> Result<String> {
+    let w = g.initializer(
+        format!("{what}.weight"),
+        vec![inputs as i64, outputs as i64],
+        w,
+    );
+    let b = g.initializer(format!("{what}.bias"), vec![outputs as i64], b);
+    Ok(g.node("Gemm", vec![x, w, b], vec![]))
+}
+
+/// The output layer, ending in the match probability's logit `[N, 1]`: a score head as it
+/// is, a class head as the difference of its match and no-match logits.
+fn output_logit(g: &mut Graph, linear: &Linear, x: String, class: bool) -> Result<String> {
+    let (inputs, outputs, w, b) = linear_weights(linear, "output")?;
+    let folded = if class {
+        if outputs != 2 {
+            return Err(Error::Config(format!(
+                "a class head has 2 outputs, this one {outputs}"
+            )));
+        }
+        // Row-major [inputs, 2]: column 1 (match) minus column 0 (no match).
+        let w: Vec<f32> = w.chunks_exact(2).map(|r| r[1] - r[0]).collect();
+        (inputs, 1, w, vec![b[1] - b[0]])
+    } else {
+        (inputs, outputs, w, b)
+    };
+    gemm_from(g, x, "output", folded)
+}
+
+fn two_channel(g: &mut Graph, net: &TwoChannel, class: bool) -> Result<String> {
+    let x = g.node(
+        "Concat",
+        vec![INPUT_A.into(), INPUT_B.into()],
+        vec![("axis", Attribute::Int(1))],
+    );
+    let x = tower(g, net.tower(), x, "", 1.0 / INPUT_SCALE)?;
+    let x = gemm(g, net.fc1().linear(), x, "fc1")?;
+    let x = g.node("Relu", vec![x], vec![]);
+    let x = gemm(g, net.fc2().linear(), x, "fc2")?;
+    let x = g.node("Relu", vec![x], vec![]);
+    output_logit(g, net.output(), x, class)
+}
+
+/// One branch on `input`; the second call reuses the first call's weights (the same
+/// initializer names), which is what makes the network siamese in the graph too.
+fn branch(g: &mut Graph, b: &Branch, input: &str, first: bool) -> Result<String> {
+    let before = g.initializers.len();
+    let x = tower(g, b.tower(), input.into(), "branch.", 1.0 / INPUT_SCALE)?;
+    let x = gemm(g, b.fc1().linear(), x, "branch.fc1")?;
+    let x = g.node("Relu", vec![x], vec![]);
+    let x = gemm(g, b.output(), x, "branch.output")?;
+    if !first {
+        // The same names were stored by the first branch: keep one copy.
+        g.initializers.truncate(before);
+    }
+    Ok(g.node("Sigmoid", vec![x], vec![]))
+}
+
+fn siamese(g: &mut Graph, net: &Siamese, class: bool) -> Result<String> {
+    let fa = branch(g, net.branch(), INPUT_A, true)?;
+    let fb = branch(g, net.branch(), INPUT_B, false)?;
+    let x = g.node("Concat", vec![fa, fb], vec![("axis", Attribute::Int(1))]);
+    let x = gemm(g, net.fc1().linear(), x, "fc1")?;
+    let x = g.node("Relu", vec![x], vec![]);
+    output_logit(g, net.output(), x, class)
+}
+
+/// The ONNX model of `net` (an `architecture` network), as protobuf bytes.
+pub fn export(net: &MatchNet, architecture: Architecture) -> Result<Vec<u8>> {
+    let mut g = Graph::default();
+    let logit = match net {
+        MatchNet::TwoChanClass(n) => two_channel(&mut g, n, true)?,
+        MatchNet::TwoChanScore(n) => two_channel(&mut g, n, false)?,
+        MatchNet::SiameseClass(n) => siamese(&mut g, n, true)?,
+        MatchNet::SiameseScore(n) => siamese(&mut g, n, false)?,
+    };
+    // The last node writes the graph's output under its documented name.
+    let probability = g.node("Sigmoid", vec![logit], vec![]);
+    if let Some(last) = g.nodes.last_mut() {
+        debug_assert_eq!(last.output, probability);
+        last.output = OUTPUT.to_string();
+    }
+    Ok(encode_model(&g, architecture))
+}
+
+// ---- protobuf encoding (field numbers from onnx.proto) ----
+
+/// Protobuf wire types.
+const VARINT: u32 = 0;
+const LEN: u32 = 2;
+#[cfg(test)]
+const FIXED32: u32 = 5;
+
+#[derive(Default)]
+struct Pb(Vec<u8>);
+
+impl Pb {
+    fn varint(&mut self, mut v: u64) {
+        while v >= 0x80 {
+            self.0.push((v as u8) | 0x80);
+            v >>= 7;
+        }
+        self.0.push(v as u8);
+    }
+    fn key(&mut self, field: u32, wire: u32) {
+        self.varint(u64::from(field << 3 | wire));
+    }
+    fn int(&mut self, field: u32, v: i64) {
+        self.key(field, VARINT);
+        // Negative int64 values are ten-byte two's complement varints.
+        self.varint(v as u64);
+    }
+    fn bytes(&mut self, field: u32, b: &[u8]) {
+        self.key(field, LEN);
+        self.varint(b.len() as u64);
+        self.0.extend_from_slice(b);
+    }
+    fn string(&mut self, field: u32, s: &str) {
+        self.bytes(field, s.as_bytes());
+    }
+    fn message(&mut self, field: u32, m: Pb) {
+        self.bytes(field, &m.0);
+    }
+    #[cfg(test)]
+    fn float(&mut self, field: u32, v: f32) {
+        self.key(field, FIXED32);
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+}
+
+/// TensorProto.DataType FLOAT.
+const FLOAT: i64 = 1;
+/// AttributeProto.AttributeType INT and INTS.
+const ATTR_INT: i64 = 2;
+const ATTR_INTS: i64 = 7;
+
+fn tensor(t: &Initializer) -> Pb {
+    let mut m = Pb::default();
+    for &d in &t.dims {
+        m.int(1, d);
+    }
+    m.int(2, FLOAT);
+    m.string(8, &t.name);
+    let raw: Vec<u8> = t.values.iter().flat_map(|v| v.to_le_bytes()).collect();
+    m.bytes(9, &raw);
+    m
+}
+
+fn attribute(name: &str, a: &Attribute) -> Pb {
+    let mut m = Pb::default();
+    m.string(1, name);
+    match a {
+        Attribute::Int(v) => {
+            m.int(3, *v);
+            m.int(20, ATTR_INT);
+        }
+        Attribute::Ints(vs) => {
+            for &v in vs {
+                m.int(8, v);
+            }
+            m.int(20, ATTR_INTS);
+        }
+    }
+    m
+}
+
+fn node(n: &Node, index: usize) -> Pb {
+    let mut m = Pb::default();
+    for i in &n.inputs {
+        m.string(1, i);
+    }
+    m.string(2, &n.output);
+    m.string(3, &format!("{}{index}", n.op));
+    m.string(4, n.op);
+    for (name, a) in &n.attributes {
+        m.message(5, attribute(name, a));
+    }
+    m
+}
+
+/// ValueInfoProto of a float tensor whose first dimension is [`BATCH_DIM`].
+fn value_info(name: &str, rest: &[i64]) -> Pb {
+    let mut shape = Pb::default();
+    let mut batch = Pb::default();
+    batch.string(2, BATCH_DIM);
+    shape.message(1, batch);
+    for &d in rest {
+        let mut dim = Pb::default();
+        dim.int(1, d);
+        shape.message(1, dim);
+    }
+    let mut tensor_type = Pb::default();
+    tensor_type.int(1, FLOAT);
+    tensor_type.message(2, shape);
+    let mut type_proto = Pb::default();
+    type_proto.message(1, tensor_type);
+    let mut m = Pb::default();
+    m.string(1, name);
+    m.message(2, type_proto);
+    m
+}
+
+fn encode_model(g: &Graph, architecture: Architecture) -> Vec<u8> {
+    let side = crate::model::INPUT_SIZE as i64;
+    let mut graph = Pb::default();
+    for (i, n) in g.nodes.iter().enumerate() {
+        graph.message(1, node(n, i));
+    }
+    graph.string(2, architecture.name());
+    for t in &g.initializers {
+        graph.message(5, tensor(t));
+    }
+    graph.string(
+        10,
+        "sonarmatch matching network: inputs a, b float32 [N,1,96,96] with grey values 0-255; \
+         output match_probability float32 [N,1]",
+    );
+    for name in [INPUT_A, INPUT_B] {
+        graph.message(11, value_info(name, &[1, side, side]));
+    }
+    graph.message(12, value_info(OUTPUT, &[1]));
+
+    let mut model = Pb::default();
+    model.int(1, IR_VERSION);
+    model.string(2, "sonarmatch");
+    model.string(3, env!("CARGO_PKG_VERSION"));
+    let mut opset = Pb::default();
+    opset.string(1, "");
+    opset.int(2, OPSET);
+    model.message(8, opset);
+    model.message(7, graph);
+    model.0
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn varints_are_little_endian_base_128() {
+        // 300 = 0b1_0010_1100: low seven bits 0101100 with the continuation bit, then 10.
+        let mut p = Pb::default();
+        p.varint(300);
+        assert_eq!(p.0, [0xac, 0x02]);
+        // Field 1, varint 150: the protobuf guide's example, 08 96 01.
+        let mut p = Pb::default();
+        p.int(1, 150);
+        assert_eq!(p.0, [0x08, 0x96, 0x01]);
+        // -1 as int64 takes ten bytes.
+        let mut p = Pb::default();
+        p.int(1, -1);
+        assert_eq!(p.0.len(), 11);
+        // Field 2, string "testing": 12 07 74 65 73 74 69 6e 67.
+        let mut p = Pb::default();
+        p.string(2, "testing");
+        assert_eq!(p.0, [0x12, 0x07, b't', b'e', b's', b't', b'i', b'n', b'g']);
+        let mut p = Pb::default();
+        p.float(2, 1.0);
+        assert_eq!(p.0, [0x15, 0x00, 0x00, 0x80, 0x3f]);
+    }
+}
