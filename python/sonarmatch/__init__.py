@@ -1,0 +1,61 @@
+"""sonarmatch: learned and classic patch matching for forward-looking sonar, on NumPy arrays.
+
+    import numpy as np
+    import sonarmatch as sm
+
+    test = sm.read_pairs("d/test.pairs")            # a .pairs file from `sonarmatch pairs`
+    net = sm.load("runs/2ch")                       # any run directory, or "sift"
+    scores = net.score_batch(test.a, test.b)        # float32 (N,), match probabilities
+    print(sm.evaluate(scores, test.labels, test.kinds)["auc"])
+
+Patches are (N, 96, 96) arrays of uint8, or of float32 grey values 0 to 255. Every error is
+a `SonarmatchError` (a `ValueError`) with the message the command line would print.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any, Dict, Sequence
+
+import numpy as np
+
+from . import _native
+from ._native import PATCH_SIZE, PairSet, Scorer, SonarmatchError, __version__, read_pairs
+
+__all__ = [
+    "PATCH_SIZE",
+    "PairSet",
+    "Scorer",
+    "SonarmatchError",
+    "__version__",
+    "evaluate",
+    "load",
+    "make_pairs",
+    "read_pairs",
+]
+
+
+def load(spec: str) -> Scorer:
+    """A scorer: a run directory (a trained network, a learned baseline, a tuned keypoint
+    matcher) or a built-in keypoint matcher's name such as "sift" or "orb:0.001"."""
+    return _native.load(str(spec))
+
+
+def make_pairs(data_dir: str, split: str = "d", seed: int = 42) -> Dict[str, PairSet]:
+    """Algorithm 1 of the paper on a labelled data set (Images/ + BoxAnnotations/): the pair
+    sets of split "d" (train, val, test; unseen test classes) or "s" (test)."""
+    return dict(_native.make_pairs(str(data_dir), split, seed))
+
+
+def evaluate(
+    scores: Sequence[float],
+    labels: Sequence[bool],
+    kinds: Sequence[str],
+    threshold: float = 0.5,
+    name: str = "scores",
+) -> Dict[str, Any]:
+    """The figures `sonarmatch evaluate --json` reports: "auc", "auc_ci", "fpr95",
+    "accuracy", "per_kind" and "mean_accuracy" (accuracies at `threshold`), "roc"."""
+    scores = np.asarray(scores, dtype=np.float32).ravel().tolist()
+    labels = [bool(v) for v in np.asarray(labels).ravel()]
+    return json.loads(_native._evaluate_json(scores, labels, list(kinds), threshold, name))

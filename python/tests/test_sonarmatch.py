@@ -1,0 +1,204 @@
+"""Tests of the Python package on the embedded synthetic sonar, through the CLI binary
+for the reference figures: `SONARMATCH_BIN` names it (`.ci/run` sets it)."""
+
+import csv
+import json
+import os
+import subprocess
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import sonarmatch as sm
+
+BIN = os.environ.get("SONARMATCH_BIN", "sonarmatch")
+
+
+def run(*args: str) -> None:
+    subprocess.run([BIN, *args], check=True, capture_output=True)
+
+
+@pytest.fixture(scope="module")
+def pairs_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("sm")
+    run("synth", "--out", str(root / "data"), "--frames", "60", "--seed", "3")
+    run("pairs", "--data", str(root / "data"), "--split", "d", "--seed", "5", "--out", str(root / "d"))
+    return root
+
+
+def test_read_pairs_gives_arrays_and_provenance(pairs_dir: Path) -> None:
+    test = sm.read_pairs(pairs_dir / "d" / "test.pairs")
+    n = len(test)
+    assert n > 0
+    assert test.a.shape == (n, 96, 96) and test.a.dtype == np.uint8
+    assert test.b.shape == (n, 96, 96)
+    assert test.pairs.shape == (n, 2)
+    assert test.labels.dtype == np.bool_ and test.labels.shape == (n,)
+    assert set(test.kinds) <= {"obj-obj+", "obj-obj-", "obj-bg-"}
+    # The first patch of pair 0 is the patch its index names.
+    assert np.array_equal(test.a[0], test.patches[test.pairs[0, 0]])
+    info = test.patch_info
+    assert len(info) == test.patches.shape[0]
+    assert any(i["class"] is None for i in info) and any(i["class"] for i in info)
+    assert isinstance(test.meta, dict)
+
+
+def test_make_pairs_equals_the_command_line(pairs_dir: Path) -> None:
+    sets = sm.make_pairs(pairs_dir / "data", split="d", seed=5)
+    assert sorted(sets) == ["test", "train", "val"]
+    cli = sm.read_pairs(pairs_dir / "d" / "test.pairs")
+    assert np.array_equal(sets["test"].pairs, cli.pairs)
+    assert np.array_equal(sets["test"].patches, cli.patches)
+    assert np.array_equal(sets["test"].labels, cli.labels)
+
+
+def test_scores_and_evaluation_equal_the_command_lines(pairs_dir: Path) -> None:
+    test = sm.read_pairs(pairs_dir / "d" / "test.pairs")
+    sift = sm.load("sift")
+    assert sift.name == "sift"
+    ours = sift.score_batch(test.a, test.b)
+    assert ours.dtype == np.float32 and ours.shape == (len(test),)
+    out = pairs_dir / "sift.csv"
+    run("score", "--model", "sift", "--pairs", str(pairs_dir / "d" / "test.pairs"), "--out", str(out))
+    with open(out) as f:
+        theirs = np.array([float(r["score"]) for r in csv.DictReader(f)], dtype=np.float32)
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
+    # One pair at a time gives the batch's score; float32 grey values give the uint8 ones'.
+    assert sift.score(test.a[0], test.b[0]) == pytest.approx(float(ours[0]), abs=1e-6)
+    as_float = sift.score_batch(test.a[:4].astype(np.float32), test.b[:4].astype(np.float32))
+    np.testing.assert_array_equal(as_float, ours[:4])
+
+    e = sm.evaluate(ours, test.labels, test.kinds, threshold=sift.threshold, name="sift")
+    js = pairs_dir / "sift.json"
+    run("evaluate", "--scorer", "sift", "--pairs", str(pairs_dir / "d" / "test.pairs"), "--json", str(js))
+    cli = json.loads(js.read_text())
+    assert e["auc"] == pytest.approx(cli["auc"], abs=1e-12)
+    assert e["per_kind"] == pytest.approx(cli["per_kind"], abs=1e-12)
+    assert e["fpr95"] == pytest.approx(cli["fpr95"], abs=1e-12)
+
+
+@pytest.fixture(scope="module")
+def net_dir(pairs_dir: Path) -> Path:
+    d = pairs_dir / "d"
+    run_dir = pairs_dir / "net"
+    run("train", "--model", "two-chan-score", "--train", str(d / "train.pairs"), "--val", str(d / "val.pairs"),
+        "--out", str(run_dir), "--epochs", "1", "--batch", "32")
+    return run_dir
+
+
+def test_a_trained_network_scores_like_the_command_line(pairs_dir: Path, net_dir: Path) -> None:
+    d = pairs_dir / "d"
+    run_dir = net_dir
+    test = sm.read_pairs(d / "test.pairs")
+    net = sm.load(str(run_dir))
+    assert net.name == "two-chan-score" and net.threshold == 0.5
+    ours = net.score_batch(test.a, test.b)
+    out = pairs_dir / "net.csv"
+    run("score", "--model", str(run_dir), "--pairs", str(d / "test.pairs"), "--out", str(out))
+    with open(out) as f:
+        theirs = np.array([float(r["score"]) for r in csv.DictReader(f)], dtype=np.float32)
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
+
+
+def test_scoring_releases_the_gil(pairs_dir: Path) -> None:
+    test = sm.read_pairs(pairs_dir / "d" / "test.pairs")
+    sift = sm.load("sift")
+    ticks = []
+    stop = threading.Event()
+
+    def tick() -> None:
+        while not stop.is_set():
+            ticks.append(1)
+            stop.wait(0.001)
+
+    t = threading.Thread(target=tick)
+    t.start()
+    before = len(ticks)
+    sift.score_batch(test.a, test.b)
+    during = len(ticks) - before
+    stop.set()
+    t.join()
+    # With the GIL held for the whole batch the other thread could not have run at all.
+    assert during > 0
+
+
+@pytest.mark.parametrize(
+    "a, message",
+    [
+        (np.zeros((2, 64, 64), np.uint8), "shape (N, 96, 96)"),
+        (np.zeros((2, 96, 96), np.float32) + 300.0, "grey values 0 to 255"),
+        (np.zeros((2, 96, 96), np.int64), "uint8 or float32"),
+        ([[1, 2]], "uint8 or float32"),
+    ],
+)
+def test_bad_patches_are_refused_by_name(a: object, message: str) -> None:
+    with pytest.raises(sm.SonarmatchError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        sm.load("sift").score_batch(a, np.zeros((2, 96, 96), np.uint8))
+
+
+def test_errors_name_the_file(tmp_path: Path) -> None:
+    missing = tmp_path / "nope.pairs"
+    with pytest.raises(sm.SonarmatchError, match="nope.pairs"):
+        sm.read_pairs(missing)
+    with pytest.raises(sm.SonarmatchError, match="not-a-run"):
+        sm.load(str(tmp_path / "not-a-run"))
+    with pytest.raises(sm.SonarmatchError, match="split"):
+        sm.make_pairs(tmp_path, split="x")
+    assert issubclass(sm.SonarmatchError, ValueError)
+
+
+@pytest.mark.parametrize("model", ["two-chan-score", "siamese-class"])
+def test_onnx_runtime_runs_the_export_to_the_same_scores(
+    pairs_dir: Path, net_dir: Path, model: str
+) -> None:
+    ort = pytest.importorskip("onnxruntime")
+    d = pairs_dir / "d"
+    run_dir = net_dir
+    if model != "two-chan-score":
+        run_dir = pairs_dir / model
+        run("train", "--model", model, "--train", str(d / "val.pairs"), "--val", str(d / "val.pairs"),
+            "--out", str(run_dir), "--epochs", "1", "--batch", "32")
+    onnx = pairs_dir / f"{model}.onnx"
+    run("export", "--model", str(run_dir), "--out", str(onnx), "--force")
+    test = sm.read_pairs(d / "test.pairs")
+    # 1,000 pairs: the test pairs, then random pairings of their patches.
+    rng = np.random.default_rng(0)
+    n = 1000
+    ia = rng.integers(0, len(test), n)
+    ib = rng.integers(0, len(test), n)
+    a = test.a[ia]
+    b = np.where(rng.random(n)[:, None, None] < 0.5, test.a[ib], test.b[ib])
+    ours = sm.load(str(run_dir)).score_batch(a, b)
+    options = ort.SessionOptions()
+    options.intra_op_num_threads = 2
+    session = ort.InferenceSession(str(onnx), options, providers=["CPUExecutionProvider"])
+    names = [i.name for i in session.get_inputs()]
+    assert names == ["a", "b"]
+    assert [o.name for o in session.get_outputs()] == ["match_probability"]
+    feed = {"a": a[:, None].astype(np.float32), "b": b[:, None].astype(np.float32)}
+    (theirs,) = session.run(None, feed)
+    assert theirs.shape == (n, 1)
+    np.testing.assert_allclose(theirs[:, 0], ours, rtol=0, atol=1e-5)
+
+
+def test_export_refuses_what_it_cannot_export(pairs_dir: Path, net_dir: Path, tmp_path: Path) -> None:
+    out = tmp_path / "m.onnx"
+    for model, message in [("sift", b"not a run directory"), (str(tmp_path), b"config.json")]:
+        r = subprocess.run([BIN, "export", "--model", model, "--out", str(out)], capture_output=True)
+        assert r.returncode != 0 and message in r.stderr, r.stderr
+    out.write_bytes(b"keep")
+    r = subprocess.run([BIN, "export", "--model", str(net_dir), "--out", str(out)], capture_output=True)
+    assert r.returncode != 0 and b"--force" in r.stderr
+    assert out.read_bytes() == b"keep"
+    # A run directory whose weights were cut short: the error names the weights file.
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    for f in net_dir.iterdir():
+        if f.is_file():
+            data = f.read_bytes()
+            (cut / f.name).write_bytes(data[: len(data) // 2] if f.name == "model.bpk" else data)
+    r = subprocess.run([BIN, "export", "--model", str(cut), "--out", str(tmp_path / "c.onnx")], capture_output=True)
+    assert r.returncode != 0 and b"model.bpk" in r.stderr, r.stderr
+    assert not (tmp_path / "c.onnx").exists()
