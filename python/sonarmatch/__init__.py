@@ -15,6 +15,7 @@ a `SonarmatchError` (a `ValueError`) with the message the command line would pri
 from __future__ import annotations
 
 import json
+import warnings
 from typing import Any, Dict, Sequence
 
 import numpy as np
@@ -43,8 +44,12 @@ def load(spec: str) -> Scorer:
 
 def make_pairs(data_dir: str, split: str = "d", seed: int = 42) -> Dict[str, PairSet]:
     """Algorithm 1 of the paper on a labelled data set (Images/ + BoxAnnotations/): the pair
-    sets of split "d" (train, val, test; unseen test classes) or "s" (test)."""
-    return dict(_native.make_pairs(str(data_dir), split, seed))
+    sets of split "d" (train, val, test; unseen test classes) or "s" (test). What the command
+    line would print as warnings (frames or classes left out) comes as `UserWarning`s."""
+    sets, notes = _native.make_pairs(str(data_dir), split, seed)
+    for note in notes:
+        warnings.warn(note, stacklevel=2)
+    return dict(sets)
 
 
 def evaluate(

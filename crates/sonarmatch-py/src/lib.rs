@@ -314,7 +314,8 @@ fn read_pairs(py: Python<'_>, path: PathBuf) -> PyResult<PairSet> {
 }
 
 /// Algorithm 1 on a labelled data set (Images/ + BoxAnnotations/): the pair sets of split
-/// `d` (train, val, test) or `s` (test), with the water-tank protocol's parameters.
+/// `d` (train, val, test) or `s` (test), with the water-tank protocol's parameters, and the
+/// warnings the command line would print (frames or classes left out, and why).
 #[pyfunction]
 #[pyo3(signature = (data_dir, split = "d", seed = 42))]
 fn make_pairs(
@@ -322,7 +323,7 @@ fn make_pairs(
     data_dir: PathBuf,
     split: &str,
     seed: u64,
-) -> PyResult<Vec<(String, PairSet)>> {
+) -> PyResult<(Vec<(String, PairSet)>, Vec<String>)> {
     let split = match split {
         "d" | "D" => SplitKind::D,
         "s" | "S" => SplitKind::S,
@@ -332,18 +333,20 @@ fn make_pairs(
             )))
         }
     };
-    let sets = py
+    let (sets, warnings) = py
         .detach(|| -> sonarmatch::core::Result<_> {
-            let (dataset, _report) = Dataset::load(&data_dir, &Silent)?;
+            let (dataset, report) = Dataset::load(&data_dir, &Silent)?;
             let params = PairParams::watertank(split, seed).check()?;
-            let (sets, _warnings) = make_from_frames(&dataset, &params, &Silent)?;
-            Ok(sets)
+            let (sets, mut warnings) = make_from_frames(&dataset, &params, &Silent)?;
+            warnings.splice(0..0, report.warnings);
+            Ok((sets, warnings))
         })
         .map_err(err)?;
-    Ok(sets
+    let sets = sets
         .into_iter()
         .map(|(side, inner)| (side.to_string(), PairSet { inner }))
-        .collect())
+        .collect();
+    Ok((sets, warnings))
 }
 
 /// The command line's evaluation of `scores` (float32), as JSON text: AUC with its
