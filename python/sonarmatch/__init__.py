@@ -5,16 +5,20 @@
 
     test = sm.read_pairs("d/test.pairs")            # a .pairs file from `sonarmatch pairs`
     net = sm.load("runs/2ch")                       # any run directory, or "sift"
-    scores = net.score_batch(test.a, test.b)        # float32 (N,), match probabilities
+    scores = net.score_batch(test.a, test.b)        # float32 (N,): a network's match probabilities
     print(sm.evaluate(scores, test.labels, test.kinds)["auc"])
 
-Patches are (N, 96, 96) arrays of uint8, or of float32 grey values 0 to 255. Every error is
-a `SonarmatchError` (a `ValueError`) with the message the command line would print.
+Patches are (N, 96, 96) arrays of uint8, or of float32 grey values 0 to 255. A network's
+scores are match probabilities; a keypoint matcher's are its good-match counts; each scorer's
+`threshold` says where a match begins. Bad values, files and run directories raise a
+`SonarmatchError` (a `ValueError`) with the message the command line would print; arguments
+of the wrong Python type raise `TypeError`.
 """
 
 from __future__ import annotations
 
 import json
+import os
 import warnings
 from typing import Any, Dict, Sequence
 
@@ -38,15 +42,21 @@ __all__ = [
 
 def load(spec: str) -> Scorer:
     """A scorer: a run directory (a trained network, a learned baseline, a tuned keypoint
-    matcher) or a built-in keypoint matcher's name such as "sift" or "orb:0.001"."""
-    return _native.load(str(spec))
+    matcher) or a built-in keypoint matcher's name such as "sift" or "orb:20"."""
+    if not isinstance(spec, (str, os.PathLike)):
+        raise TypeError(f"load takes a run directory or a matcher name, not {type(spec).__name__}")
+    return _native.load(os.fspath(spec))
 
 
 def make_pairs(data_dir: str, split: str = "d", seed: int = 42) -> Dict[str, PairSet]:
     """Algorithm 1 of the paper on a labelled data set (Images/ + BoxAnnotations/): the pair
     sets of split "d" (train, val, test; unseen test classes) or "s" (test). What the command
     line would print as warnings (frames or classes left out) comes as `UserWarning`s."""
-    sets, notes = _native.make_pairs(str(data_dir), split, seed)
+    if not isinstance(seed, int) or isinstance(seed, bool):
+        raise TypeError(f"seed must be an int, not {type(seed).__name__}")
+    if not 0 <= seed < 2**64:
+        raise SonarmatchError(f"seed must be 0 to 2**64 - 1, got {seed}")
+    sets, notes = _native.make_pairs(os.fspath(data_dir), split, seed)
     for note in notes:
         warnings.warn(note, stacklevel=2)
     return dict(sets)

@@ -69,6 +69,12 @@ def test_scores_and_evaluation_equal_the_command_lines(pairs_dir: Path) -> None:
     assert sift.score(test.a[0], test.b[0]) == pytest.approx(float(ours[0]), abs=1e-6)
     as_float = sift.score_batch(test.a[:4].astype(np.float32), test.b[:4].astype(np.float32))
     np.testing.assert_array_equal(as_float, ours[:4])
+    # Values a rounding error outside 0-255 still round into range.
+    nudged = test.a[:4].astype(np.float32) + np.where(test.a[:4] == 0, -0.2, 0.2).astype(np.float32)
+    nudged = np.where(test.a[:4] == 255, 255.3, nudged).astype(np.float32)
+    np.testing.assert_array_equal(sift.score_batch(nudged, test.b[:4]), ours[:4])
+    with pytest.raises(TypeError):
+        sm.load(None)  # type: ignore[arg-type]
 
     e = sm.evaluate(ours, test.labels, test.kinds, threshold=sift.threshold, name="sift")
     js = pairs_dir / "sift.json"
@@ -129,6 +135,7 @@ def test_scoring_releases_the_gil(pairs_dir: Path) -> None:
     [
         (np.zeros((2, 64, 64), np.uint8), "shape (N, 96, 96)"),
         (np.zeros((2, 96, 96), np.float32) + 300.0, "grey values 0 to 255"),
+        (np.full((2, 96, 96), np.nan, np.float32), "grey values 0 to 255"),
         (np.zeros((2, 96, 96), np.int64), "uint8 or float32"),
         ([[1, 2]], "uint8 or float32"),
     ],
@@ -192,6 +199,27 @@ def test_export_refuses_what_it_cannot_export(pairs_dir: Path, net_dir: Path, tm
     r = subprocess.run([BIN, "export", "--model", str(net_dir), "--out", str(out)], capture_output=True)
     assert r.returncode != 0 and b"--force" in r.stderr
     assert out.read_bytes() == b"keep"
+    # --force never replaces the run's own files, nor a file that is not a regular one.
+    for target, message in [(net_dir / "config.json", b"choose"),
+                            (net_dir / "log.csv", b"file of the run directory"),
+                            (net_dir / "checkpoint" / "best-001.bpk", b"file of the run directory"),
+                            (tmp_path, b"directory")]:
+        before = target.read_bytes() if target.is_file() else None
+        r = subprocess.run([BIN, "export", "--model", str(net_dir), "--out", str(target), "--force"],
+                           capture_output=True)
+        assert r.returncode != 0 and message in r.stderr, r.stderr
+        if before is not None:
+            assert target.read_bytes() == before
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    r = subprocess.run([BIN, "export", "--model", str(net_dir), "--out", str(fifo), "--force"],
+                       capture_output=True)
+    assert r.returncode != 0 and b"not a regular file" in r.stderr, r.stderr
+    assert fifo.is_fifo()
+    # A new file inside the run directory is fine.
+    r = subprocess.run([BIN, "export", "--model", str(net_dir), "--out", str(net_dir / "model.onnx")],
+                       capture_output=True)
+    assert r.returncode == 0, r.stderr
     # A run directory whose weights were cut short: the error names the weights file.
     cut = tmp_path / "cut"
     cut.mkdir()

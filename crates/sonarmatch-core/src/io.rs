@@ -150,6 +150,18 @@ where
             std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         }
     }
+    // The rename below would replace whatever `path` is: refuse anything but a regular
+    // file (or a symbolic link, which is replaced, not followed), so that an output named
+    // /dev/null or a FIFO is an error, not a device turned into a file.
+    if let Ok(meta) = std::fs::symlink_metadata(path) {
+        if !(meta.is_file() || meta.file_type().is_symlink()) {
+            return Err(Error::format(
+                path,
+                "exists and is not a regular file (a directory, device, FIFO or socket); \
+                 refusing to replace it",
+            ));
+        }
+    }
     remove_stale_temps(path)?;
     let tmp = temp_path(path);
     let result = (|| {
@@ -623,6 +635,31 @@ fn exchange(a: &Path, b: &Path) -> Result<bool> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn atomic_writes_refuse_to_replace_what_is_not_a_regular_file() {
+        let dir = std::env::temp_dir().join(format!("sm-io-special-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        let sub = dir.join("sub");
+        std::fs::create_dir_all(&sub).unwrap();
+        let e = write_bytes_atomic(&sub, b"x").unwrap_err().to_string();
+        assert!(e.contains("not a regular file"), "{e}");
+        assert!(sub.is_dir());
+        // A device: the rename would have turned it into a file.
+        let e = write_bytes_atomic(Path::new("/dev/null"), b"x")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("/dev/null") && e.contains("not a regular file"),
+            "{e}"
+        );
+        // A regular file is replaced as before.
+        let f = dir.join("f");
+        write_bytes_atomic(&f, b"a").unwrap();
+        write_bytes_atomic(&f, b"b").unwrap();
+        assert_eq!(std::fs::read(&f).unwrap(), b"b");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 
     fn temp_dir(tag: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!("sm-io-{tag}-{}", std::process::id()));

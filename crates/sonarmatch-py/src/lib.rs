@@ -19,9 +19,9 @@ use sonarmatch::core::data::frames::Dataset;
 use sonarmatch::core::pairs::make::{make_from_frames, PairParams};
 use sonarmatch::core::pairs::split::SplitKind;
 use sonarmatch::core::pairs::{format, PairKind, PairSet as CorePairSet};
+use sonarmatch::core::PATCH_SIZE;
 use sonarmatch::eval::{self, EvalOptions};
 use sonarmatch::progress::Silent;
-use sonarmatch::core::PATCH_SIZE;
 use sonarmatch::{Patch, Scorer as CoreScorer};
 
 pyo3::create_exception!(
@@ -75,13 +75,15 @@ fn patches(array: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<Patch>> {
     if let Ok(a) = array.extract::<PyReadonlyArray3<'_, f32>>() {
         check_shape(a.shape())?;
         let view = a.as_array();
-        if let Some(bad) = view.iter().find(|v| !(0.0..=255.0).contains(*v)) {
+        // Values that round into 0..=255 are accepted (interpolated images land a hair
+        // outside); anything else, NaN included, is refused.
+        if let Some(bad) = view.iter().find(|v| !(-0.5..255.5).contains(*v)) {
             return Err(fail(format!(
                 "{what}: float32 patches hold grey values 0 to 255 (as uint8 ones do); found \
-                 {bad}. Multiply 0-1 images by 255 first."
+                 {bad:e}. Multiply 0-1 images by 255 first."
             )));
         }
-        let bytes = view.mapv(|v| v.round() as u8);
+        let bytes = view.mapv(|v| v.round().clamp(0.0, 255.0) as u8);
         return to_patches(bytes.view());
     }
     let dtype = array
@@ -145,18 +147,20 @@ impl Scorer {
     /// The score of one pair: two `(96, 96)` arrays.
     fn score(&self, py: Python<'_>, a: &Bound<'_, PyAny>, b: &Bound<'_, PyAny>) -> PyResult<f32> {
         let one = |x: &Bound<'_, PyAny>, what: &str| -> PyResult<Patch> {
-            let batch = x.call_method1("reshape", ((1, PATCH_SIZE, PATCH_SIZE),)).map_err(|_| {
+            let wrong = || {
                 fail(format!(
-                    "{what}: a patch must be an array of shape ({PATCH_SIZE}, {PATCH_SIZE})"
+                    "{what}: a patch must be an array of shape ({PATCH_SIZE}, {PATCH_SIZE}); \
+                     score_batch takes (N, {PATCH_SIZE}, {PATCH_SIZE})"
                 ))
-            })?;
-            let shape: Vec<usize> = x.getattr("shape")?.extract()?;
+            };
+            let shape: Vec<usize> = x
+                .getattr("shape")
+                .and_then(|s| s.extract())
+                .map_err(|_| wrong())?;
             if shape != [PATCH_SIZE, PATCH_SIZE] {
-                return Err(fail(format!(
-                    "{what}: a patch must be an array of shape ({PATCH_SIZE}, {PATCH_SIZE}), got \
-                     {shape:?}"
-                )));
+                return Err(wrong());
             }
+            let batch = x.call_method1("reshape", ((1, PATCH_SIZE, PATCH_SIZE),))?;
             patches(&batch, what)?
                 .pop()
                 .ok_or_else(|| fail(format!("{what}: no patch")))
@@ -166,12 +170,16 @@ impl Scorer {
     }
 
     fn __repr__(&self) -> String {
-        format!("sonarmatch.Scorer({:?}, name={:?})", self.spec, self.inner.name())
+        format!(
+            "sonarmatch.Scorer({:?}, name={:?})",
+            self.spec,
+            self.inner.name()
+        )
     }
 }
 
 /// Loads a scorer: a run directory (`sonarmatch train` or `baseline train` wrote it) or a
-/// built-in keypoint matcher's name (`sift`, `orb:0.001`).
+/// built-in keypoint matcher's name (`sift`, `orb:20`).
 #[pyfunction]
 fn load(py: Python<'_>, spec: &str) -> PyResult<Scorer> {
     let owned = spec.to_string();

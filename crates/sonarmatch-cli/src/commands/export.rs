@@ -43,7 +43,24 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.out.is_dir() {
         bail!("{}: is a directory, not an ONNX file", args.out.display());
     }
-    sonarmatch::core::io::refuse_output_over_input(&args.out, &[&args.model])?;
+    let model = args.model.to_string_lossy().into_owned();
+    let inputs = sonarmatch::core::io::inputs_with_scorers::<&std::path::Path, _>(&[], &[&model]);
+    sonarmatch::core::io::refuse_output_over_input(&args.out, &inputs)?;
+    // --force replaces a file outside the run, never one of the run's own (its config,
+    // weights or checkpoints); a new file inside it, such as RUN/model.onnx, is fine.
+    if let (Ok(out), Ok(run)) = (
+        std::fs::canonicalize(&args.out),
+        std::fs::canonicalize(&args.model),
+    ) {
+        if out.starts_with(&run) {
+            bail!(
+                "{}: is a file of the run directory {}; export never replaces the run's own \
+                 files, choose a new name",
+                args.out.display(),
+                args.model.display()
+            );
+        }
+    }
     let matcher = Matcher::load(&args.model)
         .with_context(|| format!("loading the network in {}", args.model.display()))?;
     let bytes = matcher.to_onnx()?;
