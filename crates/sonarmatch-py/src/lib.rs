@@ -235,19 +235,13 @@ impl PairSet {
     /// The first patch of each pair, `uint8 (M, 96, 96)`.
     #[getter]
     fn a<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<u8>> {
-        let side: Vec<&Patch> = (0..self.inner.len())
-            .map(|i| self.inner.patches_of(i).0)
-            .collect();
-        stack(&side).into_pyarray(py)
+        self.side(true).into_pyarray(py)
     }
 
     /// The second patch of each pair, `uint8 (M, 96, 96)`.
     #[getter]
     fn b<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray3<u8>> {
-        let side: Vec<&Patch> = (0..self.inner.len())
-            .map(|i| self.inner.patches_of(i).1)
-            .collect();
-        stack(&side).into_pyarray(py)
+        self.side(false).into_pyarray(py)
     }
 
     /// True for a match, `bool (M,)`.
@@ -291,6 +285,21 @@ impl PairSet {
 }
 
 impl PairSet {
+    /// The first (`first`) or second patch of every pair, stacked.
+    fn side(&self, first: bool) -> Array3<u8> {
+        let side: Vec<&Patch> = (0..self.inner.len())
+            .map(|i| {
+                let (a, b) = self.inner.patches_of(i);
+                if first {
+                    a
+                } else {
+                    b
+                }
+            })
+            .collect();
+        stack(&side)
+    }
+
     fn patch_info_json(&self) -> PyResult<String> {
         let info: Vec<serde_json::Value> = self
             .inner
