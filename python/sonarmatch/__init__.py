@@ -25,16 +25,26 @@ from typing import Any, Dict, Sequence
 import numpy as np
 
 from . import _native
-from ._native import PATCH_SIZE, PairSet, Scorer, SonarmatchError, __version__, read_pairs
+from ._native import (
+    PATCH_SIZE,
+    Describer,
+    PairSet,
+    Scorer,
+    SonarmatchError,
+    __version__,
+    read_pairs,
+)
 
 __all__ = [
     "PATCH_SIZE",
+    "Describer",
     "PairSet",
     "Scorer",
     "SonarmatchError",
     "__version__",
     "evaluate",
     "load",
+    "load_describer",
     "make_pairs",
     "read_pairs",
 ]
@@ -46,6 +56,17 @@ def load(spec: str) -> Scorer:
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(f"load takes a run directory or a matcher name, not {type(spec).__name__}")
     return _native.load(os.fspath(spec))
+
+
+def load_describer(spec: str) -> Describer:
+    """A descriptor model, for `Describer.embed` (one unit vector a patch): a siamese
+    network's run directory (siamese-class, siamese-score, siamese-descriptor), a tuned keypoint
+    run, or a keypoint mean descriptor's name such as "sift-mean" or "orb-mean:20"."""
+    if not isinstance(spec, (str, os.PathLike)):
+        raise TypeError(
+            f"load_describer takes a run directory or a descriptor name, not {type(spec).__name__}"
+        )
+    return _native.load_describer(os.fspath(spec))
 
 
 def make_pairs(data_dir: str, split: str = "d", seed: int = 42) -> Dict[str, PairSet]:

@@ -156,7 +156,7 @@ def test_errors_name_the_file(tmp_path: Path) -> None:
     assert issubclass(sm.SonarmatchError, ValueError)
 
 
-@pytest.mark.parametrize("model", ["two-chan-score", "siamese-class"])
+@pytest.mark.parametrize("model", ["two-chan-score", "siamese-class", "siamese-descriptor"])
 def test_onnx_runtime_runs_the_export_to_the_same_scores(
     pairs_dir: Path, net_dir: Path, model: str
 ) -> None:
@@ -230,3 +230,26 @@ def test_export_refuses_what_it_cannot_export(pairs_dir: Path, net_dir: Path, tm
     r = subprocess.run([BIN, "export", "--model", str(cut), "--out", str(tmp_path / "c.onnx")], capture_output=True)
     assert r.returncode != 0 and b"model.bpk" in r.stderr, r.stderr
     assert not (tmp_path / "c.onnx").exists()
+
+
+def test_descriptors_equal_the_command_lines(pairs_dir: Path, net_dir: Path, tmp_path: Path) -> None:
+    d = pairs_dir / "d"
+    run_dir = tmp_path / "desc"
+    run("train", "--model", "siamese-descriptor", "--train", str(d / "val.pairs"), "--val",
+        str(d / "val.pairs"), "--out", str(run_dir), "--epochs", "1", "--batch", "32")
+    test = sm.read_pairs(d / "test.pairs")
+    for spec, dim in [(str(run_dir), 96), ("sift-mean", 128)]:
+        describer = sm.load_describer(spec)
+        assert describer.dim == dim
+        ours = describer.embed(test.patches)
+        assert ours.shape == (len(test.patches), dim) and ours.dtype == np.float32
+        csv_path = tmp_path / "d.csv"
+        run("embed", "--model", spec, "--pairs", str(d / "test.pairs"), "--out",
+            str(tmp_path / "d.desc"), "--csv", str(csv_path), "--force")
+        theirs = np.loadtxt(csv_path, delimiter=",", dtype=np.float32, ndmin=2)
+        np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
+        norms = np.linalg.norm(ours, axis=1)
+        assert np.all((np.abs(norms - 1) < 1e-5) | (norms == 0))
+    assert len(sm.load_describer(str(run_dir)).model_id) == 64
+    with pytest.raises(sm.SonarmatchError, match="no descriptor of one"):
+        sm.load_describer(str(net_dir))

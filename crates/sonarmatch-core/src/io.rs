@@ -179,6 +179,16 @@ where
     Ok(())
 }
 
+/// The `format` field of a JSON header of one of our files, read before the rest so that
+/// a file of another of our kinds is named as such rather than as a malformed header.
+pub fn header_format(json: &str) -> Option<String> {
+    serde_json::from_str::<serde_json::Value>(json)
+        .ok()?
+        .get("format")?
+        .as_str()
+        .map(str::to_string)
+}
+
 /// Writes a byte buffer atomically.
 pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, |w| w.write_all(bytes))

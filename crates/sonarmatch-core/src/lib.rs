@@ -10,6 +10,8 @@
 //! - [`scorer`]: the one trait every matcher implements (CNNs, keypoints, forests, SVMs).
 //! - [`baselines`]: keypoint matchers (SIFT, SURF, ORB, AKAZE), forests and SVMs.
 //! - [`eval`]: ROC, AUC, FPR95, accuracy per pair kind, plots and reports.
+//! - [`descriptors`]: descriptor files, one descriptor a patch; [`retrieval`]: indexes
+//!   (exact, and approximate with feature `hnsw`) and retrieval figures (mAP, recall@k).
 //! - [`synth`]: a synthetic forward-looking sonar, the built-in default data.
 
 #![forbid(unsafe_code)]
@@ -17,6 +19,7 @@
 #[cfg(feature = "baselines")]
 pub mod baselines;
 pub mod data;
+pub mod descriptors;
 pub mod error;
 pub mod eval;
 pub mod fan;
@@ -27,6 +30,7 @@ pub mod method;
 pub mod pairs;
 pub mod patch;
 pub mod progress;
+pub mod retrieval;
 pub mod scorer;
 pub mod synth;
 

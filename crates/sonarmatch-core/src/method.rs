@@ -29,6 +29,7 @@ pub enum Method {
     TwoChanScore,
     SiameseClass,
     SiameseScore,
+    SiameseDescriptor,
 }
 
 /// How a method learns: what fitting it means and what a run directory of it holds.
@@ -102,7 +103,7 @@ const fn net(
 
 /// Every method, in the order of the paper's Table 1 (networks last), which is also the
 /// order `reproduce` reports them in.
-pub const REGISTRY: [Entry; 12] = [
+pub const REGISTRY: [Entry; 13] = [
     entry(Method::Sift, "sift", "SIFT", Family::Keypoint),
     entry(Method::Surf, "surf", "SURF", Family::Keypoint),
     entry(Method::Orb, "orb", "ORB", Family::Keypoint),
@@ -135,12 +136,19 @@ pub const REGISTRY: [Entry; 12] = [
         "Siamese CNN Score",
         ("Siamese CNN", "Score"),
     ),
+    // Not in the paper (its future work): the siamese branch trained as a descriptor.
+    net(
+        Method::SiameseDescriptor,
+        "siamese-descriptor",
+        "Siamese CNN Descriptor",
+        ("Siamese CNN", "Descriptor"),
+    ),
 ];
 
 impl Method {
     /// Every method, in registry order.
-    pub const ALL: [Method; 12] = {
-        let mut all = [Method::Sift; 12];
+    pub const ALL: [Method; 13] = {
+        let mut all = [Method::Sift; 13];
         let mut i = 0;
         while i < REGISTRY.len() {
             all[i] = REGISTRY[i].method;

@@ -15,7 +15,7 @@ use std::time::Instant;
 use burn::optim::GradientsParams;
 use burn::prelude::*;
 use burn::tensor::Distribution;
-use sonarmatch_nets::model::{Architecture, Head, ModelConfig};
+use sonarmatch_nets::model::{Architecture, ModelConfig};
 use sonarmatch_nets::training::{TrainingConfig, ADAM_EPSILON};
 use sonarmatch_nets::DeviceKind;
 
@@ -125,6 +125,12 @@ fn forward_flops(architecture: Architecture) -> f64 {
                 + fc(BRANCH_FEATURES, BRANCH_FEATURES);
             2 * branch + fc(2 * BRANCH_FEATURES, DECISION_HIDDEN) + fc(DECISION_HIDDEN, outputs)
         }
+        // Two branches and a distance (a few hundred operations, left out).
+        Architecture::SiameseDescriptor => {
+            2 * (tower(1, &BRANCH_FILTERS)
+                + fc(BRANCH_FILTERS[3] * FINAL_MAP * FINAL_MAP, BRANCH_FEATURES)
+                + fc(BRANCH_FEATURES, BRANCH_FEATURES))
+        }
     };
     total as f64
 }
@@ -159,15 +165,8 @@ fn bench(architecture: Architecture, kind: DeviceKind, peak_gflops: f64) -> serd
     let (a, b, labels) = inputs(BATCH, &device);
     let mut step = |model: sonarmatch_nets::MatchNet| {
         let logits = model.forward(a.clone(), b.clone());
-        let loss = match architecture.head() {
-            Head::Class => {
-                burn::nn::loss::CrossEntropyLoss::new(None, &device).forward(logits, labels.clone())
-            }
-            Head::Score => burn::nn::loss::BinaryCrossEntropyLossConfig::new()
-                .with_logits(true)
-                .init(&device)
-                .forward(logits, labels.clone().unsqueeze_dim(1)),
-        };
+        let loss =
+            sonarmatch_nets::training::loss(architecture.head(), logits, labels.clone(), &device);
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         let model = optim.step(lr, model, grads);
         let _: f32 = loss.into_scalar();

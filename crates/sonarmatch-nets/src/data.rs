@@ -60,6 +60,18 @@ impl PairBatcher {
     }
 }
 
+impl PairBatcher {
+    /// Stacks single patches into one `[B, 1, 96, 96]` tensor (for descriptors).
+    pub fn patches(&self, patches: &[&Patch]) -> Tensor<4> {
+        let mut x = Vec::with_capacity(patches.len() * PATCH_PIXELS);
+        for p in patches {
+            push_scaled(&mut x, p);
+        }
+        let shape = [patches.len(), 1, PATCH_SIZE, PATCH_SIZE];
+        Tensor::from_data(TensorData::new(x, shape), &self.device)
+    }
+}
+
 fn push_scaled(out: &mut Vec<f32>, patch: &Patch) {
     out.extend(patch.pixels().iter().map(|&p| f32::from(p) / INPUT_SCALE));
 }

@@ -4,6 +4,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 use burn::tensor::Device;
+use sonarmatch_core::descriptors::{Describer, DescriptorModel};
 use sonarmatch_core::{Patch, Scorer};
 
 use crate::data::{PairBatcher, PairItem};
@@ -25,6 +26,8 @@ pub struct Matcher {
     /// burn modules are `Send` but not `Sync`; the lock makes the matcher shareable across
     /// threads as [`Scorer`] requires (forward passes are parallel inside burn anyway).
     model: Mutex<MatchNet>,
+    /// SHA-256 of the weights file, the id of this network's descriptors.
+    weights_id: String,
 }
 
 impl Matcher {
@@ -60,12 +63,15 @@ impl Matcher {
             ));
         }
         let device: Device = device.device()?;
-        let model = run_dir::load_weights(model_config.init(&device), &dir.join(WEIGHTS_FILE))?;
+        let weights = dir.join(WEIGHTS_FILE);
+        let model = run_dir::load_weights(model_config.init(&device), &weights)?;
+        let weights_id = DescriptorModel::id_of(&sonarmatch_core::io::read_bytes(&weights)?);
         Ok(Matcher {
             architecture,
             dir: dir.to_path_buf(),
             batcher: PairBatcher::new(device),
             model: Mutex::new(model),
+            weights_id,
         })
     }
 
@@ -104,6 +110,52 @@ impl Matcher {
             .ok_or_else(|| Error::run_dir(&self.dir, "the network returned no score for one pair"))
     }
 
+    /// Width of this network's descriptors, or `None` for a two-channel network (it sees
+    /// both patches at once and has no descriptor of one).
+    pub fn descriptor_dim(&self) -> Option<usize> {
+        self.architecture.descriptor_dim()
+    }
+
+    /// One unit-length descriptor a patch ([`MatchNet::embed`]), `descriptor_dim` values
+    /// each, concatenated in the order of `patches`, [`SCORE_BATCH`] patches a pass.
+    ///
+    /// # Errors
+    /// [`Error::RunDir`] for a two-channel network.
+    pub fn descriptors(&self, patches: &[&Patch]) -> Result<Vec<f32>> {
+        let dim = self.descriptor_dim().ok_or_else(|| {
+            Error::run_dir(
+                &self.dir,
+                format!(
+                    "{} sees both patches at once and has no per-patch descriptor; \
+                 descriptors come from siamese-class, siamese-score or siamese-descriptor",
+                    self.architecture
+                ),
+            )
+        })?;
+        let model = self
+            .model
+            .lock()
+            .map_err(|_| Error::run_dir(&self.dir, "the network's lock was poisoned by a panic"))?;
+        let mut out = Vec::with_capacity(patches.len() * dim);
+        for chunk in patches.chunks(SCORE_BATCH) {
+            let x = self.batcher.patches(chunk);
+            if let Some(d) = model.embed(x) {
+                out.extend(d.into_data().iter::<f32>());
+            }
+        }
+        if out.len() != patches.len() * dim {
+            return Err(Error::run_dir(
+                &self.dir,
+                format!(
+                    "the network gave {} descriptor values for {} patches of width {dim}",
+                    out.len(),
+                    patches.len()
+                ),
+            ));
+        }
+        Ok(out)
+    }
+
     /// The network as an ONNX model (see [`crate::onnx`] for its inputs and output).
     pub fn to_onnx(&self) -> Result<Vec<u8>> {
         let model = self
@@ -137,5 +189,21 @@ impl Scorer for Matcher {
     /// A probability: a match when above one half (the paper's argmax decision).
     fn threshold(&self) -> f32 {
         0.5
+    }
+}
+
+impl Describer for Matcher {
+    /// Named after the architecture, with the weights' SHA-256 as id; width 0 for a
+    /// two-channel network, whose [`Describer::describe`] fails.
+    fn model(&self) -> DescriptorModel {
+        DescriptorModel {
+            name: self.architecture.name().to_string(),
+            id: self.weights_id.clone(),
+            dim: self.descriptor_dim().unwrap_or(0),
+        }
+    }
+
+    fn describe(&self, patches: &[&Patch]) -> sonarmatch_core::Result<Vec<f32>> {
+        self.descriptors(patches).map_err(|e| self.to_core(e))
     }
 }

@@ -8,6 +8,11 @@
 //! `forward` returns the output layer's *pre-activation* values (logits); the softmax or
 //! sigmoid the paper puts at the output is applied by [`MatchNet::match_probability`] and,
 //! fused with the loss for numerical stability, by the training loss.
+//!
+//! A fifth network, not in the paper, is its future work: `siamese-descriptor`, the siamese
+//! branch alone with an L2-normalised output, trained with the contrastive loss so that one
+//! descriptor a patch (see [`MatchNet::embed`]) can be searched by distance. Its `forward`
+//! returns the distance of the two descriptors instead of logits.
 
 use burn::module::Param;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
@@ -30,6 +35,23 @@ pub const POOL: usize = 2;
 pub const FINAL_MAP: usize = 2;
 /// The paper's dropout probability.
 pub const DROPOUT: f64 = 0.5;
+/// The contrastive loss's margin: non-matching descriptors are pushed at least this far
+/// apart (unit descriptors are at most 2 apart), matching ones together.
+pub const CONTRASTIVE_MARGIN: f32 = 1.0;
+/// How steeply [`distance_to_probability`] falls around half the margin.
+pub const DISTANCE_SHARPNESS: f32 = 8.0;
+/// Added under the square roots of norms and distances, so that their gradients stay
+/// finite for a zero vector and for two equal descriptors.
+pub(crate) const NORM_EPSILON: f32 = 1e-12;
+
+/// A descriptor distance `d` in [0, 2] as a match probability in (0, 1):
+/// `sigmoid(DISTANCE_SHARPNESS * (CONTRASTIVE_MARGIN / 2 - d))`, one half at half the
+/// margin, where the contrastive loss puts the boundary between matches (pulled to 0) and
+/// non-matches (pushed past the margin). Monotone, so AUC and ROC are those of `-d`; the
+/// scale only makes the usual 0.5 threshold mean "closer than half the margin".
+pub fn distance_to_probability(d: f32) -> f32 {
+    1.0 / (1.0 + (-DISTANCE_SHARPNESS * (CONTRASTIVE_MARGIN / 2.0 - d)).exp())
+}
 
 /// Which of the four networks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
@@ -43,6 +65,9 @@ pub enum Architecture {
     SiameseClass,
     /// Shared branch per patch, concatenated, one sigmoid score.
     SiameseScore,
+    /// The siamese branch alone, L2-normalised, contrastive loss on the descriptors'
+    /// distance (not in the paper: its future work).
+    SiameseDescriptor,
 }
 
 /// What the output layer means.
@@ -52,6 +77,9 @@ pub enum Head {
     Class,
     /// One logit, sigmoid, binary cross-entropy.
     Score,
+    /// The Euclidean distance of two unit descriptors, contrastive loss with margin
+    /// [`CONTRASTIVE_MARGIN`]; the match probability is [`distance_to_probability`].
+    Distance,
 }
 
 impl Head {
@@ -59,7 +87,7 @@ impl Head {
     pub fn outputs(self) -> usize {
         match self {
             Head::Class => 2,
-            Head::Score => 1,
+            Head::Score | Head::Distance => 1,
         }
     }
 }
@@ -135,12 +163,13 @@ impl std::str::FromStr for Init {
 }
 
 impl Architecture {
-    /// All four, in the paper's order.
-    pub const ALL: [Architecture; 4] = [
+    /// All five: the paper's four in its order, then the descriptor network.
+    pub const ALL: [Architecture; 5] = [
         Architecture::TwoChanClass,
         Architecture::TwoChanScore,
         Architecture::SiameseClass,
         Architecture::SiameseScore,
+        Architecture::SiameseDescriptor,
     ];
 
     /// The registry's method.
@@ -150,6 +179,7 @@ impl Architecture {
             Architecture::TwoChanScore => Method::TwoChanScore,
             Architecture::SiameseClass => Method::SiameseClass,
             Architecture::SiameseScore => Method::SiameseScore,
+            Architecture::SiameseDescriptor => Method::SiameseDescriptor,
         }
     }
 
@@ -168,6 +198,18 @@ impl Architecture {
         match self {
             Architecture::TwoChanClass | Architecture::SiameseClass => Head::Class,
             Architecture::TwoChanScore | Architecture::SiameseScore => Head::Score,
+            Architecture::SiameseDescriptor => Head::Distance,
+        }
+    }
+
+    /// Width of the descriptor [`MatchNet::embed`] gives, or `None` for a network that
+    /// sees both patches at once (the two-channel ones) and so has none.
+    pub fn descriptor_dim(self) -> Option<usize> {
+        match self {
+            Architecture::TwoChanClass | Architecture::TwoChanScore => None,
+            Architecture::SiameseClass
+            | Architecture::SiameseScore
+            | Architecture::SiameseDescriptor => Some(BRANCH_FEATURES),
         }
     }
 }
@@ -367,9 +409,65 @@ impl Branch {
         &self.output
     }
 
+    /// `[B, 1, 96, 96]` -> the output layer's values `[B, 96]`, before the sigmoid.
+    fn pre_activation(&self, x: Tensor<4>) -> Tensor<2> {
+        self.output.forward(self.fc1.forward(self.tower.forward(x)))
+    }
+
     /// `[B, 1, 96, 96]` -> features `[B, 96]` in (0, 1).
     fn forward(&self, x: Tensor<4>) -> Tensor<2> {
-        sigmoid(self.output.forward(self.fc1.forward(self.tower.forward(x))))
+        sigmoid(self.pre_activation(x))
+    }
+}
+
+/// `[B, D]` -> the rows scaled to unit length (a zero row stays zero).
+fn l2_normalise(x: Tensor<2>) -> Tensor<2> {
+    let norm = (x.clone() * x.clone())
+        .sum_dim(1)
+        .add_scalar(NORM_EPSILON)
+        .sqrt();
+    x / norm
+}
+
+/// Euclidean distances of the rows of `a` and `b`, `[B, D]` -> `[B, 1]`.
+fn row_distance(a: Tensor<2>, b: Tensor<2>) -> Tensor<2> {
+    let diff = a - b;
+    (diff.clone() * diff)
+        .sum_dim(1)
+        .add_scalar(NORM_EPSILON)
+        .sqrt()
+}
+
+/// The siamese branch as a descriptor: Conv16-MP-Conv32-MP-Conv64-MP-Conv32-MP-FC96-FC96,
+/// the last layer linear and L2-normalised (no sigmoid: a unit vector uses the whole sphere).
+#[derive(Module, Debug)]
+pub struct Descriptor {
+    branch: Branch,
+}
+
+impl Descriptor {
+    fn new(dropout: f64, init: Init, device: &Device) -> Descriptor {
+        Descriptor {
+            branch: Branch::new(dropout, init, device),
+        }
+    }
+
+    /// The branch (for the ONNX export).
+    pub(crate) fn branch(&self) -> &Branch {
+        &self.branch
+    }
+
+    /// `[B, 1, 96, 96]` -> unit descriptors `[B, 96]`.
+    fn embed(&self, x: Tensor<4>) -> Tensor<2> {
+        l2_normalise(self.branch.pre_activation(x))
+    }
+
+    /// `a, b: [B, 1, 96, 96]` -> descriptor distances `[B, 1]` in [0, 2].
+    fn forward(&self, a: Tensor<4>, b: Tensor<4>) -> Tensor<2> {
+        // One pass over 2B patches, as in [`Siamese::forward`].
+        let batch = a.dims()[0];
+        let d = self.embed(Tensor::cat(vec![a, b], 0));
+        row_distance(d.clone().narrow(0, 0, batch), d.narrow(0, batch, batch))
     }
 }
 
@@ -422,6 +520,7 @@ pub enum MatchNet {
     TwoChanScore(TwoChannel),
     SiameseClass(Siamese),
     SiameseScore(Siamese),
+    SiameseDescriptor(Descriptor),
 }
 
 /// Builds a [`MatchNet`].
@@ -454,6 +553,9 @@ impl ModelConfig {
             Architecture::SiameseScore => {
                 MatchNet::SiameseScore(Siamese::new(head, self.dropout, self.init, device))
             }
+            Architecture::SiameseDescriptor => {
+                MatchNet::SiameseDescriptor(Descriptor::new(self.dropout, self.init, device))
+            }
         }
     }
 }
@@ -466,23 +568,48 @@ impl MatchNet {
             MatchNet::TwoChanScore(_) => Architecture::TwoChanScore,
             MatchNet::SiameseClass(_) => Architecture::SiameseClass,
             MatchNet::SiameseScore(_) => Architecture::SiameseScore,
+            MatchNet::SiameseDescriptor(_) => Architecture::SiameseDescriptor,
         }
     }
 
     /// `a, b: [B, 1, 96, 96]` (grey values in [0, 1]) -> output-layer logits `[B, 2]` (class)
-    /// or `[B, 1]` (score), before the softmax / sigmoid.
+    /// or `[B, 1]` (score), before the softmax / sigmoid; for the descriptor network the
+    /// descriptors' distances `[B, 1]`.
     pub fn forward(&self, a: Tensor<4>, b: Tensor<4>) -> Tensor<2> {
         match self {
             MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => net.forward(a, b),
             MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => net.forward(a, b),
+            MatchNet::SiameseDescriptor(net) => net.forward(a, b),
         }
     }
 
-    /// Logits `[B, 2|1]` -> match probability `[B]`: softmax's element 1, or the sigmoid.
+    /// `forward`'s output `[B, 2|1]` -> match probability `[B]`: softmax's element 1, the
+    /// sigmoid, or [`distance_to_probability`] of the distance.
     pub fn match_probability(&self, logits: Tensor<2>) -> Tensor<1> {
         match self.architecture().head() {
             Head::Class => softmax(logits, 1).narrow(1, 1, 1).flatten(0, 1),
             Head::Score => sigmoid(logits).flatten(0, 1),
+            Head::Distance => sigmoid(
+                logits
+                    .neg()
+                    .add_scalar(CONTRASTIVE_MARGIN / 2.0)
+                    .mul_scalar(DISTANCE_SHARPNESS),
+            )
+            .flatten(0, 1),
+        }
+    }
+
+    /// `x: [B, 1, 96, 96]` -> one unit descriptor a patch `[B, 96]`: the descriptor
+    /// network's output, or a siamese network's branch features (its sigmoid outputs,
+    /// L2-normalised). `None` for the two-channel networks, which see both patches at once
+    /// and have no per-patch descriptor.
+    pub fn embed(&self, x: Tensor<4>) -> Option<Tensor<2>> {
+        match self {
+            MatchNet::TwoChanClass(_) | MatchNet::TwoChanScore(_) => None,
+            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => {
+                Some(l2_normalise(net.branch.forward(x)))
+            }
+            MatchNet::SiameseDescriptor(net) => Some(net.embed(x)),
         }
     }
 }
@@ -537,6 +664,61 @@ mod tests {
         // Class: 137440+12352+130 = 149922. Score: 137440+12352+65 = 149857.
         assert_eq!(params(Architecture::SiameseClass), 149922);
         assert_eq!(params(Architecture::SiameseScore), 149857);
+    }
+
+    #[test]
+    fn descriptor_network_is_the_siamese_branch() {
+        // The branch alone: 137440 (see above), no decision layers.
+        assert_eq!(params(Architecture::SiameseDescriptor), 137440);
+    }
+
+    #[test]
+    fn distance_to_probability_is_one_half_at_half_the_margin() {
+        assert_eq!(distance_to_probability(CONTRASTIVE_MARGIN / 2.0), 0.5);
+        // d = 0: sigmoid(8 * 0.5) = sigmoid(4) = 1 / (1 + e^-4) = 0.98201.
+        assert!((distance_to_probability(0.0) - 0.98201).abs() < 1e-5);
+        // d = 2 (opposite unit vectors): sigmoid(-12) = 6.144e-6.
+        assert!((distance_to_probability(2.0) - 6.144e-6).abs() < 1e-8);
+    }
+
+    #[test]
+    fn descriptors_are_unit_vectors_and_forward_is_their_distance() {
+        let device = Device::flex();
+        let net = ModelConfig::new(Architecture::SiameseDescriptor).init(&device);
+        let a = Tensor::<4>::random(
+            [4, 1, INPUT_SIZE, INPUT_SIZE],
+            burn::tensor::Distribution::Uniform(0.0, 1.0),
+            &device,
+        );
+        let b = a.clone().flip([3]);
+        let ea: Vec<f32> = net
+            .embed(a.clone())
+            .unwrap()
+            .into_data()
+            .try_to_vec()
+            .unwrap();
+        let eb: Vec<f32> = net
+            .embed(b.clone())
+            .unwrap()
+            .into_data()
+            .try_to_vec()
+            .unwrap();
+        let d: Vec<f32> = net.forward(a, b).into_data().try_to_vec().unwrap();
+        for i in 0..4 {
+            let (x, y) = (&ea[i * 96..(i + 1) * 96], &eb[i * 96..(i + 1) * 96]);
+            let norm: f32 = x.iter().map(|v| v * v).sum::<f32>().sqrt();
+            assert!((norm - 1.0).abs() < 1e-5, "{norm}");
+            let dist: f32 = x
+                .iter()
+                .zip(y)
+                .map(|(p, q)| (p - q) * (p - q))
+                .sum::<f32>()
+                .sqrt();
+            assert!((dist - d[i]).abs() < 1e-5, "{dist} {}", d[i]);
+        }
+        // The two-channel networks have no descriptor.
+        let two = ModelConfig::new(Architecture::TwoChanClass).init(&device);
+        assert!(two.embed(Tensor::zeros([1, 1, 96, 96], &device)).is_none());
     }
 
     #[test]

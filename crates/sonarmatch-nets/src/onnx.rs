@@ -1,8 +1,9 @@
-//! ONNX export of the four networks, for inference outside sonarmatch (ONNX Runtime,
+//! ONNX export of the five networks, for inference outside sonarmatch (ONNX Runtime,
 //! OpenCV's DNN module, TensorRT) on an AUV's onboard computer.
 //!
 //! The graph uses only Conv, Relu, MaxPool, Flatten, Gemm, Concat and Sigmoid (opset
-//! [`OPSET`]) and has the same interface for every network:
+//! [`OPSET`]; the descriptor network also ReduceSumSquare, Add, Sqrt, Div and Sub for its
+//! normalisation and distance) and has the same interface for every network:
 //!
 //! - inputs `a` and `b`: `float32 [N, 1, 96, 96]`, grey values **0 to 255** as stored in a
 //!   patch (the 1/255 scaling of training is folded into the first convolution's weights);
@@ -12,7 +13,7 @@
 //!
 //! A class network's softmax over {no match, match} is exported as a sigmoid of the
 //! difference of its two logits (`softmax(l)[1] = sigmoid(l1 - l0)`), folded into its
-//! output layer, so that all four networks end in one sigmoid. Dropout is the identity at
+//! output layer, so that all networks end in one sigmoid. Dropout is the identity at
 //! inference and is left out.
 //!
 //! The ONNX protobuf is written by the small encoder below (ONNX's `onnx.proto`, the
@@ -24,7 +25,10 @@ use burn::nn::Linear;
 use burn::prelude::*;
 
 use crate::data::INPUT_SCALE;
-use crate::model::{Architecture, Branch, ConvTower, MatchNet, Siamese, TwoChannel, KERNEL, POOL};
+use crate::model::{
+    Architecture, Branch, ConvTower, Descriptor, MatchNet, Siamese, TwoChannel, CONTRASTIVE_MARGIN,
+    DISTANCE_SHARPNESS, KERNEL, NORM_EPSILON, POOL,
+};
 use crate::{Error, Result};
 
 /// The ONNX operator set the graph is written for.
@@ -226,9 +230,10 @@ fn two_channel(g: &mut Graph, net: &TwoChannel, class: bool) -> Result<String> {
     output_logit(g, net.output(), x, class)
 }
 
-/// One branch on `input`; the second call reuses the first call's weights (the same
-/// initializer names), which is what makes the network siamese in the graph too.
-fn branch(g: &mut Graph, b: &Branch, input: &str, first: bool) -> Result<String> {
+/// One branch on `input`, ending in the sigmoid (siamese) or in its linear output layer
+/// (descriptor); the second call reuses the first call's weights (the same initializer
+/// names), which is what makes the network siamese in the graph too.
+fn branch(g: &mut Graph, b: &Branch, input: &str, first: bool, sigmoid: bool) -> Result<String> {
     let before = g.initializers.len();
     let x = tower(g, b.tower(), input.into(), "branch.", 1.0 / INPUT_SCALE)?;
     let x = gemm(g, b.fc1().linear(), x, "branch.fc1")?;
@@ -238,16 +243,56 @@ fn branch(g: &mut Graph, b: &Branch, input: &str, first: bool) -> Result<String>
         // The same names were stored by the first branch: keep one copy.
         g.initializers.truncate(before);
     }
-    Ok(g.node("Sigmoid", vec![x], vec![]))
+    Ok(if sigmoid {
+        g.node("Sigmoid", vec![x], vec![])
+    } else {
+        x
+    })
 }
 
 fn siamese(g: &mut Graph, net: &Siamese, class: bool) -> Result<String> {
-    let fa = branch(g, net.branch(), INPUT_A, true)?;
-    let fb = branch(g, net.branch(), INPUT_B, false)?;
+    let fa = branch(g, net.branch(), INPUT_A, true, true)?;
+    let fb = branch(g, net.branch(), INPUT_B, false, true)?;
     let x = g.node("Concat", vec![fa, fb], vec![("axis", Attribute::Int(1))]);
     let x = gemm(g, net.fc1().linear(), x, "fc1")?;
     let x = g.node("Relu", vec![x], vec![]);
     output_logit(g, net.output(), x, class)
+}
+
+/// `sqrt(sum(x^2 over axis 1) + eps)`, `[N, D]` -> `[N, 1]`, as `model::l2_normalise` and
+/// `model::row_distance` compute it (the same epsilon).
+fn row_norm(g: &mut Graph, x: String, eps: &str) -> String {
+    let sq = g.node(
+        "ReduceSumSquare",
+        vec![x],
+        vec![
+            ("axes", Attribute::Ints(vec![1])),
+            ("keepdims", Attribute::Int(1)),
+        ],
+    );
+    let sq = g.node("Add", vec![sq, eps.into()], vec![]);
+    g.node("Sqrt", vec![sq], vec![])
+}
+
+/// The descriptor network: both unit descriptors, their distance `d`, and the logit
+/// `k (m/2 - d)` of [`crate::model::distance_to_probability`] as a 1x1 Gemm.
+fn descriptor(g: &mut Graph, net: &Descriptor) -> Result<String> {
+    let eps = g.initializer("norm_epsilon".into(), vec![1], vec![NORM_EPSILON]);
+    let mut unit = Vec::new();
+    for (input, first) in [(INPUT_A, true), (INPUT_B, false)] {
+        let x = branch(g, net.branch(), input, first, false)?;
+        let norm = row_norm(g, x.clone(), &eps);
+        unit.push(g.node("Div", vec![x, norm], vec![]));
+    }
+    let diff = g.node("Sub", unit, vec![]);
+    let d = row_norm(g, diff, &eps);
+    let k = DISTANCE_SHARPNESS;
+    gemm_from(
+        g,
+        d,
+        "distance_to_logit",
+        (1, 1, vec![-k], vec![k * CONTRASTIVE_MARGIN / 2.0]),
+    )
 }
 
 /// The ONNX model of `net` (an `architecture` network), as protobuf bytes.
@@ -258,6 +303,7 @@ pub fn export(net: &MatchNet, architecture: Architecture) -> Result<Vec<u8>> {
         MatchNet::TwoChanScore(n) => two_channel(&mut g, n, false)?,
         MatchNet::SiameseClass(n) => siamese(&mut g, n, true)?,
         MatchNet::SiameseScore(n) => siamese(&mut g, n, false)?,
+        MatchNet::SiameseDescriptor(n) => descriptor(&mut g, n)?,
     };
     // The last node writes the graph's output under its documented name.
     let probability = g.node("Sigmoid", vec![logit], vec![]);

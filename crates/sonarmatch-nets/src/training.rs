@@ -24,7 +24,7 @@ use sonarmatch_core::progress::Reporter;
 use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
 use crate::metrics;
-use crate::model::{Head, MatchNet, ModelConfig};
+use crate::model::{Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN};
 use crate::run_dir::{self, CheckpointState, EpochRecord, FORMAT_VERSION, SCORER_KIND};
 use crate::{plot, Error, Result};
 
@@ -254,15 +254,26 @@ pub(crate) fn probabilities(
 
 /// The training loss of a batch: softmax cross-entropy (class) or sigmoid binary
 /// cross-entropy (score), both computed from logits, which is the same function as the
-/// paper's softmax/sigmoid output followed by its loss, without the overflow.
-fn loss(head: Head, logits: Tensor<2>, labels: Tensor<1, Int>, device: &Device) -> Tensor<1> {
+/// paper's softmax/sigmoid output followed by its loss, without the overflow; for the
+/// descriptor network the contrastive loss of Hadsell, Chopra and LeCun (2006) on the
+/// distances `d`: the mean of `y d^2 + (1 - y) max(0, m - d)^2` with `m` the margin.
+pub fn loss(head: Head, logits: Tensor<2>, labels: Tensor<1, Int>, device: &Device) -> Tensor<1> {
     match head {
         Head::Class => CrossEntropyLoss::new(None, device).forward(logits, labels),
         Head::Score => BinaryCrossEntropyLossConfig::new()
             .with_logits(true)
             .init(device)
             .forward(logits, labels.unsqueeze_dim(1)),
+        Head::Distance => contrastive_loss(logits.flatten(0, 1), labels.float()),
     }
+}
+
+/// `d, y: [B]` -> the mean contrastive loss `[1]` (see [`loss`]).
+fn contrastive_loss(d: Tensor<1>, y: Tensor<1>) -> Tensor<1> {
+    let pull = y.clone() * d.clone() * d.clone();
+    let gap = d.neg().add_scalar(CONTRASTIVE_MARGIN).clamp_min(0.0);
+    let push = y.neg().add_scalar(1.0) * gap.clone() * gap;
+    (pull + push).mean()
 }
 
 fn check_sets(train_set: &PairSet, val_set: &PairSet, config: &TrainingConfig) -> Result<()> {

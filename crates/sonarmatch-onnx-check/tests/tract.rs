@@ -63,6 +63,7 @@ fn exports_run_in_tract_to_the_binarys_scores() {
         "two-chan-score",
         "siamese-class",
         "siamese-score",
+        "siamese-descriptor",
     ] {
         let run_dir = p(model);
         // The validation pairs as training pairs: a few seconds, and trained weights all

@@ -16,6 +16,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use sonarmatch::core::data::frames::Dataset;
+use sonarmatch::core::descriptors::Describer as CoreDescriber;
 use sonarmatch::core::pairs::make::{make_from_frames, PairParams};
 use sonarmatch::core::pairs::split::SplitKind;
 use sonarmatch::core::pairs::{format, PairKind, PairSet as CorePairSet};
@@ -185,6 +186,73 @@ fn load(py: Python<'_>, spec: &str) -> PyResult<Scorer> {
     let owned = spec.to_string();
     let inner = py.detach(|| sonarmatch::scorer(&owned)).map_err(err)?;
     Ok(Scorer {
+        inner,
+        spec: spec.to_string(),
+    })
+}
+
+/// A descriptor model: a siamese network's branch or a keypoint mean descriptor.
+#[pyclass(module = "sonarmatch._native", frozen)]
+struct Describer {
+    inner: Box<dyn CoreDescriber>,
+    spec: String,
+}
+
+#[pymethods]
+impl Describer {
+    /// The model's name (`siamese-descriptor`, `sift-mean`, ...).
+    #[getter]
+    fn name(&self) -> String {
+        self.inner.model().name
+    }
+
+    /// Width of each descriptor.
+    #[getter]
+    fn dim(&self) -> usize {
+        self.inner.model().dim
+    }
+
+    /// SHA-256 of what fixes the model (a network's weights file): descriptor files and
+    /// indexes record it, and refuse descriptors of another.
+    #[getter]
+    fn model_id(&self) -> String {
+        self.inner.model().id
+    }
+
+    /// One unit-length descriptor a patch: `(N, 96, 96)` in, `float32 (N, dim)` out.
+    fn embed<'py>(
+        &self,
+        py: Python<'py>,
+        patches_in: &Bound<'py, PyAny>,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let p = patches(patches_in, "patches")?;
+        let dim = self.inner.model().dim;
+        let rows = py
+            .detach(|| {
+                let refs: Vec<&Patch> = p.iter().collect();
+                self.inner.describe(&refs)
+            })
+            .map_err(err)?;
+        let array = Array2::from_shape_vec((p.len(), dim), rows).map_err(err)?;
+        Ok(array.into_pyarray(py))
+    }
+
+    fn __repr__(&self) -> String {
+        let m = self.inner.model();
+        format!(
+            "sonarmatch.Describer({:?}, name={:?}, dim={})",
+            self.spec, m.name, m.dim
+        )
+    }
+}
+
+/// Loads a descriptor model: a siamese network's run directory, a tuned keypoint run, or
+/// a keypoint mean descriptor's name (`sift-mean`, `orb-mean:20`).
+#[pyfunction]
+fn load_describer(py: Python<'_>, spec: &str) -> PyResult<Describer> {
+    let owned = spec.to_string();
+    let inner = py.detach(|| sonarmatch::describer(&owned)).map_err(err)?;
+    Ok(Describer {
         inner,
         spec: spec.to_string(),
     })
@@ -412,7 +480,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_class::<Scorer>()?;
     m.add_class::<PairSet>()?;
+    m.add_class::<Describer>()?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
+    m.add_function(wrap_pyfunction!(load_describer, m)?)?;
     m.add_function(wrap_pyfunction!(read_pairs, m)?)?;
     m.add_function(wrap_pyfunction!(make_pairs, m)?)?;
     m.add_function(wrap_pyfunction!(_evaluate_json, m)?)?;

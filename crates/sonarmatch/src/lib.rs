@@ -29,7 +29,7 @@ pub mod reproduce;
 
 pub use error::{Error, Result};
 pub use fit::{CheckedFit, FitSpec};
-pub use load::{load, load_on, scorer};
+pub use load::{describer, load, load_on, scorer};
 pub use sonarmatch_core as core;
 pub use sonarmatch_core::fit::{Fit, FitData, FitReport, ParamGuard};
 pub use sonarmatch_core::{eval, pairs, progress, Family, Method, Patch, Scorer};

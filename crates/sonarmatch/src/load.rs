@@ -8,9 +8,10 @@
 use std::path::Path;
 
 use sonarmatch_core::baselines::keypoints::{
-    self, KeypointBackend, KeypointMatcher, KeypointMethod, KeypointParams,
+    self, KeypointBackend, KeypointMatcher, KeypointMethod, KeypointParams, MeanDescriptor,
 };
 use sonarmatch_core::baselines::learned;
+use sonarmatch_core::descriptors::Describer;
 use sonarmatch_core::{io, Family, Scorer};
 use sonarmatch_nets::DeviceKind;
 
@@ -80,6 +81,60 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
         ));
     }
     load(dir)
+}
+
+/// The descriptor model `spec` names: a siamese network's run directory (its branch), or
+/// a keypoint matcher's mean descriptor, `sift-mean` (with `:THRESHOLD` as for the
+/// matcher) or a tuned keypoint run directory.
+///
+/// # Errors
+/// For a two-channel network or a learned baseline (neither describes one patch), and
+/// everything [`scorer`] refuses.
+pub fn describer(spec: &str) -> Result<Box<dyn Describer>> {
+    let (name, threshold) = match spec.split_once(':') {
+        Some((name, t)) => (name, Some(t)),
+        None => (spec, None),
+    };
+    if let Some(matcher_name) = name.strip_suffix(MeanDescriptor::SUFFIX) {
+        let matcher_spec = match threshold {
+            Some(t) => format!("{matcher_name}:{t}"),
+            None => matcher_name.to_string(),
+        };
+        if let Some(matcher) = builtin(&matcher_spec)? {
+            return Ok(Box::new(MeanDescriptor::new(matcher)));
+        }
+    }
+    let dir = Path::new(spec);
+    if !dir.is_dir() {
+        return Err(Error::run_dir(
+            dir,
+            "neither a run directory nor a keypoint mean descriptor (sift-mean, surf-mean, \
+             orb-mean, akaze-mean, with :THRESHOLD if wanted)",
+        ));
+    }
+    match family_of(dir)? {
+        Family::Network => {
+            let net = sonarmatch_nets::Matcher::load(dir)?;
+            if net.descriptor_dim().is_none() {
+                return Err(Error::run_dir(
+                    dir,
+                    format!(
+                        "is a {} network, which sees both patches at once and has no \
+                         descriptor of one; descriptors come from siamese-class, siamese-score \
+                         or siamese-descriptor runs, or from sift-mean",
+                        net.architecture()
+                    ),
+                ));
+            }
+            Ok(Box::new(net))
+        }
+        Family::Keypoint => Ok(Box::new(MeanDescriptor::new(keypoints::fit::load(dir)?))),
+        Family::Learned => Err(Error::run_dir(
+            dir,
+            "is a learned baseline (forest or SVM on a pair's pixels), which has no \
+             descriptor of one patch",
+        )),
+    }
 }
 
 /// Keypoint matchers by name; `None` when `spec` names none.

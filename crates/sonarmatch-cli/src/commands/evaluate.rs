@@ -17,7 +17,8 @@ pub struct Args {
     /// Repeat the flag to compare several scorers in one table and one ROC figure.
     #[arg(
         long = "scorer",
-        required = true,
+        required_unless_present = "descriptors",
+        requires = "pairs",
         value_name = "RUN_DIR|MATCHER",
         help = crate::values::scorer_help()
     )]
@@ -27,7 +28,14 @@ pub struct Args {
     /// `d/test.pairs` for the paper's test split D. Never a training file, if the numbers
     /// are to mean anything.
     #[arg(long, value_name = "FILE.pairs")]
-    pairs: PathBuf,
+    pairs: Option<PathBuf>,
+
+    /// Retrieval instead of (or besides) verification: a descriptor file from `sonarmatch
+    /// embed` of a pair file's patches. Each object patch queries all the others
+    /// (background patches are distractors); mAP and recall@1/5/10, where a query's
+    /// positives are the other objects of its class. Repeat to compare models.
+    #[arg(long, value_name = "FILE.desc")]
+    descriptors: Vec<PathBuf>,
 
     /// Also write the results as JSON: one object for one scorer (keys scorer, pairs,
     /// auc, auc_ci, fpr95, accuracy, mean_accuracy, per_kind, threshold, roc, ...), an
@@ -80,14 +88,85 @@ Example:
     --roc roc.png --roc roc.svg --json eval.json";
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if !args.descriptors.is_empty() {
+        retrieval(&args)?;
+    }
+    let Some(pairs_path) = args.pairs.clone() else {
+        return Ok(());
+    };
+    if args.scorers.is_empty() {
+        anyhow::bail!("--pairs needs at least one --scorer to evaluate");
+    }
+    verification(args, pairs_path)
+}
+
+/// `--descriptors`: the retrieval table (and JSON when only retrieval is asked for).
+fn retrieval(args: &Args) -> anyhow::Result<()> {
+    use sonarmatch::core::descriptors::DescriptorSet;
+    use sonarmatch::core::retrieval::metrics;
+    let mut reports = Vec::new();
+    println!(
+        "{:<22} {:>8} {:>7} {:>6} {:>6} {:>6}   descriptors",
+        "model", "queries", "mAP", "R@1", "R@5", "R@10"
+    );
+    for path in &args.descriptors {
+        let set = DescriptorSet::read(path)?;
+        let r = metrics::evaluate(&set).with_context(|| format!("{}", path.display()))?;
+        let at = |k: usize| {
+            r.overall
+                .recall_at
+                .iter()
+                .find(|(kk, _)| *kk == k)
+                .map_or(0.0, |(_, v)| *v)
+        };
+        println!(
+            "{:<22} {:>8} {:>7.3} {:>6.3} {:>6.3} {:>6.3}   {} ({} patches, {} background)",
+            set.model.name,
+            r.overall.queries,
+            r.overall.map,
+            at(1),
+            at(5),
+            at(10),
+            path.display(),
+            r.gallery,
+            r.background
+        );
+        if r.queries_without_positive > 0 {
+            eprintln!(
+                "  {}: {} object patches have no other object of their class and were not \
+                 scored",
+                path.display(),
+                r.queries_without_positive
+            );
+        }
+        reports.push(serde_json::json!({
+            "model": set.model,
+            "descriptors": path.display().to_string(),
+            "retrieval": r,
+        }));
+    }
+    if args.scorers.is_empty() {
+        if let Some(path) = &args.json {
+            io::refuse_output_over_input(path, &args.descriptors)?;
+            match reports.as_slice() {
+                [one] => io::write_json_atomic(path, one)?,
+                many => io::write_json_atomic(path, &many)?,
+            }
+            eprintln!("wrote {}", path.display());
+        }
+    }
+    Ok(())
+}
+
+fn verification(args: Args, pairs_path: PathBuf) -> anyhow::Result<()> {
     // Refuse bad output names, pair files and scorer specs before minutes of scoring.
     for path in &args.roc {
         plot::figure_format(path)?;
     }
     for out in args.json.iter().chain(&args.roc).chain(&args.scores) {
-        io::refuse_output_over_input(out, &io::inputs_with_scorers(&[&args.pairs], &args.scorers))?;
+        io::refuse_output_over_input(out, &io::inputs_with_scorers(&[&pairs_path], &args.scorers))?;
     }
-    let pairs = format::read(&args.pairs)?;
+    let pairs = format::read(&pairs_path)?;
     let loaded: Vec<Box<dyn Scorer>> = args
         .scorers
         .iter()
@@ -105,7 +184,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut all_scores = Vec::with_capacity(loaded.len());
     for (spec, scorer) in args.scorers.iter().zip(&loaded) {
         let scores = eval::score_pairs(scorer.as_ref(), &pairs, &opts, &Terminal)
-            .with_context(|| format!("scoring {} with --scorer {spec}", args.pairs.display()))?;
+            .with_context(|| format!("scoring {} with --scorer {spec}", pairs_path.display()))?;
         let evaluation = eval::evaluate_scores(
             &scorer.name(),
             &scores,
@@ -114,14 +193,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             scorer.threshold(),
             &opts,
         )
-        .with_context(|| format!("evaluating --scorer {spec} on {}", args.pairs.display()))?;
+        .with_context(|| format!("evaluating --scorer {spec} on {}", pairs_path.display()))?;
         evaluations.push(evaluation);
         all_scores.push(scores);
     }
 
     println!(
         "{}: {} pairs, {} matches",
-        args.pairs.display(),
+        pairs_path.display(),
         pairs.len(),
         pairs.positives()
     );
@@ -142,8 +221,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             .map(|(l, e)| (l.as_str(), &e.roc))
             .collect();
         let title = args.title.clone().unwrap_or_else(|| {
-            args.pairs.file_name().map_or_else(
-                || args.pairs.display().to_string(),
+            pairs_path.file_name().map_or_else(
+                || pairs_path.display().to_string(),
                 |n| n.to_string_lossy().into(),
             )
         });

@@ -5,11 +5,14 @@ use clap::{Parser, Subcommand};
 
 mod baseline;
 mod demo;
+mod embed;
 mod evaluate;
 mod export;
+mod index;
 mod inspect;
 mod pairs;
 mod reproduce;
+mod retrieve;
 mod score;
 mod synth;
 mod train;
@@ -37,7 +40,7 @@ pub enum Command {
     Inspect(inspect::Args),
     /// Make patch pairs from labelled frames (Algorithm 1), or work with pair files.
     Pairs(pairs::Args),
-    /// Train one of the paper's four networks on a pair file.
+    /// Train one of the paper's four networks (or the descriptor network) on a pair file.
     Train(train::Args),
     /// Score patch pairs with a trained model or a built-in matcher.
     Score(score::Args),
@@ -47,6 +50,12 @@ pub enum Command {
     Evaluate(evaluate::Args),
     /// Export a trained network as an ONNX model for inference outside sonarmatch.
     Export(export::Args),
+    /// Describe patches with one vector each (siamese networks, keypoint means).
+    Embed(embed::Args),
+    /// Build a search index (exact or HNSW) of a descriptor file.
+    Index(index::Args),
+    /// Find the nearest gallery patches of query patches in an index.
+    Retrieve(retrieve::Args),
     /// Regenerate the paper's tables and figures on a labelled data set.
     Reproduce(reproduce::Args),
     /// Run the whole pipeline on built-in synthetic sonar and print the headline table.
@@ -63,6 +72,9 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Baseline(args) => baseline::run(args),
         Command::Evaluate(args) => evaluate::run(args),
         Command::Export(args) => export::run(args),
+        Command::Embed(args) => embed::run(args),
+        Command::Index(args) => index::run(args),
+        Command::Retrieve(args) => retrieve::run(args),
         Command::Reproduce(args) => reproduce::run(args),
         Command::Demo(args) => demo::run(args),
     }

@@ -42,6 +42,101 @@ pub fn decode_gray(bytes: &[u8], path: &Path) -> Result<GrayImage> {
     })
 }
 
+/// Reads one patch image: any grey or colour PNG of exactly 96x96 pixels (a descriptor
+/// is of a patch as the pair files cut it; a resize would describe another picture).
+///
+/// # Errors
+/// [`Error::Format`] naming the file and its size when it is not 96x96.
+pub fn read_patch(path: &Path) -> Result<crate::Patch> {
+    let image = read_gray(path)?;
+    let side = crate::PATCH_SIZE as u32;
+    if image.dimensions() != (side, side) {
+        return Err(Error::format(
+            path,
+            format!(
+                "is {}x{} pixels, patches are {side}x{side}; crop or resize it first \
+                 (`sonarmatch pairs` cuts such patches from frames)",
+                image.width(),
+                image.height()
+            ),
+        ));
+    }
+    crate::Patch::from_pixels(image.into_raw())
+}
+
+/// Every `.png` under `dir` (sorted, recursively) as a patch with its provenance: the
+/// path relative to `dir`, and as class the first folder below `dir` (none for images
+/// directly in `dir` and for a folder called `background`, any case).
+///
+/// # Errors
+/// When `dir` is no folder, holds no PNG, or an image is unreadable or not 96x96.
+pub fn read_patch_folder(dir: &Path) -> Result<(Vec<crate::Patch>, Vec<crate::pairs::PatchInfo>)> {
+    if !dir.is_dir() {
+        return Err(Error::Dataset(format!(
+            "{}: not a folder of images",
+            dir.display()
+        )));
+    }
+    let mut files = Vec::new();
+    collect_pngs(dir, &mut files, 0)?;
+    files.sort();
+    if files.is_empty() {
+        return Err(Error::Dataset(format!(
+            "{}: holds no .png image",
+            dir.display()
+        )));
+    }
+    let mut patches = Vec::with_capacity(files.len());
+    let mut info = Vec::with_capacity(files.len());
+    for path in files {
+        patches.push(read_patch(&path)?);
+        let rel = path.strip_prefix(dir).unwrap_or(&path);
+        let mut parts = rel.components();
+        let first = parts
+            .next()
+            .map(|c| c.as_os_str().to_string_lossy().into_owned());
+        let class = match (first, parts.next()) {
+            (Some(folder), Some(_))
+                if !folder.eq_ignore_ascii_case(super::crops::BACKGROUND_FOLDER) =>
+            {
+                Some(folder)
+            }
+            _ => None,
+        };
+        info.push(crate::pairs::PatchInfo {
+            source: rel.to_string_lossy().into_owned(),
+            class,
+            bbox: None,
+            box_index: None,
+        });
+    }
+    Ok((patches, info))
+}
+
+/// Folders nested deeper than this are refused (a symbolic link loop would never end).
+const MAX_DEPTH: usize = 16;
+
+fn collect_pngs(dir: &Path, out: &mut Vec<std::path::PathBuf>, depth: usize) -> Result<()> {
+    if depth > MAX_DEPTH {
+        return Err(Error::Dataset(format!(
+            "{}: folders nested more than {MAX_DEPTH} deep (a symbolic link loop?)",
+            dir.display()
+        )));
+    }
+    for entry in std::fs::read_dir(dir).map_err(|e| Error::io(dir, e))? {
+        let path = entry.map_err(|e| Error::io(dir, e))?.path();
+        if path.is_dir() {
+            collect_pngs(&path, out, depth + 1)?;
+        } else if path
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+        {
+            out.push(path);
+        }
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -124,6 +124,11 @@ pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<PairSet> {
                 "a safetensors file, but not a pair set (no {METADATA_KEY:?} metadata)"
             ))
         })?;
+    if let Some(other) = io::header_format(header_json).filter(|f| f != FORMAT_NAME) {
+        return Err(bad(format!(
+            "format is {other:?}, expected {FORMAT_NAME:?}: not a pair file"
+        )));
+    }
     let header: Header = serde_json::from_str(header_json)
         .map_err(|e| bad(format!("pair-set header is malformed: {e}")))?;
     if header.format != FORMAT_NAME {

@@ -236,3 +236,79 @@ pub fn score_pair_set(matcher: &KeypointMatcher, set: &PairSet) -> Result<PairSe
 
 #[cfg(test)]
 mod tests;
+
+/// A keypoint method as a patch descriptor (the retrieval baseline): the mean of a patch's
+/// keypoint descriptors (binary ones as 0/1 bits), L2-normalised; a patch without
+/// keypoints gets the zero vector, equally far from every unit descriptor.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeanDescriptor {
+    matcher: KeypointMatcher,
+}
+
+impl MeanDescriptor {
+    /// The suffix of its name: `sift-mean`.
+    pub const SUFFIX: &'static str = "-mean";
+
+    pub fn new(matcher: KeypointMatcher) -> MeanDescriptor {
+        MeanDescriptor { matcher }
+    }
+
+    /// Width of the mean descriptor: the float width, or eight a byte.
+    fn dim(&self) -> usize {
+        match self.matcher.describe(&Patch::zeros()) {
+            Ok(Descriptors::Float { dim, .. }) => dim,
+            Ok(Descriptors::Binary { bytes, .. }) => bytes * 8,
+            Err(_) => 0,
+        }
+    }
+
+    fn mean(&self, patch: &Patch, dim: usize) -> Result<Vec<f32>> {
+        let mut sum = vec![0.0f32; dim];
+        let d = self.matcher.describe(patch)?;
+        let n = d.len();
+        match &d {
+            Descriptors::Float { data, .. } => {
+                for row in data.chunks_exact(dim.max(1)) {
+                    sum.iter_mut().zip(row).for_each(|(s, v)| *s += v);
+                }
+            }
+            Descriptors::Binary { bytes, data } => {
+                for row in data.chunks_exact((*bytes).max(1)) {
+                    for (i, s) in sum.iter_mut().enumerate() {
+                        *s += f32::from((row[i / 8] >> (i % 8)) & 1);
+                    }
+                }
+            }
+        }
+        if n > 0 {
+            sum.iter_mut().for_each(|s| *s /= n as f32);
+        }
+        crate::descriptors::normalise(&mut sum);
+        Ok(sum)
+    }
+}
+
+impl crate::descriptors::Describer for MeanDescriptor {
+    fn model(&self) -> crate::descriptors::DescriptorModel {
+        let name = format!(
+            "{}{}",
+            self.matcher.backend().scorer_name(self.matcher.method()),
+            Self::SUFFIX
+        );
+        let params = serde_json::to_vec(self.matcher.params()).unwrap_or_default();
+        crate::descriptors::DescriptorModel {
+            id: crate::descriptors::DescriptorModel::id_of(&[name.as_bytes(), &params].concat()),
+            name,
+            dim: self.dim(),
+        }
+    }
+
+    fn describe(&self, patches: &[&Patch]) -> Result<Vec<f32>> {
+        let dim = self.dim();
+        let rows: Vec<Vec<f32>> = patches
+            .par_iter()
+            .map(|p| self.mean(p, dim))
+            .collect::<Result<_>>()?;
+        Ok(rows.concat())
+    }
+}

@@ -1,0 +1,153 @@
+//! `sonarmatch retrieve`: the nearest gallery patches of query patches.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+use sonarmatch::core::data::image_io;
+use sonarmatch::core::descriptors::{self, DescriptorSet};
+use sonarmatch::core::io;
+use sonarmatch::core::pairs::PatchInfo;
+use sonarmatch::core::retrieval::Index;
+
+use crate::reporter::Terminal;
+
+/// Find the k gallery patches nearest to each query, with their distances.
+///
+/// Queries are a descriptor file of the index's model (`--query FILE.desc`), or images
+/// (`--query-image A.png ...`, 96x96) described on the spot by `--model`, which must be
+/// the model the index was built with (checked by the weights' SHA-256).
+///
+/// Prints a table; `--out` writes CSV with the columns
+/// `query,query_source,rank,gallery_index,gallery_source,gallery_class,distance`
+/// (distances are Euclidean between unit descriptors, 0 to 2).
+///
+/// Examples:
+///   sonarmatch retrieve --index gallery.index --query queries.desc --k 5 --out hits.csv
+///   sonarmatch retrieve --index gallery.index --model runs/desc --query-image valve.png
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// An index folder from `sonarmatch index`.
+    #[arg(long, value_name = "DIR")]
+    pub index: PathBuf,
+    /// Query descriptors (from `sonarmatch embed` with the index's model).
+    #[arg(
+        long,
+        value_name = "FILE.desc",
+        required_unless_present = "query_image",
+        conflicts_with = "query_image"
+    )]
+    pub query: Option<PathBuf>,
+    /// Query images (96x96 PNG), described with --model.
+    #[arg(long, value_name = "IMAGE.png", num_args = 1.., requires = "model")]
+    pub query_image: Vec<PathBuf>,
+    /// The model that describes --query-image: the index's own.
+    #[arg(long, value_name = "RUN_DIR|NAME-mean")]
+    pub model: Option<String>,
+    /// Neighbours a query.
+    #[arg(long, default_value_t = 10,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=10_000))]
+    pub k: usize,
+    /// Write every neighbour as CSV.
+    #[arg(long, value_name = "OUT.csv")]
+    pub out: Option<PathBuf>,
+}
+
+pub fn run(args: Args) -> anyhow::Result<()> {
+    if let Some(out) = &args.out {
+        let mut inputs: Vec<PathBuf> = vec![args.index.clone()];
+        inputs.extend(args.query.iter().cloned());
+        inputs.extend(args.query_image.iter().cloned());
+        io::refuse_output_over_input(out, &inputs)?;
+    }
+    let index = Index::open(&args.index)?;
+    let queries = match (&args.query, &args.model) {
+        (Some(path), _) => {
+            let q = DescriptorSet::read(path)?;
+            index
+                .manifest
+                .model
+                .check_same(&q.model, &path.display().to_string())?;
+            q
+        }
+        (None, Some(model)) => {
+            let describer =
+                sonarmatch::describer(model).with_context(|| format!("--model {model}"))?;
+            index
+                .manifest
+                .model
+                .check_same(&describer.model(), &format!("--model {model}"))?;
+            let patches = args
+                .query_image
+                .iter()
+                .map(|p| image_io::read_patch(p))
+                .collect::<Result<Vec<_>, _>>()?;
+            let info: Vec<PatchInfo> = args
+                .query_image
+                .iter()
+                .map(|p| PatchInfo {
+                    source: p.display().to_string(),
+                    class: None,
+                    bbox: None,
+                    box_index: None,
+                })
+                .collect();
+            let refs: Vec<&_> = patches.iter().collect();
+            descriptors::embed(
+                describer.as_ref(),
+                &refs,
+                info,
+                serde_json::Value::Null,
+                &Terminal,
+            )?
+        }
+        (None, None) => bail!("give --query FILE.desc, or --query-image with --model"),
+    };
+    let hits = index.search(&queries.vectors, args.k)?;
+    let gallery = &index.gallery.patch_info;
+    let mut csv = String::from(
+        "query,query_source,rank,gallery_index,gallery_source,gallery_class,distance\n",
+    );
+    for (q, found) in hits.iter().enumerate() {
+        let qs = &queries.patch_info[q].source;
+        println!("query {q} ({qs}):");
+        for (rank, n) in found.iter().enumerate() {
+            let g = &gallery[n.index];
+            let class = g.class.as_deref().unwrap_or("background");
+            println!(
+                "  {:>3}. {:<40} {:<18} {:.4}",
+                rank + 1,
+                g.source,
+                class,
+                n.distance
+            );
+            csv.push_str(&format!(
+                "{q},{},{},{},{},{},{}\n",
+                csv_field(qs),
+                rank + 1,
+                n.index,
+                csv_field(&g.source),
+                csv_field(class),
+                n.distance
+            ));
+        }
+    }
+    if let Some(out) = &args.out {
+        io::write_bytes_atomic(out, csv.as_bytes())?;
+        eprintln!(
+            "wrote {} neighbours of {} queries to {}",
+            hits.iter().map(Vec::len).sum::<usize>(),
+            hits.len(),
+            out.display()
+        );
+    }
+    Ok(())
+}
+
+/// RFC 4180 quoting of one field.
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n', '\r']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}

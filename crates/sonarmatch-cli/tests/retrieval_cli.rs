@@ -1,0 +1,205 @@
+//! `embed`, `index`, `retrieve` and `evaluate --descriptors` together: a descriptor
+//! network trained briefly, its descriptors searched exactly and through the graph, and
+//! every refusal of input that does not belong together.
+
+mod common;
+
+use common::{json, sonarmatch, Fixture};
+use predicates::prelude::*;
+
+fn train(fx: &Fixture, model: &str, out: &std::path::Path) {
+    sonarmatch()
+        .args(["train", "--model", model, "--epochs", "1", "--batch", "64"])
+        .arg("--train")
+        .arg(fx.side("train"))
+        .arg("--val")
+        .arg(fx.side("val"))
+        .arg("--out")
+        .arg(out)
+        .assert()
+        .success();
+}
+
+fn write_png(path: &std::path::Path, w: u32, h: u32) {
+    image::GrayImage::from_fn(w, h, |x, y| image::Luma([((x * 7 + y * 3) % 256) as u8]))
+        .save(path)
+        .unwrap();
+}
+
+#[test]
+fn descriptors_index_and_retrieve() {
+    let fx = Fixture::new(40);
+    let run = fx.path("desc");
+    train(&fx, "siamese-descriptor", &run);
+    let desc = fx.path("test.desc");
+    let csv = fx.path("test.csv");
+    sonarmatch()
+        .args(["embed", "--model"])
+        .arg(&run)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .arg("--out")
+        .arg(&desc)
+        .arg("--csv")
+        .arg(&csv)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("siamese-descriptor (96 wide)"));
+    // One CSV row a patch, 96 values each.
+    let text = std::fs::read_to_string(&csv).unwrap();
+    let rows: Vec<&str> = text.lines().collect();
+    assert!(rows.len() > 10);
+    assert!(rows.iter().all(|r| r.split(',').count() == 96));
+    // A second embed onto the same file needs --force.
+    sonarmatch()
+        .args(["embed", "--model"])
+        .arg(&run)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .arg("--out")
+        .arg(&desc)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("exists; pass --force"));
+
+    // Retrieval figures, as JSON.
+    let eval = fx.path("retrieval.json");
+    sonarmatch()
+        .args(["evaluate", "--descriptors"])
+        .arg(&desc)
+        .arg("--json")
+        .arg(&eval)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("mAP"));
+    let r = json(&eval);
+    let map = r["retrieval"]["overall"]["map"].as_f64().unwrap();
+    assert!((0.0..=1.0).contains(&map), "{map}");
+    assert_eq!(r["model"]["name"], "siamese-descriptor");
+
+    // Exact and graph indexes: a gallery patch's nearest neighbour is itself.
+    for kind in ["exact", "hnsw"] {
+        let index = fx.path(&format!("{kind}.index"));
+        sonarmatch()
+            .args(["index", "--kind", kind, "--descriptors"])
+            .arg(&desc)
+            .arg("--out")
+            .arg(&index)
+            .assert()
+            .success();
+        let hits = fx.path(&format!("{kind}.csv"));
+        sonarmatch()
+            .args(["retrieve", "--k", "3", "--index"])
+            .arg(&index)
+            .arg("--query")
+            .arg(&desc)
+            .arg("--out")
+            .arg(&hits)
+            .assert()
+            .success();
+        let mut reader = csv::Reader::from_path(&hits).unwrap();
+        let mut self_first = 0;
+        let mut queries = 0;
+        for rec in reader.records() {
+            let rec = rec.unwrap();
+            if &rec[2] == "1" {
+                queries += 1;
+                self_first += usize::from(rec[0] == rec[3]);
+            }
+        }
+        assert!(queries > 10);
+        // Exact search always finds the query itself (distance 0) first, unless another
+        // patch has the very same descriptor; the graph nearly always.
+        assert!(
+            self_first * 10 >= queries * 9,
+            "{kind}: {self_first} of {queries}"
+        );
+    }
+
+    // A query image of the wrong size is refused by name; a right one is described.
+    let index = fx.path("exact.index");
+    let good = fx.path("good.png");
+    let bad = fx.path("bad.png");
+    write_png(&good, 96, 96);
+    write_png(&bad, 120, 80);
+    sonarmatch()
+        .args(["retrieve", "--index"])
+        .arg(&index)
+        .arg("--model")
+        .arg(&run)
+        .arg("--query-image")
+        .arg(&good)
+        .arg(&bad)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("bad.png").and(predicate::str::contains("120x80")));
+    sonarmatch()
+        .args(["retrieve", "--k", "2", "--index"])
+        .arg(&index)
+        .arg("--model")
+        .arg(&run)
+        .arg("--query-image")
+        .arg(&good)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("good.png"));
+
+    // Descriptors of another model are refused by the index.
+    let sift = fx.path("sift.desc");
+    sonarmatch()
+        .args(["embed", "--model", "sift-mean", "--pairs"])
+        .arg(fx.side("test"))
+        .arg("--out")
+        .arg(&sift)
+        .assert()
+        .success();
+    sonarmatch()
+        .args(["retrieve", "--index"])
+        .arg(&index)
+        .arg("--query")
+        .arg(&sift)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "128-wide descriptors of sift-mean",
+        ));
+    sonarmatch()
+        .args(["retrieve", "--index"])
+        .arg(&index)
+        .arg("--model")
+        .arg("sift-mean")
+        .arg("--query-image")
+        .arg(&good)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("--model sift-mean"));
+    // A pair file is not a descriptor file.
+    sonarmatch()
+        .args(["index", "--descriptors"])
+        .arg(fx.side("test"))
+        .arg("--out")
+        .arg(fx.path("wrong.index"))
+        .assert()
+        .failure()
+        .stderr(
+            predicate::str::contains("test.pairs").and(predicate::str::contains("not descriptors")),
+        );
+}
+
+#[test]
+fn two_channel_networks_have_no_descriptor() {
+    let fx = Fixture::new(30);
+    let run = fx.path("2ch");
+    train(&fx, "two-chan-score", &run);
+    sonarmatch()
+        .args(["embed", "--model"])
+        .arg(&run)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .arg("--out")
+        .arg(fx.path("x.desc"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("no descriptor of one"));
+    assert!(!fx.path("x.desc").exists());
+}
