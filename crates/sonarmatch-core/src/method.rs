@@ -74,6 +74,8 @@ pub struct Entry {
     pub family: Family,
     /// For the networks, the paper's "Network Type" and "Output" columns.
     pub network_columns: Option<(&'static str, &'static str)>,
+    /// Whether the paper evaluates it (and so has figures for it).
+    pub in_paper: bool,
 }
 
 const fn entry(method: Method, name: &'static str, label: &'static str, family: Family) -> Entry {
@@ -83,6 +85,7 @@ const fn entry(method: Method, name: &'static str, label: &'static str, family: 
         label,
         family,
         network_columns: None,
+        in_paper: true,
     }
 }
 
@@ -98,6 +101,7 @@ const fn net(
         label,
         family: Family::Network,
         network_columns: Some(columns),
+        in_paper: true,
     }
 }
 
@@ -137,12 +141,15 @@ pub const REGISTRY: [Entry; 13] = [
         ("Siamese CNN", "Score"),
     ),
     // Not in the paper (its future work): the siamese branch trained as a descriptor.
-    net(
-        Method::SiameseDescriptor,
-        "siamese-descriptor",
-        "Siamese CNN Descriptor",
-        ("Siamese CNN", "Descriptor"),
-    ),
+    Entry {
+        in_paper: false,
+        ..net(
+            Method::SiameseDescriptor,
+            "siamese-descriptor",
+            "Siamese CNN Descriptor",
+            ("Siamese CNN", "Descriptor"),
+        )
+    },
 ];
 
 impl Method {
@@ -263,11 +270,14 @@ mod tests {
     }
 
     #[test]
-    fn families_hold_four_methods_each() {
+    fn families_hold_the_papers_four_methods_each_and_one_more_network() {
         for f in [Family::Keypoint, Family::Learned, Family::Network] {
-            assert_eq!(Method::of_family(f).count(), 4);
+            let in_paper = Method::of_family(f).filter(|m| m.entry().in_paper).count();
+            assert_eq!(in_paper, 4);
             assert_eq!(Family::from_scorer_kind(f.scorer_kind()), Some(f));
         }
+        assert_eq!(Method::of_family(Family::Network).count(), 5);
+        assert!(!Method::SiameseDescriptor.entry().in_paper);
     }
 
     #[test]

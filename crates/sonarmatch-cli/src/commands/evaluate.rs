@@ -88,6 +88,12 @@ Example:
     --roc roc.png --roc roc.svg --json eval.json";
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if !args.descriptors.is_empty() && !args.scorers.is_empty() && args.json.is_some() {
+        anyhow::bail!(
+            "--json holds either the verification figures (--scorer) or the retrieval figures \
+             (--descriptors); run evaluate once for each"
+        );
+    }
     if !args.descriptors.is_empty() {
         retrieval(&args)?;
     }

@@ -41,7 +41,7 @@ pub struct Args {
     #[arg(long, value_name = "IMAGE.png", num_args = 1.., requires = "model")]
     pub query_image: Vec<PathBuf>,
     /// The model that describes --query-image: the index's own.
-    #[arg(long, value_name = "RUN_DIR|NAME-mean")]
+    #[arg(long, value_name = "RUN_DIR|NAME-mean", conflicts_with = "query")]
     pub model: Option<String>,
     /// Neighbours a query.
     #[arg(long, default_value_t = 10,

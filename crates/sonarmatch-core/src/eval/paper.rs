@@ -229,10 +229,15 @@ mod tests {
     #[test]
     fn every_method_has_figures_on_d_and_networks_on_s() {
         for m in &METHODS {
-            assert!(figures(m.name, TestSplit::D).is_some(), "{}", m.name);
+            assert_eq!(
+                figures(m.name, TestSplit::D).is_some(),
+                m.in_paper,
+                "{}",
+                m.name
+            );
             assert_eq!(
                 figures(m.name, TestSplit::S).is_some(),
-                m.network_columns.is_some(),
+                m.network_columns.is_some() && m.in_paper,
                 "{}",
                 m.name
             );

@@ -427,11 +427,17 @@ pub fn write_report(
     d: &Results,
     s: &Results,
     cols: PaperColumns,
+    beyond: &str,
 ) -> Result<PathBuf> {
     let figures = write_roc_figures(dir, d, s)?;
     let mut readme = intro.trim_end().to_string();
     readme += "\n\n";
     readme += &tables_markdown(d, s, cols);
+    if !beyond.is_empty() {
+        readme += "\n";
+        readme += beyond.trim_end();
+        readme += "\n";
+    }
     if !figures.is_empty() {
         readme += "\n## ROC curves\n\n";
         readme += &figures_markdown(&figures, dir);
@@ -806,8 +812,15 @@ mod tests {
             toy(Method::SiameseScore.name()),
         )]
         .into();
-        let readme =
-            write_report(&dir, "# Report\n\nIntro.\n", &d, &s, PaperColumns::Compare).unwrap();
+        let readme = write_report(
+            &dir,
+            "# Report\n\nIntro.\n",
+            &d,
+            &s,
+            PaperColumns::Compare,
+            "",
+        )
+        .unwrap();
         let text = std::fs::read_to_string(&readme).unwrap();
         assert!(
             text.starts_with("# Report\n\nIntro.\n\n## Table 1"),

@@ -136,7 +136,8 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     }
     md += &how_it_was_made(plan, &records);
 
-    let readme = report::write_report(&plan.out, &md, &d, &s, plan.paper_columns)?;
+    let beyond = retrieval_markdown(&records);
+    let readme = report::write_report(&plan.out, &md, &d, &s, plan.paper_columns, &beyond)?;
 
     let mut headline: Vec<_> = d.values().map(|e| e.without_roc()).collect();
     headline.sort_by(|a, b| b.auc.total_cmp(&a.auc));
@@ -146,6 +147,56 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
         stale,
         takeaway,
     })
+}
+
+/// The retrieval section: every step whose record holds `details.retrieval` (the siamese
+/// networks' descriptors, SIFT's mean descriptor), in registry order.
+fn retrieval_markdown(records: &[StepRecord]) -> String {
+    let mut rows = String::new();
+    for r in records {
+        let Some(ret) = r.details.get("retrieval") else {
+            continue;
+        };
+        let model = ret.get("model").and_then(|m| m.as_str()).unwrap_or(&r.step);
+        let mut cells = vec![format!("| {model} |")];
+        for split in ["d", "s"] {
+            let o = ret.get(split).and_then(|x| x.get("overall"));
+            let at = |k: u64| {
+                o.and_then(|o| o.get("recall_at"))
+                    .and_then(|v| v.as_array())
+                    .and_then(|a| {
+                        a.iter()
+                            .find(|p| p.get(0).and_then(|x| x.as_u64()) == Some(k))
+                            .and_then(|p| p.get(1).and_then(|x| x.as_f64()))
+                    })
+            };
+            match o.and_then(|o| o.get("map")).and_then(|m| m.as_f64()) {
+                Some(map) => cells.push(format!(
+                    " {map:.3} | {:.3} | {:.3} |",
+                    at(1).unwrap_or(0.0),
+                    at(10).unwrap_or(0.0)
+                )),
+                None => cells.push(" - | - | - |".into()),
+            }
+        }
+        rows += &cells.concat();
+        rows.push('\n');
+    }
+    if rows.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from(
+        "## Beyond the paper: retrieval\n\n\
+         One descriptor a test patch (the siamese branches, the descriptor network trained for \
+         it, and the mean SIFT descriptor of a patch); every object patch queries all the \
+         others, background patches included as distractors, and its positives are the other \
+         objects of its class. mAP is the mean average precision; R@k the share of queries with \
+         a positive among their k nearest (R@1: the best match is of the same class).\n\n\
+         | descriptor | D mAP | D R@1 | D R@10 | S mAP | S R@1 | S R@10 |\n\
+         |---|---|---|---|---|---|---|\n",
+    );
+    md += &rows;
+    md
 }
 
 fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {

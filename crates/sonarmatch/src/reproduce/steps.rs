@@ -489,11 +489,61 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
     }
     let d = evaluate(scorer.as_ref(), &d_test, plan, reporter)?;
     // The paper evaluates only the networks on split S.
-    let s = if method.family() == Family::Network {
-        let s_test = plan.read_pairs("s", "test", b.max_test_pairs)?;
-        Some(evaluate(scorer.as_ref(), &s_test, plan, reporter)?)
+    let s_test = if method.family() == Family::Network {
+        Some(plan.read_pairs("s", "test", b.max_test_pairs)?)
     } else {
         None
     };
+    let s = match &s_test {
+        Some(set) => Some(evaluate(scorer.as_ref(), set, plan, reporter)?),
+        None => None,
+    };
+    if let Some(retrieval) = retrieval(method, &dir, &d_test, s_test.as_ref(), reporter)? {
+        if let Some(map) = details.as_object_mut() {
+            map.insert("retrieval".into(), retrieval);
+        }
+    }
     Ok((Some(d), s, details))
+}
+
+/// Retrieval on the test patches (not in the paper: its future work) for the methods with
+/// a descriptor of one patch: the siamese networks, and SIFT as the mean of its
+/// descriptors. `None` for the others.
+fn retrieval(
+    method: Method,
+    dir: &Path,
+    d_test: &PairSet,
+    s_test: Option<&PairSet>,
+    reporter: &dyn Reporter,
+) -> Result<Option<serde_json::Value>> {
+    use sonarmatch_core::descriptors::{self, Describer};
+    use sonarmatch_core::retrieval::metrics;
+    let describer: Box<dyn Describer> = match method.family() {
+        Family::Network => {
+            let net = sonarmatch_nets::Matcher::load(dir)?;
+            if net.descriptor_dim().is_none() {
+                return Ok(None);
+            }
+            Box::new(net)
+        }
+        Family::Keypoint if method == Method::Sift => {
+            Box::new(keypoints::MeanDescriptor::new(keypoints::fit::load(dir)?))
+        }
+        _ => return Ok(None),
+    };
+    let mut out = serde_json::Map::new();
+    out.insert("model".into(), describer.model().name.into());
+    for (split, set) in [("d", Some(d_test)), ("s", s_test)] {
+        let Some(set) = set else { continue };
+        let patches: Vec<&sonarmatch_core::Patch> = set.patches.iter().collect();
+        let described = descriptors::embed(
+            describer.as_ref(),
+            &patches,
+            set.patch_info.clone(),
+            serde_json::Value::Null,
+            reporter,
+        )?;
+        out.insert(split.into(), to_json(&metrics::evaluate(&described)?)?);
+    }
+    Ok(Some(out.into()))
 }
