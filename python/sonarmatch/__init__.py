@@ -7,6 +7,7 @@
     net = sm.load("runs/2ch")                       # any run directory, or "sift"
     scores = net.score_batch(test.a, test.b)        # float32 (N,): a network's match probabilities
     print(sm.evaluate(scores, test.labels, test.kinds)["auc"])
+    x = sm.load_describer("runs/desc").embed(test.patches)   # float32 (P, 96) unit descriptors
 
 Patches are (N, 96, 96) arrays of uint8, or of float32 grey values 0 to 255. A network's
 scores are match probabilities; a keypoint matcher's are its good-match counts; each scorer's

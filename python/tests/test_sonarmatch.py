@@ -156,7 +156,9 @@ def test_errors_name_the_file(tmp_path: Path) -> None:
     assert issubclass(sm.SonarmatchError, ValueError)
 
 
-@pytest.mark.parametrize("model", ["two-chan-score", "siamese-class", "siamese-descriptor"])
+@pytest.mark.parametrize(
+    "model", ["two-chan-class", "two-chan-score", "siamese-class", "siamese-score", "siamese-descriptor"]
+)
 def test_onnx_runtime_runs_the_export_to_the_same_scores(
     pairs_dir: Path, net_dir: Path, model: str
 ) -> None:

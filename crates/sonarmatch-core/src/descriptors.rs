@@ -85,7 +85,8 @@ pub struct DescriptorSet {
     /// `len() * model.dim` values, row-major.
     pub vectors: Vec<f32>,
     pub patch_info: Vec<PatchInfo>,
-    /// What was embedded (free-form JSON: the pair file or image folder and its checksum).
+    /// What was embedded (free-form JSON: the pair file and its SHA-256, or the image
+    /// folder).
     pub source: serde_json::Value,
 }
 

@@ -101,7 +101,7 @@ pub fn describer(spec: &str) -> Result<Box<dyn Describer>> {
             None => matcher_name.to_string(),
         };
         if let Some(matcher) = builtin(&matcher_spec)? {
-            return Ok(Box::new(MeanDescriptor::new(matcher)));
+            return Ok(Box::new(MeanDescriptor::new(matcher)?));
         }
     }
     let dir = Path::new(spec);
@@ -128,7 +128,7 @@ pub fn describer(spec: &str) -> Result<Box<dyn Describer>> {
             }
             Ok(Box::new(net))
         }
-        Family::Keypoint => Ok(Box::new(MeanDescriptor::new(keypoints::fit::load(dir)?))),
+        Family::Keypoint => Ok(Box::new(MeanDescriptor::new(keypoints::fit::load(dir)?)?)),
         Family::Learned => Err(Error::run_dir(
             dir,
             "is a learned baseline (forest or SVM on a pair's pixels), which has no \

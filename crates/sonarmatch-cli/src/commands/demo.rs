@@ -13,7 +13,8 @@ use crate::reporter::Terminal;
 ///
 /// Writes synthetic frames to OUT/data (kept if already there), then runs
 /// `reproduce --quick` on them into OUT/report: pairs, the four keypoint matchers, the four
-/// learned baselines and the four networks, evaluated like the paper. Nothing is
+/// learned baselines, the four networks and the descriptor network (not in the paper: its
+/// future work, also measured for retrieval), evaluated like the paper. Nothing is
 /// downloaded. Run it again and finished steps are kept.
 #[derive(Debug, clap::Args)]
 pub struct Args {

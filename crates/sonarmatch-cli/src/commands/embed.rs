@@ -76,9 +76,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         sonarmatch::describer(&args.model).with_context(|| format!("--model {}", args.model))?;
     let (patches, info, source) = match (&args.pairs, &args.images) {
         (Some(path), _) => {
-            let set = format::read(path)?;
+            let bytes = io::read_bytes(path)?;
+            let set = format::from_bytes(&bytes, path)?;
             let source = serde_json::json!({
                 "pairs": path.display().to_string(),
+                "pairs_sha256": descriptors::DescriptorModel::id_of(&bytes),
                 "meta": set.meta,
             });
             (set.patches, set.patch_info, source)
@@ -94,8 +96,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         (None, None) => bail!("give --pairs or --images"),
     };
     let refs: Vec<&_> = patches.iter().collect();
-    let set = descriptors::embed(describer.as_ref(), &refs, info, source, &Terminal)?;
-    set.write(&args.out)?;
+    let set = descriptors::embed(describer.as_ref(), &refs, info, source, &Terminal)
+        .with_context(|| format!("describing the patches with --model {}", args.model))?;
+    set.write(&args.out)
+        .with_context(|| format!("writing {}", args.out.display()))?;
     if let Some(csv) = &args.csv {
         io::write_bytes_atomic(csv, set.to_csv().as_bytes())?;
     }

@@ -88,6 +88,12 @@ Example:
     --roc roc.png --roc roc.svg --json eval.json";
 
 pub fn run(args: Args) -> anyhow::Result<()> {
+    if args.pairs.is_some() && args.scorers.is_empty() {
+        anyhow::bail!("--pairs needs at least one --scorer to evaluate");
+    }
+    if args.scorers.is_empty() && (!args.roc.is_empty() || args.scores.is_some()) {
+        anyhow::bail!("--roc and --scores are of verification: they need --scorer and --pairs");
+    }
     if !args.descriptors.is_empty() && !args.scorers.is_empty() && args.json.is_some() {
         anyhow::bail!(
             "--json holds either the verification figures (--scorer) or the retrieval figures \
@@ -97,13 +103,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if !args.descriptors.is_empty() {
         retrieval(&args)?;
     }
-    let Some(pairs_path) = args.pairs.clone() else {
-        return Ok(());
-    };
-    if args.scorers.is_empty() {
-        anyhow::bail!("--pairs needs at least one --scorer to evaluate");
+    match args.pairs.clone() {
+        Some(pairs_path) => verification(args, pairs_path),
+        None => Ok(()),
     }
-    verification(args, pairs_path)
 }
 
 /// `--descriptors`: the retrieval table (and JSON when only retrieval is asked for).

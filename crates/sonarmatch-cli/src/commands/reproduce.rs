@@ -18,8 +18,10 @@ use crate::values;
 /// Regenerate the paper's Tables 1-4 and ROC figures on a labelled data set.
 ///
 /// Makes the pairs of splits D and S, runs the four keypoint matchers (thresholds tuned on
-/// validation), trains the four learned baselines and the four networks, evaluates all on
-/// test split D and the networks also on S, and writes REPORT/README.md, results.json and
+/// validation), trains the four learned baselines, the four networks and the descriptor
+/// network (siamese-descriptor, not in the paper), evaluates all on test split D and the
+/// networks also on S (the siamese ones and SIFT's mean descriptor also for retrieval), and
+/// writes REPORT/README.md, results.json and
 /// the figures. Each step's result goes to REPORT/steps/<step>.json as soon as it finishes
 /// with the inputs it was made from (a fingerprint of the data or of the pair files, the
 /// seed, the budget): it is kept while they are unchanged and redone when they changed. A

@@ -54,9 +54,18 @@ pub struct Args {
 
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(out) = &args.out {
+        // The index's own files and the model's run files too: an output inside an input
+        // folder is not caught by comparing it with the folder.
         let mut inputs: Vec<PathBuf> = vec![args.index.clone()];
+        if let Ok(entries) = std::fs::read_dir(&args.index) {
+            inputs.extend(entries.flatten().map(|e| e.path()));
+        }
         inputs.extend(args.query.iter().cloned());
         inputs.extend(args.query_image.iter().cloned());
+        inputs.extend(io::inputs_with_scorers::<PathBuf, _>(
+            &[],
+            args.model.as_slice(),
+        ));
         io::refuse_output_over_input(out, &inputs)?;
     }
     let index = Index::open(&args.index)?;

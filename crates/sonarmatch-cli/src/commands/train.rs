@@ -1,4 +1,5 @@
-//! `sonarmatch train`: train one of the paper's four networks on a pair file.
+//! `sonarmatch train`: train one of the paper's four networks, or the descriptor network,
+//! on a pair file.
 
 use std::path::PathBuf;
 

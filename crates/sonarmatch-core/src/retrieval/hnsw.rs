@@ -95,15 +95,23 @@ pub(super) fn search(
             .collect(),
         None => hnsw.parallel_search(&rows, k, ef),
     };
-    Ok(found
+    found
         .into_iter()
         .map(|hits| {
             hits.into_iter()
-                .map(|n| Neighbour {
-                    index: n.d_id,
-                    distance: n.distance,
+                .map(|n| {
+                    if n.d_id >= manifest.count {
+                        return Err(Error::format(
+                            dir.join(format!("{basename}.hnsw.graph")),
+                            format!("names point {} of an index of {}", n.d_id, manifest.count),
+                        ));
+                    }
+                    Ok(Neighbour {
+                        index: n.d_id,
+                        distance: n.distance,
+                    })
                 })
                 .collect()
         })
-        .collect())
+        .collect()
 }

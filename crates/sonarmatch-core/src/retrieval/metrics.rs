@@ -4,8 +4,9 @@
 //! Every object patch is a query; the gallery is every other patch of the set, background
 //! patches included as distractors; a query's positives are the gallery's other objects of
 //! its class. Figures: mean average precision (mAP), recall@k (the share of queries with a
-//! positive among their k nearest: recall@1 is HPatches' matching task, "is the best match
-//! an object of the same class") and the same per class. Queries whose class has no other
+//! positive among their k nearest; recall@1 answers the matching question "is the best
+//! match an object of the same class", which HPatches scores by mAP instead) and the same
+//! per class. Queries whose class has no other
 //! object in the set have no positive and are counted, not scored.
 
 use std::collections::BTreeMap;
@@ -88,8 +89,9 @@ fn figures<'a>(results: impl Iterator<Item = &'a QueryResult>) -> RetrievalFigur
     }
 }
 
-/// Exact all-against-all retrieval on `set` (see the module docs). Ties in distance are
-/// ranked by gallery index, so the figures are deterministic.
+/// Exact all-against-all retrieval on `set` (see the module docs). Ties in distance rank
+/// negatives before positives (the pessimistic reading), so the figures are deterministic
+/// and independent of the file's order.
 ///
 /// # Errors
 /// [`Error::Dataset`] when the set holds no object patch with a positive.
@@ -115,9 +117,17 @@ pub fn evaluate(set: &DescriptorSet) -> Result<RetrievalReport> {
         .par_iter()
         .map(|&q| {
             let d = squared_distances(&set.vectors, set.model.dim, set.row(q));
+            let positive = |i: usize| classes[i] == classes[q];
             let mut order: Vec<usize> = (0..n).filter(|&i| i != q).collect();
-            order.sort_by(|&a, &b| d[a].total_cmp(&d[b]).then(a.cmp(&b)));
-            let relevant: Vec<bool> = order.iter().map(|&i| classes[i] == classes[q]).collect();
+            // Ties in distance rank the negatives first: a descriptor that cannot tell
+            // patches apart (the zero vector of a patch without keypoints) earns nothing
+            // from the order of the file.
+            order.sort_by(|&a, &b| {
+                d[a].total_cmp(&d[b])
+                    .then(positive(a).cmp(&positive(b)))
+                    .then(a.cmp(&b))
+            });
+            let relevant: Vec<bool> = order.iter().map(|&i| positive(i)).collect();
             QueryResult {
                 class: classes[q].unwrap_or_default().to_string(),
                 ap: average_precision(&relevant),
@@ -201,6 +211,25 @@ mod tests {
         assert_eq!(r.overall.recall_at, vec![(1, 0.5), (5, 1.0), (10, 1.0)]);
         assert!((r.per_class["A"].map - 0.5).abs() < 1e-12);
         assert_eq!(r.per_class["B"].recall_at[0], (1, 1.0));
+    }
+
+    #[test]
+    fn ties_rank_negatives_first() {
+        // Every descriptor equal: query A@0's ranking is bg, A (the negative first), so
+        // AP 1/2 and no hit at 1, whatever the file order.
+        let set = DescriptorSet {
+            model: DescriptorModel {
+                name: "t".into(),
+                id: "x".into(),
+                dim: 1,
+            },
+            vectors: vec![0.0, 0.0, 0.0],
+            patch_info: vec![info(Some("A")), info(Some("A")), info(None)],
+            source: serde_json::Value::Null,
+        };
+        let r = evaluate(&set).unwrap();
+        assert_eq!(r.overall.map, 0.5);
+        assert_eq!(r.overall.recall_at[0], (1, 0.0));
     }
 
     #[test]

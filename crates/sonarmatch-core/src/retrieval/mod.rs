@@ -28,7 +28,7 @@ pub const FORMAT_NAME: &str = "sonarmatch-index";
 pub const FORMAT_VERSION: u32 = 1;
 const MANIFEST: &str = "index.json";
 const GALLERY: &str = "gallery.safetensors";
-/// The base name `hnsw_rs` dumps the graph under.
+/// The base name `hnsw_rs` dumps the graph under ([`GRAPH_FILES`] are its two files).
 const GRAPH_BASENAME: &str = "graph";
 
 /// One search result: a gallery row and its distance to the query.
@@ -112,10 +112,18 @@ pub struct Manifest {
     /// SHA-256 of `gallery.safetensors`, checked when the index is opened.
     pub gallery_sha256: String,
     pub hnsw: Option<HnswParams>,
+    /// SHA-256 of each graph file (kind `hnsw`), by file name, checked when opened: a
+    /// graph copied from another index of the same size would answer with its neighbours.
+    #[serde(default)]
+    pub graph_sha256: std::collections::BTreeMap<String, String>,
 }
 
-/// Squared Euclidean distances from `query` to every `dim`-wide row of `rows`.
+/// Squared Euclidean distances from `query` to every `dim`-wide row of `rows`; none when
+/// `dim` is 0 or `query` is not `dim` wide.
 pub fn squared_distances(rows: &[f32], dim: usize, query: &[f32]) -> Vec<f32> {
+    if dim == 0 || query.len() != dim {
+        return Vec::new();
+    }
     rows.chunks_exact(dim)
         .map(|r| {
             r.iter()
@@ -126,7 +134,8 @@ pub fn squared_distances(rows: &[f32], dim: usize, query: &[f32]) -> Vec<f32> {
         .collect()
 }
 
-/// The `k` rows of `rows` nearest to `query`, nearest first (ties by row index).
+/// The `k` rows of `rows` nearest to `query`, nearest first (ties by row index); none when
+/// `query` is not `dim` wide.
 pub fn exact_nearest(rows: &[f32], dim: usize, query: &[f32], k: usize) -> Vec<Neighbour> {
     let d = squared_distances(rows, dim, query);
     let mut order: Vec<usize> = (0..d.len()).collect();
@@ -167,13 +176,14 @@ pub fn recall_against(exact: &[Vec<Neighbour>], approx: &[Vec<Neighbour>]) -> f6
     }
 }
 
-/// True for the entries of an index folder (what [`build`] replaces).
+/// The graph files of an index of kind `hnsw`.
+const GRAPH_FILES: [&str; 2] = ["graph.hnsw.graph", "graph.hnsw.data"];
+
+/// True for the entries of an index folder (what [`build`] replaces): its files and the
+/// temporary files of a killed writer (`NAME.tmpPID`), nothing else.
 fn is_index_entry(name: &str, is_dir: bool) -> bool {
-    !is_dir
-        && (name == MANIFEST
-            || name == GALLERY
-            || name.starts_with(&format!("{GRAPH_BASENAME}.hnsw."))
-            || name.contains(".tmp"))
+    let ours = |n: &str| n == MANIFEST || n == GALLERY || GRAPH_FILES.contains(&n);
+    !is_dir && (ours(name) || io::stale_temp_base(name).is_some_and(ours))
 }
 
 /// Builds an index of `gallery` into the folder `out`, replacing an older index whole.
@@ -195,10 +205,15 @@ pub fn build(
     let set = io::OutputSet::begin(out, is_index_entry)?;
     let bytes = gallery.to_bytes()?;
     io::write_bytes_atomic(&set.path().join(GALLERY), &bytes)?;
+    let mut graph_sha256 = std::collections::BTreeMap::new();
     let hnsw = match kind {
         IndexKind::Exact => None,
         IndexKind::Hnsw => {
             build_graph(gallery, params, set.path())?;
+            for file in GRAPH_FILES {
+                let bytes = io::read_bytes(&set.path().join(file))?;
+                graph_sha256.insert(file.to_string(), DescriptorModel::id_of(&bytes));
+            }
             Some(params)
         }
     };
@@ -210,6 +225,7 @@ pub fn build(
         count: gallery.len(),
         gallery_sha256: DescriptorModel::id_of(&bytes),
         hnsw,
+        graph_sha256,
     };
     io::write_json_atomic(&set.path().join(MANIFEST), &manifest)?;
     set.commit()?;
@@ -285,11 +301,24 @@ impl Index {
                 "disagrees with its gallery file on the model or the count",
             ));
         }
-        if manifest.kind == IndexKind::Hnsw && manifest.hnsw.is_none() {
-            return Err(Error::format(
-                &manifest_path,
-                "kind hnsw without its parameters",
-            ));
+        if manifest.kind == IndexKind::Hnsw {
+            if manifest.hnsw.is_none() {
+                return Err(Error::format(
+                    &manifest_path,
+                    "kind hnsw without its parameters",
+                ));
+            }
+            for file in GRAPH_FILES {
+                let path = dir.join(file);
+                let bytes = io::read_bytes(&path)?;
+                if manifest.graph_sha256.get(file) != Some(&DescriptorModel::id_of(&bytes)) {
+                    return Err(Error::format(
+                        &path,
+                        "differs from the graph the index was built with (edited, replaced or \
+                         copied from another index); rebuild the index",
+                    ));
+                }
+            }
         }
         Ok(Index {
             manifest,
@@ -498,6 +527,14 @@ mod tests {
             .collect();
         let recall = recall_against(&exact, &approx);
         assert!(recall > 0.9, "recall@10 {recall}");
+        // A graph file changed after the build is refused by name.
+        let graph = dir.join(GRAPH_FILES[1]);
+        let mut bytes = std::fs::read(&graph).unwrap();
+        let last = bytes.len() - 1;
+        bytes[last] ^= 1;
+        std::fs::write(&graph, bytes).unwrap();
+        let e = Index::open(&dir).unwrap_err().to_string();
+        assert!(e.contains("graph.hnsw.data"), "{e}");
         // Distances are Euclidean, as the exact search's.
         let (a, e) = (&approx[0][0], &exact[0][0]);
         if a.index == e.index {

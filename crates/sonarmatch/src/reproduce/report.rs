@@ -289,6 +289,50 @@ fn step_note(r: &StepRecord) -> String {
 mod tests {
     use super::*;
 
+    fn record(step: &str, details: serde_json::Value) -> StepRecord {
+        StepRecord {
+            step: step.into(),
+            inputs: None,
+            seconds: 1.0,
+            budget: super::super::steps::Budget::quick(),
+            d: None,
+            s: None,
+            details,
+        }
+    }
+
+    #[test]
+    fn retrieval_rows_come_from_the_records_that_have_them() {
+        let figures = |map: f64, r1: f64, r10: f64| {
+            serde_json::json!({"overall": {"queries": 3, "map": map,
+                "recall_at": [[1, r1], [5, 0.9], [10, r10]]}})
+        };
+        let records = vec![
+            record("two-chan-class", serde_json::json!({})),
+            record(
+                "sift",
+                serde_json::json!({"retrieval": {"model": "sift-mean", "d": figures(0.5, 0.25, 0.75)}}),
+            ),
+            record(
+                "siamese-descriptor",
+                serde_json::json!({"retrieval": {"model": "siamese-descriptor",
+                    "d": figures(0.8124, 0.5, 1.0), "s": figures(0.9, 1.0, 1.0)}}),
+            ),
+        ];
+        let md = retrieval_markdown(&records);
+        assert!(md.starts_with("## Beyond the paper: retrieval"));
+        assert!(
+            md.contains("| sift-mean | 0.500 | 0.250 | 0.750 | - | - | - |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("| siamese-descriptor | 0.812 | 0.500 | 1.000 | 0.900 | 1.000 | 1.000 |"),
+            "{md}"
+        );
+        assert!(!md.contains("two-chan-class"));
+        assert_eq!(retrieval_markdown(&records[..1]), "");
+    }
+
     #[test]
     fn relative_paths_climb_and_descend() {
         let root = tempfile::tempdir().unwrap();

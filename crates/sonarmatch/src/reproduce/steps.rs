@@ -498,10 +498,17 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
         Some(set) => Some(evaluate(scorer.as_ref(), set, plan, reporter)?),
         None => None,
     };
-    if let Some(retrieval) = retrieval(method, &dir, &d_test, s_test.as_ref(), reporter)? {
-        if let Some(map) = details.as_object_mut() {
-            map.insert("retrieval".into(), retrieval);
+    // Retrieval is beyond the paper: a failure there (a test set too small to give any
+    // query a positive) is recorded and reported, and keeps the step's paper figures.
+    let retrieval = match retrieval(method, &dir, b.device, &d_test, s_test.as_ref(), reporter) {
+        Ok(r) => r,
+        Err(e) => {
+            reporter.warn(&format!("{method}: retrieval not measured: {e}"));
+            Some(serde_json::json!({ "error": e.to_string() }))
         }
+    };
+    if let (Some(retrieval), Some(map)) = (retrieval, details.as_object_mut()) {
+        map.insert("retrieval".into(), retrieval);
     }
     Ok((Some(d), s, details))
 }
@@ -512,6 +519,7 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
 fn retrieval(
     method: Method,
     dir: &Path,
+    device: DeviceKind,
     d_test: &PairSet,
     s_test: Option<&PairSet>,
     reporter: &dyn Reporter,
@@ -520,14 +528,14 @@ fn retrieval(
     use sonarmatch_core::retrieval::metrics;
     let describer: Box<dyn Describer> = match method.family() {
         Family::Network => {
-            let net = sonarmatch_nets::Matcher::load(dir)?;
+            let net = sonarmatch_nets::Matcher::load_on(dir, device)?;
             if net.descriptor_dim().is_none() {
                 return Ok(None);
             }
             Box::new(net)
         }
         Family::Keypoint if method == Method::Sift => {
-            Box::new(keypoints::MeanDescriptor::new(keypoints::fit::load(dir)?))
+            Box::new(keypoints::MeanDescriptor::new(keypoints::fit::load(dir)?)?)
         }
         _ => return Ok(None),
     };

@@ -243,23 +243,24 @@ mod tests;
 #[derive(Debug, Clone, PartialEq)]
 pub struct MeanDescriptor {
     matcher: KeypointMatcher,
+    dim: usize,
 }
 
 impl MeanDescriptor {
     /// The suffix of its name: `sift-mean`.
     pub const SUFFIX: &'static str = "-mean";
 
-    pub fn new(matcher: KeypointMatcher) -> MeanDescriptor {
-        MeanDescriptor { matcher }
-    }
-
-    /// Width of the mean descriptor: the float width, or eight a byte.
-    fn dim(&self) -> usize {
-        match self.matcher.describe(&Patch::zeros()) {
-            Ok(Descriptors::Float { dim, .. }) => dim,
-            Ok(Descriptors::Binary { bytes, .. }) => bytes * 8,
-            Err(_) => 0,
-        }
+    /// The mean descriptor of `matcher`'s method.
+    ///
+    /// # Errors
+    /// When the matcher cannot describe a blank patch (which gives its width).
+    pub fn new(matcher: KeypointMatcher) -> Result<MeanDescriptor> {
+        // Width of the mean descriptor: the float width, or eight a byte.
+        let dim = match matcher.describe(&Patch::zeros())? {
+            Descriptors::Float { dim, .. } => dim,
+            Descriptors::Binary { bytes, .. } => bytes * 8,
+        };
+        Ok(MeanDescriptor { matcher, dim })
     }
 
     fn mean(&self, patch: &Patch, dim: usize) -> Result<Vec<f32>> {
@@ -295,16 +296,23 @@ impl crate::descriptors::Describer for MeanDescriptor {
             self.matcher.backend().scorer_name(self.matcher.method()),
             Self::SUFFIX
         );
-        let params = serde_json::to_vec(self.matcher.params()).unwrap_or_default();
+        let p = self.matcher.params();
+        // Every parameter, exactly (the floats' bit patterns): another threshold or ratio
+        // is another model.
+        let key = format!(
+            "{name}:{:016x}:{:08x}",
+            p.detector_threshold.to_bits(),
+            p.ratio.to_bits()
+        );
         crate::descriptors::DescriptorModel {
-            id: crate::descriptors::DescriptorModel::id_of(&[name.as_bytes(), &params].concat()),
+            id: crate::descriptors::DescriptorModel::id_of(key.as_bytes()),
             name,
-            dim: self.dim(),
+            dim: self.dim,
         }
     }
 
     fn describe(&self, patches: &[&Patch]) -> Result<Vec<f32>> {
-        let dim = self.dim();
+        let dim = self.dim;
         let rows: Vec<Vec<f32>> = patches
             .par_iter()
             .map(|p| self.mean(p, dim))
