@@ -94,5 +94,11 @@ def evaluate(
     """The figures `sonarmatch evaluate --json` reports: "auc", "auc_ci", "fpr95",
     "accuracy", "per_kind" and "mean_accuracy" (accuracies at `threshold`), "roc"."""
     scores = np.asarray(scores, dtype=np.float32).ravel().tolist()
-    labels = [bool(v) for v in np.asarray(labels).ravel()]
+    raw = np.asarray(labels).ravel()
+    # bool() would call every non-empty string (even "False") a match.
+    if raw.dtype.kind not in "biu" or not np.isin(raw, (0, 1)).all():
+        raise SonarmatchError(
+            f"labels must be booleans or 0/1, got {raw.dtype} values such as {raw[:3].tolist()}"
+        )
+    labels = [bool(v) for v in raw]
     return json.loads(_native._evaluate_json(scores, labels, list(kinds), threshold, name))

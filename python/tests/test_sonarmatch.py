@@ -83,6 +83,13 @@ def test_scores_and_evaluation_equal_the_command_lines(pairs_dir: Path) -> None:
     assert e["auc"] == pytest.approx(cli["auc"], abs=1e-12)
     assert e["per_kind"] == pytest.approx(cli["per_kind"], abs=1e-12)
     assert e["fpr95"] == pytest.approx(cli["fpr95"], abs=1e-12)
+    # Labels are booleans or 0/1, never strings (bool("False") is True), and agree with kinds.
+    with pytest.raises(sm.SonarmatchError, match="labels must be booleans or 0/1"):
+        sm.evaluate(ours, ["False"] * len(test), test.kinds)
+    flipped = np.array(test.labels, dtype=bool)
+    flipped[0] = not flipped[0]
+    with pytest.raises(sm.SonarmatchError, match="pair 0 is of kind"):
+        sm.evaluate(ours, flipped, test.kinds)
 
 
 @pytest.fixture(scope="module")

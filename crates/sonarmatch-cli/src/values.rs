@@ -1,5 +1,5 @@
 //! Command-line values parsed through the library's enums: `--model`, `--method`,
-//! `--device` and `--init` list their possible values in `--help`, and a typo gets the
+//! `--device`, `--init` and `reproduce --steps` list their possible values in `--help`, and a typo gets the
 //! list (and a suggestion) from clap. The names come from the registry and the enums,
 //! never from strings here.
 
@@ -8,6 +8,7 @@ use std::ffi::OsStr;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use sonarmatch::nets::model::Init;
 use sonarmatch::nets::DeviceKind;
+use sonarmatch::reproduce::Step;
 use sonarmatch::{Family, Method};
 
 /// A value that is one of a fixed list of named choices.
@@ -56,6 +57,13 @@ pub fn methods(families: &[Family]) -> Choice<Method> {
 /// The network methods (`train --model`).
 pub fn networks() -> Choice<Method> {
     methods(&[Family::Network])
+}
+
+/// The steps of `reproduce --steps`, in the order a full run takes them.
+pub fn steps() -> Choice<Step> {
+    Choice {
+        options: Step::all().into_iter().map(|s| (s.name(), s)).collect(),
+    }
 }
 
 /// The backends (`--device`).

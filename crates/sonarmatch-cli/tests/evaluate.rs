@@ -46,11 +46,17 @@ fn write_pairs(path: &Path) {
         label: false,
         kind: PairKind::ObjBgNeg,
     }));
-    let patch_info = patches
-        .iter()
-        .map(|_| PatchInfo {
+    // Classes: A for the six matched patches, B for their partners, C for the patches
+    // paired with the blank background one.
+    let patch_info = (0..patches.len())
+        .map(|i| PatchInfo {
             source: "test".into(),
-            class: None,
+            class: match i {
+                0..=5 => Some("A".to_string()),
+                6..=8 => Some("B".to_string()),
+                9..=11 => Some("C".to_string()),
+                _ => None,
+            },
             bbox: None,
             box_index: None,
         })
@@ -84,7 +90,7 @@ fn evaluates_a_keypoint_matcher_and_writes_json_figures_and_scores() {
         .arg(&svg)
         .arg("--scores")
         .arg(&csv)
-        .args(["--bootstrap", "50"])
+        .args(["--bootstrap", "50", "--by-class"])
         .output()
         .unwrap();
     let stderr = String::from_utf8_lossy(&output.stderr);
@@ -112,6 +118,34 @@ fn evaluates_a_keypoint_matcher_and_writes_json_figures_and_scores() {
     assert!(ci[0].as_f64().unwrap() <= auc && auc <= ci[1].as_f64().unwrap());
     let kinds: Vec<&String> = value["per_kind"].as_object().unwrap().keys().collect();
     assert_eq!(kinds, ["obj-bg-", "obj-obj+", "obj-obj-"]);
+    // --by-class: classes A, B, C, and the ordered pairings the file holds.
+    let classes: Vec<&str> = value["by_class"]["classes"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| c["class"].as_str().unwrap())
+        .collect();
+    assert_eq!(classes, ["A", "B", "C"]);
+    let pairings: Vec<(String, u64)> = value["by_class"]["pairings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|p| {
+            (
+                format!("{}|{}", p["a"], p["b"]),
+                p["pairs"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(
+        pairings,
+        [
+            ("\"A\"|\"A\"".to_string(), 6),
+            ("\"A\"|\"B\"".to_string(), 3),
+            ("\"C\"|\"background\"".to_string(), 3)
+        ]
+    );
+    assert!(stdout.contains("orb by class"), "{stdout}");
 
     assert!(std::fs::read(&png).unwrap().starts_with(b"\x89PNG"));
     assert!(std::fs::read_to_string(&svg).unwrap().contains("orb (AUC"));

@@ -82,7 +82,9 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
     reproduce("nonsense")
         .assert()
         .failure()
-        .stderr(predicate::str::contains("unknown step"));
+        .stderr(predicate::str::contains("invalid value 'nonsense'"))
+        // The list comes from the registry, so it names the newest network too.
+        .stderr(predicate::str::contains("siamese-descriptor"));
 
     // Other data: the pairs and every step made from them are redone, never relabelled.
     let other = tmp.path().join("other");

@@ -61,6 +61,22 @@ fn descriptors_index_and_retrieve() {
         .assert()
         .failure()
         .stderr(predicate::str::contains("exists; pass --force"));
+    // --out and --csv are one output: when the CSV cannot be written (its folder would be
+    // inside a file), no descriptor file appears either.
+    let blocked = fx.path("blocked.desc");
+    sonarmatch()
+        .args(["embed", "--model"])
+        .arg(&run)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .arg("--out")
+        .arg(&blocked)
+        .arg("--csv")
+        .arg(csv.join("x.csv"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("test.csv"));
+    assert!(!blocked.exists());
 
     // Retrieval figures, as JSON.
     let eval = fx.path("retrieval.json");

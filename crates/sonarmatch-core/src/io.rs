@@ -145,14 +145,56 @@ pub fn write_atomic<F>(path: &Path, write: F) -> Result<()>
 where
     F: FnOnce(&mut dyn Write) -> std::io::Result<()>,
 {
+    let tmp = stage(path, write)?;
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(path, e)
+    })
+}
+
+/// Writes several files as one output: every file is written and synced to its temporary
+/// sibling first, and only when all are complete are they renamed into place, so a write
+/// that fails (a full disk, a folder that cannot be created) replaces none of them.
+pub fn write_files_atomic(files: &[(&Path, &[u8])]) -> Result<()> {
+    let mut staged: Vec<(PathBuf, &Path)> = Vec::with_capacity(files.len());
+    for (path, bytes) in files {
+        match stage(path, |w| w.write_all(bytes)) {
+            Ok(tmp) => staged.push((tmp, path)),
+            Err(e) => {
+                for (tmp, _) in &staged {
+                    let _ = std::fs::remove_file(tmp);
+                }
+                return Err(e);
+            }
+        }
+    }
+    let mut staged = staged.into_iter();
+    while let Some((tmp, path)) = staged.next() {
+        if let Err(e) = std::fs::rename(&tmp, path) {
+            let _ = std::fs::remove_file(&tmp);
+            for (tmp, _) in staged {
+                let _ = std::fs::remove_file(tmp);
+            }
+            return Err(Error::io(path, e));
+        }
+    }
+    Ok(())
+}
+
+/// Writes the bytes produced by `write` to a synced temporary file beside `path` and
+/// returns its path, for the caller to rename over `path`.
+fn stage<F>(path: &Path, write: F) -> Result<PathBuf>
+where
+    F: FnOnce(&mut dyn Write) -> std::io::Result<()>,
+{
     if let Some(dir) = path.parent() {
         if !dir.as_os_str().is_empty() {
             std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
         }
     }
-    // The rename below would replace whatever `path` is: refuse anything but a regular
-    // file (or a symbolic link, which is replaced, not followed), so that an output named
-    // /dev/null or a FIFO is an error, not a device turned into a file.
+    // The rename after this would replace whatever `path` is: refuse anything but a
+    // regular file (or a symbolic link, which is replaced, not followed), so that an output
+    // named /dev/null or a FIFO is an error, not a device turned into a file.
     if let Ok(meta) = std::fs::symlink_metadata(path) {
         if !(meta.is_file() || meta.file_type().is_symlink()) {
             return Err(Error::format(
@@ -169,14 +211,13 @@ where
         let mut out = std::io::BufWriter::new(file);
         write(&mut out)?;
         let file = out.into_inner().map_err(|e| e.into_error())?;
-        file.sync_all()?;
-        std::fs::rename(&tmp, path)
+        file.sync_all()
     })();
     if let Err(e) = result {
         let _ = std::fs::remove_file(&tmp);
         return Err(Error::io(path, e));
     }
-    Ok(())
+    Ok(tmp)
 }
 
 /// The `format` field of a JSON header of one of our files, read before the rest so that
@@ -685,6 +726,24 @@ mod tests {
             .collect();
         v.sort();
         v
+    }
+
+    #[test]
+    fn several_files_are_replaced_together_or_not_at_all() {
+        let dir = temp_dir("several");
+        let (a, b) = (dir.join("a.desc"), dir.join("a.csv"));
+        write_files_atomic(&[(&a, b"old a"), (&b, b"old b")]).unwrap();
+        // The second output cannot be written (a folder is in its way): the first keeps
+        // its old bytes and no temporary file is left.
+        let sub = dir.join("sub");
+        std::fs::create_dir_all(&sub).unwrap();
+        assert!(write_files_atomic(&[(&a, b"new a"), (&sub, b"x")]).is_err());
+        assert_eq!(std::fs::read(&a).unwrap(), b"old a");
+        assert_eq!(names(&dir), ["a.csv", "a.desc", "sub"]);
+        write_files_atomic(&[(&a, b"new a"), (&b, b"new b")]).unwrap();
+        assert_eq!(std::fs::read(&a).unwrap(), b"new a");
+        assert_eq!(std::fs::read(&b).unwrap(), b"new b");
+        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// A PID that is certainly not alive: above Linux's pid_max limit (2^22).

@@ -64,8 +64,10 @@ impl Matcher {
         }
         let device: Device = device.device()?;
         let weights = dir.join(WEIGHTS_FILE);
-        let model = run_dir::load_weights(model_config.init(&device), &weights)?;
-        let weights_id = DescriptorModel::id_of(&sonarmatch_core::io::read_bytes(&weights)?);
+        // One read: the id names exactly the weights that were loaded.
+        let bytes = sonarmatch_core::io::read_bytes(&weights)?;
+        let weights_id = DescriptorModel::id_of(&bytes);
+        let model = run_dir::load_weights_from(model_config.init(&device), bytes, &weights)?;
         Ok(Matcher {
             architecture,
             dir: dir.to_path_buf(),

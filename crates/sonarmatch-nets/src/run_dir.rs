@@ -168,7 +168,13 @@ pub fn save_weights(model: &MatchNet, path: &Path) -> Result<()> {
 /// Loads weights from `path` into `model` (whose parameters keep their devices), checking
 /// that the file is complete and belongs to the same architecture.
 pub fn load_weights(model: MatchNet, path: &Path) -> Result<MatchNet> {
-    let bytes = Bytes::from_bytes_vec(read_bytes(path)?);
+    load_weights_from(model, read_bytes(path)?, path)
+}
+
+/// [`load_weights`] from the bytes of a weights file already read (`path` names it in
+/// errors), so that a caller that also fingerprints the file reads it once.
+pub fn load_weights_from(model: MatchNet, bytes: Vec<u8>, path: &Path) -> Result<MatchNet> {
+    let bytes = Bytes::from_bytes_vec(bytes);
     let reader = Reader::from_bytes(bytes.clone()).map_err(|e| {
         Error::weights(
             path,

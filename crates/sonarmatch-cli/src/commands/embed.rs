@@ -98,11 +98,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let refs: Vec<&_> = patches.iter().collect();
     let set = descriptors::embed(describer.as_ref(), &refs, info, source, &Terminal)
         .with_context(|| format!("describing the patches with --model {}", args.model))?;
-    set.write(&args.out)
-        .with_context(|| format!("writing {}", args.out.display()))?;
-    if let Some(csv) = &args.csv {
-        io::write_bytes_atomic(csv, set.to_csv().as_bytes())?;
-    }
+    // Both files are one output: neither replaces an old one unless both were written.
+    let bytes = set.to_bytes()?;
+    let csv = args.csv.as_ref().map(|path| (path, set.to_csv()));
+    let mut files = vec![(args.out.as_path(), bytes.as_slice())];
+    files.extend(
+        csv.as_ref()
+            .map(|(path, text)| (path.as_path(), text.as_bytes())),
+    );
+    io::write_files_atomic(&files)?;
     eprintln!(
         "wrote {} descriptors of {} ({} wide) to {}{}",
         set.len(),

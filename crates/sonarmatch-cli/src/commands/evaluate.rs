@@ -57,6 +57,13 @@ pub struct Args {
     #[arg(long, value_name = "OUT.csv")]
     scores: Option<PathBuf>,
 
+    /// Also break the figures down by object class: each class's AUC (its matches against
+    /// the negatives it is part of) and, for every ordered pairing (class of a | class of
+    /// b, background included), the share of pairs called a match. Shows which classes
+    /// and which orders a scorer fails on; with --json, each object gets a "by_class" key.
+    #[arg(long)]
+    by_class: bool,
+
     /// Bootstrap replicates behind the AUC's 95% interval. More gives a steadier
     /// interval; 1000 takes well under a second on 10,000 pairs.
     #[arg(long, value_name = "N", default_value_t = eval::bootstrap::DEFAULT_RESAMPLES,
@@ -215,8 +222,22 @@ fn verification(args: Args, pairs_path: PathBuf) -> anyhow::Result<()> {
     );
     print!("{}", report::text_table(&evaluations));
 
+    let mut objects = Vec::with_capacity(evaluations.len());
+    for (e, scores) in evaluations.iter().zip(&all_scores) {
+        let mut object = serde_json::to_value(e)?;
+        if args.by_class {
+            let figures = eval::by_class::by_class(&pairs, scores, e.threshold)
+                .with_context(|| format!("{} by class", e.scorer))?;
+            println!("\n{} by class (threshold {}):", e.scorer, e.threshold);
+            print!("{}", eval::by_class::text(&figures));
+            if let Some(map) = object.as_object_mut() {
+                map.insert("by_class".into(), serde_json::to_value(&figures)?);
+            }
+        }
+        objects.push(object);
+    }
     if let Some(path) = &args.json {
-        match evaluations.as_slice() {
+        match objects.as_slice() {
             [one] => io::write_json_atomic(path, one)?,
             many => io::write_json_atomic(path, &many)?,
         }

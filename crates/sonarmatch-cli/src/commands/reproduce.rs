@@ -48,11 +48,10 @@ pub struct Args {
     /// Seed for pairs, splits, training and the bootstrap.
     #[arg(long, default_value_t = 42)]
     pub seed: u64,
-    /// Only these steps (comma-separated): pairs, sift, surf, orb, akaze, rf-class,
-    /// rf-score, svm-class, svr-score, two-chan-class, two-chan-score, siamese-class,
-    /// siamese-score. The report is rebuilt from every finished step either way.
-    #[arg(long, value_delimiter = ',')]
-    pub steps: Option<Vec<String>>,
+    /// Only these steps (comma-separated). The report is rebuilt from every finished step
+    /// either way.
+    #[arg(long, value_delimiter = ',', value_parser = values::steps())]
+    pub steps: Option<Vec<Step>>,
     /// Training epochs of the networks (default 5, or 2 with --quick).
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -107,13 +106,7 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     }
     budget.learning_rate = args.lr;
     budget.device = args.device;
-    let steps = match &args.steps {
-        None => Step::all(),
-        Some(names) => names
-            .iter()
-            .map(|n| Step::parse(n))
-            .collect::<sonarmatch::Result<_>>()?,
-    };
+    let steps = args.steps.clone().unwrap_or_else(Step::all);
     let plan = Plan {
         data: args.data.clone(),
         out: args.out.clone(),

@@ -113,35 +113,41 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let hits = index.search(&queries.vectors, args.k)?;
     let gallery = &index.gallery.patch_info;
-    let mut csv = String::from(
-        "query,query_source,rank,gallery_index,gallery_source,gallery_class,distance\n",
-    );
     for (q, found) in hits.iter().enumerate() {
-        let qs = &queries.patch_info[q].source;
-        println!("query {q} ({qs}):");
+        println!("query {q} ({}):", queries.patch_info[q].source);
         for (rank, n) in found.iter().enumerate() {
             let g = &gallery[n.index];
-            let class = g.class.as_deref().unwrap_or("background");
             println!(
                 "  {:>3}. {:<40} {:<18} {:.4}",
                 rank + 1,
                 g.source,
-                class,
+                g.class.as_deref().unwrap_or("background"),
                 n.distance
             );
-            csv.push_str(&format!(
-                "{q},{},{},{},{},{},{}\n",
-                csv_field(qs),
-                rank + 1,
-                n.index,
-                csv_field(&g.source),
-                csv_field(class),
-                n.distance
-            ));
         }
     }
     if let Some(out) = &args.out {
-        io::write_bytes_atomic(out, csv.as_bytes())?;
+        io::write_atomic(out, |w| {
+            let mut csv = csv::Writer::from_writer(w);
+            csv.write_record(CSV_COLUMNS)
+                .map_err(std::io::Error::other)?;
+            for (q, found) in hits.iter().enumerate() {
+                for (rank, n) in found.iter().enumerate() {
+                    let g = &gallery[n.index];
+                    csv.write_record([
+                        q.to_string().as_str(),
+                        &queries.patch_info[q].source,
+                        &(rank + 1).to_string(),
+                        &n.index.to_string(),
+                        &g.source,
+                        g.class.as_deref().unwrap_or("background"),
+                        &n.distance.to_string(),
+                    ])
+                    .map_err(std::io::Error::other)?;
+                }
+            }
+            csv.flush()
+        })?;
         eprintln!(
             "wrote {} neighbours of {} queries to {}",
             hits.iter().map(Vec::len).sum::<usize>(),
@@ -152,11 +158,13 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// RFC 4180 quoting of one field.
-fn csv_field(s: &str) -> String {
-    if s.contains([',', '"', '\n', '\r']) {
-        format!("\"{}\"", s.replace('"', "\"\""))
-    } else {
-        s.to_string()
-    }
-}
+/// The columns of `--out`, one row a neighbour.
+const CSV_COLUMNS: [&str; 7] = [
+    "query",
+    "query_source",
+    "rank",
+    "gallery_index",
+    "gallery_source",
+    "gallery_class",
+    "distance",
+];

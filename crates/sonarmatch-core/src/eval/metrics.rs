@@ -103,6 +103,10 @@ pub fn evaluate_scores(
     if threshold.is_nan() {
         return Err(Error::Config(format!("scorer {name}: threshold is NaN")));
     }
+    // Per-kind accuracies of mislabelled pairs would be figures of other pairs.
+    if let Some(why) = PairKind::contradiction(labels, kinds) {
+        return Err(Error::Dataset(format!("scorer {name}: {why}")));
+    }
     let groups = TieGroups::new(scores, labels).map_err(|e| Error::Scorer {
         scorer: name.to_string(),
         message: e.to_string(),
@@ -239,5 +243,18 @@ mod tests {
         );
         let err = evaluate_scores("toy", &[0.7], &[true], &[ObjObjPos], 0.5, &opts).unwrap_err();
         assert!(err.to_string().starts_with("scorer toy:"), "{err}");
+        let err = evaluate_scores(
+            "toy",
+            &[0.7, 0.3, 0.2],
+            &[true, false, true],
+            &[ObjObjPos, ObjObjNeg, ObjBgNeg],
+            0.5,
+            &opts,
+        )
+        .unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "scorer toy: pair 2 is of kind obj-bg- but labelled a match"
+        );
     }
 }

@@ -1,5 +1,6 @@
 //! Evaluation of any scorer on any pair set: ROC, AUC (exact with ties), FPR95, accuracy
-//! per pair kind and a bootstrap interval ([`metrics`]), ROC figures ([`plot`]), and the
+//! per pair kind and a bootstrap interval ([`metrics`]), the same by object class and
+//! ordered pairing of classes ([`by_class`]), ROC figures ([`plot`]), and the
 //! paper's tables with its figures beside ours ([`paper`], [`report`]).
 //!
 //! ```no_run
@@ -13,6 +14,7 @@
 //! ```
 
 pub mod bootstrap;
+pub mod by_class;
 pub mod metrics;
 pub mod paper;
 #[cfg(feature = "plot")]
@@ -103,17 +105,32 @@ pub fn evaluate(
     opts: &EvalOptions,
     reporter: &dyn Reporter,
 ) -> Result<Evaluation> {
+    Ok(evaluate_by_class(scorer, pairs, opts, reporter)?.0)
+}
+
+/// [`evaluate`], and the same scores' figures by class ([`by_class::by_class`]).
+///
+/// # Errors
+/// As [`evaluate`].
+pub fn evaluate_by_class(
+    scorer: &dyn Scorer,
+    pairs: &PairSet,
+    opts: &EvalOptions,
+    reporter: &dyn Reporter,
+) -> Result<(Evaluation, by_class::ByClass)> {
     let scores = score_pairs(scorer, pairs, opts, reporter)?;
     let labels: Vec<bool> = pairs.pairs.iter().map(|p| p.label).collect();
     let kinds: Vec<PairKind> = pairs.pairs.iter().map(|p| p.kind).collect();
-    evaluate_scores(
+    let e = evaluate_scores(
         &scorer.name(),
         &scores,
         &labels,
         &kinds,
         scorer.threshold(),
         opts,
-    )
+    )?;
+    let classes = by_class::by_class(pairs, &scores, scorer.threshold())?;
+    Ok((e, classes))
 }
 
 #[cfg(test)]

@@ -60,6 +60,31 @@ impl PairKind {
     pub fn from_code(code: u8) -> Option<PairKind> {
         PairKind::ALL.get(code as usize).copied()
     }
+
+    /// The label a pair of this kind must have: a match for `obj-obj+`, not a match for
+    /// the negative kinds; `None` for `unknown`, which says nothing.
+    pub fn label(&self) -> Option<bool> {
+        match self {
+            PairKind::ObjObjPos => Some(true),
+            PairKind::ObjObjNeg | PairKind::ObjBgNeg => Some(false),
+            PairKind::Unknown => None,
+        }
+    }
+
+    /// The first pair whose label contradicts its kind, as a message naming both.
+    pub fn contradiction(labels: &[bool], kinds: &[PairKind]) -> Option<String> {
+        labels
+            .iter()
+            .zip(kinds)
+            .enumerate()
+            .find(|(_, (&label, kind))| kind.label().is_some_and(|l| l != label))
+            .map(|(i, (&label, kind))| {
+                format!(
+                    "pair {i} is of kind {kind} but labelled {}",
+                    if label { "a match" } else { "not a match" }
+                )
+            })
+    }
 }
 
 impl std::fmt::Display for PairKind {
@@ -138,6 +163,11 @@ impl PairSet {
                 "pair {i} refers to patch {} but the set has {n} patches",
                 p.a.max(p.b)
             )));
+        }
+        let labels: Vec<bool> = self.pairs.iter().map(|p| p.label).collect();
+        let kinds: Vec<PairKind> = self.pairs.iter().map(|p| p.kind).collect();
+        if let Some(why) = PairKind::contradiction(&labels, &kinds) {
+            return Err(Error::Dataset(why));
         }
         Ok(())
     }

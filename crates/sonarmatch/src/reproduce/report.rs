@@ -136,7 +136,11 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     }
     md += &how_it_was_made(plan, &records);
 
-    let beyond = retrieval_markdown(&records);
+    let beyond = [by_class_markdown(&records), retrieval_markdown(&records)]
+        .into_iter()
+        .filter(|m| !m.is_empty())
+        .collect::<Vec<_>>()
+        .join("\n");
     let readme = report::write_report(&plan.out, &md, &d, &s, plan.paper_columns, &beyond)?;
 
     let mut headline: Vec<_> = d.values().map(|e| e.without_roc()).collect();
@@ -151,14 +155,78 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
 
 /// The retrieval section: every step whose record holds `details.retrieval` (the siamese
 /// networks' descriptors, SIFT's mean descriptor), in registry order.
+/// "AUC by test class": for every step that recorded its split D figures by class, each
+/// class's AUC (its matches against the negatives it is part of).
+fn by_class_markdown(records: &[StepRecord]) -> String {
+    // (step, [(class, AUC)]) of each step that has the figures.
+    type ClassAucs = Vec<(String, Option<f64>)>;
+    let per_step: Vec<(&str, ClassAucs)> = records
+        .iter()
+        .filter_map(|r| {
+            let classes = r.details.pointer("/by_class_d/classes")?.as_array()?;
+            let figures = classes
+                .iter()
+                .filter_map(|c| {
+                    let name = c.get("class")?.as_str()?.to_string();
+                    Some((name, c.get("auc").and_then(|a| a.as_f64())))
+                })
+                .collect();
+            Some((r.step.as_str(), figures))
+        })
+        .collect();
+    let mut classes: Vec<&str> = per_step
+        .iter()
+        .flat_map(|(_, f)| f.iter().map(|(c, _)| c.as_str()))
+        .collect();
+    classes.sort_unstable();
+    classes.dedup();
+    if classes.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from(
+        "## Beyond the paper: AUC by test class, split D\n\n\
+         Each class's matches against the negatives it takes part in (with another class or \
+         with background), from the same scores as Table 1. `steps/<step>.json` has, under \
+         `details.by_class_d`, the share called a match for every ordered pairing (class of \
+         a | class of b).\n\n",
+    );
+    let _ = writeln!(md, "| method | {} |", classes.join(" | "));
+    let _ = writeln!(md, "|---|{}", "---:|".repeat(classes.len()));
+    for (step, figures) in &per_step {
+        let cells: Vec<String> = classes
+            .iter()
+            .map(|c| {
+                figures
+                    .iter()
+                    .find(|(name, _)| name == c)
+                    .and_then(|(_, auc)| *auc)
+                    .map_or_else(|| "-".to_string(), |a| format!("{a:.3}"))
+            })
+            .collect();
+        let _ = writeln!(md, "| {step} | {} |", cells.join(" | "));
+    }
+    md
+}
+
 fn retrieval_markdown(records: &[StepRecord]) -> String {
     let mut rows = String::new();
+    let mut failures = String::new();
+    let cell = |v: Option<f64>| v.map_or_else(|| "-".to_string(), |v| format!("{v:.3}"));
     for r in records {
         let Some(ret) = r.details.get("retrieval") else {
             continue;
         };
         let model = ret.get("model").and_then(|m| m.as_str()).unwrap_or(&r.step);
-        let mut cells = vec![format!("| {model} |")];
+        if let Some(e) = ret.get("error").and_then(|e| e.as_str()) {
+            let _ = writeln!(failures, "- {}: not measured: {e}", r.step);
+            continue;
+        }
+        // The same step's verification AUC, so that the descriptor's pairwise figure sits
+        // beside its ranking figures.
+        let mut cells = vec![format!(
+            "| {model} | {} |",
+            cell(r.d.as_ref().map(|e| e.auc))
+        )];
         for split in ["d", "s"] {
             let o = ret.get(split).and_then(|x| x.get("overall"));
             let at = |k: u64| {
@@ -170,19 +238,18 @@ fn retrieval_markdown(records: &[StepRecord]) -> String {
                             .and_then(|p| p.get(1).and_then(|x| x.as_f64()))
                     })
             };
-            match o.and_then(|o| o.get("map")).and_then(|m| m.as_f64()) {
-                Some(map) => cells.push(format!(
-                    " {map:.3} | {:.3} | {:.3} |",
-                    at(1).unwrap_or(0.0),
-                    at(10).unwrap_or(0.0)
-                )),
-                None => cells.push(" - | - | - |".into()),
-            }
+            let map = o.and_then(|o| o.get("map")).and_then(|m| m.as_f64());
+            cells.push(format!(
+                " {} | {} | {} |",
+                cell(map),
+                cell(at(1)),
+                cell(at(10))
+            ));
         }
         rows += &cells.concat();
         rows.push('\n');
     }
-    if rows.is_empty() {
+    if rows.is_empty() && failures.is_empty() {
         return String::new();
     }
     let mut md = String::from(
@@ -191,11 +258,16 @@ fn retrieval_markdown(records: &[StepRecord]) -> String {
          it, and the mean SIFT descriptor of a patch); every object patch queries all the \
          others, background patches included as distractors, and its positives are the other \
          objects of its class. mAP is the mean average precision; R@k the share of queries with \
-         a positive among their k nearest (R@1: the best match is of the same class).\n\n\
-         | descriptor | D mAP | D R@1 | D R@10 | S mAP | S R@1 | S R@10 |\n\
-         |---|---|---|---|---|---|---|\n",
+         a positive among their k nearest (R@1: the best match is of the same class). D AUC is \
+         the same step's verification AUC on the test pairs of split D (Table 1).\n\n\
+         | descriptor | D AUC | D mAP | D R@1 | D R@10 | S mAP | S R@1 | S R@10 |\n\
+         |---|---|---|---|---|---|---|---|\n",
     );
     md += &rows;
+    if !failures.is_empty() {
+        md.push('\n');
+        md += &failures;
+    }
     md
 }
 
@@ -295,7 +367,15 @@ mod tests {
             inputs: None,
             seconds: 1.0,
             budget: super::super::steps::Budget::quick(),
-            d: None,
+            d: Some(
+                serde_json::from_value(serde_json::json!({
+                    "scorer": step, "pairs": 4, "positives": 2, "threshold": 0.5, "auc": 0.75,
+                    "auc_ci": [0.5, 1.0], "bootstrap_resamples": 0, "bootstrap_seed": 0,
+                    "fpr95": 0.5, "accuracy": 0.75, "mean_accuracy": null, "per_kind": {},
+                    "per_kind_pairs": {}
+                }))
+                .unwrap(),
+            ),
             s: None,
             details,
         }
@@ -321,16 +401,65 @@ mod tests {
         ];
         let md = retrieval_markdown(&records);
         assert!(md.starts_with("## Beyond the paper: retrieval"));
+        // record() gives every step a D evaluation of AUC 0.75.
         assert!(
-            md.contains("| sift-mean | 0.500 | 0.250 | 0.750 | - | - | - |"),
+            md.contains("| sift-mean | 0.750 | 0.500 | 0.250 | 0.750 | - | - | - |"),
             "{md}"
         );
         assert!(
-            md.contains("| siamese-descriptor | 0.812 | 0.500 | 1.000 | 0.900 | 1.000 | 1.000 |"),
+            md.contains(
+                "| siamese-descriptor | 0.750 | 0.812 | 0.500 | 1.000 | 0.900 | 1.000 | 1.000 |"
+            ),
             "{md}"
         );
         assert!(!md.contains("two-chan-class"));
         assert_eq!(retrieval_markdown(&records[..1]), "");
+        // A figure the record lacks is a dash, never a zero; a failure is said, not hidden.
+        let partial = vec![
+            record(
+                "siamese-class",
+                serde_json::json!({"retrieval": {"model": "siamese-class",
+                    "d": {"overall": {"queries": 3, "map": 0.25, "recall_at": [[1, 0.5]]}}}}),
+            ),
+            record(
+                "siamese-score",
+                serde_json::json!({"retrieval": {"error": "no query has a positive"}}),
+            ),
+        ];
+        let md = retrieval_markdown(&partial);
+        assert!(
+            md.contains("| siamese-class | 0.750 | 0.250 | 0.500 | - | - | - | - |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("- siamese-score: not measured: no query has a positive"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn by_class_rows_list_every_class_with_a_dash_where_one_is_missing() {
+        let classes = |v: serde_json::Value| serde_json::json!({"by_class_d": {"classes": v}});
+        let records = vec![
+            record("sift", serde_json::json!({})),
+            record(
+                "orb",
+                classes(serde_json::json!([
+                    {"class": "Valve", "auc": 0.8125},
+                    {"class": "Can", "auc": null}
+                ])),
+            ),
+            record(
+                "two-chan-class",
+                classes(serde_json::json!([{"class": "Can", "auc": 0.5}])),
+            ),
+        ];
+        let md = by_class_markdown(&records);
+        assert!(md.contains("| method | Can | Valve |"), "{md}");
+        assert!(md.contains("| orb | - | 0.812 |"), "{md}");
+        assert!(md.contains("| two-chan-class | 0.500 | - |"), "{md}");
+        assert!(!md.contains("| sift"), "{md}");
+        assert_eq!(by_class_markdown(&records[..1]), "");
     }
 
     #[test]

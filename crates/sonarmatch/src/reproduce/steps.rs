@@ -291,10 +291,10 @@ fn evaluate(
     set: &PairSet,
     plan: &Plan,
     reporter: &dyn Reporter,
-) -> Result<Evaluation> {
-    let mut e = eval::evaluate(scorer, set, &plan.options(), reporter)?;
+) -> Result<(Evaluation, eval::by_class::ByClass)> {
+    let (mut e, by_class) = eval::evaluate_by_class(scorer, set, &plan.options(), reporter)?;
     e.roc = thin(&e.roc, MAX_ROC_POINTS);
-    Ok(e)
+    Ok((e, by_class))
 }
 
 /// Whether a step's record can be kept, and if not, why.
@@ -487,7 +487,11 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
             map.insert("keypoints_per_test_patch".into(), per_patch.into());
         }
     }
-    let d = evaluate(scorer.as_ref(), &d_test, plan, reporter)?;
+    let (d, d_by_class) = evaluate(scorer.as_ref(), &d_test, plan, reporter)?;
+    if let Some(map) = details.as_object_mut() {
+        // Which test classes and which ordered pairings of them the method fails on.
+        map.insert("by_class_d".into(), to_json(&d_by_class)?);
+    }
     // The paper evaluates only the networks on split S.
     let s_test = if method.family() == Family::Network {
         Some(plan.read_pairs("s", "test", b.max_test_pairs)?)
@@ -495,7 +499,7 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
         None
     };
     let s = match &s_test {
-        Some(set) => Some(evaluate(scorer.as_ref(), set, plan, reporter)?),
+        Some(set) => Some(evaluate(scorer.as_ref(), set, plan, reporter)?.0),
         None => None,
     };
     // Retrieval is beyond the paper: a failure there (a test set too small to give any
