@@ -91,6 +91,15 @@ pub fn import(csv_path: &Path, header: Header) -> Result<PairSet> {
                 .parse::<PairKind>()
                 .map_err(|e| err(line_no, e.to_string()))?,
         };
+        if kind.label().is_some_and(|l| l != label) {
+            return Err(err(
+                line_no,
+                format!(
+                    "kind {kind} contradicts label {}",
+                    if label { 1 } else { 0 }
+                ),
+            ));
+        }
         let mut index = |rel: &str| -> Result<u32> {
             if rel.is_empty() {
                 return Err(err(line_no, "an image path is empty".into()));
@@ -168,6 +177,17 @@ mod tests {
         std::fs::write(&csv, "img/a.png,img/b.png,1\nimg/a.png,img/b.png,maybe\n").unwrap();
         let e = import(&csv, Header::Auto).unwrap_err().to_string();
         assert!(e.contains("line 2"), "{e}");
+        // A kind that says the opposite of the label is refused where it stands.
+        std::fs::write(
+            &csv,
+            "img/a.png,img/b.png,0\nimg/a.png,img/b.png,0,obj-obj+\n",
+        )
+        .unwrap();
+        let e = import(&csv, Header::Auto).unwrap_err().to_string();
+        assert!(
+            e.contains("line 2: kind obj-obj+ contradicts label 0"),
+            "{e}"
+        );
 
         // A first line that is data with a bad label is an error, never a header.
         std::fs::write(&csv, "img/a.png,img/b.png,2\nimg/a.png,img/b.png,1\n").unwrap();
