@@ -272,7 +272,15 @@ fn resume_continues_from_the_checkpoint() {
 
     // Resuming on other pairs under the same file name is refused (the fingerprint).
     let mut changed = train_set.clone();
-    changed.pairs[0].label = !changed.pairs[0].label;
+    // (The kind follows the label: a pair file whose kinds contradict its labels is refused
+    // before any fingerprint is compared.)
+    let first = &mut changed.pairs[0];
+    first.label = !first.label;
+    first.kind = if first.label {
+        PairKind::ObjObjPos
+    } else {
+        PairKind::ObjBgNeg
+    };
     let err = train(&config, &changed, &val_set, &cut, &resume, &Silent).unwrap_err();
     assert!(err.to_string().contains("training data changed"), "{err}");
 
