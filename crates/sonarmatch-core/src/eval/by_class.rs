@@ -141,14 +141,16 @@ pub fn by_class(set: &PairSet, scores: &[f32], threshold: f32) -> Result<ByClass
     })
 }
 
-/// The figures as two Markdown-style tables (classes, then pairings), for the terminal.
+/// The figures as two tables (classes, then pairings), for the terminal. "match acc." is
+/// the share of a class's matches accepted, "false acc." the share of its negatives accepted
+/// (false acceptances).
 pub fn text(figures: &ByClass) -> String {
     use std::fmt::Write;
     let mut out = String::new();
     let _ = writeln!(
         out,
         "  {:<18} {:>7} {:>9} {:>6} {:>10} {:>10}",
-        "class", "matches", "negatives", "AUC", "match acc.", "neg. acc."
+        "class", "matches", "negatives", "AUC", "match acc.", "false acc."
     );
     for c in &figures.classes {
         let auc = c.auc.map_or_else(|| "-".into(), |a| format!("{a:.3}"));
