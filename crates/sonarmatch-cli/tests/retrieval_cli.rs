@@ -20,6 +20,22 @@ fn train(fx: &Fixture, model: &str, out: &std::path::Path) {
         .success();
 }
 
+/// `sonarmatch embed --model MODEL --pairs PAIRS --out OUT`, for further flags and the assert.
+fn embed(
+    model: impl AsRef<std::ffi::OsStr>,
+    pairs: &std::path::Path,
+    out: &std::path::Path,
+) -> assert_cmd::Command {
+    let mut cmd = sonarmatch();
+    cmd.args(["embed", "--model"])
+        .arg(model)
+        .arg("--pairs")
+        .arg(pairs)
+        .arg("--out")
+        .arg(out);
+    cmd
+}
+
 fn write_png(path: &std::path::Path, w: u32, h: u32) {
     image::GrayImage::from_fn(w, h, |x, y| image::Luma([((x * 7 + y * 3) % 256) as u8]))
         .save(path)
@@ -33,13 +49,7 @@ fn descriptors_index_and_retrieve() {
     train(&fx, "siamese-descriptor", &run);
     let desc = fx.path("test.desc");
     let csv = fx.path("test.csv");
-    sonarmatch()
-        .args(["embed", "--model"])
-        .arg(&run)
-        .arg("--pairs")
-        .arg(fx.side("test"))
-        .arg("--out")
-        .arg(&desc)
+    embed(&run, &fx.side("test"), &desc)
         .arg("--csv")
         .arg(&csv)
         .assert()
@@ -51,26 +61,14 @@ fn descriptors_index_and_retrieve() {
     assert!(rows.len() > 10);
     assert!(rows.iter().all(|r| r.split(',').count() == 96));
     // A second embed onto the same file needs --force.
-    sonarmatch()
-        .args(["embed", "--model"])
-        .arg(&run)
-        .arg("--pairs")
-        .arg(fx.side("test"))
-        .arg("--out")
-        .arg(&desc)
+    embed(&run, &fx.side("test"), &desc)
         .assert()
         .failure()
         .stderr(predicate::str::contains("exists; pass --force"));
     // --out and --csv are one output: when the CSV cannot be written (its folder would be
     // inside a file), no descriptor file appears either.
     let blocked = fx.path("blocked.desc");
-    sonarmatch()
-        .args(["embed", "--model"])
-        .arg(&run)
-        .arg("--pairs")
-        .arg(fx.side("test"))
-        .arg("--out")
-        .arg(&blocked)
+    embed(&run, &fx.side("test"), &blocked)
         .arg("--csv")
         .arg(csv.join("x.csv"))
         .assert()
@@ -162,11 +160,7 @@ fn descriptors_index_and_retrieve() {
 
     // Descriptors of another model are refused by the index.
     let sift = fx.path("sift.desc");
-    sonarmatch()
-        .args(["embed", "--model", "sift-mean", "--pairs"])
-        .arg(fx.side("test"))
-        .arg("--out")
-        .arg(&sift)
+    embed("sift-mean", &fx.side("test"), &sift)
         .assert()
         .success();
     sonarmatch()
@@ -207,13 +201,7 @@ fn two_channel_networks_have_no_descriptor() {
     let fx = Fixture::new(30);
     let run = fx.path("2ch");
     train(&fx, "two-chan-score", &run);
-    sonarmatch()
-        .args(["embed", "--model"])
-        .arg(&run)
-        .arg("--pairs")
-        .arg(fx.side("test"))
-        .arg("--out")
-        .arg(fx.path("x.desc"))
+    embed(&run, &fx.side("test"), &fx.path("x.desc"))
         .assert()
         .failure()
         .stderr(predicate::str::contains("no descriptor of one"));

@@ -190,12 +190,7 @@ mod tests {
     use crate::{Patch, PATCH_PIXELS};
 
     fn set() -> PairSet {
-        let info = |class: Option<&str>| PatchInfo {
-            source: "f".into(),
-            class: class.map(str::to_string),
-            bbox: None,
-            box_index: None,
-        };
+        let info = PatchInfo::of_class;
         let pair = |a, b, label, kind| Pair { a, b, label, kind };
         PairSet {
             patches: (0..5)

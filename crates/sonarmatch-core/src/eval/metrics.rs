@@ -104,7 +104,7 @@ pub fn evaluate_scores(
         return Err(Error::Config(format!("scorer {name}: threshold is NaN")));
     }
     // Per-kind accuracies of mislabelled pairs would be figures of other pairs.
-    if let Some(why) = PairKind::contradiction(labels, kinds) {
+    if let Some(why) = PairKind::contradiction(labels.iter().copied().zip(kinds.iter().copied())) {
         return Err(Error::Dataset(format!("scorer {name}: {why}")));
     }
     let groups = TieGroups::new(scores, labels).map_err(|e| Error::Scorer {

@@ -105,7 +105,7 @@ pub fn evaluate(
     opts: &EvalOptions,
     reporter: &dyn Reporter,
 ) -> Result<Evaluation> {
-    Ok(evaluate_by_class(scorer, pairs, opts, reporter)?.0)
+    Ok(score_and_evaluate(scorer, pairs, opts, reporter)?.0)
 }
 
 /// [`evaluate`], and the same scores' figures by class ([`by_class::by_class`]).
@@ -118,6 +118,18 @@ pub fn evaluate_by_class(
     opts: &EvalOptions,
     reporter: &dyn Reporter,
 ) -> Result<(Evaluation, by_class::ByClass)> {
+    let (e, scores) = score_and_evaluate(scorer, pairs, opts, reporter)?;
+    let classes = by_class::by_class(pairs, &scores, scorer.threshold())?;
+    Ok((e, classes))
+}
+
+/// The evaluation of `scorer` on `pairs`, and the scores it was made from.
+fn score_and_evaluate(
+    scorer: &dyn Scorer,
+    pairs: &PairSet,
+    opts: &EvalOptions,
+    reporter: &dyn Reporter,
+) -> Result<(Evaluation, Vec<f32>)> {
     let scores = score_pairs(scorer, pairs, opts, reporter)?;
     let labels: Vec<bool> = pairs.pairs.iter().map(|p| p.label).collect();
     let kinds: Vec<PairKind> = pairs.pairs.iter().map(|p| p.kind).collect();
@@ -129,8 +141,7 @@ pub fn evaluate_by_class(
         scorer.threshold(),
         opts,
     )?;
-    let classes = by_class::by_class(pairs, &scores, scorer.threshold())?;
-    Ok((e, classes))
+    Ok((e, scores))
 }
 
 #[cfg(test)]

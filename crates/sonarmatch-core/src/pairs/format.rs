@@ -234,12 +234,7 @@ mod tests {
             Patch::from_pixels(vec![1; PATCH_PIXELS]).unwrap(),
             Patch::from_pixels(vec![2; PATCH_PIXELS]).unwrap(),
         ];
-        let info = |class: Option<&str>| PatchInfo {
-            source: "f.png".into(),
-            class: class.map(String::from),
-            bbox: None,
-            box_index: None,
-        };
+        let info = PatchInfo::of_class;
         PairSet {
             patches,
             patch_info: vec![info(Some("Can")), info(None)],

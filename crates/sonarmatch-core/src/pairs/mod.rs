@@ -71,14 +71,14 @@ impl PairKind {
         }
     }
 
-    /// The first pair whose label contradicts its kind, as a message naming both.
-    pub fn contradiction(labels: &[bool], kinds: &[PairKind]) -> Option<String> {
-        labels
-            .iter()
-            .zip(kinds)
+    /// The first of `pairs` (label, kind) whose label contradicts its kind, as a message
+    /// naming its index and both.
+    pub fn contradiction(pairs: impl IntoIterator<Item = (bool, PairKind)>) -> Option<String> {
+        pairs
+            .into_iter()
             .enumerate()
-            .find(|(_, (&label, kind))| kind.label().is_some_and(|l| l != label))
-            .map(|(i, (&label, kind))| {
+            .find(|(_, (label, kind))| kind.label().is_some_and(|l| l != *label))
+            .map(|(i, (label, kind))| {
                 format!(
                     "pair {i} is of kind {kind} but labelled {}",
                     if label { "a match" } else { "not a match" }
@@ -119,6 +119,20 @@ pub struct PatchInfo {
     pub bbox: Option<BBox>,
     /// Index of the box among its frame's annotations (objects only).
     pub box_index: Option<u32>,
+}
+
+#[cfg(test)]
+impl PatchInfo {
+    /// A patch of `class` (`None`: background) cut from frame `f.png`: the provenance the
+    /// unit tests' small sets need.
+    pub(crate) fn of_class(class: Option<&str>) -> PatchInfo {
+        PatchInfo {
+            source: "f.png".into(),
+            class: class.map(String::from),
+            bbox: None,
+            box_index: None,
+        }
+    }
 }
 
 /// One pair: two patch indices into [`PairSet::patches`], its label and kind.
@@ -164,9 +178,7 @@ impl PairSet {
                 p.a.max(p.b)
             )));
         }
-        let labels: Vec<bool> = self.pairs.iter().map(|p| p.label).collect();
-        let kinds: Vec<PairKind> = self.pairs.iter().map(|p| p.kind).collect();
-        if let Some(why) = PairKind::contradiction(&labels, &kinds) {
+        if let Some(why) = PairKind::contradiction(self.pairs.iter().map(|p| (p.label, p.kind))) {
             return Err(Error::Dataset(why));
         }
         Ok(())

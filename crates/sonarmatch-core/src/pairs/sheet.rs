@@ -156,12 +156,7 @@ mod tests {
     use crate::Patch;
 
     fn info(class: Option<&str>) -> PatchInfo {
-        PatchInfo {
-            source: "f.png".into(),
-            class: class.map(str::to_string),
-            bbox: None,
-            box_index: None,
-        }
+        PatchInfo::of_class(class)
     }
 
     fn set() -> PairSet {

@@ -173,12 +173,7 @@ mod tests {
     }
 
     fn info(class: Option<&str>) -> PatchInfo {
-        PatchInfo {
-            source: "f.png".into(),
-            class: class.map(String::from),
-            bbox: None,
-            box_index: None,
-        }
+        PatchInfo::of_class(class)
     }
 
     #[test]
