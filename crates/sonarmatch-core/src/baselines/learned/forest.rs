@@ -1,28 +1,21 @@
-//! Random forests (smartcore trees) that give a match probability or a regressed score.
+//! Random forests of our own CART trees ([`super::tree`]) that give a match probability or
+//! a regressed score.
 //!
-//! smartcore's `RandomForestClassifier` only votes (no `predict_proba`), and its trees are
-//! private. So a forest here is a list of one-tree smartcore forests, each with its own seed
-//! (its own bootstrap sample and feature draws): exactly a random forest, whose class
-//! probability is the fraction of trees that vote "match" (what scikit-learn's
-//! `predict_proba` gives too when trees are grown until their leaves are pure). Training the
-//! trees one by one also lets them train in parallel; the result does not depend on the
-//! number of threads, because every tree's seed is fixed before any is trained.
+//! A forest is a list of trees, each grown on its own bootstrap sample with its own feature
+//! draws from its own seed; every seed is drawn from the forest's seed before any tree
+//! grows, so the result does not depend on the number of threads. The class forest's score
+//! is the fraction of trees whose leaf holds more matches than non-matches (their vote);
+//! the score forest's is the mean of the trees' leaf values (the regressed 0/1 label).
+//! Grown until their leaves are pure (the default), both give the same number.
 
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
-use smartcore::ensemble::random_forest_classifier::{
-    RandomForestClassifier, RandomForestClassifierParameters,
-};
-use smartcore::ensemble::random_forest_regressor::{
-    RandomForestRegressor, RandomForestRegressorParameters,
-};
-use smartcore::linalg::basic::matrix::DenseMatrix;
 
 use super::features::Table;
+use super::tree::{self, Binned, Growth, Tree};
 use crate::{Error, Result};
-
 /// The forest hyper-parameters (scikit-learn's names in brackets).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ForestParams {
@@ -37,11 +30,8 @@ pub struct ForestParams {
     pub max_features: Option<usize>,
 }
 
-/// Default number of trees. scikit-learn's default is 100, but a smartcore tree grown on D's
-/// 86,720 training rows (with swaps) of 1,152 features costs over 20 s of CPU (measured:
-/// 10 trees had taken 3.5 CPU minutes and were not done), so 100 trees would take over half
-/// an hour a forest on 2 cores; 10 keep a forest to minutes. `--trees` raises it.
-pub const DEFAULT_TREES: usize = 10;
+/// Default number of trees: scikit-learn's default.
+pub const DEFAULT_TREES: usize = 100;
 
 impl Default for ForestParams {
     fn default() -> Self {
@@ -91,187 +81,154 @@ impl ForestParams {
     }
 }
 
-/// A smartcore matrix over row-major `f32` features.
-pub(crate) type Matrix = DenseMatrix<f32>;
-
-type ClassTree = RandomForestClassifier<f32, u32, Matrix, Vec<u32>>;
-type ScoreTree = RandomForestRegressor<f32, f32, Matrix, Vec<f32>>;
-
-/// The rows of `x` (row-major, `dim` wide) as a smartcore matrix.
-pub(crate) fn matrix(x: Vec<f32>, dim: usize) -> Result<Matrix> {
-    let rows = x.len().checked_div(dim).unwrap_or(0);
-    DenseMatrix::new(rows, dim, x, false)
-        .map_err(|e| Error::Config(format!("feature matrix {rows}x{dim}: {e}")))
-}
-
-fn smartcore_error(what: &str, e: smartcore::error::Failed) -> Error {
-    Error::Scorer {
-        scorer: what.to_string(),
-        message: e.to_string(),
-    }
-}
-
-/// The feature count smartcore recorded when it fitted `tree` (its `num_features` field,
-/// present in both the classifier's trees and the regressor's forest), found through the
-/// tree's serde form because smartcore keeps it private. `None` when it is not recorded.
-fn recorded_features<T: Serialize>(tree: &T) -> Option<usize> {
-    fn find(value: &serde_json::Value) -> Option<u64> {
-        match value {
-            serde_json::Value::Object(map) => map
-                .get("num_features")
-                .and_then(serde_json::Value::as_u64)
-                .filter(|&n| n > 0)
-                .or_else(|| map.values().find_map(find)),
-            serde_json::Value::Array(items) => items.iter().find_map(find),
-            _ => None,
-        }
-    }
-    let value = serde_json::to_value(tree).ok()?;
-    find(&value).and_then(|n| usize::try_from(n).ok())
-}
-
 /// One seed a tree, all drawn from `seed` before training starts.
 fn tree_seeds(seed: u64, n: usize) -> Vec<u64> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n).map(|_| rng.next_u64()).collect()
 }
 
-/// A forest classifier; its score is the fraction of trees voting "match".
-#[derive(Debug, Serialize, Deserialize)]
-pub struct ClassForest {
-    trees: Vec<ClassTree>,
+/// The trees of either forest and the width of the rows they were grown on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct Trees {
+    trees: Vec<Tree>,
+    dim: usize,
 }
 
-/// A forest regressor of the 0/1 label; its score is the mean of the trees' outputs.
-#[derive(Debug, Serialize, Deserialize)]
-pub struct ScoreForest {
-    trees: Vec<ScoreTree>,
+impl Trees {
+    fn fit(table: &Table, params: &ForestParams, seed: u64) -> Result<Trees> {
+        params.validate(table.dim)?;
+        if table.rows() == 0 {
+            return Err(Error::Dataset(
+                "a forest needs at least one training row".into(),
+            ));
+        }
+        let data = Binned::new(table, tree::MAX_BINS)?;
+        let growth = Growth {
+            max_depth: params.max_depth,
+            min_samples_leaf: params.min_samples_leaf,
+            mtry: params.mtry(table.dim),
+            bootstrap: true,
+        };
+        let trees = tree::grow(&data, &growth, &tree_seeds(seed, params.n_trees));
+        Ok(Trees {
+            trees,
+            dim: table.dim,
+        })
+    }
+
+    /// `reduce(leaf values of one row, in tree order)` for every row of `x` (row-major).
+    fn map_rows(
+        &self,
+        x: &[f32],
+        reduce: impl Fn(&mut dyn Iterator<Item = f32>) -> f32 + Sync,
+    ) -> Result<Vec<f32>> {
+        if self.dim == 0 || !x.len().is_multiple_of(self.dim) {
+            return Err(Error::Config(format!(
+                "{} feature values are not whole rows of {}",
+                x.len(),
+                self.dim
+            )));
+        }
+        Ok(x.par_chunks_exact(self.dim)
+            .map(|row| reduce(&mut self.trees.iter().map(|t| t.predict(row))))
+            .collect())
+    }
+
+    fn check(&self) -> std::result::Result<(), String> {
+        if self.trees.is_empty() {
+            return Err("the forest has no trees".into());
+        }
+        for (i, t) in self.trees.iter().enumerate() {
+            t.check(self.dim).map_err(|e| format!("tree {i}: {e}"))?;
+        }
+        Ok(())
+    }
 }
+
+/// A forest classifier; its score is the fraction of trees voting "match".
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ClassForest(Trees);
+
+/// A forest regressor of the 0/1 label; its score is the mean of the trees' outputs.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ScoreForest(Trees);
 
 impl ClassForest {
     /// Trains on `table` (labels 0/1).
     pub fn fit(table: &Table, params: &ForestParams, seed: u64) -> Result<ClassForest> {
-        params.validate(table.dim)?;
-        let x = matrix(table.x.clone(), table.dim)?;
-        let mtry = params.mtry(table.dim);
-        let trees = tree_seeds(seed, params.n_trees)
-            .into_par_iter()
-            .map(|tree_seed| {
-                let p = RandomForestClassifierParameters::default()
-                    .with_n_trees(1)
-                    .with_min_samples_leaf(params.min_samples_leaf)
-                    .with_m(mtry)
-                    .with_seed(tree_seed);
-                let p = match params.max_depth {
-                    Some(d) => p.with_max_depth(d),
-                    None => p,
-                };
-                ClassTree::fit(&x, &table.y, p)
-                    .map_err(|e| smartcore_error(crate::method::Method::RfClass.name(), e))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        Ok(ClassForest { trees })
+        Trees::fit(table, params, seed).map(ClassForest)
     }
 
-    /// Match probability of each row of `x`.
-    pub fn predict(&self, x: &Matrix) -> Result<Vec<f32>> {
-        let votes = self
-            .trees
-            .par_iter()
-            .map(|t| {
-                t.predict(x)
-                    .map_err(|e| smartcore_error(crate::method::Method::RfClass.name(), e))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let rows = smartcore::linalg::basic::arrays::Array::shape(x).0;
-        let mut count = vec![0u32; rows];
-        for tree_votes in &votes {
-            for (c, &v) in count.iter_mut().zip(tree_votes) {
-                *c += u32::from(v == 1);
-            }
-        }
-        let n = self.trees.len().max(1) as f32;
-        Ok(count.into_iter().map(|c| c as f32 / n).collect())
+    /// Match probability of each row of `x` (row-major, [`ClassForest::features`] wide).
+    pub fn predict(&self, x: &[f32]) -> Result<Vec<f32>> {
+        let n = self.0.trees.len().max(1) as f32;
+        // A leaf of share exactly 1/2 votes "no match", as scikit-learn's argmax takes the
+        // first class on a tie.
+        self.0
+            .map_rows(x, |leaves| leaves.filter(|&v| v > 0.5).count() as f32 / n)
     }
 
     /// Number of trees.
     pub fn len(&self) -> usize {
-        self.trees.len()
+        self.0.trees.len()
     }
 
-    /// Features a row the forest was fitted on (read from its first tree; all are fitted on
-    /// the same table), `None` when the model does not record it.
-    pub fn features(&self) -> Option<usize> {
-        self.trees.first().and_then(recorded_features)
+    /// Features a row the forest was fitted on.
+    pub fn features(&self) -> usize {
+        self.0.dim
     }
 
     /// True for a forest without trees (never made by [`ClassForest::fit`]).
     pub fn is_empty(&self) -> bool {
-        self.trees.is_empty()
+        self.0.trees.is_empty()
+    }
+
+    /// Checks a deserialised forest: trees present, every branch in range.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        self.0.check()
     }
 }
 
 impl ScoreForest {
+    /// Points the root's left branch back at the root (a corrupt model), for tests of the
+    /// loader's checks.
+    #[cfg(test)]
+    pub(crate) fn corrupt_first_branch_for_tests(&mut self) {
+        if let Some(t) = self.0.trees.first_mut() {
+            t.corrupt_first_branch_for_tests();
+        }
+    }
+
     /// Trains on `table`, regressing the 0/1 label.
     pub fn fit(table: &Table, params: &ForestParams, seed: u64) -> Result<ScoreForest> {
-        params.validate(table.dim)?;
-        let x = matrix(table.x.clone(), table.dim)?;
-        let y: Vec<f32> = table.y.iter().map(|&v| v as f32).collect();
-        let mtry = params.mtry(table.dim);
-        let trees = tree_seeds(seed, params.n_trees)
-            .into_par_iter()
-            .map(|tree_seed| {
-                let p = RandomForestRegressorParameters::default()
-                    .with_n_trees(1)
-                    .with_min_samples_leaf(params.min_samples_leaf)
-                    .with_m(mtry)
-                    .with_seed(tree_seed);
-                let p = match params.max_depth {
-                    Some(d) => p.with_max_depth(d),
-                    None => p,
-                };
-                ScoreTree::fit(&x, &y, p)
-                    .map_err(|e| smartcore_error(crate::method::Method::RfScore.name(), e))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        Ok(ScoreForest { trees })
+        Trees::fit(table, params, seed).map(ScoreForest)
     }
 
     /// Regressed score of each row of `x`: the mean over trees, summed in tree order.
-    pub fn predict(&self, x: &Matrix) -> Result<Vec<f32>> {
-        let outputs = self
-            .trees
-            .par_iter()
-            .map(|t| {
-                t.predict(x)
-                    .map_err(|e| smartcore_error(crate::method::Method::RfScore.name(), e))
-            })
-            .collect::<Result<Vec<_>>>()?;
-        let rows = smartcore::linalg::basic::arrays::Array::shape(x).0;
-        let mut sum = vec![0f64; rows];
-        for tree_out in &outputs {
-            for (s, &v) in sum.iter_mut().zip(tree_out) {
-                *s += v as f64;
-            }
-        }
-        let n = self.trees.len().max(1) as f64;
-        Ok(sum.into_iter().map(|s| (s / n) as f32).collect())
+    pub fn predict(&self, x: &[f32]) -> Result<Vec<f32>> {
+        let n = self.0.trees.len().max(1) as f64;
+        self.0
+            .map_rows(x, |leaves| (leaves.map(f64::from).sum::<f64>() / n) as f32)
     }
 
     /// Number of trees.
     pub fn len(&self) -> usize {
-        self.trees.len()
+        self.0.trees.len()
     }
 
-    /// Features a row the forest was fitted on (read from its first tree; all are fitted on
-    /// the same table), `None` when the model does not record it.
-    pub fn features(&self) -> Option<usize> {
-        self.trees.first().and_then(recorded_features)
+    /// Features a row the forest was fitted on.
+    pub fn features(&self) -> usize {
+        self.0.dim
     }
 
     /// True for a forest without trees (never made by [`ScoreForest::fit`]).
     pub fn is_empty(&self) -> bool {
-        self.trees.is_empty()
+        self.0.trees.is_empty()
+    }
+
+    /// Checks a deserialised forest: trees present, every branch in range.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        self.0.check()
     }
 }
 
@@ -305,7 +262,7 @@ mod tests {
         let forest = ClassForest::fit(&table, &small(), 7).unwrap();
         assert_eq!(forest.len(), 9);
         // Far from the boundary every tree agrees: probability 0 or 1 (votes / 9).
-        let x = matrix(vec![0.9, 0.3, 0.1, 0.3], 2).unwrap();
+        let x = vec![0.9, 0.3, 0.1, 0.3];
         let p = forest.predict(&x).unwrap();
         assert_eq!(p, vec![1.0, 0.0]);
     }
@@ -314,7 +271,7 @@ mod tests {
     fn regressor_learns_a_threshold_and_is_seeded() {
         let table = threshold_table(200);
         let forest = ScoreForest::fit(&table, &small(), 7).unwrap();
-        let x = matrix(vec![0.9, 0.3, 0.1, 0.3], 2).unwrap();
+        let x = vec![0.9, 0.3, 0.1, 0.3];
         let s = forest.predict(&x).unwrap();
         assert!(s[0] > 0.9 && s[1] < 0.1, "{s:?}");
         let again = ScoreForest::fit(&table, &small(), 7).unwrap();

@@ -15,6 +15,7 @@ pub mod forest;
 mod persist;
 pub mod platt;
 pub mod svm;
+pub mod tree;
 
 use std::time::Instant;
 
@@ -198,8 +199,8 @@ impl Body {
     /// Features a pair the fitted model takes, `None` when the model does not record it.
     fn features(&self) -> Option<usize> {
         match self {
-            Body::RfClass(f) => f.features(),
-            Body::RfScore(f) => f.features(),
+            Body::RfClass(f) => Some(f.features()),
+            Body::RfScore(f) => Some(f.features()),
             Body::SvmClass { machine, .. } | Body::SvrScore(machine) => Some(machine.dim()),
         }
     }
@@ -212,11 +213,20 @@ impl Body {
         }
     }
 
-    /// Scores of row-major feature rows `x`, `dim` wide.
-    fn predict(&self, x: Vec<f32>, dim: usize) -> Result<Vec<f32>> {
+    /// Checks a deserialised model's structure, so that scoring cannot index out of it.
+    fn check(&self) -> std::result::Result<(), String> {
         match self {
-            Body::RfClass(f) => f.predict(&forest::matrix(x, dim)?),
-            Body::RfScore(f) => f.predict(&forest::matrix(x, dim)?),
+            Body::RfClass(f) => f.check(),
+            Body::RfScore(f) => f.check(),
+            Body::SvmClass { machine, .. } | Body::SvrScore(machine) => machine.check(),
+        }
+    }
+
+    /// Scores of row-major feature rows `x`, as wide as the model's rows.
+    fn predict(&self, x: Vec<f32>) -> Result<Vec<f32>> {
+        match self {
+            Body::RfClass(f) => f.predict(&x),
+            Body::RfScore(f) => f.predict(&x),
             Body::SvmClass { machine, platt } => Ok(machine
                 .decisions(&x)?
                 .into_iter()
@@ -293,7 +303,7 @@ impl Scorer for LearnedModel {
             return Ok(Vec::new());
         }
         let features = &self.params.features;
-        self.body.predict(features.batch(pairs), features.dim())
+        self.body.predict(features.batch(pairs))
     }
 
     fn threshold(&self) -> f32 {

@@ -15,7 +15,10 @@ use crate::{io, Error, Result};
 /// The `scorer_kind` of a learned baseline's run directory.
 pub const SCORER_KIND: &str = crate::method::Family::Learned.scorer_kind();
 /// Version of the run directory's layout; bumped when an older reader could misread it.
-pub const FORMAT_VERSION: u32 = 1;
+/// Version 2: forests of our own trees (version 1's were smartcore's, and are not read).
+pub const FORMAT_VERSION: u32 = 2;
+/// The first version whose forests this build reads.
+const FIRST_OWN_FORESTS: u64 = 2;
 /// The run directory's description.
 pub const CONFIG_FILE: &str = "config.json";
 /// The fitted model.
@@ -43,9 +46,9 @@ fn side_of(dim: usize) -> String {
     }
 }
 
-/// Refuses a config that disagrees with its model: another feature side (a forest then
-/// indexes past the end of each row inside smartcore and panics, or silently scores a
-/// different image than it learned), another number of trees.
+/// Refuses a config that disagrees with its model: another feature side (the model would
+/// refuse every row, or silently score a different image than it learned), another number
+/// of trees.
 fn check_agreement(
     config: &Config,
     body: &Body,
@@ -165,6 +168,18 @@ pub fn load(dir: &Path) -> Result<LearnedModel> {
             ),
         ));
     }
+    if matches!(method, LearnedMethod::RfClass | LearnedMethod::RfScore)
+        && version.is_some_and(|v| v < FIRST_OWN_FORESTS)
+    {
+        return Err(Error::format(
+            &config_path,
+            format!(
+                "holds a {method} forest of smartcore trees (format_version {}), which this \
+                 sonarmatch no longer reads; train it again (`sonarmatch baseline train`)",
+                version.unwrap_or(0)
+            ),
+        ));
+    }
     let model_path = dir.join(MODEL_FILE);
     let bytes = io::read_bytes(&model_path)?;
     let (body, rest): (Body, &[u8]) = postcard::take_from_bytes(&bytes).map_err(|e| {
@@ -189,6 +204,8 @@ pub fn load(dir: &Path) -> Result<LearnedModel> {
             ),
         ));
     }
+    body.check()
+        .map_err(|e| Error::format(&model_path, format!("not a usable {method} model: {e}")))?;
     check_agreement(&config, &body, &config_path, &model_path)?;
     Ok(LearnedModel {
         method,

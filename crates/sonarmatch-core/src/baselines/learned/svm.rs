@@ -185,6 +185,25 @@ impl KernelExpansion {
         self.gamma
     }
 
+    /// Checks a deserialised expansion: one weight a support vector, finite values.
+    pub fn check(&self) -> std::result::Result<(), String> {
+        if self.dim == 0 || self.support.len() != self.weights.len() * self.dim {
+            return Err(format!(
+                "{} support-vector values are not {} vectors of {} features",
+                self.support.len(),
+                self.weights.len(),
+                self.dim
+            ));
+        }
+        if !(self.gamma.is_finite() && self.gamma > 0.0 && self.bias.is_finite()) {
+            return Err(format!(
+                "gamma {} or bias {} is not a usable number",
+                self.gamma, self.bias
+            ));
+        }
+        Ok(())
+    }
+
     /// The decision value of one row.
     pub fn decision(&self, row: &[f32]) -> f64 {
         let mut f = self.bias;

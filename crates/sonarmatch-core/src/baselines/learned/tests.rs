@@ -222,6 +222,35 @@ fn bad_run_directories_give_clear_errors() {
     let e = load(&dir).unwrap_err().to_string();
     assert!(e.contains(CONFIG_FILE) && e.contains("newer"), "{e}");
 
+    // A forest of version 1 (smartcore's trees, another encoding): refused by its version,
+    // not by a decoding error about bytes.
+    let older = good_config.replace(
+        &format!("\"format_version\": {FORMAT_VERSION}"),
+        "\"format_version\": 1",
+    );
+    std::fs::write(&config_path, older).unwrap();
+    let e = load(&dir).unwrap_err().to_string();
+    assert!(
+        e.contains(CONFIG_FILE) && e.contains("smartcore trees") && e.contains("train it again"),
+        "{e}"
+    );
+
+    // A model whose tree points outside itself: refused on loading, not a panic on scoring.
+    std::fs::write(&config_path, &good_config).unwrap();
+    let mut body: Body =
+        postcard::from_bytes(&std::fs::read(dir.join(MODEL_FILE)).unwrap()).unwrap();
+    if let Body::RfScore(forest) = &mut body {
+        forest.corrupt_first_branch_for_tests();
+    } else {
+        panic!("expected an rf-score model");
+    }
+    std::fs::write(dir.join(MODEL_FILE), postcard::to_stdvec(&body).unwrap()).unwrap();
+    let e = load(&dir).unwrap_err().to_string();
+    assert!(
+        e.contains(MODEL_FILE) && e.contains("points to node"),
+        "{e}"
+    );
+
     // Not a learned baseline.
     std::fs::write(&config_path, r#"{"scorer_kind": "network"}"#).unwrap();
     let e = load(&dir).unwrap_err().to_string();
@@ -239,8 +268,8 @@ fn a_config_that_disagrees_with_its_model_is_refused() {
         model.save(&dir).unwrap();
         let config_path = dir.join(CONFIG_FILE);
         let good = std::fs::read_to_string(&config_path).unwrap();
-        // Side 6 is what the model was fitted on (72 features); 3 gives fewer features (a
-        // forest would index past each row and panic in smartcore), 12 more (silently wrong).
+        // Side 6 is what the model was fitted on (72 features); 3 gives fewer features (every
+        // row would be refused), 12 more (silently wrong).
         for side in [3, 12] {
             let edited = good.replace("\"side\": 6", &format!("\"side\": {side}"));
             assert_ne!(edited, good);
