@@ -14,6 +14,7 @@ pub mod features;
 pub mod forest;
 mod persist;
 pub mod platt;
+pub mod smo;
 pub mod svm;
 pub mod tree;
 

@@ -1,6 +1,6 @@
 //! Platt scaling: a sigmoid that turns SVM decision values into match probabilities.
 //!
-//! smartcore's SVC gives decision values only. `P(match | f) = 1 / (1 + exp(A f + B))` is
+//! Our SVC gives decision values only. `P(match | f) = 1 / (1 + exp(A f + B))` is
 //! fitted on decision values of rows the SVM did not train on (the validation pairs, or a
 //! held-out part of the training pairs), by the Newton method with backtracking of Lin, Lin
 //! and Weng, "A note on Platt's probabilistic outputs for support vector machines" (2007),

@@ -1,30 +1,19 @@
-//! RBF support vector machines (smartcore's SVC and SVR), kept as their kernel expansion.
-//!
-//! A fitted smartcore SVC/SVR holds a borrowed reference to its parameters (the kernel) that
-//! serde skips, so a deserialised smartcore model cannot predict. What an RBF machine is,
-//! though, is its kernel expansion `f(x) = b + sum_i w_i exp(-gamma |x - s_i|^2)`: we train
-//! with smartcore, read the support vectors `s_i`, weights `w_i` and bias `b` out through
-//! serde's own view of the fitted model, and save and evaluate that expansion ourselves
-//! (checked against smartcore's `decision_function` in the tests).
-
-use rayon::prelude::*;
-use serde::{Deserialize, Serialize};
-use smartcore::linalg::basic::matrix::DenseMatrix;
-use smartcore::svm::svc::{SVCParameters, SVC};
-use smartcore::svm::svr::{SVRParameters, SVR};
-use smartcore::svm::Kernels;
+//! RBF support vector machines (C-SVC and epsilon-SVR), trained by our SMO solver
+//! ([`super::smo`]) and kept as their kernel expansion
+//! `f(x) = b + sum_i w_i exp(-gamma |x - s_i|^2)`: the support vectors `s_i`, weights `w_i`
+//! and bias `b`, saved and evaluated here.
 
 use super::features::Table;
+use super::smo::{self, squared_distance, Problem};
 use crate::{Error, Result};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
 
-/// Default number of training rows for the kernel machines. smartcore's solver is far from
-/// libsvm's speed (it copies every row into a fresh `Vec<f64>` for each kernel value and keeps
-/// its cache in a hash map), and its time grows about quadratically with the rows: 1,200
-/// rows of 1,152 features took 59 s of CPU to fit (892 support vectors) on this project's
-/// shared 2-core machine, so D's 86,720 rows with swaps would take days. 1,200 rows (600
-/// pairs and their swaps) keep each kernel machine near a minute, and are just above the
-/// 1,152 features of the default 24x24 side, which smartcore's SVC needs (see [`fit_svc`]).
-pub const DEFAULT_SUBSET: usize = 1200;
+/// Default number of training rows for the kernel machines: 10,000 (5,000 pairs and their
+/// swaps), a seeded subset of D's 86,720. The solver's time grows about quadratically with
+/// the rows and the kernel matrix of 10,000 rows (400 MB of `f32`) is still held whole;
+/// BENCHMARKS.md has the time against scikit-learn's on the same rows.
+pub const DEFAULT_SUBSET: usize = 10_000;
 
 /// scikit-learn's defaults for C, epsilon and the stopping tolerance.
 const DEFAULT_C: f64 = 1.0;
@@ -125,51 +114,7 @@ pub struct KernelExpansion {
     gamma: f64,
 }
 
-/// The parts of a fitted smartcore SVC/SVR that define its decision function.
-#[derive(Deserialize)]
-struct FittedParts {
-    instances: Option<Vec<Vec<f64>>>,
-    w: Option<Vec<f64>>,
-    b: Option<f64>,
-}
-
 impl KernelExpansion {
-    fn from_fitted(what: &str, fitted: serde_json::Value, dim: usize, gamma: f64) -> Result<Self> {
-        let fail = |message: String| Error::Scorer {
-            scorer: what.to_string(),
-            message,
-        };
-        let parts: FittedParts = serde_json::from_value(fitted).map_err(|e| {
-            fail(format!(
-                "cannot read the fitted model's support vectors: {e}"
-            ))
-        })?;
-        let (Some(instances), Some(weights)) = (parts.instances, parts.w) else {
-            return Err(fail("the fitted model has no support vectors".into()));
-        };
-        if let Some(bad) = instances.iter().position(|s| s.len() != dim) {
-            return Err(fail(format!(
-                "support vector {bad} of {} has {} features, expected {dim}",
-                instances.len(),
-                instances[bad].len()
-            )));
-        }
-        if instances.len() != weights.len() {
-            return Err(fail(format!(
-                "{} support vectors but {} weights",
-                instances.len(),
-                weights.len()
-            )));
-        }
-        Ok(KernelExpansion {
-            support: instances.iter().flatten().map(|&v| v as f32).collect(),
-            dim,
-            weights,
-            bias: parts.b.unwrap_or(0.0),
-            gamma,
-        })
-    }
-
     /// Number of support vectors.
     pub fn support_vectors(&self) -> usize {
         self.weights.len()
@@ -206,23 +151,24 @@ impl KernelExpansion {
 
     /// The decision value of one row.
     pub fn decision(&self, row: &[f32]) -> f64 {
-        let mut f = self.bias;
-        for (sv, w) in self.support.chunks_exact(self.dim).zip(&self.weights) {
-            let d2: f64 = sv
-                .iter()
-                .zip(row)
-                .map(|(&s, &x)| {
-                    let d = s as f64 - x as f64;
-                    d * d
-                })
-                .sum();
-            f += w * (-self.gamma * d2).exp();
-        }
-        f
+        let mut f = [self.bias];
+        self.add_block(row, &mut f);
+        f[0]
     }
 
-    /// Decision values of the rows of `x` (row-major). Rows are independent, so the
-    /// parallel result equals the serial one.
+    /// Adds the kernel terms to `f`, one value a row of `block` (row-major): support vector
+    /// by support vector, so that each is read once for the whole block.
+    fn add_block(&self, block: &[f32], f: &mut [f64]) {
+        for (sv, &w) in self.support.chunks_exact(self.dim).zip(&self.weights) {
+            for (row, out) in block.chunks_exact(self.dim).zip(f.iter_mut()) {
+                let d2 = f64::from(squared_distance(sv, row));
+                *out += w * (-self.gamma * d2).exp();
+            }
+        }
+    }
+
+    /// Decision values of the rows of `x` (row-major), in blocks of 32 rows. Rows are
+    /// independent, so the parallel result equals the serial one.
     pub fn decisions(&self, x: &[f32]) -> Result<Vec<f64>> {
         if self.dim == 0 || !x.len().is_multiple_of(self.dim) {
             return Err(Error::Config(format!(
@@ -231,25 +177,63 @@ impl KernelExpansion {
                 self.dim
             )));
         }
-        Ok(x.par_chunks_exact(self.dim)
-            .map(|row| self.decision(row))
-            .collect())
+        let blocks: Vec<Vec<f64>> = x
+            .par_chunks(32 * self.dim)
+            .map(|block| {
+                let mut f = vec![self.bias; block.len() / self.dim];
+                self.add_block(block, &mut f);
+                f
+            })
+            .collect();
+        Ok(blocks.concat())
     }
-}
-
-fn as_f64_matrix(table: &Table) -> Result<DenseMatrix<f64>> {
-    let x: Vec<f64> = table.x.iter().map(|&v| v as f64).collect();
-    DenseMatrix::new(table.rows(), table.dim, x, false)
-        .map_err(|e| Error::Config(format!("SVM feature matrix: {e}")))
 }
 
 fn gamma_for(table: &Table, params: &SvmParams) -> f64 {
     params.gamma.unwrap_or_else(|| scale_gamma(table))
 }
 
-/// Trains an RBF SVC on `table` (labels 0/1; both must occur). Positive decision = match.
+/// The solver's error, named after the method.
+fn named(method: crate::method::Method, e: Error) -> Error {
+    match e {
+        Error::Scorer { message, .. } => Error::Scorer {
+            scorer: method.name().into(),
+            message,
+        },
+        e => e,
+    }
+}
+
+/// The expansion of the rows whose coefficient is not 0.
+fn expansion(table: &Table, coef: &[f64], rho: f64, gamma: f64) -> KernelExpansion {
+    let mut support = Vec::new();
+    let mut weights = Vec::new();
+    for (t, &w) in coef.iter().enumerate() {
+        if w != 0.0 {
+            support.extend_from_slice(table.row(t));
+            weights.push(w);
+        }
+    }
+    KernelExpansion {
+        support,
+        dim: table.dim,
+        weights,
+        bias: -rho,
+        gamma,
+    }
+}
+
+/// Trains an RBF C-SVC on `table` (labels 0/1; both must occur). Positive decision = match.
 pub fn fit_svc(table: &Table, params: &SvmParams) -> Result<KernelExpansion> {
     params.validate()?;
+    let method = crate::method::Method::SvmClass;
+    if let Some(i) = table.y.iter().position(|&v| v > 1) {
+        return Err(Error::Dataset(format!(
+            "{}: training row {i} has label {}, not 0 or 1",
+            method.name(),
+            table.y[i]
+        )));
+    }
     let classes = table.y.iter().filter(|&&v| v == 1).count();
     if classes == 0 || classes == table.rows() {
         return Err(Error::Dataset(format!(
@@ -257,74 +241,66 @@ pub fn fit_svc(table: &Table, params: &SvmParams) -> Result<KernelExpansion> {
             table.rows()
         )));
     }
-    // smartcore 0.7.0's SVC solver cuts every training row to its first `rows` values
-    // (`take(n)` with n the number of samples, svc.rs lines 759 and 800), so with fewer rows
-    // than features it would silently train on part of each pair.
-    if table.rows() < table.dim {
-        return Err(Error::Config(format!(
-            "svm-class needs at least as many training rows as features ({} rows, {} features): \
-             raise the SVM subset or lower the feature side",
-            table.rows(),
-            table.dim
-        )));
-    }
     let gamma = gamma_for(table, params);
-    let x = as_f64_matrix(table)?;
-    let p = SVCParameters::default()
-        .with_c(params.c)
-        .with_tol(params.tol)
-        .with_kernel(Kernels::rbf().with_gamma(gamma));
-    let fitted = SVC::fit(&x, &table.y, &p).map_err(|e| Error::Scorer {
-        scorer: crate::method::Method::SvmClass.name().into(),
-        message: e.to_string(),
-    })?;
-    let value = serde_json::to_value(&fitted).map_err(|e| Error::Scorer {
-        scorer: crate::method::Method::SvmClass.name().into(),
-        message: format!("cannot serialise the fitted model: {e}"),
-    })?;
-    KernelExpansion::from_fitted(
-        crate::method::Method::SvmClass.name(),
-        value,
-        table.dim,
+    let y: Vec<i8> = table
+        .y
+        .iter()
+        .map(|&v| if v == 1 { 1 } else { -1 })
+        .collect();
+    let solution = smo::solve(&Problem {
+        x: &table.x,
+        dim: table.dim,
+        p: vec![-1.0; y.len()],
+        y: y.clone(),
+        c: params.c,
         gamma,
-    )
+        tol: params.tol,
+    })
+    .map_err(|e| named(method, e))?;
+    let coef: Vec<f64> = solution
+        .alpha
+        .iter()
+        .zip(&y)
+        .map(|(&a, &s)| a * f64::from(s))
+        .collect();
+    Ok(expansion(table, &coef, solution.rho, gamma))
 }
 
 /// Trains an RBF epsilon-SVR of the 0/1 label on `table`.
 pub fn fit_svr(table: &Table, params: &SvmParams) -> Result<KernelExpansion> {
     params.validate()?;
-    // smartcore 0.7.0's SVR keeps its support vectors cut to the number of training rows,
-    // like its SVC (see `fit_svc`): refuse the case rather than fail after fitting.
-    if table.rows() < table.dim {
-        return Err(Error::Config(format!(
-            "svr-score needs at least as many training rows as features ({} rows, {} features): \
-             raise the SVM subset or lower the feature side",
-            table.rows(),
-            table.dim
+    let method = crate::method::Method::SvrScore;
+    if table.rows() == 0 {
+        return Err(Error::Dataset(format!(
+            "{}: no training rows",
+            method.name()
         )));
     }
     let gamma = gamma_for(table, params);
-    let x = as_f64_matrix(table)?;
-    let y: Vec<f64> = table.y.iter().map(|&v| v as f64).collect();
-    let p = SVRParameters::default()
-        .with_c(params.c)
-        .with_eps(params.epsilon)
-        .with_tol(params.tol)
-        .with_kernel(Kernels::rbf().with_gamma(gamma));
-    let fitted = SVR::fit(&x, &y, &p).map_err(|e| Error::Scorer {
-        scorer: crate::method::Method::SvrScore.name().into(),
-        message: e.to_string(),
-    })?;
-    let value = serde_json::to_value(&fitted).map_err(|e| Error::Scorer {
-        scorer: crate::method::Method::SvrScore.name().into(),
-        message: format!("cannot serialise the fitted model: {e}"),
-    })?;
-    KernelExpansion::from_fitted(
-        crate::method::Method::SvrScore.name(),
-        value,
-        table.dim,
+    let n = table.rows();
+    // Variables a_t (sign +1, p = epsilon - z_t) then a*_t (sign -1, p = epsilon + z_t).
+    let mut y = vec![1i8; n];
+    y.extend(std::iter::repeat_n(-1i8, n));
+    let z = table.y.iter().map(|&v| f64::from(v));
+    let p: Vec<f64> = z
+        .clone()
+        .map(|z| params.epsilon - z)
+        .chain(z.map(|z| params.epsilon + z))
+        .collect();
+    let solution = smo::solve(&Problem {
+        x: &table.x,
+        dim: table.dim,
+        y,
+        p,
+        c: params.c,
         gamma,
-    )
+        tol: params.tol,
+    })
+    .map_err(|e| named(method, e))?;
+    let coef: Vec<f64> = (0..n)
+        .map(|t| solution.alpha[t] - solution.alpha[t + n])
+        .collect();
+    Ok(expansion(table, &coef, solution.rho, gamma))
 }
 
 #[cfg(test)]
@@ -355,25 +331,58 @@ mod tests {
     }
 
     #[test]
-    fn svc_learns_a_disc_and_matches_smartcore() {
+    fn svc_learns_a_disc() {
         let table = disc_table();
         let model = fit_svc(&table, &params()).unwrap();
-        assert!(model.support_vectors() > 0);
+        assert!(model.support_vectors() > 0 && model.support_vectors() < table.rows());
         let centre = model.decision(&[0.5, 0.5]);
         let corner = model.decision(&[0.0, 0.0]);
         assert!(centre > 0.0 && corner < 0.0, "{centre} {corner}");
-        // Our expansion gives smartcore's own decision values.
-        let p = SVCParameters::default()
-            .with_c(10.0)
-            .with_tol(DEFAULT_TOL)
-            .with_kernel(Kernels::rbf().with_gamma(10.0));
-        let x = as_f64_matrix(&table).unwrap();
-        let fitted = SVC::fit(&x, &table.y, &p).unwrap();
-        let theirs = fitted.decision_function(&x).unwrap();
-        let ours = model.decisions(&table.x).unwrap();
-        for (a, b) in ours.iter().zip(&theirs) {
-            assert!((a - b).abs() < 1e-9, "{a} vs {b}");
+        // Every training row on its side of the boundary (C 10, gamma 10 fit the disc).
+        let d = model.decisions(&table.x).unwrap();
+        let wrong = d
+            .iter()
+            .zip(&table.y)
+            .filter(|(&f, &y)| (f > 0.0) != (y == 1))
+            .count();
+        assert!(wrong <= 2, "{wrong} of {} wrong", table.rows());
+        // Blocked and one-row decisions agree.
+        for (i, &f) in d.iter().enumerate() {
+            assert!((f - model.decision(table.row(i))).abs() < 1e-9);
         }
+    }
+
+    #[test]
+    fn two_point_svr_shrinks_into_the_tube() {
+        // z = 0 at x = 0, z = 1 at x = 1, epsilon 0.1, gamma 1, C large: the flattest
+        // function within the tube has f(0) = 0.1, f(1) = 0.9, by symmetry bias 0.5 and
+        // weights -+0.4 / (1 - e^-1) = -+0.6328.
+        let t = Table {
+            x: vec![0.0, 1.0],
+            y: vec![0, 1],
+            dim: 1,
+        };
+        let p = SvmParams {
+            c: 100.0,
+            gamma: Some(1.0),
+            epsilon: 0.1,
+            tol: 1e-9,
+            ..SvmParams::default()
+        };
+        let m = fit_svr(&t, &p).unwrap();
+        assert!(
+            (m.decision(&[0.0]) - 0.1).abs() < 1e-6,
+            "{}",
+            m.decision(&[0.0])
+        );
+        assert!((m.decision(&[1.0]) - 0.9).abs() < 1e-6);
+        assert!((m.bias - 0.5).abs() < 1e-6);
+        let w = 0.4 / (1.0 - (-1.0f64).exp());
+        assert!(
+            (m.weights[0] + w).abs() < 1e-5 && (m.weights[1] - w).abs() < 1e-5,
+            "{:?}",
+            m.weights
+        );
     }
 
     #[test]
@@ -402,15 +411,16 @@ mod tests {
     }
 
     #[test]
-    fn fewer_rows_than_features_is_refused() {
-        // 2 rows of 3 features: smartcore would train on the first 2 features only.
+    fn fewer_rows_than_features_train() {
+        // 2 rows of 3 features (smartcore's solver silently used the first 2 features
+        // only): the third alone separates them here.
         let t = Table {
-            x: vec![0.0, 1.0, 0.5, 0.5, 0.2, 0.1],
+            x: vec![0.5, 0.5, 0.0, 0.5, 0.5, 1.0],
             y: vec![0, 1],
             dim: 3,
         };
-        let e = fit_svc(&t, &params()).unwrap_err().to_string();
-        assert!(e.contains("2 rows, 3 features"), "{e}");
+        let m = fit_svc(&t, &params()).unwrap();
+        assert!(m.decision(&[0.5, 0.5, 0.0]) < 0.0 && m.decision(&[0.5, 0.5, 1.0]) > 0.0);
     }
 
     #[test]
