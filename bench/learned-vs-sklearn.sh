@@ -4,15 +4,16 @@
 # both sides with the ratios (sklearn time / sonarmatch time: above 1 is sonarmatch faster).
 # Writes target/bench/learned/{sonarmatch,sklearn}-METHOD.json and time-*-METHOD.
 #
-# Usage: bench/learned-vs-sklearn.sh PAIRS_DIR [TREES (10)] [SVM_ROWS (1200)] [SEED (1)]
+# Usage: bench/learned-vs-sklearn.sh PAIRS_DIR [TREES (100)] [SVM_ROWS (10000)] [SEED (1)]
+#   (the defaults are sonarmatch's own: 100 trees on all rows, 10,000 kernel-machine rows)
 #   PAIRS_DIR holds train.pairs, val.pairs, test.pairs (`sonarmatch pairs --split d --out DIR`).
 # METHODS="svm-class svr-score" runs only those (results already in the folder still print).
 # Creates bench/.venv with numpy, scikit-learn and safetensors from PyPI on first use.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 DIR="${1:?usage: bench/learned-vs-sklearn.sh PAIRS_DIR [TREES] [SVM_ROWS] [SEED]}"
-TREES="${2:-10}"
-SVM_ROWS="${3:-1200}"
+TREES="${2:-100}"
+SVM_ROWS="${3:-10000}"
 SEED="${4:-1}"
 SIDE=24
 OUT=target/bench/learned
