@@ -87,6 +87,7 @@ pub fn scorer_help() -> String {
         "What to use: a run directory written by `sonarmatch train` or `sonarmatch baseline \
          train`, or a built-in keypoint matcher ({keypoints}; `NAME:THRESHOLD` such as \
          `akaze:0.0001` sets its detector threshold; with the `opencv` build feature also \
-         opencv-sift, opencv-orb, opencv-akaze)"
+         opencv-sift, opencv-orb, opencv-akaze), or `ensemble:RUN,RUN,...`: the mean score \
+         of several networks' or learned baselines' run directories"
     )
 }

@@ -104,6 +104,54 @@ fn baseline_train_fits_a_forest_and_tunes_a_keypoint_matcher() {
             .success()
             .stdout(predicate::str::contains(method));
     }
+    // Two forests of other seeds as one ensemble: the mean of their scores, wherever a
+    // scorer is taken; a keypoint run directory (match counts) is refused by name.
+    let second = fx.path("rf-class-2");
+    sonarmatch()
+        .args([
+            "baseline", "train", "--method", "rf-class", "--trees", "3", "--seed", "2",
+        ])
+        .arg("--train")
+        .arg(fx.side("train"))
+        .arg("--out")
+        .arg(&second)
+        .assert()
+        .success();
+    let scores = |scorer: &str| -> Vec<f64> {
+        let csv = fx.path("ens.csv");
+        sonarmatch()
+            .args(["score", "--model", scorer, "--pairs"])
+            .arg(fx.side("test"))
+            .arg("--out")
+            .arg(&csv)
+            .assert()
+            .success();
+        let mut reader = csv::Reader::from_path(&csv).unwrap();
+        reader
+            .records()
+            .map(|r| r.unwrap()[4].parse().unwrap())
+            .collect()
+    };
+    let first = fx.path("rf-class");
+    let (a, b) = (first.to_str().unwrap(), second.to_str().unwrap());
+    let both = scores(&format!("ensemble:{a},{b}"));
+    let (sa, sb) = (scores(a), scores(b));
+    assert_eq!(both.len(), sa.len());
+    for i in 0..both.len() {
+        assert!((both[i] - (sa[i] + sb[i]) / 2.0).abs() < 1e-6, "pair {i}");
+    }
+    let orb = fx.path("orb");
+    sonarmatch()
+        .args([
+            "evaluate",
+            "--scorer",
+            &format!("ensemble:{a},{}", orb.display()),
+            "--pairs",
+        ])
+        .arg(fx.side("test"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("another scale").and(predicate::str::contains("orb")));
     // A keypoint matcher cannot be tuned without validation pairs.
     sonarmatch()
         .args(["baseline", "train", "--method", "sift", "--train"])

@@ -23,6 +23,96 @@ pub trait Scorer: Send + Sync {
     fn threshold(&self) -> f32 {
         0.5
     }
+
+    /// True when the score is on the 0-1 scale of a match probability with the decision at
+    /// 0.5 (networks, forests, the SVMs' Platt probability and regressed 0/1 label), so that
+    /// the scores of several such scorers can be averaged ([`Ensemble`]). Keypoint
+    /// matchers count good matches, another scale.
+    fn unit_scale(&self) -> bool {
+        false
+    }
+}
+
+/// Several scorers on the 0-1 scale as one: the mean of their scores, a match above 0.5.
+pub struct Ensemble {
+    members: Vec<Box<dyn Scorer>>,
+}
+
+impl Ensemble {
+    /// An ensemble of `members` (at least two, each on the 0-1 scale); `labels[i]` names
+    /// member `i` in an error (its run directory).
+    pub fn new(members: Vec<Box<dyn Scorer>>, labels: &[String]) -> Result<Ensemble> {
+        if members.len() < 2 {
+            return Err(crate::Error::Config(format!(
+                "an ensemble needs at least two members, got {}",
+                members.len()
+            )));
+        }
+        for (i, m) in members.iter().enumerate() {
+            if !m.unit_scale() || m.threshold() != 0.5 {
+                let label = labels
+                    .get(i)
+                    .cloned()
+                    .unwrap_or_else(|| format!("member {i}"));
+                return Err(crate::Error::Config(format!(
+                    "{label} ({}) scores on another scale than a match probability (a keypoint \
+                     matcher counts good matches), so its scores cannot be averaged with the \
+                     others'; ensembles take networks and learned baselines",
+                    m.name()
+                )));
+            }
+        }
+        Ok(Ensemble { members })
+    }
+
+    /// Number of members.
+    pub fn len(&self) -> usize {
+        self.members.len()
+    }
+
+    /// Never true: [`Ensemble::new`] refuses fewer than two members.
+    pub fn is_empty(&self) -> bool {
+        self.members.is_empty()
+    }
+}
+
+impl Scorer for Ensemble {
+    /// `ensemble(a+b+c)` of the members' names.
+    fn name(&self) -> String {
+        let names: Vec<String> = self.members.iter().map(|m| m.name()).collect();
+        format!("ensemble({})", names.join("+"))
+    }
+
+    fn score(&self, a: &Patch, b: &Patch) -> Result<f32> {
+        let scores = self.score_batch(&[(a, b)])?;
+        scores.first().copied().ok_or_else(|| crate::Error::Scorer {
+            scorer: self.name(),
+            message: "no score for a single pair".into(),
+        })
+    }
+
+    /// The members' scores summed in member order, then divided by their number.
+    fn score_batch(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
+        let mut sum = vec![0f64; pairs.len()];
+        for m in &self.members {
+            let scores = m.score_batch(pairs)?;
+            if scores.len() != pairs.len() {
+                return Err(crate::Error::Scorer {
+                    scorer: m.name(),
+                    message: format!("{} scores for {} pairs", scores.len(), pairs.len()),
+                });
+            }
+            for (s, v) in sum.iter_mut().zip(scores) {
+                *s += f64::from(v);
+            }
+        }
+        let n = self.members.len() as f64;
+        Ok(sum.into_iter().map(|s| (s / n) as f32).collect())
+    }
+
+    fn unit_scale(&self) -> bool {
+        true
+    }
 }
 
 impl<S: Scorer + ?Sized> Scorer for Box<S> {
@@ -37,5 +127,65 @@ impl<S: Scorer + ?Sized> Scorer for Box<S> {
     }
     fn threshold(&self) -> f32 {
         (**self).threshold()
+    }
+    fn unit_scale(&self) -> bool {
+        (**self).unit_scale()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Scores every pair `value`; on the 0-1 scale when `unit`.
+    struct Constant {
+        value: f32,
+        unit: bool,
+    }
+
+    impl Scorer for Constant {
+        fn name(&self) -> String {
+            format!("c{}", self.value)
+        }
+        fn score(&self, _: &Patch, _: &Patch) -> Result<f32> {
+            Ok(self.value)
+        }
+        fn unit_scale(&self) -> bool {
+            self.unit
+        }
+    }
+
+    fn member(value: f32, unit: bool) -> Box<dyn Scorer> {
+        Box::new(Constant { value, unit })
+    }
+
+    #[test]
+    fn an_ensemble_averages_its_members() {
+        let e = Ensemble::new(
+            vec![member(0.2, true), member(0.9, true), member(0.4, true)],
+            &[],
+        )
+        .unwrap();
+        let p = Patch::from_pixels(vec![0; crate::PATCH_PIXELS]).unwrap();
+        // (0.2 + 0.9 + 0.4) / 3 = 0.5.
+        assert!((e.score(&p, &p).unwrap() - 0.5).abs() < 1e-7);
+        assert_eq!(e.name(), "ensemble(c0.2+c0.9+c0.4)");
+        assert!(e.unit_scale());
+    }
+
+    #[test]
+    fn an_ensemble_refuses_counts_and_single_members() {
+        let e = Ensemble::new(
+            vec![member(0.2, true), member(3.0, false)],
+            &["runs/a".into(), "runs/sift".into()],
+        )
+        .err()
+        .unwrap()
+        .to_string();
+        assert!(
+            e.contains("runs/sift") && e.contains("another scale"),
+            "{e}"
+        );
+        assert!(Ensemble::new(vec![member(0.2, true)], &[]).is_err());
     }
 }

@@ -192,6 +192,10 @@ impl Scorer for Matcher {
     fn threshold(&self) -> f32 {
         0.5
     }
+
+    fn unit_scale(&self) -> bool {
+        true
+    }
 }
 
 impl Describer for Matcher {

@@ -53,9 +53,37 @@ pub fn load_on(run_dir: &Path, device: DeviceKind) -> Result<Box<dyn Scorer>> {
     })
 }
 
+/// What starts an ensemble's scorer spec: `ensemble:RUN,RUN[,RUN...]`.
+pub const ENSEMBLE_PREFIX: &str = "ensemble:";
+
 /// The scorer `spec` names: a built-in keypoint matcher (`sift`, `akaze:0.0001` with its
-/// detector threshold, `opencv-orb`) or a run directory.
+/// detector threshold, `opencv-orb`), a run directory, or `ensemble:RUN,RUN,...`, the
+/// mean score of several networks' and learned baselines' run directories.
 pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
+    if let Some(list) = spec.strip_prefix(ENSEMBLE_PREFIX) {
+        let dirs: Vec<String> = list.split(',').map(str::to_string).collect();
+        if dirs.iter().any(|d| d.is_empty()) {
+            return Err(Error::Core(sonarmatch_core::Error::Config(format!(
+                "{spec:?}: an ensemble is `{ENSEMBLE_PREFIX}RUN,RUN[,...]`, run directories \
+                 separated by single commas"
+            ))));
+        }
+        let members = dirs
+            .iter()
+            .map(|d| {
+                let dir = Path::new(d);
+                if dir.is_dir() {
+                    load(dir)
+                } else {
+                    Err(Error::run_dir(
+                        dir,
+                        "an ensemble member must be a run directory",
+                    ))
+                }
+            })
+            .collect::<Result<Vec<_>>>()?;
+        return Ok(Box::new(sonarmatch_core::Ensemble::new(members, &dirs)?));
+    }
     if let Some(matcher) = builtin(spec)? {
         return Ok(Box::new(matcher));
     }

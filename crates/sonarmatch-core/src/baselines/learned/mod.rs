@@ -310,6 +310,12 @@ impl Scorer for LearnedModel {
     fn threshold(&self) -> f32 {
         0.5
     }
+
+    /// A probability (rf-class, svm-class after Platt), a mean of 0/1 leaves (rf-score) or
+    /// a regressed 0/1 label (svr-score): all decided at 0.5.
+    fn unit_scale(&self) -> bool {
+        true
+    }
 }
 
 /// Pair indices `0..n` in a seeded random order.
