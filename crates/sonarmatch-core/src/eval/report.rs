@@ -368,41 +368,58 @@ pub fn takeaway(d: &Results) -> Option<String> {
             .filter_map(|(name, e)| {
                 Method::from_name(name)
                     .filter(|m| m.family() == family)
-                    .map(|m| (m, e.auc))
+                    .map(|m| (m, e))
             })
-            .max_by(|a, b| a.1.total_cmp(&b.1))
+            .max_by(|a, b| a.1.auc.total_cmp(&b.1.auc))
     };
-    let (net, net_auc) = best(Family::Network)?;
-    let others: Vec<(&str, Method, f64)> = [
+    let (net, net_eval) = best(Family::Network)?;
+    let net_auc = net_eval.auc;
+    let others: Vec<(&str, Method, &Evaluation)> = [
         ("keypoint matcher", Family::Keypoint),
         ("learned baseline", Family::Learned),
     ]
     .into_iter()
-    .filter_map(|(what, f)| best(f).map(|(m, auc)| (what, m, auc)))
+    .filter_map(|(what, f)| best(f).map(|(m, e)| (what, m, e)))
     .collect();
     if others.is_empty() {
         return None;
     }
     let compared: Vec<String> = others
         .iter()
-        .map(|(what, m, auc)| {
-            let margin = rounded(net_auc, 3) - rounded(*auc, 3);
+        .map(|(what, m, e)| {
+            let margin = rounded(net_auc, 3) - rounded(e.auc, 3);
             let verb = if margin > 0.0 { "above" } else { "below" };
             format!(
                 "{:.3} {verb} the best {what}, {} ({:.3})",
                 margin.abs(),
                 m.label(),
-                rounded(*auc, 3)
+                rounded(e.auc, 3)
             )
         })
         .collect();
-    let beats_all = others.iter().all(|(_, _, auc)| net_auc > *auc);
-    let verdict = if beats_all {
+    let beats_all = others.iter().all(|(_, _, e)| net_auc > e.auc);
+    // Ahead by less than the test pairs' bootstrap intervals can tell apart: the network's
+    // interval reaches below the other's upper end.
+    let close: Vec<String> = others
+        .iter()
+        .filter(|(_, _, e)| net_eval.auc_ci[0] <= e.auc_ci[1])
+        .map(|(_, m, _)| m.label().to_string())
+        .collect();
+    let verdict = if beats_all && close.is_empty() {
         "learned matching beats keypoint matching and hand-made features on unseen objects, \
          as the paper found"
+            .to_string()
+    } else if beats_all {
+        format!(
+            "the best network is ahead, but its 95% interval overlaps {}'s, so these test \
+             pairs do not separate them; the paper's finding, that learned matching beats the \
+             classic methods on unseen objects, is not shown clearly here",
+            close.join(" and ")
+        )
     } else {
         "here the networks do not beat every classic method on unseen objects, unlike in the \
          paper"
+            .to_string()
     };
     Some(format!(
         "On objects of classes never seen in training (test split D), the best network, {} \
@@ -838,9 +855,11 @@ mod tests {
     }
 
     /// [`toy`] with its AUC set to `auc`.
+    /// (with its 95% interval +-0.01).
     fn with_auc(name: &str, auc: f64) -> (String, Evaluation) {
         let mut e = toy(name);
         e.auc = auc;
+        e.auc_ci = [auc - 0.01, auc + 0.01];
         (name.to_string(), e)
     }
 
@@ -874,6 +893,15 @@ mod tests {
         );
         assert!(t.contains("unlike in the paper"), "{t}");
         assert!(!t.contains("learned baseline"), "{t}");
+        // Ahead by 0.015 with intervals of +-0.01: [0.805, 0.825] reaches below SIFT's upper
+        // end 0.810, so the sentence says the pairs do not separate them.
+        let d: Results = [with_auc("two-chan-class", 0.815), with_auc("sift", 0.80)].into();
+        let t = takeaway(&d).unwrap();
+        assert!(t.contains("0.015 above the best keypoint matcher"), "{t}");
+        assert!(
+            t.contains("overlaps SIFT's") && !t.contains("as the paper found"),
+            "{t}"
+        );
         // Nothing to compare: no sentence.
         assert_eq!(takeaway(&[with_auc("sift", 0.8)].into()), None);
         assert_eq!(takeaway(&[with_auc("two-chan-class", 0.8)].into()), None);
