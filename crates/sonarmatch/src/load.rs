@@ -58,7 +58,9 @@ pub const ENSEMBLE_PREFIX: &str = "ensemble:";
 
 /// The scorer `spec` names: a built-in keypoint matcher (`sift`, `akaze:0.0001` with its
 /// detector threshold, `opencv-orb`), a run directory, or `ensemble:RUN,RUN,...`, the
-/// mean score of several networks' and learned baselines' run directories.
+/// mean score of several networks' and learned baselines' run directories (so a run
+/// directory whose path contains a comma, or starts with `ensemble:`, cannot be named
+/// here; rename it).
 pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
     if let Some(list) = spec.strip_prefix(ENSEMBLE_PREFIX) {
         let dirs: Vec<String> = list.split(',').map(str::to_string).collect();

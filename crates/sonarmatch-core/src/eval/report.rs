@@ -410,11 +410,15 @@ pub fn takeaway(d: &Results) -> Option<String> {
          as the paper found"
             .to_string()
     } else if beats_all {
+        let whose = match close.as_slice() {
+            [one] => format!("that of {one}"),
+            many => format!("those of {}", many.join(" and ")),
+        };
         format!(
-            "the best network is ahead, but its 95% interval overlaps {}'s, so these test \
-             pairs do not separate them; the paper's finding, that learned matching beats the \
-             classic methods on unseen objects, is not shown clearly here",
-            close.join(" and ")
+            "the best network is ahead, but its 95% interval overlaps {whose} (each \
+             method's own bootstrap interval, not one of the difference), so this run alone \
+             does not show clearly that learned matching beats the classic methods on unseen \
+             objects, as the paper found"
         )
     } else {
         "here the networks do not beat every classic method on unseen objects, unlike in the \
@@ -884,7 +888,10 @@ mod tests {
             t.contains("0.130 above the best learned baseline, RF-Score (0.780)"),
             "{t}"
         );
-        assert!(t.contains("as the paper found"), "{t}");
+        assert!(
+            t.contains("as the paper found") && !t.contains("overlaps"),
+            "{t}"
+        );
         let d: Results = [with_auc("two-chan-class", 0.70), with_auc("sift", 0.80)].into();
         let t = takeaway(&d).unwrap();
         assert!(
@@ -899,7 +906,7 @@ mod tests {
         let t = takeaway(&d).unwrap();
         assert!(t.contains("0.015 above the best keypoint matcher"), "{t}");
         assert!(
-            t.contains("overlaps SIFT's") && !t.contains("as the paper found"),
+            t.contains("overlaps that of SIFT") && t.contains("does not show clearly"),
             "{t}"
         );
         // Nothing to compare: no sentence.

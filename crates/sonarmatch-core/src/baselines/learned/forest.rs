@@ -6,7 +6,10 @@
 //! grows, so the result does not depend on the number of threads. The class forest's score
 //! is the fraction of trees whose leaf holds more matches than non-matches (their vote);
 //! the score forest's is the mean of the trees' leaf values (the regressed 0/1 label).
-//! Grown until their leaves are pure (the default), both give the same number.
+//! Grown until their leaves are pure (the default), both give the same number; a leaf stays
+//! impure only when its rows share every feature's bin but not their label, which leaves
+//! the two apart there. (scikit-learn's `predict_proba` averages leaf shares, as our score
+//! forest does; the class forest's votes are the paper's classifier output.)
 
 use rand::{RngCore, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -162,8 +165,8 @@ impl ClassForest {
     /// Match probability of each row of `x` (row-major, [`ClassForest::features`] wide).
     pub fn predict(&self, x: &[f32]) -> Result<Vec<f32>> {
         let n = self.0.trees.len().max(1) as f32;
-        // A leaf of share exactly 1/2 votes "no match", as scikit-learn's argmax takes the
-        // first class on a tie.
+        // A leaf of share exactly 1/2 votes "no match" (scikit-learn's `predict` takes the
+        // first class on such a tie).
         self.0
             .map_rows(x, |leaves| leaves.filter(|&v| v > 0.5).count() as f32 / n)
     }

@@ -8,7 +8,8 @@
 //!
 //! solved two variables at a time, the pair chosen by second-order working-set selection
 //! (Fan, Chen and Lin, 2005), stopping when the maximal violation `m(a) - M(a)` falls below
-//! the tolerance: libsvm's (and so scikit-learn's) solver without shrinking. The C-SVC has
+//! the tolerance: libsvm's solver (which scikit-learn runs), without its shrinking
+//! heuristic (scikit-learn's default shrinks; the optimum is the same). The C-SVC has
 //! one variable a row (`y` the class as +1/-1, `p = -1`); the epsilon-SVR has two a row,
 //! `a_t` and `a*_t` (`y` +1 and -1, `p = epsilon -+ z_t`), sharing the row's kernel values.
 //!
@@ -17,7 +18,9 @@
 //! (BENCHMARKS.md). Here kernel rows are `f32` squared distances computed straight from the
 //! features (no `|u|^2 + |v|^2 - 2 u.v` cancellation), kept whole when the whole matrix fits
 //! the cache budget (computed once, in parallel tiles) and otherwise cached a row at a time,
-//! least recently used first out.
+//! least recently used first out. `f32` kernel values (libsvm keeps `f64`) lose the
+//! curvature `2 - 2 K` of two near-duplicate rows (below about 6e-8 it becomes libsvm's
+//! guard [`TAU`]); on the real data both solvers gave the same AUC on the same rows.
 
 use rayon::prelude::*;
 

@@ -132,7 +132,12 @@ impl KernelExpansion {
 
     /// Checks a deserialised expansion: one weight a support vector, finite values.
     pub fn check(&self) -> std::result::Result<(), String> {
-        if self.dim == 0 || self.support.len() != self.weights.len() * self.dim {
+        let whole = self
+            .weights
+            .len()
+            .checked_mul(self.dim)
+            .is_some_and(|n| n == self.support.len());
+        if self.dim == 0 || !whole {
             return Err(format!(
                 "{} support-vector values are not {} vectors of {} features",
                 self.support.len(),
@@ -144,6 +149,16 @@ impl KernelExpansion {
             return Err(format!(
                 "gamma {} or bias {} is not a usable number",
                 self.gamma, self.bias
+            ));
+        }
+        if let Some(i) = self.weights.iter().position(|w| !w.is_finite()) {
+            return Err(format!("weight {i} is {}", self.weights[i]));
+        }
+        if let Some(i) = self.support.iter().position(|v| !v.is_finite()) {
+            return Err(format!(
+                "support vector {} holds {}",
+                i / self.dim,
+                self.support[i]
             ));
         }
         Ok(())
@@ -421,6 +436,33 @@ mod tests {
         };
         let m = fit_svc(&t, &params()).unwrap();
         assert!(m.decision(&[0.5, 0.5, 0.0]) < 0.0 && m.decision(&[0.5, 0.5, 1.0]) > 0.0);
+    }
+
+    #[test]
+    fn a_corrupt_expansion_is_refused_by_check() {
+        let good = KernelExpansion {
+            support: vec![0.0, 1.0, 2.0, 3.0],
+            dim: 2,
+            weights: vec![0.5, -0.5],
+            bias: 0.1,
+            gamma: 1.0,
+        };
+        assert!(good.check().is_ok());
+        let nan_weight = KernelExpansion {
+            weights: vec![0.5, f64::NAN],
+            ..good.clone()
+        };
+        assert!(nan_weight.check().unwrap_err().contains("weight 1"));
+        let torn = KernelExpansion {
+            support: vec![0.0, 1.0, 2.0],
+            ..good.clone()
+        };
+        assert!(torn.check().unwrap_err().contains("not 2 vectors of 2"));
+        let inf_value = KernelExpansion {
+            support: vec![0.0, 1.0, f32::INFINITY, 3.0],
+            ..good
+        };
+        assert!(inf_value.check().unwrap_err().contains("support vector 1"));
     }
 
     #[test]

@@ -6,10 +6,17 @@
 //! once for the whole forest ([`Binned`], at most 256 bins a feature, the thresholds
 //! between neighbouring training values); a node's split search is then a histogram over
 //! its rows for each feature it tries, or, for a node of few rows, a sort of their bins.
-//! A feature with at most 256 distinct training values (every feature of a side-24 table
-//! has at most 4,081, and a node's rows far fewer) keeps every threshold scikit-learn
-//! could pick; with more, thresholds sit at 256-quantiles, as in LightGBM and
-//! scikit-learn's histogram boosting.
+//! A feature with at most 256 distinct training values keeps every threshold scikit-learn
+//! could pick; with more (a side-24 feature, a mean of 16 pixels, can take 4,081 values)
+//! the thresholds sit at the 256-quantiles of the whole training set, as in LightGBM and
+//! scikit-learn's histogram boosting, so a deep node chooses among fewer cuts than
+//! scikit-learn's exact search offers it.
+//!
+//! Two departures from scikit-learn's trees, both kept because the figures in BENCHMARKS.md
+//! and the reports were measured with them: a split tries `mtry` features that *vary* in
+//! the node (scikit-learn counts constant ones towards `max_features` too, and draws beyond
+//! only while every feature seen was constant), so our trees are a little less random; and
+//! "constant" means one bin, not one value.
 //!
 //! One criterion serves both forests: for labels 0/1 the Gini impurity of a node of `n`
 //! rows with `p` matches, `n * 2 p/n (1 - p/n)`, and its squared error about the mean,
@@ -274,7 +281,7 @@ impl Tree {
             value: 0.0,
         }];
         // (node, start, end, depth) still to decide.
-        let mut todo = vec![(0usize, 0usize, rows.len(), 0u16)];
+        let mut todo = vec![(0usize, 0usize, rows.len(), 0u32)];
         while let Some((id, start, end, depth)) = todo.pop() {
             let part = &mut rows[start..end];
             let mut total = Side::default();
@@ -290,7 +297,7 @@ impl Tree {
                 (total.matches as f64 / total.weight as f64) as f32
             };
             let pure = total.matches == 0 || total.matches == total.weight;
-            let deep = growth.max_depth.is_some_and(|d| depth >= d);
+            let deep = growth.max_depth.is_some_and(|d| depth >= u32::from(d));
             if pure || deep || part.len() < 2 * growth.min_samples_leaf {
                 continue;
             }
@@ -370,14 +377,24 @@ impl Tree {
     }
 
     /// Checks that every branch points forwards to a node that exists, so that
-    /// [`Tree::predict`] ends, and that no split names a feature at or past `dim`.
+    /// [`Tree::predict`] ends, that no split names a feature at or past `dim`, and that
+    /// thresholds are finite and leaf values shares in [0, 1].
     pub fn check(&self, dim: usize) -> std::result::Result<(), String> {
         if self.nodes.is_empty() {
             return Err("a tree has no nodes".into());
         }
         for (i, node) in self.nodes.iter().enumerate() {
             if node.feature == LEAF {
+                if !(0.0..=1.0).contains(&node.value) {
+                    return Err(format!(
+                        "leaf {i} holds {}, not a share in [0, 1]",
+                        node.value
+                    ));
+                }
                 continue;
+            }
+            if !node.threshold.is_finite() {
+                return Err(format!("node {i} splits at {}", node.threshold));
             }
             if node.feature as usize >= dim {
                 return Err(format!(
@@ -399,8 +416,9 @@ impl Tree {
 }
 
 /// The split of the node holding `part` that lowers the impurity most, over `mtry` features
-/// drawn at random among those not constant in the node (more are drawn while constant ones
-/// turn up, as scikit-learn does); `None` when every feature is constant in the node or no
+/// drawn at random among those not constant in the node (constant ones are skipped and do
+/// not count; see the module's note on scikit-learn); `None` when every feature is constant
+/// in the node or no
 /// split leaves `min_samples_leaf` rows on both sides.
 fn best_split(
     data: &Binned,
