@@ -44,8 +44,10 @@ out, threads = sys.argv[1], int(sys.argv[2])
 sm = json.load(open(os.path.join(out, "sonarmatch.json")))
 pt = json.load(open(os.path.join(out, "pytorch.json")))
 before = json.load(open(os.path.join(out, "sonarmatch-burn-conv.json")))
+# bench_pytorch.py has the paper's four networks; bench_nets also times siamese-descriptor,
+# which has no PyTorch side here (bench/descriptors-vs-pytorch.sh compares its branch).
 compare = {name: {"sonarmatch": sm[name], "pytorch": pt[name], "sonarmatch_burn_conv": before[name],
-                  "threads": threads} for name in sm}
+                  "threads": threads} for name in sm if name in pt}
 tmp = os.path.join(out, "compare.json.tmp")
 json.dump(compare, open(tmp, "w"), indent=2)
 os.replace(tmp, os.path.join(out, "compare.json"))
