@@ -7,6 +7,30 @@ mod common;
 use common::{json, sonarmatch, Fixture};
 use predicates::prelude::*;
 
+/// `sonarmatch score --model MODEL` on the fixture's test pairs: the CSV's header checked,
+/// its scores in pair order.
+fn test_scores(fx: &Fixture, model: &std::ffi::OsStr) -> Vec<f64> {
+    let csv = fx.path("scores.csv");
+    sonarmatch()
+        .args(["score", "--model"])
+        .arg(model)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .arg("--out")
+        .arg(&csv)
+        .assert()
+        .success();
+    let mut reader = csv::Reader::from_path(&csv).unwrap();
+    assert_eq!(
+        reader.headers().unwrap().iter().collect::<Vec<_>>(),
+        ["scorer", "index", "label", "kind", "score"]
+    );
+    reader
+        .records()
+        .map(|r| r.unwrap()[4].parse().unwrap())
+        .collect()
+}
+
 #[test]
 fn train_score_and_evaluate_a_network() {
     let fx = Fixture::new(40);
@@ -35,25 +59,7 @@ fn train_score_and_evaluate_a_network() {
     assert_eq!(config["model"]["architecture"], "two-chan-score");
     assert!(run.join("loss.png").is_file() && run.join("log.csv").is_file());
 
-    let csv = fx.path("scores.csv");
-    sonarmatch()
-        .args(["score", "--model"])
-        .arg(&run)
-        .arg("--pairs")
-        .arg(fx.side("test"))
-        .arg("--out")
-        .arg(&csv)
-        .assert()
-        .success();
-    let mut reader = csv::Reader::from_path(&csv).unwrap();
-    assert_eq!(
-        reader.headers().unwrap().iter().collect::<Vec<_>>(),
-        ["scorer", "index", "label", "kind", "score"]
-    );
-    let scores: Vec<f64> = reader
-        .records()
-        .map(|r| r.unwrap()[4].parse().unwrap())
-        .collect();
+    let scores = test_scores(&fx, run.as_os_str());
     assert!(!scores.is_empty() && scores.iter().all(|s| (0.0..=1.0).contains(s)));
 
     // The same scores give the same AUC through `evaluate`.
@@ -117,21 +123,7 @@ fn baseline_train_fits_a_forest_and_tunes_a_keypoint_matcher() {
         .arg(&second)
         .assert()
         .success();
-    let scores = |scorer: &str| -> Vec<f64> {
-        let csv = fx.path("ens.csv");
-        sonarmatch()
-            .args(["score", "--model", scorer, "--pairs"])
-            .arg(fx.side("test"))
-            .arg("--out")
-            .arg(&csv)
-            .assert()
-            .success();
-        let mut reader = csv::Reader::from_path(&csv).unwrap();
-        reader
-            .records()
-            .map(|r| r.unwrap()[4].parse().unwrap())
-            .collect()
-    };
+    let scores = |scorer: &str| test_scores(&fx, scorer.as_ref());
     let first = fx.path("rf-class");
     let (a, b) = (first.to_str().unwrap(), second.to_str().unwrap());
     let both = scores(&format!("ensemble:{a},{b}"));

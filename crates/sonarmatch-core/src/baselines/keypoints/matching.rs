@@ -64,25 +64,9 @@ fn two_nearest(distances: impl Iterator<Item = f32>) -> Option<(f32, f32)> {
     (seen >= 2).then_some((best, second))
 }
 
-/// Independent partial sums in [`l2`]: a single running sum is a chain the compiler must
-/// keep in order, while 16 of them vectorise (OpenCV's matcher sums in SIMD lanes too).
-const L2_LANES: usize = 16;
-
+/// Euclidean distance of two descriptors.
 fn l2(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0.0f32; L2_LANES];
-    let (xs, ys) = (a.chunks_exact(L2_LANES), b.chunks_exact(L2_LANES));
-    let tail: f32 = xs
-        .remainder()
-        .iter()
-        .zip(ys.remainder())
-        .map(|(x, y)| (x - y) * (x - y))
-        .sum();
-    for (x, y) in xs.zip(ys) {
-        for ((acc, x), y) in acc.iter_mut().zip(x).zip(y) {
-            *acc += (x - y) * (x - y);
-        }
-    }
-    (acc.iter().sum::<f32>() + tail).sqrt()
+    crate::baselines::squared_l2(a, b).sqrt()
 }
 
 /// Bytes compared at once in [`hamming`].

@@ -98,6 +98,17 @@ impl Table {
         self.y.len()
     }
 
+    /// Refuses a label other than 0 or 1, naming `what` (the model) and the row.
+    pub fn check_labels(&self, what: &str) -> Result<()> {
+        match self.y.iter().position(|&v| v > 1) {
+            Some(i) => Err(Error::Dataset(format!(
+                "{what}: training row {i} has label {}, not 0 or 1",
+                self.y[i]
+            ))),
+            None => Ok(()),
+        }
+    }
+
     /// Row `i`.
     pub fn row(&self, i: usize) -> &[f32] {
         &self.x[i * self.dim..(i + 1) * self.dim]

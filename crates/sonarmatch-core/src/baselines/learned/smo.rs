@@ -24,6 +24,8 @@
 
 use rayon::prelude::*;
 
+use super::super::squared_l2;
+
 use crate::{Error, Result};
 
 /// Most bytes of kernel values kept (the whole matrix up to about 16,000 rows).
@@ -32,23 +34,20 @@ pub const CACHE_BYTES: usize = 1 << 30;
 /// libsvm's guard for a non-positive curvature along the chosen pair.
 const TAU: f64 = 1e-12;
 
-/// `|a - b|^2` in sixteen partial sums, which the compiler keeps in vector registers.
-pub fn squared_distance(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0f32; 16];
-    let (ca, cb) = (a.chunks_exact(16), b.chunks_exact(16));
-    let (ra, rb) = (ca.remainder(), cb.remainder());
-    for (x, y) in ca.zip(cb) {
-        for k in 0..16 {
-            let d = x[k] - y[k];
-            acc[k] += d * d;
-        }
+/// The RBF kernel value of two rows.
+fn rbf(gamma: f32, a: &[f32], b: &[f32]) -> f32 {
+    (-gamma * squared_l2(a, b)).exp()
+}
+
+/// `K_ss + K_tt - 2 K_st` for the RBF kernel (`K_ss = 1`) given `K_st`, or libsvm's [`TAU`]
+/// where that is not positive: the curvature of the objective along a pair of variables.
+fn curvature(k_st: f64) -> f64 {
+    let quad = 2.0 - 2.0 * k_st;
+    if quad <= 0.0 {
+        TAU
+    } else {
+        quad
     }
-    let mut tail = 0f32;
-    for (x, y) in ra.iter().zip(rb) {
-        let d = x - y;
-        tail += d * d;
-    }
-    acc.iter().sum::<f32>() + tail
 }
 
 /// The kernel rows of the training rows, whole or cached.
@@ -98,8 +97,7 @@ impl<'a> Kernel<'a> {
                         let xt = &x[t * dim..(t + 1) * dim];
                         for r in 0..count {
                             let i = first + r;
-                            let d = squared_distance(&x[i * dim..(i + 1) * dim], xt);
-                            out[r * n + t] = (-gamma * d).exp();
+                            out[r * n + t] = rbf(gamma, &x[i * dim..(i + 1) * dim], xt);
                         }
                     }
                 });
@@ -145,8 +143,7 @@ impl<'a> Kernel<'a> {
                 out.par_chunks_mut(512).enumerate().for_each(|(b, part)| {
                     for (k, v) in part.iter_mut().enumerate() {
                         let t = b * 512 + k;
-                        let d = squared_distance(xi, &x[t * dim..(t + 1) * dim]);
-                        *v = (-gamma * d).exp();
+                        *v = rbf(gamma, xi, &x[t * dim..(t + 1) * dim]);
                     }
                 });
                 self.slot_of[i] = slot as u32;
@@ -253,12 +250,7 @@ pub fn solve(problem: &Problem<'_>) -> Result<Solution> {
             gmax2 = gmax2.max(v);
             let grad_diff = gmax + v;
             if grad_diff > 0.0 {
-                // K_ii = K_tt = 1 for the RBF kernel.
-                let kit = f64::from(ki[t % rows]);
-                let mut quad = 2.0 - 2.0 * kit;
-                if quad <= 0.0 {
-                    quad = TAU;
-                }
+                let quad = curvature(f64::from(ki[t % rows]));
                 let obj = -(grad_diff * grad_diff) / quad;
                 if obj <= best {
                     best = obj;
@@ -284,12 +276,10 @@ pub fn solve(problem: &Problem<'_>) -> Result<Solution> {
         let kij = f64::from(ki[j % rows]);
         let (old_i, old_j) = (alpha[i], alpha[j]);
         let (mut ai, mut aj) = (old_i, old_j);
+        // libsvm's K_ii + K_jj + 2 Q_ij (signs differ, Q_ij = -K_ij) and K_ii + K_jj - 2 Q_ij
+        // (signs agree, Q_ij = K_ij) are the same curvature.
+        let quad = curvature(kij);
         if y[i] != y[j] {
-            // K_ii + K_jj + 2 Q_ij, with Q_ij = -K_ij here.
-            let mut quad = 2.0 - 2.0 * kij;
-            if quad <= 0.0 {
-                quad = TAU;
-            }
             let delta = (-g[i] - g[j]) / quad;
             let diff = ai - aj;
             ai += delta;
@@ -314,10 +304,6 @@ pub fn solve(problem: &Problem<'_>) -> Result<Solution> {
                 ai = c + diff;
             }
         } else {
-            let mut quad = 2.0 - 2.0 * kij;
-            if quad <= 0.0 {
-                quad = TAU;
-            }
             let delta = (g[i] - g[j]) / quad;
             let sum = ai + aj;
             ai -= delta;
@@ -402,14 +388,6 @@ mod tests {
             tol: 1e-6,
         })
         .unwrap()
-    }
-
-    #[test]
-    fn squared_distance_sums_every_coordinate() {
-        // 35 coordinates (two blocks of 16 and a tail of 3), each differing by 0.5: 35/4.
-        let a = vec![1.0f32; 35];
-        let b = vec![0.5f32; 35];
-        assert!((squared_distance(&a, &b) - 8.75).abs() < 1e-6);
     }
 
     #[test]

@@ -4,7 +4,8 @@
 //! and bias `b`, saved and evaluated here.
 
 use super::features::Table;
-use super::smo::{self, squared_distance, Problem};
+use super::smo::{self, Problem};
+use crate::baselines::squared_l2;
 use crate::{Error, Result};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -176,7 +177,7 @@ impl KernelExpansion {
     fn add_block(&self, block: &[f32], f: &mut [f64]) {
         for (sv, &w) in self.support.chunks_exact(self.dim).zip(&self.weights) {
             for (row, out) in block.chunks_exact(self.dim).zip(f.iter_mut()) {
-                let d2 = f64::from(squared_distance(sv, row));
+                let d2 = f64::from(squared_l2(sv, row));
                 *out += w * (-self.gamma * d2).exp();
             }
         }
@@ -242,13 +243,7 @@ fn expansion(table: &Table, coef: &[f64], rho: f64, gamma: f64) -> KernelExpansi
 pub fn fit_svc(table: &Table, params: &SvmParams) -> Result<KernelExpansion> {
     params.validate()?;
     let method = crate::method::Method::SvmClass;
-    if let Some(i) = table.y.iter().position(|&v| v > 1) {
-        return Err(Error::Dataset(format!(
-            "{}: training row {i} has label {}, not 0 or 1",
-            method.name(),
-            table.y[i]
-        )));
-    }
+    table.check_labels(method.name())?;
     let classes = table.y.iter().filter(|&&v| v == 1).count();
     if classes == 0 || classes == table.rows() {
         return Err(Error::Dataset(format!(

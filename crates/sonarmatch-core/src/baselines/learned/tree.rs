@@ -118,12 +118,7 @@ impl Binned {
                 table.x.len()
             )));
         }
-        if let Some(i) = table.y.iter().position(|&y| y > 1) {
-            return Err(Error::Dataset(format!(
-                "training row {i} has label {}, not 0 or 1",
-                table.y[i]
-            )));
-        }
+        table.check_labels("forest")?;
         if let Some(i) = table.x.iter().position(|v| !v.is_finite()) {
             return Err(Error::Dataset(format!(
                 "training row {} feature {} is {}, not a finite number",
