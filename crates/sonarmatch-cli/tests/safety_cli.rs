@@ -168,6 +168,22 @@ fn outputs_never_replace_inputs_or_another_kind_of_run() {
         .assert()
         .success();
     let rf_config = std::fs::read(rf.join("config.json")).unwrap();
+    // A second fit into a run directory another one is writing is refused, naming the
+    // lock, and leaves the first's files alone.
+    let lock = sonarmatch::core::io::OutputLock::acquire(&rf).unwrap();
+    sonarmatch()
+        .args([
+            "baseline", "train", "--method", "rf-class", "--trees", "3", "--seed", "2", "--train",
+        ])
+        .arg(d.join("train.pairs"))
+        .arg("--out")
+        .arg(&rf)
+        .assert()
+        .failure()
+        .stderr(contains(".rf.lock"))
+        .stderr(contains("another sonarmatch"));
+    drop(lock);
+    assert_eq!(std::fs::read(rf.join("config.json")).unwrap(), rf_config);
     // Nor are the files a scorer loads from its run directory outputs of that scorer.
     sonarmatch()
         .args(["evaluate", "--scorer"])

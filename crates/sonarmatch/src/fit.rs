@@ -96,6 +96,11 @@ impl Fit for CheckedFit {
         run_dir: &Path,
         reporter: &dyn Reporter,
     ) -> Result<FitReport> {
+        // One writer a run directory: two fits into the same one (two `baseline train`s
+        // with the same --out) would interleave their model and config files, leaving a
+        // config that names one run beside the other's model. A second is refused here, for
+        // every family, while the first holds `PARENT/.NAME.lock`.
+        let _lock = sonarmatch_core::io::OutputLock::acquire(run_dir)?;
         Ok(match self {
             CheckedFit::Keypoint(f) => f.fit(data, run_dir, reporter)?,
             CheckedFit::Learned(f) => f.fit(data, run_dir, reporter)?,
