@@ -113,3 +113,103 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
     );
     assert!(results["d"]["orb"]["auc"].is_number());
 }
+
+#[test]
+fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let report = tmp.path().join("report");
+    sonarmatch()
+        .args(["synth", "--frames", "40", "--seed", "5", "--out"])
+        .arg(&data)
+        .assert()
+        .success();
+    let reproduce = || {
+        let mut cmd = sonarmatch();
+        cmd.args(["reproduce", "--quick", "--epochs", "1", "--seeds", "2"])
+            .args(["--max-train-pairs", "200", "--max-val-pairs", "100"])
+            .args(["--steps", "two-chan-class", "--data"])
+            .arg(&data)
+            .arg("--out")
+            .arg(&report);
+        cmd
+    };
+    reproduce()
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "two-chan-class.seeds: ensemble of the seeds",
+        ));
+    assert!(report.join("steps/two-chan-class.seeds.json").is_file());
+    let other = report.join("work/runs/two-chan-class.seed43");
+    assert!(other.join("model.bpk").is_file());
+
+    let results = json(&report.join("results.json"));
+    let best = &results["d"]["best"];
+    assert_eq!(best["method"], "two-chan-class");
+    assert_eq!(best["seeds"], serde_json::json!([42, 43]));
+    let per_seed: Vec<f64> = best["per_seed"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(per_seed.len(), 2);
+    // Table 1's row is the first seed's run.
+    assert_eq!(
+        per_seed[0],
+        results["d"]["two-chan-class"]["auc"].as_f64().unwrap()
+    );
+    let mean = best["auc"].as_f64().unwrap();
+    assert!((mean - (per_seed[0] + per_seed[1]) / 2.0).abs() < 1e-12);
+    assert!(results["s"]["best"]["auc"].is_number());
+    assert_eq!(
+        results["seeds"]["two-chan-class"]["d_auc"],
+        best["per_seed"]
+    );
+
+    // The ensemble is the mean of both runs' probabilities: `evaluate` with the ensemble
+    // scorer of the same two run directories on the same test pairs agrees.
+    let check = tmp.path().join("check.json");
+    sonarmatch()
+        .arg("evaluate")
+        .arg("--scorer")
+        .arg(format!(
+            "ensemble:{},{}",
+            report.join("work/runs/two-chan-class").display(),
+            other.display()
+        ))
+        .arg("--pairs")
+        .arg(report.join("work/pairs/d/test.pairs"))
+        .arg("--json")
+        .arg(&check)
+        .assert()
+        .success();
+    let ensemble = results["d"]["ensemble"]["auc"].as_f64().unwrap();
+    let direct = json(&check)["auc"].as_f64().unwrap();
+    assert!((ensemble - direct).abs() < 1e-9, "{ensemble} vs {direct}");
+
+    let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
+    assert!(
+        readme.contains("what one training run is worth"),
+        "{readme}"
+    );
+    assert!(readme.contains("**sonarmatch best**"), "{readme}");
+    // Table 1 keeps one row a method: the seeds step is not a scorer of its own, only a
+    // line of the steps' times.
+    assert!(results["d"].get("two-chan-class.seeds").is_none());
+    assert_eq!(
+        readme.matches("| two-chan-class.seeds |").count(),
+        1,
+        "{readme}"
+    );
+
+    // Run again: both steps are kept.
+    reproduce()
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "two-chan-class.seeds: ensemble of the seeds",
+        ))
+        .stderr(predicate::str::contains("(kept from an earlier run)"));
+}

@@ -3,6 +3,7 @@
 use std::path::PathBuf;
 
 use sonarmatch::core::synth::{self, SynthConfig};
+use sonarmatch::nets::model::Init;
 use sonarmatch::nets::DeviceKind;
 
 use super::reproduce;
@@ -55,6 +56,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         quick: true,
         seed: args.seed,
         steps: None,
+        seeds: 1,
         epochs: Some(args.epochs),
         batch: None,
         patience: None,
@@ -63,6 +65,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_test_pairs: args.max_pairs,
         lr: 1e-3,
         device: DeviceKind::Cpu,
+        init: Init::Default,
         title: "sonarmatch demo: the paper's experiment on synthetic sonar".into(),
     };
     let (plan, steps) = reproduce::plan(&repro)?;

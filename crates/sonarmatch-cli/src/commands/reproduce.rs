@@ -8,6 +8,7 @@ use sonarmatch::core::eval::report::PaperColumns;
 use sonarmatch::core::pairs::make::PairParams;
 use sonarmatch::core::pairs::split::SplitKind;
 use sonarmatch::core::synth;
+use sonarmatch::nets::model::Init;
 use sonarmatch::nets::DeviceKind;
 use sonarmatch::progress::Reporter;
 use sonarmatch::reproduce::{self, Budget, Plan, Step};
@@ -33,6 +34,7 @@ use crate::values;
 ///   sonarmatch reproduce --data ../shared/data/watertank --out report/
 ///   sonarmatch reproduce --data ../shared/data/watertank --out report/ --steps sift,orb
 ///   sonarmatch reproduce --data synth/ --out quick/ --quick
+///   sonarmatch reproduce --data synth/ --out quick/ --quick --seeds 3 --steps two-chan-class
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The data set (Images/ + BoxAnnotations/).
@@ -52,6 +54,13 @@ pub struct Args {
     /// either way.
     #[arg(long, value_delimiter = ',', value_parser = values::steps())]
     pub steps: Option<Vec<Step>>,
+    /// Train each network with this many seeds (the seed, seed + 1, ...) on the same
+    /// pairs: the report then gives each network's AUC by seed with mean and standard
+    /// deviation, "sonarmatch best" (the network with the best mean validation AUC) and the
+    /// ensemble of its seeds, also in results.json under d.best, d.ensemble, s.best and
+    /// s.ensemble. Give the same --seeds on every later run into the same report.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=100))]
+    pub seeds: u64,
     /// Training epochs of the networks (default 5, or 2 with --quick).
     #[arg(long)]
     pub epochs: Option<usize>,
@@ -67,6 +76,10 @@ pub struct Args {
     /// Where the networks train: cpu, or wgpu (GPU; needs the wgpu build feature).
     #[arg(long, default_value = "cpu", value_parser = values::devices())]
     pub device: DeviceKind,
+    /// The networks' initial weights: default (burn's, as PyTorch's) or glorot
+    /// (Glorot-uniform weights and zero biases, as Keras in 2017).
+    #[arg(long, default_value = "default", value_parser = values::inits())]
+    pub init: Init,
     /// Use at most this many training pairs (a stratified seeded sample).
     #[arg(long)]
     pub max_train_pairs: Option<usize>,
@@ -106,6 +119,7 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     }
     budget.learning_rate = args.lr;
     budget.device = args.device;
+    budget.init = args.init;
     let steps = args.steps.clone().unwrap_or_else(Step::all);
     let plan = Plan {
         data: args.data.clone(),
@@ -113,6 +127,7 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
         seed: args.seed,
         budget,
         pairs: PairParams::watertank(SplitKind::D, args.seed).check()?,
+        seeds: usize::try_from(args.seeds)?,
         // The paper's figures are for comparing only on its data under its protocol.
         paper_columns: if args.quick || synth::is_synthetic(&args.data) {
             PaperColumns::Reference
@@ -128,33 +143,31 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
 pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
     std::fs::create_dir_all(&plan.out)?;
     let started = Instant::now();
-    let mut todo: Vec<Step> = Vec::new();
-    if !steps.is_empty() {
-        // Every method step reads the pair files: the pairs step runs (or is kept) first.
-        todo.push(Step::Pairs);
-    }
-    todo.extend(steps.iter().copied().filter(|s| *s != Step::Pairs));
+    // The pairs step first (every method step reads its files), each network's seeds
+    // step after it.
+    let todo = plan.expand(steps);
     for (i, step) in todo.iter().enumerate() {
         let step_started = Instant::now();
-        eprintln!("[{}/{}] {} ...", i + 1, todo.len(), step.name());
+        eprintln!("[{}/{}] {} ...", i + 1, todo.len(), step.label());
         let (record, kept) = reproduce::run_step(plan, step, &Terminal)?;
-        let result = match &record.d {
-            Some(d) => format!("AUC {:.3} on D", d.auc),
-            None => "pairs written".into(),
+        let result = match (&record.d, step) {
+            (Some(d), Step::Seeds(_)) => format!("ensemble of the seeds: AUC {:.3} on D", d.auc),
+            (Some(d), _) => format!("AUC {:.3} on D", d.auc),
+            (None, _) => "pairs written".into(),
         };
         if kept {
             eprintln!(
                 "[{}/{}] {}: {result} (kept from an earlier run)",
                 i + 1,
                 todo.len(),
-                step.name()
+                step.label()
             );
         } else {
             eprintln!(
                 "[{}/{}] {}: {result} ({:.0} s)",
                 i + 1,
                 todo.len(),
-                step.name(),
+                step.label(),
                 step_started.elapsed().as_secs_f64()
             );
         }

@@ -440,8 +440,9 @@ pub const RESULTS_NAME: &str = "results.json";
 
 /// Writes a whole report into `dir`: `README.md` (`intro`, then the four tables, then
 /// the ROC figures), `results.json`, and the figures as PNG and SVG. `intro` is Markdown
-/// the caller writes: title, data, configuration, which options were used. Returns the
-/// README's path.
+/// the caller writes: title, data, configuration, which options were used; `beyond` comes
+/// after the tables; `extra` adds summaries to `results.json` (see [`merge_extra`]).
+/// Returns the README's path.
 pub fn write_report(
     dir: &Path,
     intro: &str,
@@ -449,6 +450,7 @@ pub fn write_report(
     s: &Results,
     cols: PaperColumns,
     beyond: &str,
+    extra: &serde_json::Map<String, serde_json::Value>,
 ) -> Result<PathBuf> {
     let figures = write_roc_figures(dir, d, s)?;
     let mut readme = intro.trim_end().to_string();
@@ -463,7 +465,9 @@ pub fn write_report(
         readme += "\n## ROC curves\n\n";
         readme += &figures_markdown(&figures, dir);
     }
-    write_results_json(&dir.join(RESULTS_NAME), d, s)?;
+    let mut results = results_json(d, s)?;
+    merge_extra(&mut results, extra)?;
+    io::write_json_atomic(&dir.join(RESULTS_NAME), &results)?;
     let path = dir.join(README_NAME);
     io::write_bytes_atomic(&path, readme.as_bytes())?;
     Ok(path)
@@ -485,7 +489,9 @@ How to read these tables:
 /// How to read the rest of the tables.
 const NOTES: &str = "\
 - AUC is the exact area under the ROC curve (tied scores count one half); *95% CI* is a
-  stratified percentile bootstrap interval of it. *FPR95* is the false positive rate at the
+  stratified percentile bootstrap interval of it: it covers the draw of the test pairs
+  only, not that of training (another training seed moves a network's AUC on unseen
+  classes by more; see the seeds section where there is one). *FPR95* is the false positive rate at the
   first threshold reaching 95% true positive rate (lower is better); the paper has none.
 - Accuracies are at each scorer's decision: match probability or score above 0.5, or for
   keypoint matchers at least one good match after Lowe's ratio test.
@@ -631,6 +637,41 @@ pub fn results_json(d: &Results, s: &Results) -> Result<serde_json::Value> {
         }
     }
     Ok(value)
+}
+
+/// Adds `extra`'s keys to a [`results_json`] value: an object under `d` or `s` joins that
+/// split's scorers (a summary such as `d.best`), any other key goes beside them.
+///
+/// # Errors
+/// A key that is already there: a summary never hides a scorer's row.
+pub fn merge_extra(
+    results: &mut serde_json::Value,
+    extra: &serde_json::Map<String, serde_json::Value>,
+) -> Result<()> {
+    let Some(top) = results.as_object_mut() else {
+        return Err(Error::Config("results are not a JSON object".into()));
+    };
+    for (key, value) in extra {
+        match (top.get_mut(key), value) {
+            (Some(serde_json::Value::Object(into)), serde_json::Value::Object(from)) => {
+                for (k, v) in from {
+                    if into.contains_key(k) {
+                        return Err(Error::Config(format!(
+                            "results.json: {key}.{k} is both a scorer and a summary"
+                        )));
+                    }
+                    into.insert(k.clone(), v.clone());
+                }
+            }
+            (Some(_), _) => {
+                return Err(Error::Config(format!("results.json: {key} is given twice")))
+            }
+            (None, _) => {
+                top.insert(key.clone(), value.clone());
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Writes [`results_json`] to `path`, atomically.
@@ -802,6 +843,22 @@ mod tests {
     }
 
     #[test]
+    fn extra_summaries_join_their_split_and_never_replace_a_scorer() {
+        let d: Results = [("sift".to_string(), toy("sift"))].into();
+        let mut v = results_json(&d, &Results::new()).unwrap();
+        let extra = serde_json::json!({"d": {"best": {"auc": 0.9}}, "seeds": {"n": 3}});
+        merge_extra(&mut v, extra.as_object().unwrap()).unwrap();
+        assert_eq!(v["d"]["best"]["auc"], 0.9);
+        assert_eq!(v["d"]["sift"]["auc"], 0.75);
+        assert_eq!(v["seeds"]["n"], 3);
+        let clash = serde_json::json!({"d": {"sift": 1}});
+        let err = merge_extra(&mut v, clash.as_object().unwrap()).unwrap_err();
+        assert!(err.to_string().contains("d.sift"), "{err}");
+        let twice = serde_json::json!({"seeds": 1});
+        assert!(merge_extra(&mut v, twice.as_object().unwrap()).is_err());
+    }
+
+    #[test]
     fn figures_are_written_for_the_scorers_present() {
         let dir = std::env::temp_dir().join(format!("sm-report-{}", std::process::id()));
         let d: Results = [
@@ -840,6 +897,7 @@ mod tests {
             &s,
             PaperColumns::Compare,
             "",
+            &serde_json::Map::new(),
         )
         .unwrap();
         let text = std::fs::read_to_string(&readme).unwrap();

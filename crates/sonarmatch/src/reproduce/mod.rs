@@ -11,13 +11,14 @@
 
 mod fingerprint;
 mod report;
+pub mod seeds;
 mod steps;
 
 pub use fingerprint::{of_files, of_tree};
 pub use report::{assemble, Assembled};
 pub use steps::{
     read_record, record_state, run_step, Budget, Plan, RecordState, Step, StepInputs, StepRecord,
-    PAIRS_STEP,
+    PAIRS_STEP, SEEDS_SUFFIX,
 };
 
 /// Folder (inside the report folder) of the per-step results, committed with the report.

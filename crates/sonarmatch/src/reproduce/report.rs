@@ -8,7 +8,8 @@ use std::path::{Component, Path, PathBuf};
 use sonarmatch_core::eval::report::{self, PaperColumns, Results};
 use sonarmatch_core::pairs::generate::NegativePool;
 
-use super::steps::{read_record, record_state, Plan, RecordState, Step, StepRecord};
+use super::seeds;
+use super::steps::{read_record, record_state, Plan, RecordState, Step, StepRecord, SEEDS_SUFFIX};
 use crate::Result;
 
 /// What [`assemble`] wrote, for the caller to show.
@@ -75,22 +76,31 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     // inputs are fingerprinted once here, not once a step (the files are tens of MB).
     let pairs_inputs = plan.inputs(&Step::Pairs)?;
     let mut method_inputs = None;
-    for step in Step::all() {
-        let record = read_record(&plan.record_path(&step))?;
+    let steps = plan.expand(&Step::all());
+    for step in &steps {
+        let record = read_record(&plan.record_path(step))?;
         let now = match step {
             Step::Pairs => pairs_inputs.clone(),
             Step::Method(_) => match &method_inputs {
                 Some(inputs) => inputs,
-                None => method_inputs.insert(plan.inputs(&step)?),
+                None => method_inputs.insert(plan.inputs(step)?),
             }
             .clone(),
+            // Each seeds step's inputs name its network's own weights.
+            Step::Seeds(_) => plan.inputs(step)?,
         };
         match record_state(record.as_ref(), now.as_ref()) {
             RecordState::Current => records.extend(record),
-            RecordState::Stale(why) => stale.push((step.name().to_string(), why)),
+            RecordState::Stale(why) => stale.push((step.label(), why)),
             RecordState::Missing => {}
         }
     }
+    // Table 1 and the figures hold each method's own run; the seeds steps go to their
+    // own section and summaries.
+    let networks = seeds::collect(&records, plan.seed);
+    let (seeds_records, records): (Vec<StepRecord>, Vec<StepRecord>) = records
+        .into_iter()
+        .partition(|r| r.step.ends_with(SEEDS_SUFFIX));
     let mut d = Results::new();
     let mut s = Results::new();
     for r in &records {
@@ -121,27 +131,48 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     if let Some(t) = &takeaway {
         let _ = writeln!(md, "**Takeaway.** {t}\n");
     }
-    let missing: Vec<&str> = Step::all()
+    let missing: Vec<&Step> = steps
         .iter()
-        .map(Step::name)
-        .filter(|n| !records.iter().any(|r| r.step == *n))
+        .filter(|step| {
+            let label = step.label();
+            !records.iter().any(|r| r.step == label)
+                && !networks
+                    .iter()
+                    .any(|s| format!("{}{SEEDS_SUFFIX}", s.method) == label)
+        })
         .collect();
     if !missing.is_empty() {
+        let labels: Vec<String> = missing.iter().map(|s| s.label()).collect();
+        // A seeds step is selected by its network's name.
+        let mut names: Vec<&str> = missing.iter().map(|s| s.name()).collect();
+        names.dedup();
         let _ = writeln!(
             md,
             "**Incomplete**: steps not run yet: {}. `sonarmatch reproduce ... --steps {}` adds them.\n",
-            missing.join(", "),
-            missing.join(",")
+            labels.join(", "),
+            names.join(",")
         );
     }
-    md += &how_it_was_made(plan, &records);
+    md += &how_it_was_made(plan, &[records.as_slice(), &seeds_records].concat());
 
-    let beyond = [by_class_markdown(&records), retrieval_markdown(&records)]
-        .into_iter()
-        .filter(|m| !m.is_empty())
-        .collect::<Vec<_>>()
-        .join("\n");
-    let readme = report::write_report(&plan.out, &md, &d, &s, plan.paper_columns, &beyond)?;
+    let beyond = [
+        seeds::markdown(&networks),
+        by_class_markdown(&records),
+        retrieval_markdown(&records),
+    ]
+    .into_iter()
+    .filter(|m| !m.is_empty())
+    .collect::<Vec<_>>()
+    .join("\n");
+    let readme = report::write_report(
+        &plan.out,
+        &md,
+        &d,
+        &s,
+        plan.paper_columns,
+        &beyond,
+        &seeds::results_extra(&networks),
+    )?;
 
     let mut headline: Vec<_> = d.values().map(|e| e.without_roc()).collect();
     headline.sort_by(|a, b| b.auc.total_cmp(&a.auc));
@@ -350,6 +381,19 @@ fn step_note(r: &StepRecord) -> String {
     }
     if let Some(rows) = d.pointer("/train/fitted_rows").and_then(|v| v.as_u64()) {
         return format!("fitted on {rows} feature rows (pairs and their swapped copies)");
+    }
+    if let Some(seeds) = d.get("seeds").and_then(|v| v.as_array()) {
+        let listed: Vec<String> = seeds
+            .iter()
+            .filter_map(|s| s.get("seed").and_then(|v| v.as_u64()))
+            .map(|s| s.to_string())
+            .collect();
+        return format!(
+            "trained again with seed{} {} under the same budget; the ensemble of all {} runs",
+            if listed.len() == 1 { "" } else { "s" },
+            listed.join(", "),
+            seeds.len() + 1
+        );
     }
     if let Some(p) = d.get("pairs") {
         return format!("pairs written: {p}");

@@ -17,7 +17,8 @@ use sonarmatch_core::pairs::make::{make_from_frames, PairParams};
 use sonarmatch_core::pairs::split::SplitKind;
 use sonarmatch_core::pairs::{format, PairSet};
 use sonarmatch_core::progress::Reporter;
-use sonarmatch_core::{Family, Method, Scorer};
+use sonarmatch_core::{Ensemble, Family, Method, Scorer};
+use sonarmatch_nets::model::Init;
 use sonarmatch_nets::DeviceKind;
 
 use super::{fingerprint, STEPS_DIR, WORK_DIR};
@@ -40,6 +41,8 @@ fn default_keypoint_tuning_pairs() -> usize {
 }
 /// The name of the step that makes the pairs.
 pub const PAIRS_STEP: &str = "pairs";
+/// What a seeds step's label adds to its network's name.
+pub const SEEDS_SUFFIX: &str = ".seeds";
 
 /// One step of a reproduction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -48,6 +51,11 @@ pub enum Step {
     Pairs,
     /// Fitting one method and evaluating it on D (networks also on S).
     Method(Method),
+    /// A network's other training seeds (issue 13: one training run is a draw): the
+    /// plan's seed + 1, + 2, ... on the same pairs, each evaluated on D and S, and the
+    /// ensemble of all the network's seeds (the mean of their match probabilities). Runs
+    /// after the network's own step when the plan has more than one seed.
+    Seeds(Method),
 }
 
 impl Step {
@@ -61,10 +69,20 @@ impl Step {
         steps
     }
 
+    /// The name `--steps` selects it by: a network's seeds step goes with the network.
     pub fn name(&self) -> &'static str {
         match self {
             Step::Pairs => PAIRS_STEP,
-            Step::Method(m) => m.name(),
+            Step::Method(m) | Step::Seeds(m) => m.name(),
+        }
+    }
+
+    /// The step's own name: that of its record file (`steps/<label>.json`) and of the
+    /// report's rows; `two-chan-class.seeds` for a seeds step.
+    pub fn label(&self) -> String {
+        match self {
+            Step::Seeds(m) => format!("{}{SEEDS_SUFFIX}", m.name()),
+            other => other.name().to_string(),
         }
     }
 
@@ -104,6 +122,14 @@ pub struct Budget {
     #[serde(default = "default_keypoint_tuning_pairs")]
     pub keypoint_tuning_pairs: usize,
     pub device: DeviceKind,
+    /// The networks' initial weights. Left out of the record when it is the default, so
+    /// that records made before this field existed stay current.
+    #[serde(default, skip_serializing_if = "is_default_init")]
+    pub init: Init,
+}
+
+fn is_default_init(init: &Init) -> bool {
+    *init == Init::default()
 }
 
 impl Budget {
@@ -119,6 +145,7 @@ impl Budget {
             max_test_pairs: None,
             keypoint_tuning_pairs: KEYPOINT_TUNING_PAIRS,
             device: DeviceKind::Cpu,
+            init: Init::Default,
         }
     }
 
@@ -149,6 +176,9 @@ pub struct Plan {
     /// Whether the report sets the paper's figures beside ours as a comparison (the real
     /// data under the full protocol) or as real-data references only.
     pub paper_columns: PaperColumns,
+    /// Training seeds of each network (at least 1): `seed`, `seed + 1`, ... on the same
+    /// pairs. With more than one, each network's [`Step::Seeds`] trains the others.
+    pub seeds: usize,
 }
 
 /// Everything a step's result depends on. A finished step is kept only while these are
@@ -185,6 +215,35 @@ pub struct StepRecord {
 }
 
 impl Plan {
+    /// The steps to run for `steps`, in order: the pairs first (every method step reads
+    /// them), each step once, and each network followed by its seeds step when the plan
+    /// has more than one seed. Nothing for no steps.
+    pub fn expand(&self, steps: &[Step]) -> Vec<Step> {
+        if steps.is_empty() {
+            return Vec::new();
+        }
+        let mut out = vec![Step::Pairs];
+        for step in steps {
+            if out.contains(step) {
+                continue;
+            }
+            out.push(*step);
+            if let Step::Method(m) = step {
+                if self.seeds > 1 && m.family() == Family::Network {
+                    out.push(Step::Seeds(*m));
+                }
+            }
+        }
+        out
+    }
+
+    /// The training seeds of each network, the plan's own first.
+    pub fn training_seeds(&self) -> Vec<u64> {
+        (0..self.seeds.max(1) as u64)
+            .map(|k| self.seed.wrapping_add(k))
+            .collect()
+    }
+
     fn work(&self) -> PathBuf {
         self.out.join(WORK_DIR)
     }
@@ -199,10 +258,21 @@ impl Plan {
     pub fn run_dir(&self, method: Method) -> PathBuf {
         self.work().join("runs").join(method.name())
     }
+    /// The run directory of `method` trained with `seed`: the method's own for the plan's
+    /// seed, `runs/<method>.seed<seed>` for the others.
+    pub fn seed_run_dir(&self, method: Method, seed: u64) -> PathBuf {
+        if seed == self.seed {
+            self.run_dir(method)
+        } else {
+            self.work()
+                .join("runs")
+                .join(format!("{}.seed{seed}", method.name()))
+        }
+    }
     pub fn record_path(&self, step: &Step) -> PathBuf {
         self.out
             .join(STEPS_DIR)
-            .join(format!("{}.json", step.name()))
+            .join(format!("{}.json", step.label()))
     }
     fn options(&self) -> EvalOptions {
         EvalOptions {
@@ -246,6 +316,26 @@ impl Plan {
                     fingerprint: fingerprint::of_files(&refs)?,
                     seed: self.seed,
                     settings: to_json(&self.budget)?,
+                }
+            }
+            Step::Seeds(m) => {
+                // The ensemble includes the network's own run: a retrained one makes it stale.
+                let mut files = self.pair_files();
+                files.push(
+                    self.run_dir(*m)
+                        .join(sonarmatch_nets::run_dir::WEIGHTS_FILE),
+                );
+                if files.iter().any(|f| !f.is_file()) {
+                    return Ok(None);
+                }
+                let refs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+                StepInputs {
+                    fingerprint: fingerprint::of_files(&refs)?,
+                    seed: self.seed,
+                    settings: serde_json::json!({
+                        "budget": to_json(&self.budget)?,
+                        "seeds": self.training_seeds(),
+                    }),
                 }
             }
         }))
@@ -357,26 +447,40 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
             }
         }
         RecordState::Stale(why) => {
-            reporter.warn(&format!("{}: {why}; redoing it", step.name()));
-            if let Step::Method(m) = step {
-                remove_stale_run(plan, *m)?;
+            reporter.warn(&format!("{}: {why}; redoing it", step.label()));
+            match step {
+                Step::Method(m) => remove_dir(&plan.run_dir(*m))?,
+                Step::Seeds(m) => {
+                    for seed in plan.training_seeds().into_iter().skip(1) {
+                        remove_dir(&plan.seed_run_dir(*m, seed))?;
+                    }
+                }
+                Step::Pairs => {}
             }
         }
         RecordState::Missing => {}
     }
     let Some(inputs) = inputs else {
-        return Err(Error::Reproduce(format!(
-            "{}: the pair files are missing; run the pairs step first",
-            step.name()
-        )));
+        return Err(Error::Reproduce(match step {
+            Step::Seeds(m) => format!(
+                "{}: the pair files or {m}'s own run are missing; run the pairs and {m} steps \
+                 first",
+                step.label()
+            ),
+            _ => format!(
+                "{}: the pair files are missing; run the pairs step first",
+                step.label()
+            ),
+        }));
     };
     let started = Instant::now();
     let (d, s, details) = match step {
         Step::Pairs => (None, None, make_pairs(plan, reporter)?),
         Step::Method(method) => method_step(plan, *method, reporter)?,
+        Step::Seeds(method) => seeds_step(plan, *method, reporter)?,
     };
     let record = StepRecord {
-        step: step.name().to_string(),
+        step: step.label(),
         inputs: Some(inputs),
         seconds: started.elapsed().as_secs_f64(),
         budget: plan.budget.clone(),
@@ -388,11 +492,10 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
     Ok((record, false))
 }
 
-/// Removes the run directory a stale step left, which must be one of ours.
-fn remove_stale_run(plan: &Plan, method: Method) -> Result<()> {
-    let dir = plan.run_dir(method);
+/// Removes a run directory a stale step left (one of the plan's own).
+fn remove_dir(dir: &Path) -> Result<()> {
     if dir.is_dir() {
-        std::fs::remove_dir_all(&dir).map_err(|e| sonarmatch_core::Error::io(&dir, e))?;
+        std::fs::remove_dir_all(dir).map_err(|e| sonarmatch_core::Error::io(dir, e))?;
     }
     Ok(())
 }
@@ -432,9 +535,9 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
     }))
 }
 
-/// The fit of `method` under the plan's budget and seed.
-fn fit_spec(plan: &Plan, method: Method) -> FitSpec {
-    let mut spec = FitSpec::defaults(method, plan.seed);
+/// The fit of `method` under the plan's budget, trained with `seed` into `dir`.
+fn fit_spec(plan: &Plan, method: Method, seed: u64, dir: &Path) -> FitSpec {
+    let mut spec = FitSpec::defaults(method, seed);
     if let FitSpec::Network(n) = &mut spec {
         let b = &plan.budget;
         n.config.epochs = b.epochs;
@@ -442,8 +545,9 @@ fn fit_spec(plan: &Plan, method: Method) -> FitSpec {
         n.config.learning_rate = b.learning_rate;
         n.config.patience = b.patience;
         n.config.device = b.device;
+        n.config.model.init = b.init;
         // A run killed mid-training left a checkpoint: continue it.
-        n.options.resume = plan.run_dir(method).join("config.json").is_file();
+        n.options.resume = dir.join("config.json").is_file();
     }
     spec
 }
@@ -475,7 +579,9 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
         val_path: Some(&val_path),
     };
     let dir = plan.run_dir(method);
-    let report = fit_spec(plan, method).check()?.fit(&data, &dir, reporter)?;
+    let report = fit_spec(plan, method, plan.seed, &dir)
+        .check()?
+        .fit(&data, &dir, reporter)?;
     let scorer = crate::load::load_on(&dir, b.device)?;
     let d_test = plan.read_pairs("d", "test", b.max_test_pairs)?;
     let mut details = report.details;
@@ -515,6 +621,62 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
         map.insert("retrieval".into(), retrieval);
     }
     Ok((Some(d), s, details))
+}
+
+/// A network's other training seeds and the ensemble of all of them; see [`Step::Seeds`].
+fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<StepOutput> {
+    let b = &plan.budget;
+    let val = plan.read_pairs("d", "val", b.max_val_pairs)?;
+    let train = plan.read_pairs("d", "train", b.max_train_pairs)?;
+    let train_path = Plan::pairs_rel("d").join("train.pairs");
+    let val_path = Plan::pairs_rel("d").join("val.pairs");
+    let data = FitData {
+        train: &train,
+        val: Some(&val),
+        train_path: Some(&train_path),
+        val_path: Some(&val_path),
+    };
+    let d_test = plan.read_pairs("d", "test", b.max_test_pairs)?;
+    let s_test = plan.read_pairs("s", "test", b.max_test_pairs)?;
+    let own = plan.run_dir(method);
+    let mut members = vec![crate::load::load_on(&own, b.device)?];
+    let mut labels = vec![relative_label(plan, &own)];
+    let mut per_seed = Vec::new();
+    for seed in plan.training_seeds().into_iter().skip(1) {
+        let dir = plan.seed_run_dir(method, seed);
+        let report = fit_spec(plan, method, seed, &dir)
+            .check()?
+            .fit(&data, &dir, reporter)?;
+        let scorer = crate::load::load_on(&dir, b.device)?;
+        let d = eval::evaluate(scorer.as_ref(), &d_test, &plan.options(), reporter)?;
+        let s = eval::evaluate(scorer.as_ref(), &s_test, &plan.options(), reporter)?;
+        per_seed.push(serde_json::json!({
+            "seed": seed,
+            "val_auc": report.val_auc,
+            "d_auc": d.auc,
+            "d_auc_ci": d.auc_ci,
+            "s_auc": s.auc,
+            "seconds": report.seconds,
+        }));
+        members.push(scorer);
+        labels.push(relative_label(plan, &dir));
+    }
+    let ensemble = Ensemble::new(members, &labels)?;
+    let (d, _) = evaluate(&ensemble, &d_test, plan, reporter)?;
+    let (s, _) = evaluate(&ensemble, &s_test, plan, reporter)?;
+    Ok((
+        Some(d),
+        Some(s),
+        serde_json::json!({ "seeds": per_seed, "members": labels }),
+    ))
+}
+
+/// `dir` relative to the report folder, as records name run directories.
+fn relative_label(plan: &Plan, dir: &Path) -> String {
+    dir.strip_prefix(&plan.out)
+        .unwrap_or(dir)
+        .display()
+        .to_string()
 }
 
 /// Retrieval on the test patches (not in the paper: its future work) for the methods with

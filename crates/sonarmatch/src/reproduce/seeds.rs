@@ -1,0 +1,354 @@
+//! What one training run is worth (issue 13): each network's AUC over its training seeds,
+//! the network a user should pick ("sonarmatch best", chosen on validation only) and the
+//! ensemble of its seeds ("sonarmatch ensemble"), from the records of the networks' own
+//! steps and of their seeds steps.
+
+use std::fmt::Write as _;
+
+use serde_json::{json, Map, Value};
+use sonarmatch_core::eval::Evaluation;
+
+use super::steps::{StepRecord, SEEDS_SUFFIX};
+
+/// One training seed of a network: its validation AUC (on the training classes, what
+/// selection may look at) and its test AUCs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SeedRun {
+    pub seed: u64,
+    pub val_auc: Option<f64>,
+    pub d_auc: f64,
+    pub s_auc: Option<f64>,
+}
+
+/// A network's seeds and the ensemble of all of them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NetworkSeeds {
+    pub method: String,
+    /// Its own step's run first, then the seeds step's.
+    pub runs: Vec<SeedRun>,
+    pub ensemble_d: Evaluation,
+    pub ensemble_s: Option<Evaluation>,
+}
+
+/// The mean and the sample standard deviation (`None` for fewer than two values).
+pub fn mean_sd(values: &[f64]) -> Option<(f64, Option<f64>)> {
+    if values.is_empty() {
+        return None;
+    }
+    let n = values.len() as f64;
+    let mean = values.iter().sum::<f64>() / n;
+    let sd = (values.len() > 1)
+        .then(|| (values.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
+    Some((mean, sd))
+}
+
+impl NetworkSeeds {
+    fn d(&self) -> Vec<f64> {
+        self.runs.iter().map(|r| r.d_auc).collect()
+    }
+    fn s(&self) -> Option<Vec<f64>> {
+        self.runs.iter().map(|r| r.s_auc).collect()
+    }
+    /// The mean validation AUC over seeds, when every seed has one.
+    fn val(&self) -> Option<f64> {
+        let v: Option<Vec<f64>> = self.runs.iter().map(|r| r.val_auc).collect();
+        mean_sd(&v?).map(|(m, _)| m)
+    }
+}
+
+/// The validation AUC a network step recorded (its best epoch's).
+fn record_val_auc(r: &StepRecord) -> Option<f64> {
+    r.details
+        .pointer("/summary/best_val_auc")
+        .and_then(Value::as_f64)
+}
+
+/// Every network with both its own record and a seeds record, in the order of `records`.
+/// `seed` is the plan's (that of the networks' own steps).
+pub fn collect(records: &[StepRecord], seed: u64) -> Vec<NetworkSeeds> {
+    records
+        .iter()
+        .filter_map(|seeds| {
+            let method = seeds.step.strip_suffix(SEEDS_SUFFIX)?;
+            let own = records.iter().find(|r| r.step == method)?;
+            let mut runs = vec![SeedRun {
+                seed,
+                val_auc: record_val_auc(own),
+                d_auc: own.d.as_ref()?.auc,
+                s_auc: own.s.as_ref().map(|e| e.auc),
+            }];
+            for r in seeds.details.get("seeds")?.as_array()? {
+                runs.push(SeedRun {
+                    seed: r.get("seed")?.as_u64()?,
+                    val_auc: r.get("val_auc").and_then(Value::as_f64),
+                    d_auc: r.get("d_auc")?.as_f64()?,
+                    s_auc: r.get("s_auc").and_then(Value::as_f64),
+                });
+            }
+            Some(NetworkSeeds {
+                method: method.to_string(),
+                runs,
+                ensemble_d: seeds.d.as_ref()?.without_roc(),
+                ensemble_s: seeds.s.as_ref().map(Evaluation::without_roc),
+            })
+        })
+        .collect()
+}
+
+/// The network with the highest mean validation AUC over its seeds (the first on a tie);
+/// the test classes choose nothing.
+pub fn best(networks: &[NetworkSeeds]) -> Option<&NetworkSeeds> {
+    networks
+        .iter()
+        .filter(|n| n.val().is_some())
+        .fold(None, |best: Option<&NetworkSeeds>, n| match best {
+            Some(b) if b.val() >= n.val() => Some(b),
+            _ => Some(n),
+        })
+}
+
+const CHOSEN_BY: &str = "the highest mean validation AUC over seeds (training classes only)";
+
+/// `results.json`'s summaries: `seeds` (each network's figures by seed), and under `d` and
+/// `s` the `best` network (its mean AUC over seeds, and each seed's) and the `ensemble` of
+/// its seeds. Empty without seeds records.
+pub fn results_extra(networks: &[NetworkSeeds]) -> Map<String, Value> {
+    let mut extra = Map::new();
+    if networks.is_empty() {
+        return extra;
+    }
+    let per_network: Map<String, Value> = networks
+        .iter()
+        .map(|n| {
+            let d = mean_sd(&n.d());
+            let s = n.s().and_then(|s| mean_sd(&s));
+            let value = json!({
+                "seeds": n.runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+                "val_auc": n.runs.iter().map(|r| r.val_auc).collect::<Vec<_>>(),
+                "d_auc": n.d(),
+                "s_auc": n.runs.iter().map(|r| r.s_auc).collect::<Vec<_>>(),
+                "d_mean": d.map(|x| x.0), "d_sd": d.and_then(|x| x.1),
+                "s_mean": s.map(|x| x.0), "s_sd": s.and_then(|x| x.1),
+                "ensemble_d_auc": n.ensemble_d.auc,
+                "ensemble_s_auc": n.ensemble_s.as_ref().map(|e| e.auc),
+            });
+            (n.method.clone(), value)
+        })
+        .collect();
+    extra.insert("seeds".into(), Value::Object(per_network));
+    let Some(b) = best(networks) else {
+        return extra;
+    };
+    let seeds: Vec<u64> = b.runs.iter().map(|r| r.seed).collect();
+    let split = |per_seed: Option<Vec<f64>>, ensemble: Option<&Evaluation>| -> Value {
+        let stats = per_seed.as_deref().and_then(mean_sd);
+        json!({
+            "best": {
+                "method": b.method,
+                "chosen_by": CHOSEN_BY,
+                "seeds": seeds,
+                "auc": stats.map(|x| x.0),
+                "auc_sd": stats.and_then(|x| x.1),
+                "per_seed": per_seed,
+                "val_auc": b.val(),
+            },
+            "ensemble": ensemble.map(|e| json!({
+                "method": b.method,
+                "members": seeds.len(),
+                "auc": e.auc,
+                "auc_ci": e.auc_ci,
+                "fpr95": e.fpr95,
+                "accuracy": e.accuracy,
+            })),
+        })
+    };
+    extra.insert("d".into(), split(Some(b.d()), Some(&b.ensemble_d)));
+    extra.insert("s".into(), split(b.s(), b.ensemble_s.as_ref()));
+    extra
+}
+
+fn auc(v: Option<f64>) -> String {
+    v.map_or_else(|| "-".into(), |v| format!("{v:.3}"))
+}
+
+fn mean_sd_cell(values: Option<Vec<f64>>) -> String {
+    match values.as_deref().and_then(mean_sd) {
+        Some((m, Some(sd))) => format!("{m:.3} ± {sd:.3}"),
+        Some((m, None)) => format!("{m:.3}"),
+        None => "-".into(),
+    }
+}
+
+/// The report's section on seeds; empty without seeds records.
+pub fn markdown(networks: &[NetworkSeeds]) -> String {
+    if networks.is_empty() {
+        return String::new();
+    }
+    let mut md = String::from(
+        "## Beyond the paper: what one training run is worth\n\n\
+         Each network trained again with other seeds on the same pairs (Table 1 has the first \
+         seed's run). The spread over seeds is what a user who trains one model should \
+         expect; the 95% intervals of the tables above cover the draw of the test pairs \
+         only. The ensemble averages the match probabilities of all the network's seeds.\n\n\
+         | network | seeds | validation AUC (mean) | D AUC by seed | D mean ± sd | S mean ± sd | \
+         ensemble D [95% CI] | ensemble S |\n|---|---|---:|---|---:|---:|---:|---:|\n",
+    );
+    for n in networks {
+        let seeds: Vec<String> = n.runs.iter().map(|r| r.seed.to_string()).collect();
+        let by_seed: Vec<String> = n.runs.iter().map(|r| format!("{:.3}", r.d_auc)).collect();
+        let e = &n.ensemble_d;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {:.3} [{:.3}, {:.3}] | {} |",
+            n.method,
+            seeds.join(", "),
+            auc(n.val()),
+            by_seed.join(", "),
+            mean_sd_cell(Some(n.d())),
+            mean_sd_cell(n.s()),
+            e.auc,
+            e.auc_ci[0],
+            e.auc_ci[1],
+            auc(n.ensemble_s.as_ref().map(|e| e.auc)),
+        );
+    }
+    if let Some(b) = best(networks) {
+        let _ = writeln!(
+            md,
+            "\n**sonarmatch best**, chosen by {CHOSEN_BY}: {}, D AUC {} over {} seeds. \
+             **sonarmatch ensemble**, its {} seeds averaged: D AUC {:.3} [{:.3}, {:.3}], S {}. \
+             `results.json` has them under `d.best`, `d.ensemble`, `s.best` and `s.ensemble`.",
+            b.method,
+            mean_sd_cell(Some(b.d())),
+            b.runs.len(),
+            b.runs.len(),
+            b.ensemble_d.auc,
+            b.ensemble_d.auc_ci[0],
+            b.ensemble_d.auc_ci[1],
+            auc(b.ensemble_s.as_ref().map(|e| e.auc)),
+        );
+    }
+    md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn evaluation(auc: f64) -> Evaluation {
+        serde_json::from_value(json!({
+            "scorer": "x", "pairs": 4, "positives": 2, "threshold": 0.5, "auc": auc,
+            "auc_ci": [auc - 0.01, auc + 0.01], "bootstrap_resamples": 0, "bootstrap_seed": 0,
+            "fpr95": 0.5, "accuracy": 0.75, "mean_accuracy": null, "per_kind": {},
+            "per_kind_pairs": {}
+        }))
+        .unwrap()
+    }
+
+    fn record(step: &str, d: f64, s: Option<f64>, details: Value) -> StepRecord {
+        StepRecord {
+            step: step.into(),
+            inputs: None,
+            seconds: 1.0,
+            budget: super::super::steps::Budget::quick(),
+            d: Some(evaluation(d)),
+            s: s.map(evaluation),
+            details,
+        }
+    }
+
+    fn network(
+        name: &str,
+        own: (f64, f64, f64),
+        others: &[(u64, f64, f64, f64)],
+    ) -> [StepRecord; 2] {
+        let seeds: Vec<Value> = others
+            .iter()
+            .map(|&(seed, val, d, s)| json!({"seed": seed, "val_auc": val, "d_auc": d, "s_auc": s}))
+            .collect();
+        [
+            record(
+                name,
+                own.1,
+                Some(own.2),
+                json!({"summary": {"best_val_auc": own.0}}),
+            ),
+            record(
+                &format!("{name}.seeds"),
+                0.95,
+                Some(0.99),
+                json!({"seeds": seeds}),
+            ),
+        ]
+    }
+
+    #[test]
+    fn mean_and_sample_sd_by_hand() {
+        // 0.8, 0.9, 1.0: mean 0.9, squares 0.01 + 0 + 0.01 over n - 1 = 2 gives sd 0.1.
+        let (m, sd) = mean_sd(&[0.8, 0.9, 1.0]).unwrap();
+        assert!((m - 0.9).abs() < 1e-12 && (sd.unwrap() - 0.1).abs() < 1e-12);
+        assert_eq!(mean_sd(&[0.5]), Some((0.5, None)));
+        assert_eq!(mean_sd(&[]), None);
+    }
+
+    #[test]
+    fn best_is_chosen_on_validation_not_on_test() {
+        let mut records = Vec::new();
+        // two-chan-class: higher test AUC, lower validation; siamese-descriptor the reverse.
+        records.extend(network(
+            "two-chan-class",
+            (0.90, 0.95, 0.96),
+            &[(43, 0.92, 0.93, 0.95), (44, 0.91, 0.94, 0.97)],
+        ));
+        records.extend(network(
+            "siamese-descriptor",
+            (0.98, 0.80, 0.96),
+            &[(43, 0.97, 0.90, 0.96), (44, 0.99, 0.85, 0.96)],
+        ));
+        records.push(record("sift", 0.8, None, json!({})));
+        let networks = collect(&records, 42);
+        assert_eq!(networks.len(), 2);
+        assert_eq!(
+            networks[0].runs.iter().map(|r| r.seed).collect::<Vec<_>>(),
+            [42, 43, 44]
+        );
+        let b = best(&networks).unwrap();
+        assert_eq!(b.method, "siamese-descriptor");
+        let extra = results_extra(&networks);
+        // (0.80 + 0.90 + 0.85) / 3 = 0.85; deviations -0.05, 0.05, 0: sd 0.05.
+        let auc = extra["d"]["best"]["auc"].as_f64().unwrap();
+        let sd = extra["d"]["best"]["auc_sd"].as_f64().unwrap();
+        assert!(
+            (auc - 0.85).abs() < 1e-12 && (sd - 0.05).abs() < 1e-12,
+            "{auc} {sd}"
+        );
+        assert_eq!(extra["d"]["best"]["per_seed"], json!([0.80, 0.90, 0.85]));
+        assert_eq!(extra["d"]["ensemble"]["auc"], 0.95);
+        assert_eq!(extra["s"]["ensemble"]["auc"], 0.99);
+        assert_eq!(
+            extra["seeds"]["two-chan-class"]["d_auc"],
+            json!([0.95, 0.93, 0.94])
+        );
+        let md = markdown(&networks);
+        assert!(
+            md.contains(
+                "| two-chan-class | 42, 43, 44 | 0.910 | 0.950, 0.930, 0.940 | 0.940 ± 0.010 |"
+            ),
+            "{md}"
+        );
+        assert!(md.contains("**sonarmatch best**"), "{md}");
+        assert!(
+            md.contains("siamese-descriptor, D AUC 0.850 ± 0.050 over 3 seeds"),
+            "{md}"
+        );
+    }
+
+    #[test]
+    fn nothing_without_seeds_records() {
+        let records = vec![record("two-chan-class", 0.9, Some(0.9), json!({}))];
+        let networks = collect(&records, 42);
+        assert!(networks.is_empty());
+        assert!(results_extra(&networks).is_empty());
+        assert_eq!(markdown(&networks), "");
+    }
+}
