@@ -12,6 +12,7 @@
 //! - [`kernels`]: the hand-written convolution (forward and backward) that flex runs.
 //! - [`device`]: the CPU (flex) and optional GPU (wgpu) backends.
 
+pub mod augment;
 pub mod data;
 pub mod device;
 pub mod error;

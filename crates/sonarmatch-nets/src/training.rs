@@ -20,7 +20,9 @@ use serde::{Deserialize, Serialize};
 use sonarmatch_core::io::{read_bytes, write_atomic, write_bytes_atomic, write_json_atomic};
 use sonarmatch_core::pairs::PairSet;
 use sonarmatch_core::progress::Reporter;
+use sonarmatch_core::Patch;
 
+use crate::augment::AugmentConfig;
 use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
 use crate::metrics;
@@ -49,6 +51,9 @@ pub struct DataConfig {
     /// How grey values become network input.
     #[config(default = "\"v / 255 in [0, 1], no mean subtraction\".to_string()")]
     pub input_scaling: String,
+    /// Changes made to each training patch (none by default, as in the paper).
+    #[config(default = "AugmentConfig::none()")]
+    pub augment: AugmentConfig,
     /// A hash of what the network is fed: both pair sets' patches and pairs, and the swap
     /// setting ([`data_fingerprint`]). Set by [`train`]; `--resume` refuses a run whose
     /// data changed under the same file names. `None` in runs written before it existed.
@@ -165,6 +170,7 @@ impl TrainingConfig {
         if self.patience == Some(0) {
             return Err(Error::Config("patience must be at least 1".into()));
         }
+        self.data.augment.validate()?;
         if !(0.0..1.0).contains(&self.model.dropout) {
             return Err(Error::Config(format!(
                 "dropout must be in [0, 1), got {}",
@@ -217,6 +223,9 @@ pub fn epoch_order(pairs: usize, swap: bool, seed: u64, epoch: usize) -> Vec<(us
 
 /// The backend seed of epoch `epoch` (0-based) of a run seeded `seed`; epoch "-1" (the weight
 /// initialisation) uses `seed` itself.
+/// Mixed into an epoch's seed for the augmentation stream, so that it is not the shuffle's.
+const AUGMENT_STREAM: u64 = 0xA5A5_5A5A_C3C3_3C3C;
+
 fn epoch_seed(seed: u64, epoch: usize) -> u64 {
     // A large odd constant (2^64 / golden ratio) spreads consecutive epochs apart.
     const SPREAD: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -312,13 +321,20 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/seed",
         "/data/train",
         "/data/swap_pairs",
+        "/data/augment",
     ] {
-        if saved.pointer(key) != now.pointer(key) {
+        // Runs written before augmentation existed had none.
+        let none = serde_json::to_value(AugmentConfig::none()).ok();
+        let saved_value = match (saved.pointer(key), key) {
+            (None, "/data/augment") => none.as_ref(),
+            (v, _) => v,
+        };
+        if saved_value != now.pointer(key) {
             return Err(Error::run_dir(
                 dir.join(run_dir::CONFIG_FILE),
                 format!(
                     "cannot resume: {key} was {} and is now {}",
-                    saved.pointer(key).unwrap_or(&serde_json::Value::Null),
+                    saved_value.unwrap_or(&serde_json::Value::Null),
                     now.pointer(key).unwrap_or(&serde_json::Value::Null)
                 ),
             ));
@@ -533,17 +549,38 @@ pub fn train(
             batches as u64,
         );
         let (mut loss_sum, mut right, mut seen) = (0.0f64, 0usize, 0usize);
+        // One stream an epoch, apart from the shuffle's and the dropout's.
+        let augment = &config.data.augment;
+        let mut augment_rng =
+            ChaCha8Rng::seed_from_u64(epoch_seed(config.seed, epoch) ^ AUGMENT_STREAM);
         for chunk in order.chunks(config.batch_size) {
-            let items: Vec<PairItem<'_>> = chunk
+            let pairs: Vec<(&Patch, &Patch, bool)> = chunk
                 .iter()
                 .map(|&(i, swapped)| {
                     let (a, b) = train_set.patches_of(i);
                     let (a, b) = if swapped { (b, a) } else { (a, b) };
-                    PairItem {
-                        a,
-                        b,
-                        label: train_set.pairs[i].label,
-                    }
+                    (a, b, train_set.pairs[i].label)
+                })
+                .collect();
+            let changed: Vec<(Patch, Patch)> = if augment.is_active() {
+                pairs
+                    .iter()
+                    .map(|(a, b, _)| {
+                        (
+                            augment.apply(a, &mut augment_rng),
+                            augment.apply(b, &mut augment_rng),
+                        )
+                    })
+                    .collect()
+            } else {
+                Vec::new()
+            };
+            let items: Vec<PairItem<'_>> = pairs
+                .iter()
+                .enumerate()
+                .map(|(k, &(a, b, label))| match changed.get(k) {
+                    Some((a, b)) => PairItem { a, b, label },
+                    None => PairItem { a, b, label },
                 })
                 .collect();
             let batch = batcher.batch(&items);
@@ -667,6 +704,34 @@ pub fn run_files(out: &Path) -> Vec<PathBuf> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn config(augment: AugmentConfig) -> TrainingConfig {
+        let mut data = DataConfig::new("t.pairs".into(), "v.pairs".into(), 10, 4);
+        data.augment = augment;
+        TrainingConfig::paper(
+            ModelConfig::new(crate::model::Architecture::TwoChanClass),
+            data,
+        )
+    }
+
+    fn saved(config: &TrainingConfig) -> serde_json::Value {
+        serde_json::from_str(&serde_json::to_string(config).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn resuming_checks_the_augmentation_and_reads_old_runs_as_none() {
+        let dir = Path::new("run");
+        let plain = config(AugmentConfig::none());
+        let flip = config(AugmentConfig::new().with_flip(true));
+        check_resumable(&saved(&plain), &plain, dir).unwrap();
+        let e = check_resumable(&saved(&plain), &flip, dir).unwrap_err();
+        assert!(e.to_string().contains("/data/augment"), "{e}");
+        // A config.json written before augmentation existed has no such key: it was none.
+        let mut old = saved(&plain);
+        old["data"].as_object_mut().unwrap().remove("augment");
+        check_resumable(&old, &plain, dir).unwrap();
+        assert!(check_resumable(&old, &flip, dir).is_err());
+    }
 
     #[test]
     fn epoch_order_swaps_every_pair_once_and_depends_on_seed_and_epoch() {

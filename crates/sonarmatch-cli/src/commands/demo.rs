@@ -66,6 +66,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         lr: 1e-3,
         device: DeviceKind::Cpu,
         init: Init::Default,
+        augment: Default::default(),
         title: "sonarmatch demo: the paper's experiment on synthetic sonar".into(),
     };
     let (plan, steps) = reproduce::plan(&repro)?;

@@ -80,6 +80,8 @@ pub struct Args {
     /// (Glorot-uniform weights and zero biases, as Keras in 2017).
     #[arg(long, default_value = "default", value_parser = values::inits())]
     pub init: Init,
+    #[command(flatten)]
+    pub augment: super::train::AugmentArgs,
     /// Use at most this many training pairs (a stratified seeded sample).
     #[arg(long)]
     pub max_train_pairs: Option<usize>,
@@ -120,6 +122,7 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     budget.learning_rate = args.lr;
     budget.device = args.device;
     budget.init = args.init;
+    budget.augment = args.augment.config();
     let steps = args.steps.clone().unwrap_or_else(Step::all);
     let plan = Plan {
         data: args.data.clone(),

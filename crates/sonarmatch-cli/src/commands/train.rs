@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 use sonarmatch::core::fit::{Fit, FitData, ParamGuard};
 use sonarmatch::core::pairs::format;
+use sonarmatch::nets::augment::AugmentConfig;
 use sonarmatch::nets::model::Init;
 use sonarmatch::nets::{DeviceKind, TrainingSummary};
 use sonarmatch::{FitSpec, Method};
@@ -62,9 +63,37 @@ pub struct Args {
     /// (Glorot-uniform weights and zero biases, as Keras in 2017).
     #[arg(long, default_value = "default", value_parser = values::inits())]
     pub init: Init,
+    #[command(flatten)]
+    pub augment: AugmentArgs,
     /// Continue the run in --out from its last complete epoch (same settings required).
     #[arg(long)]
     pub resume: bool,
+}
+
+/// Training-time augmentation of each patch (none by default, as in the paper); the two
+/// patches of a pair are changed independently, validation and test patches never.
+#[derive(Debug, Clone, Default, clap::Args)]
+pub struct AugmentArgs {
+    /// Mirror each training patch left-right with probability 1/2 (the sonar fan is
+    /// symmetric about its centre line; vertical flips are not offered: range is not).
+    #[arg(long)]
+    pub augment_flip: bool,
+    /// Shift each training patch by up to this many pixels in x and y (edges repeated).
+    #[arg(long, default_value_t = 0, value_name = "PIXELS")]
+    pub augment_shift: usize,
+    /// Scale each training patch's grey values by a factor in [1 - G, 1 + G].
+    #[arg(long, default_value_t = 0.0, value_name = "G")]
+    pub augment_gain: f32,
+}
+
+impl AugmentArgs {
+    /// The library's (unchecked) augmentation settings.
+    pub fn config(&self) -> AugmentConfig {
+        AugmentConfig::new()
+            .with_flip(self.augment_flip)
+            .with_shift(self.augment_shift)
+            .with_gain(self.augment_gain)
+    }
 }
 
 /// The command line as the library's unchecked fit.
@@ -72,6 +101,7 @@ pub fn spec(args: &Args) -> FitSpec {
     let mut spec = FitSpec::defaults(args.model, args.seed);
     if let FitSpec::Network(n) = &mut spec {
         n.config.model.init = args.init;
+        n.config.data.augment = args.augment.config();
         n.config.epochs = args.epochs;
         n.config.batch_size = args.batch;
         n.config.learning_rate = args.lr;

@@ -18,6 +18,7 @@ use sonarmatch_core::pairs::split::SplitKind;
 use sonarmatch_core::pairs::{format, PairSet};
 use sonarmatch_core::progress::Reporter;
 use sonarmatch_core::{Ensemble, Family, Method, Scorer};
+use sonarmatch_nets::augment::AugmentConfig;
 use sonarmatch_nets::model::Init;
 use sonarmatch_nets::DeviceKind;
 
@@ -126,6 +127,13 @@ pub struct Budget {
     /// that records made before this field existed stay current.
     #[serde(default, skip_serializing_if = "is_default_init")]
     pub init: Init,
+    /// Training-time augmentation of the networks; left out of the record when none.
+    #[serde(default = "AugmentConfig::none", skip_serializing_if = "is_no_augment")]
+    pub augment: AugmentConfig,
+}
+
+fn is_no_augment(augment: &AugmentConfig) -> bool {
+    !augment.is_active()
 }
 
 fn is_default_init(init: &Init) -> bool {
@@ -146,6 +154,7 @@ impl Budget {
             keypoint_tuning_pairs: KEYPOINT_TUNING_PAIRS,
             device: DeviceKind::Cpu,
             init: Init::Default,
+            augment: AugmentConfig::none(),
         }
     }
 
@@ -546,6 +555,7 @@ fn fit_spec(plan: &Plan, method: Method, seed: u64, dir: &Path) -> FitSpec {
         n.config.patience = b.patience;
         n.config.device = b.device;
         n.config.model.init = b.init;
+        n.config.data.augment = b.augment.clone();
         // A run killed mid-training left a checkpoint: continue it.
         n.options.resume = dir.join("config.json").is_file();
     }

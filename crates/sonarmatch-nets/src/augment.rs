@@ -1,0 +1,176 @@
+//! Training-time augmentation that respects sonar geometry (issue 13, section 4).
+//!
+//! Each training patch is changed on its own (the two patches of a pair independently, so
+//! a match must survive a flip or shift of one side): a horizontal mirror (the fan is
+//! symmetric about its centre line, and an object seen from the other side mirrors; a
+//! vertical flip would put the near range at the far end, so it is not offered), a shift by
+//! a few pixels (boxes are not drawn to the pixel), and a gain (echo strength varies with
+//! range and the sonar's gain setting). Validation and test patches are never changed.
+//! The changes are drawn from a ChaCha8 stream per epoch, so a run is repeatable and a
+//! resumed one continues exactly.
+
+use burn::config::Config;
+use rand::Rng;
+use sonarmatch_core::{Patch, PATCH_SIZE};
+
+use crate::{Error, Result};
+
+/// Which changes training applies to each patch; the default is none (the paper's).
+#[derive(Config, Debug, PartialEq)]
+pub struct AugmentConfig {
+    /// Mirror left-right with probability 1/2.
+    #[config(default = false)]
+    pub flip: bool,
+    /// Shift by up to this many pixels in x and in y (uniform, edges repeated).
+    #[config(default = 0)]
+    pub shift: usize,
+    /// Multiply grey values by a factor uniform in [1 - gain, 1 + gain] (clamped to 255).
+    #[config(default = 0.0)]
+    pub gain: f32,
+}
+
+/// The most shift allowed: a quarter of the patch.
+pub const MAX_SHIFT: usize = PATCH_SIZE / 4;
+
+impl AugmentConfig {
+    /// No augmentation.
+    pub fn none() -> AugmentConfig {
+        AugmentConfig::new()
+    }
+
+    /// Whether any change is applied.
+    pub fn is_active(&self) -> bool {
+        self.flip || self.shift > 0 || self.gain > 0.0
+    }
+
+    pub(crate) fn validate(&self) -> Result<()> {
+        if self.shift > MAX_SHIFT {
+            return Err(Error::Config(format!(
+                "augmentation shift must be at most {MAX_SHIFT} pixels, got {}",
+                self.shift
+            )));
+        }
+        if !(self.gain.is_finite() && (0.0..1.0).contains(&self.gain)) {
+            return Err(Error::Config(format!(
+                "augmentation gain must be in [0, 1), got {}",
+                self.gain
+            )));
+        }
+        Ok(())
+    }
+
+    /// `patch` changed as drawn from `rng`: the mirror, then the shift, then the gain.
+    pub fn apply(&self, patch: &Patch, rng: &mut impl Rng) -> Patch {
+        let flip = self.flip && rng.random_bool(0.5);
+        let s = self.shift as i64;
+        let (dx, dy) = if s > 0 {
+            (rng.random_range(-s..=s), rng.random_range(-s..=s))
+        } else {
+            (0, 0)
+        };
+        let gain = if self.gain > 0.0 {
+            rng.random_range(1.0 - self.gain..=1.0 + self.gain)
+        } else {
+            1.0
+        };
+        transform(patch, flip, dx, dy, gain)
+    }
+}
+
+/// The patch mirrored (when `flip`), moved by (`dx`, `dy`) pixels (output pixel (x, y)
+/// shows input pixel (x - dx, y - dy), clamped to the edge) and scaled by `gain`.
+pub fn transform(patch: &Patch, flip: bool, dx: i64, dy: i64, gain: f32) -> Patch {
+    let n = PATCH_SIZE as i64;
+    let src = patch.pixels();
+    let mut out = Vec::with_capacity(src.len());
+    for y in 0..n {
+        let sy = (y - dy).clamp(0, n - 1);
+        for x in 0..n {
+            let sx = (x - dx).clamp(0, n - 1);
+            let sx = if flip { n - 1 - sx } else { sx };
+            let v = src[(sy * n + sx) as usize];
+            out.push(if gain == 1.0 {
+                v
+            } else {
+                (f32::from(v) * gain).round().clamp(0.0, 255.0) as u8
+            });
+        }
+    }
+    // The length is PATCH_SIZE squared by construction.
+    Patch::from_pixels(out).unwrap_or_else(|_| patch.clone())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::SeedableRng;
+
+    /// Pixel (x, y) holds x + 2y (mod 256 for the largest).
+    fn ramp() -> Patch {
+        let n = PATCH_SIZE;
+        Patch::from_pixels((0..n * n).map(|i| ((i % n) + 2 * (i / n)) as u8).collect()).unwrap()
+    }
+
+    #[test]
+    fn mirror_shift_and_gain_by_hand() {
+        let p = ramp();
+        let last = PATCH_SIZE - 1;
+        // Mirrored: (0, 0) shows (95, 0) = 95; (95, 1) shows (0, 1) = 2.
+        let m = transform(&p, true, 0, 0, 1.0);
+        assert_eq!(m.get(0, 0), 95);
+        assert_eq!(m.get(last, 1), 2);
+        // Shifted right by 3 and down by 1: (10, 10) shows (7, 9) = 25; (0, 0) repeats the
+        // edge (0, 0) = 0; (95, 95) shows (92, 94) = 280 - 256 = 24 after the u8 wrap of ramp.
+        let s = transform(&p, false, 3, 1, 1.0);
+        assert_eq!(s.get(10, 10), 7 + 18);
+        assert_eq!(s.get(0, 0), 0);
+        assert_eq!(s.get(last, last), p.get(92, 94));
+        // Gain 1.5: 25 -> 37.5 rounds to 38; (90, 50) = 190 -> 285 clamps to 255.
+        let g = transform(&p, false, 0, 0, 1.5);
+        assert_eq!(g.get(25, 0), 38);
+        assert_eq!(g.get(90, 50), 255);
+    }
+
+    #[test]
+    fn no_augmentation_leaves_the_patch_and_draws_nothing() {
+        let p = ramp();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        let none = AugmentConfig::none();
+        assert!(!none.is_active());
+        assert_eq!(none.apply(&p, &mut rng), p);
+        let mut fresh = rand_chacha::ChaCha8Rng::seed_from_u64(1);
+        assert_eq!(rng.random::<u64>(), fresh.random::<u64>());
+    }
+
+    #[test]
+    fn the_same_stream_gives_the_same_changes() {
+        let p = ramp();
+        let aug = AugmentConfig::new()
+            .with_flip(true)
+            .with_shift(4)
+            .with_gain(0.2);
+        let draw = |seed| {
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+            (0..8).map(|_| aug.apply(&p, &mut rng)).collect::<Vec<_>>()
+        };
+        assert_eq!(draw(7), draw(7));
+        assert_ne!(draw(7), draw(8));
+        // Some of the eight draws mirror, shift or scale: not all are the input.
+        assert!(draw(7).iter().any(|q| q != &p));
+    }
+
+    #[test]
+    fn out_of_range_settings_are_refused_with_the_value() {
+        let e = AugmentConfig::new().with_shift(40).validate().unwrap_err();
+        assert!(e.to_string().contains("40"), "{e}");
+        let e = AugmentConfig::new().with_gain(1.5).validate().unwrap_err();
+        assert!(e.to_string().contains("1.5"), "{e}");
+        assert!(AugmentConfig::new().with_gain(f32::NAN).validate().is_err());
+        AugmentConfig::new()
+            .with_flip(true)
+            .with_shift(MAX_SHIFT)
+            .with_gain(0.3)
+            .validate()
+            .unwrap();
+    }
+}
