@@ -460,6 +460,7 @@ fn build_targets() -> Vec<Target> {
         train_items: 80,
         train_pairs_per_s: 400.0,
         seconds: 0.2,
+        watch_auc: None,
     };
     let state = CheckpointState {
         epoch: 2,

@@ -241,3 +241,41 @@ fn demo_runs_end_to_end_on_a_tiny_budget() {
         assert!(results["d"][m]["auc"].is_number(), "{m}");
     }
 }
+
+#[test]
+fn watching_test_pairs_logs_their_auc_and_changes_nothing_else() {
+    let fx = Fixture::new(40);
+    let train = |run: &std::path::Path, watch: bool| {
+        let mut cmd = sonarmatch();
+        cmd.args(["train", "--model", "two-chan-class", "--epochs", "1"])
+            .args(["--batch", "64", "--train"])
+            .arg(fx.side("train"))
+            .arg("--val")
+            .arg(fx.side("val"))
+            .arg("--out")
+            .arg(run);
+        if watch {
+            cmd.arg("--watch").arg(fx.side("test"));
+        }
+        cmd.assert().success()
+    };
+    let (plain, watched) = (fx.path("plain"), fx.path("watched"));
+    train(&plain, false);
+    train(&watched, true).stderr(predicate::str::contains("(not used for selection)"));
+    let log = std::fs::read_to_string(watched.join("log.csv")).unwrap();
+    let header: Vec<&str> = log.lines().next().unwrap().split(',').collect();
+    assert_eq!(header.last(), Some(&"watch_auc"));
+    for row in log.lines().skip(1) {
+        let auc: f64 = row.rsplit(',').next().unwrap().parse().unwrap();
+        assert!((0.0..=1.0).contains(&auc), "{row}");
+    }
+    assert!(!std::fs::read_to_string(plain.join("log.csv"))
+        .unwrap()
+        .contains("watch_auc"));
+    // Watching draws nothing and chooses nothing: the same weights, so the same scores to
+    // the last digit (model.bpk's bytes are not compared: its header differs run to run).
+    assert_eq!(
+        test_scores(&fx, plain.as_os_str()),
+        test_scores(&fx, watched.as_os_str())
+    );
+}

@@ -65,6 +65,7 @@ mod tests {
             train_items: 0,
             train_pairs_per_s: 0.0,
             seconds: 0.0,
+            watch_auc: None,
         }
     }
 

@@ -69,6 +69,10 @@ pub struct EpochRecord {
     pub train_pairs_per_s: f64,
     /// Wall time of the epoch, validation included.
     pub seconds: f64,
+    /// AUC on the watched pairs (`train --watch`), a diagnostic never used to choose or
+    /// stop; absent when nothing was watched.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub watch_auc: Option<f64>,
 }
 
 /// The checkpoint's commit record.
@@ -402,6 +406,7 @@ mod tests {
                     train_items: 10,
                     train_pairs_per_s: 1.0,
                     seconds: 1.0,
+                    watch_auc: None,
                 })
                 .collect(),
         }

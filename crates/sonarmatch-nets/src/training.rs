@@ -188,6 +188,10 @@ pub struct TrainOptions {
     pub resume: bool,
     /// Stop after this many epochs of *this call* (tests simulate a kill with it).
     pub stop_after: Option<usize>,
+    /// Pairs whose AUC is logged after every epoch (`watch_auc` in log.csv), for studying
+    /// selection (issue 13): say, the test pairs. Never used to choose the epoch kept or to
+    /// stop, so watching the test pairs does not leak them into the model.
+    pub watch: Option<std::sync::Arc<PairSet>>,
 }
 
 /// What a finished [`train`] call reports.
@@ -358,13 +362,17 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
 }
 
 fn write_log(history: &[EpochRecord], path: &Path) -> Result<()> {
+    // The watched AUC's column only where some epoch has one (a run resumed with --watch
+    // leaves it empty for the epochs before).
+    let watched = history.iter().any(|r| r.watch_auc.is_some());
     write_atomic(path, |w| {
         writeln!(
             w,
-            "epoch,train_loss,train_accuracy,val_loss,val_accuracy,val_auc,train_items,train_pairs_per_s,seconds"
+            "epoch,train_loss,train_accuracy,val_loss,val_accuracy,val_auc,train_items,train_pairs_per_s,seconds{}",
+            if watched { ",watch_auc" } else { "" }
         )?;
         for r in history {
-            writeln!(
+            write!(
                 w,
                 "{},{:.6},{:.6},{:.6},{:.6},{:.6},{},{:.1},{:.1}",
                 r.epoch,
@@ -377,6 +385,11 @@ fn write_log(history: &[EpochRecord], path: &Path) -> Result<()> {
                 r.train_pairs_per_s,
                 r.seconds
             )?;
+            match (watched, r.watch_auc) {
+                (true, Some(a)) => writeln!(w, ",{a:.6}")?,
+                (true, None) => writeln!(w, ",")?,
+                (false, _) => writeln!(w)?,
+            }
         }
         Ok(())
     })?;
@@ -620,6 +633,14 @@ pub fn train(
         let val_probs = predict(&inference, val_set, config.batch_size, &plain_device);
         let val_labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
         let val_auc = metrics::auc(&val_probs, &val_labels).unwrap_or(0.5);
+        let watch_auc = match &options.watch {
+            Some(set) => {
+                let probs = predict(&inference, set, config.batch_size, &plain_device);
+                let labels: Vec<bool> = set.pairs.iter().map(|p| p.label).collect();
+                metrics::auc(&probs, &labels)
+            }
+            None => None,
+        };
         let record = EpochRecord {
             epoch: epoch + 1,
             train_loss: loss_sum / seen.max(1) as f64,
@@ -630,9 +651,13 @@ pub fn train(
             train_items: seen,
             train_pairs_per_s: seen as f64 / train_seconds.max(1e-9),
             seconds: started.elapsed().as_secs_f64(),
+            watch_auc,
         };
+        let watched = record.watch_auc.map_or_else(String::new, |a| {
+            format!(" | watched AUC {a:.4} (not used for selection)")
+        });
         reporter.info(&format!(
-            "epoch {}/{}: train loss {:.4} acc {:.3} ({:.0} pairs/s) | val loss {:.4} acc {:.3} AUC {:.4} | {:.0} s",
+            "epoch {}/{}: train loss {:.4} acc {:.3} ({:.0} pairs/s) | val loss {:.4} acc {:.3} AUC {:.4}{watched} | {:.0} s",
             record.epoch,
             config.epochs,
             record.train_loss,

@@ -217,12 +217,14 @@ fn resume_continues_from_the_checkpoint() {
     let first = TrainOptions {
         resume: false,
         stop_after: Some(1),
+        watch: None,
     };
     let part = train(&config, &train_set, &val_set, &cut, &first, &Silent).unwrap();
     assert_eq!(part.history.len(), 1);
     let resume = TrainOptions {
         resume: true,
         stop_after: None,
+        watch: None,
     };
     let resumed = train(&config, &train_set, &val_set, &cut, &resume, &Silent).unwrap();
     assert_eq!(resumed.first_epoch, 2);

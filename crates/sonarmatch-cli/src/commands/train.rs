@@ -65,6 +65,11 @@ pub struct Args {
     pub init: Init,
     #[command(flatten)]
     pub augment: AugmentArgs,
+    /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
+    /// and on the terminal), e.g. the test pairs, to study how well the validation pairs
+    /// pick the epoch. Never used to choose the epoch kept or to stop.
+    #[arg(long, value_name = "FILE.pairs")]
+    pub watch: Option<PathBuf>,
     /// Continue the run in --out from its last complete epoch (same settings required).
     #[arg(long)]
     pub resume: bool,
@@ -113,8 +118,14 @@ pub fn spec(args: &Args) -> FitSpec {
 }
 
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let fit = spec(&args).check()?;
-    sonarmatch::core::io::refuse_output_over_input(&args.out, &[&args.train, &args.val])?;
+    let mut spec = spec(&args);
+    if let (Some(path), FitSpec::Network(n)) = (&args.watch, &mut spec) {
+        n.options.watch = Some(std::sync::Arc::new(format::read(path)?));
+    }
+    let fit = spec.check()?;
+    let mut inputs = vec![&args.train, &args.val];
+    inputs.extend(&args.watch);
+    sonarmatch::core::io::refuse_output_over_input(&args.out, &inputs)?;
     let train_set = format::read(&args.train)?;
     let val_set = format::read(&args.val)?;
     let data = FitData {
