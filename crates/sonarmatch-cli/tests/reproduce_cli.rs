@@ -187,6 +187,12 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
         .success();
     let ensemble = results["d"]["ensemble"]["auc"].as_f64().unwrap();
     let direct = json(&check)["auc"].as_f64().unwrap();
+    // The step evaluated every test pair (the set is under the quick budget's cap), as
+    // `evaluate` did.
+    assert_eq!(
+        results["d"]["two-chan-class"]["pairs"],
+        json(&check)["pairs"]
+    );
     assert!((ensemble - direct).abs() < 1e-9, "{ensemble} vs {direct}");
 
     let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
@@ -212,4 +218,24 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
             "two-chan-class.seeds: ensemble of the seeds",
         ))
         .stderr(predicate::str::contains("(kept from an earlier run)"));
+
+    // Without --seeds the seeds record is left out, and said so, naming what redoes it.
+    sonarmatch()
+        .args(["reproduce", "--quick", "--epochs", "1"])
+        .args(["--max-train-pairs", "200", "--max-val-pairs", "100"])
+        .args(["--steps", "two-chan-class", "--data"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&report)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains(
+            "two-chan-class.seeds: left out of the report, it was made with --seeds 2",
+        ))
+        .stderr(predicate::str::contains(
+            "`--steps two-chan-class` redoes it",
+        ));
+    assert!(json(&report.join("results.json"))["d"]
+        .get("best")
+        .is_none());
 }

@@ -174,7 +174,9 @@ fn method_names_come_from_the_registry() {
         at.windows(2).all(|w| w[0] < w[1] && w[1] != usize::MAX),
         "{help}"
     );
-    assert!(help.contains("[possible values: two-chan-class"), "{help}");
+    // Wrapped wherever the option column's width puts the break.
+    let flat = help.split_whitespace().collect::<Vec<_>>().join(" ");
+    assert!(flat.contains("[possible values: two-chan-class"), "{help}");
     sonarmatch()
         .args([
             "train",

@@ -43,7 +43,8 @@ impl AugmentConfig {
         self.flip || self.shift > 0 || self.gain > 0.0
     }
 
-    pub(crate) fn validate(&self) -> Result<()> {
+    /// Refuses a shift beyond [`MAX_SHIFT`] or a gain outside [0, 1), naming the value.
+    pub fn validate(&self) -> Result<()> {
         if self.shift > MAX_SHIFT {
             return Err(Error::Config(format!(
                 "augmentation shift must be at most {MAX_SHIFT} pixels, got {}",

@@ -225,11 +225,12 @@ pub fn epoch_order(pairs: usize, swap: bool, seed: u64, epoch: usize) -> Vec<(us
     order
 }
 
-/// The backend seed of epoch `epoch` (0-based) of a run seeded `seed`; epoch "-1" (the weight
-/// initialisation) uses `seed` itself.
-/// Mixed into an epoch's seed for the augmentation stream, so that it is not the shuffle's.
+/// Mixed into an epoch's backend seed to seed its augmentation stream, so that the
+/// augmentation draws are not the dropout masks' (the shuffle has its own seeding).
 const AUGMENT_STREAM: u64 = 0xA5A5_5A5A_C3C3_3C3C;
 
+/// The backend seed of epoch `epoch` (0-based) of a run seeded `seed`; epoch "-1" (the weight
+/// initialisation) uses `seed` itself.
 fn epoch_seed(seed: u64, epoch: usize) -> u64 {
     // A large odd constant (2^64 / golden ratio) spreads consecutive epochs apart.
     const SPREAD: u64 = 0x9E37_79B9_7F4A_7C15;
@@ -317,6 +318,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
     let now: serde_json::Value = serde_json::to_string(config)
         .and_then(|text| serde_json::from_str(&text))
         .map_err(|e| Error::Config(format!("cannot serialise the config: {e}")))?;
+    let none = serde_json::to_value(AugmentConfig::none()).ok();
     for key in [
         "/model",
         "/optimizer",
@@ -328,7 +330,6 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/data/augment",
     ] {
         // Runs written before augmentation existed had none.
-        let none = serde_json::to_value(AugmentConfig::none()).ok();
         let saved_value = match (saved.pointer(key), key) {
             (None, "/data/augment") => none.as_ref(),
             (v, _) => v,
@@ -562,7 +563,7 @@ pub fn train(
             batches as u64,
         );
         let (mut loss_sum, mut right, mut seen) = (0.0f64, 0usize, 0usize);
-        // One stream an epoch, apart from the shuffle's and the dropout's.
+        // One augmentation stream an epoch, apart from the shuffle's and the dropout's.
         let augment = &config.data.augment;
         let mut augment_rng =
             ChaCha8Rng::seed_from_u64(epoch_seed(config.seed, epoch) ^ AUGMENT_STREAM);

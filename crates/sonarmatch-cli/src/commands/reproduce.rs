@@ -123,6 +123,8 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     budget.device = args.device;
     budget.init = args.init;
     budget.augment = args.augment.config();
+    // Refused now, not after the pairs and every classic method have run.
+    budget.augment.validate()?;
     let steps = args.steps.clone().unwrap_or_else(Step::all);
     let plan = Plan {
         data: args.data.clone(),
@@ -177,8 +179,10 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
     }
     let assembled = reproduce::assemble(plan, title)?;
     for (step, why) in &assembled.stale {
+        // A seeds step is selected by its network's name.
+        let name = step.strip_suffix(reproduce::SEEDS_SUFFIX).unwrap_or(step);
         Terminal.warn(&format!(
-            "{step}: left out of the report, {why}; `--steps {step}` redoes it"
+            "{step}: left out of the report, {why}; `--steps {name}` redoes it"
         ));
     }
     println!("{}", assembled.table);

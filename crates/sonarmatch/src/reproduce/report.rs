@@ -8,6 +8,8 @@ use std::path::{Component, Path, PathBuf};
 use sonarmatch_core::eval::report::{self, PaperColumns, Results};
 use sonarmatch_core::pairs::generate::NegativePool;
 
+use sonarmatch_core::{Family, Method};
+
 use super::seeds;
 use super::steps::{read_record, record_state, Plan, RecordState, Step, StepRecord, SEEDS_SUFFIX};
 use crate::Result;
@@ -93,6 +95,24 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
             RecordState::Current => records.extend(record),
             RecordState::Stale(why) => stale.push((step.label(), why)),
             RecordState::Missing => {}
+        }
+    }
+    if plan.seeds <= 1 {
+        // Seeds records of an earlier run with --seeds: left out, and said so.
+        for m in Method::of_family(Family::Network) {
+            let step = Step::Seeds(m);
+            if let Some(r) = read_record(&plan.record_path(&step))? {
+                let n = r
+                    .inputs
+                    .as_ref()
+                    .and_then(|i| i.settings.get("seeds"))
+                    .and_then(|s| s.as_array())
+                    .map_or(0, Vec::len);
+                stale.push((
+                    step.label(),
+                    format!("it was made with --seeds {n} (give --seeds {n} to include it)"),
+                ));
+            }
         }
     }
     // Table 1 and the figures hold each method's own run; the seeds steps go to their

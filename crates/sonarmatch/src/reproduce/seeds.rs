@@ -215,9 +215,11 @@ pub fn markdown(networks: &[NetworkSeeds]) -> String {
     if let Some(b) = best(networks) {
         let _ = writeln!(
             md,
-            "\n**sonarmatch best**, chosen by {CHOSEN_BY}: {}, D AUC {} over {} seeds. \
+            "\n**sonarmatch best**, chosen among the {} networks above by {CHOSEN_BY}: {}, D \
+             AUC {} over {} seeds. \
              **sonarmatch ensemble**, its {} seeds averaged: D AUC {:.3} [{:.3}, {:.3}], S {}. \
              `results.json` has them under `d.best`, `d.ensemble`, `s.best` and `s.ensemble`.",
+            networks.len(),
             b.method,
             mean_sd_cell(Some(b.d())),
             b.runs.len(),
@@ -337,6 +339,10 @@ mod tests {
             "{md}"
         );
         assert!(md.contains("**sonarmatch best**"), "{md}");
+        assert!(
+            md.contains("among the 2 networks above by the highest mean validation AUC"),
+            "{md}"
+        );
         assert!(
             md.contains("siamese-descriptor, D AUC 0.850 ± 0.050 over 3 seeds"),
             "{md}"

@@ -307,7 +307,8 @@ impl Plan {
     }
 
     /// The inputs `step` would be made from now. For a method step, `None` while the pair
-    /// files are missing.
+    /// files are missing; for a seeds step, also while its network's own weights are (they
+    /// are part of its fingerprint, and the seeds list part of its settings).
     pub fn inputs(&self, step: &Step) -> Result<Option<StepInputs>> {
         Ok(Some(match step {
             Step::Pairs => StepInputs {
@@ -418,9 +419,12 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
         );
     };
     let mut changed = Vec::new();
+    let seeds = record.step.ends_with(SEEDS_SUFFIX);
     if then.fingerprint != now.fingerprint {
         changed.push(if record.step == PAIRS_STEP {
             "the data set's files"
+        } else if seeds {
+            "the pair files or the network's own weights"
         } else {
             "the pair files"
         });
@@ -431,6 +435,8 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
     if then.settings != now.settings {
         changed.push(if record.step == PAIRS_STEP {
             "the pair parameters"
+        } else if seeds {
+            "the budget or the seeds"
         } else {
             "the budget"
         });
@@ -544,6 +550,46 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
     }))
 }
 
+/// Removes `dir` when it holds a network run made under other epochs or patience than
+/// `spec`'s: a run left by a killed step of another budget, which resuming would count
+/// as this budget's (a resume checks the rest of the settings itself, and refuses).
+fn remove_other_budget_run(dir: &Path, spec: &FitSpec) -> Result<()> {
+    let FitSpec::Network(n) = spec else {
+        return Ok(());
+    };
+    let path = dir.join(sonarmatch_nets::run_dir::CONFIG_FILE);
+    if !path.is_file() {
+        return Ok(());
+    }
+    let saved: serde_json::Value = serde_json::from_slice(&io::read_bytes(&path)?)
+        .map_err(|e| Error::Reproduce(format!("{}: not a run's config ({e})", path.display())))?;
+    let same = saved.get("epochs").and_then(serde_json::Value::as_u64)
+        == Some(n.config.epochs as u64)
+        && saved.get("patience").and_then(serde_json::Value::as_u64)
+            == n.config.patience.map(|p| p as u64);
+    if !same {
+        remove_dir(dir)?;
+    }
+    Ok(())
+}
+
+/// Fits `method` under the plan's budget, trained with `seed`, into `dir`: a run of this
+/// budget left there by a killed step is resumed, one of another budget redone.
+fn fit(
+    plan: &Plan,
+    method: Method,
+    seed: u64,
+    dir: &Path,
+    data: &FitData<'_>,
+    reporter: &dyn Reporter,
+) -> Result<sonarmatch_core::fit::FitReport> {
+    let probe = fit_spec(plan, method, seed, dir);
+    remove_other_budget_run(dir, &probe)?;
+    Ok(fit_spec(plan, method, seed, dir)
+        .check()?
+        .fit(data, dir, reporter)?)
+}
+
 /// The fit of `method` under the plan's budget, trained with `seed` into `dir`.
 fn fit_spec(plan: &Plan, method: Method, seed: u64, dir: &Path) -> FitSpec {
     let mut spec = FitSpec::defaults(method, seed);
@@ -589,9 +635,7 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
         val_path: Some(&val_path),
     };
     let dir = plan.run_dir(method);
-    let report = fit_spec(plan, method, plan.seed, &dir)
-        .check()?
-        .fit(&data, &dir, reporter)?;
+    let report = fit(plan, method, plan.seed, &dir, &data, reporter)?;
     let scorer = crate::load::load_on(&dir, b.device)?;
     let d_test = plan.read_pairs("d", "test", b.max_test_pairs)?;
     let mut details = report.details;
@@ -654,9 +698,7 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
     let mut per_seed = Vec::new();
     for seed in plan.training_seeds().into_iter().skip(1) {
         let dir = plan.seed_run_dir(method, seed);
-        let report = fit_spec(plan, method, seed, &dir)
-            .check()?
-            .fit(&data, &dir, reporter)?;
+        let report = fit(plan, method, seed, &dir, &data, reporter)?;
         let scorer = crate::load::load_on(&dir, b.device)?;
         let d = eval::evaluate(scorer.as_ref(), &d_test, &plan.options(), reporter)?;
         let s = eval::evaluate(scorer.as_ref(), &s_test, &plan.options(), reporter)?;
@@ -730,4 +772,92 @@ fn retrieval(
         out.insert(split.into(), to_json(&metrics::evaluate(&described)?)?);
     }
     Ok(Some(out.into()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn network(epochs: usize, patience: Option<usize>) -> FitSpec {
+        let mut spec = FitSpec::defaults(Method::TwoChanClass, 1);
+        if let FitSpec::Network(n) = &mut spec {
+            n.config.epochs = epochs;
+            n.config.patience = patience;
+        }
+        spec
+    }
+
+    #[test]
+    fn a_run_of_other_epochs_or_patience_is_removed_and_one_of_these_kept() {
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let write = |epochs: u64, patience: Option<u64>| {
+            std::fs::create_dir_all(&run).unwrap();
+            let config = serde_json::json!({"epochs": epochs, "patience": patience});
+            std::fs::write(run.join("config.json"), config.to_string()).unwrap();
+        };
+        write(5, None);
+        remove_other_budget_run(&run, &network(5, None)).unwrap();
+        assert!(run.is_dir(), "the same budget is kept, to be resumed");
+        remove_other_budget_run(&run, &network(2, None)).unwrap();
+        assert!(!run.exists(), "other epochs: redone");
+        write(5, Some(2));
+        remove_other_budget_run(&run, &network(5, None)).unwrap();
+        assert!(!run.exists(), "other patience: redone");
+        // No run yet, or not a network: nothing to do.
+        remove_other_budget_run(&run, &network(5, None)).unwrap();
+        remove_other_budget_run(tmp.path(), &FitSpec::defaults(Method::Sift, 1)).unwrap();
+        assert!(tmp.path().is_dir());
+        // A config that is not JSON is an error naming it, not a silent removal.
+        std::fs::create_dir_all(&run).unwrap();
+        std::fs::write(run.join("config.json"), "not json").unwrap();
+        let e = remove_other_budget_run(&run, &network(5, None)).unwrap_err();
+        assert!(e.to_string().contains("config.json"), "{e}");
+    }
+
+    #[test]
+    fn expand_puts_the_pairs_first_and_seeds_after_their_network() {
+        let plan = |seeds| Plan {
+            data: PathBuf::from("data"),
+            out: PathBuf::from("out"),
+            seed: 7,
+            budget: Budget::quick(),
+            pairs: PairParams::watertank(SplitKind::D, 7),
+            paper_columns: PaperColumns::Reference,
+            seeds,
+        };
+        let asked = [
+            Step::Method(Method::Sift),
+            Step::Method(Method::TwoChanClass),
+        ];
+        assert_eq!(
+            plan(1).expand(&asked),
+            [Step::Pairs, asked[0], asked[1]].to_vec()
+        );
+        assert_eq!(
+            plan(3).expand(&asked),
+            [
+                Step::Pairs,
+                asked[0],
+                asked[1],
+                Step::Seeds(Method::TwoChanClass)
+            ]
+            .to_vec()
+        );
+        assert!(plan(3).expand(&[]).is_empty());
+        assert_eq!(plan(3).training_seeds(), [7, 8, 9]);
+        assert_eq!(
+            plan(3).seed_run_dir(Method::TwoChanClass, 8),
+            Path::new("out/work/runs/two-chan-class.seed8")
+        );
+        assert_eq!(
+            plan(3).seed_run_dir(Method::TwoChanClass, 7),
+            plan(3).run_dir(Method::TwoChanClass)
+        );
+        assert_eq!(
+            Step::Seeds(Method::TwoChanClass).label(),
+            "two-chan-class.seeds"
+        );
+        assert_eq!(Step::Seeds(Method::TwoChanClass).name(), "two-chan-class");
+    }
 }
