@@ -585,9 +585,9 @@ fn fit(
 ) -> Result<sonarmatch_core::fit::FitReport> {
     let probe = fit_spec(plan, method, seed, dir);
     remove_other_budget_run(dir, &probe)?;
-    Ok(fit_spec(plan, method, seed, dir)
+    fit_spec(plan, method, seed, dir)
         .check()?
-        .fit(data, dir, reporter)?)
+        .fit(data, dir, reporter)
 }
 
 /// The fit of `method` under the plan's budget, trained with `seed` into `dir`.
