@@ -317,13 +317,11 @@ impl Plan {
                 settings: to_json(&self.pairs)?,
             },
             Step::Method(_) => {
-                let files = self.pair_files();
-                if files.iter().any(|f| !f.is_file()) {
+                let Some(fingerprint) = fingerprint_present(&self.pair_files())? else {
                     return Ok(None);
-                }
-                let refs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+                };
                 StepInputs {
-                    fingerprint: fingerprint::of_files(&refs)?,
+                    fingerprint,
                     seed: self.seed,
                     settings: to_json(&self.budget)?,
                 }
@@ -335,12 +333,11 @@ impl Plan {
                     self.run_dir(*m)
                         .join(sonarmatch_nets::run_dir::WEIGHTS_FILE),
                 );
-                if files.iter().any(|f| !f.is_file()) {
+                let Some(fingerprint) = fingerprint_present(&files)? else {
                     return Ok(None);
-                }
-                let refs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+                };
                 StepInputs {
-                    fingerprint: fingerprint::of_files(&refs)?,
+                    fingerprint,
                     seed: self.seed,
                     settings: serde_json::json!({
                         "budget": to_json(&self.budget)?,
@@ -350,6 +347,15 @@ impl Plan {
             }
         }))
     }
+}
+
+/// The fingerprint of `files`, or `None` while one of them is missing.
+fn fingerprint_present(files: &[PathBuf]) -> Result<Option<String>> {
+    if files.iter().any(|f| !f.is_file()) {
+        return Ok(None);
+    }
+    let refs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+    Ok(Some(fingerprint::of_files(&refs)?))
 }
 
 fn to_json<T: Serialize>(value: &T) -> Result<serde_json::Value> {
