@@ -288,3 +288,51 @@ fn crop_folders_make_pairs() {
     sonarmatch().args(d_args(&crops, &out)).assert().success();
     assert!(out.join("train.pairs").is_file() && out.join("test.pairs").is_file());
 }
+
+#[test]
+fn val_classes_hold_out_whole_train_classes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    // Eighteen frames, three objects each of A, B (train), C, D (validation) and E, F
+    // (test): each side needs two classes for its non-matching object pairs.
+    for i in 0..18u32 {
+        let class = ["A", "B", "C", "D", "E", "F"][i as usize % 6];
+        write_frame(
+            &data,
+            &format!("f{i}"),
+            &[(class, 10 + i, 10, 20, 18), ("Wall", 0, 80, 120, 20)],
+        );
+    }
+    let out = tmp.path().join("held");
+    let make = |val_classes: &str| {
+        let mut cmd = sonarmatch();
+        cmd.args(["pairs", "--data"])
+            .arg(&data)
+            .args(["--split", "d", "--out"])
+            .arg(&out)
+            .args(["--train-classes", "A,B,C,D", "--test-classes", "E,F"])
+            .args(["--val-classes", val_classes]);
+        cmd
+    };
+    make("C,D").assert().success();
+    let classes = |side: &str| {
+        let out = sonarmatch()
+            .args(["pairs", "info", "--json"])
+            .arg(out.join(format!("{side}.pairs")))
+            .output()
+            .unwrap();
+        assert!(out.status.success());
+        let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        info["classes"].clone()
+    };
+    assert_eq!(classes("train"), serde_json::json!({"A": 3, "B": 3}));
+    assert_eq!(classes("val"), serde_json::json!({"C": 3, "D": 3}));
+    assert_eq!(classes("test"), serde_json::json!({"E": 3, "F": 3}));
+
+    make("E")
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "validation class \"E\" is not a train class",
+        ));
+}

@@ -141,8 +141,13 @@ struct MakeArgs {
     #[arg(long, value_delimiter = ',', default_value = "Wall")]
     ignore_classes: Vec<String>,
     /// Share of D's train objects held out for validation (early stopping).
-    #[arg(long, default_value_t = 0.1)]
+    #[arg(long, default_value_t = 0.1, conflicts_with = "val_classes")]
     val_fraction: f64,
+    /// Instead of a share of every train class, hold these train classes out whole for
+    /// validation (comma-separated): then validation, like the test side, is classes the
+    /// network never trained on, e.g. --val-classes Hook,Propeller.
+    #[arg(long, value_delimiter = ',')]
+    val_classes: Option<Vec<String>>,
     /// Share of frames in S's test side.
     #[arg(long, default_value_t = 0.15)]
     s_test_fraction: f64,
@@ -176,6 +181,7 @@ fn params(args: &MakeArgs) -> anyhow::Result<PairParams> {
     }
     p.ignored_classes = args.ignore_classes.clone();
     p.val_fraction = args.val_fraction;
+    p.val_classes = args.val_classes.clone().unwrap_or_default();
     p.s_test_fraction = args.s_test_fraction;
     Ok(p.check()?)
 }

@@ -37,6 +37,11 @@ pub struct PairParams {
     /// Classes that are not objects (but still ground truth for background overlap).
     pub ignored_classes: Vec<String>,
     pub val_fraction: f64,
+    /// D's train classes held out whole for validation instead of `val_fraction` of each
+    /// (empty: the fraction). Left out of the metadata when empty, so that pair files made
+    /// before it keep their fingerprint.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub val_classes: Vec<String>,
     pub s_test_fraction: f64,
     pub max_background_iou: f32,
     pub seed: u64,
@@ -55,6 +60,7 @@ impl PairParams {
             test_classes: owned(split::WATERTANK_D_TEST),
             ignored_classes: owned(split::DEFAULT_IGNORED),
             val_fraction: split::DEFAULT_VAL_FRACTION,
+            val_classes: Vec::new(),
             s_test_fraction: split::DEFAULT_S_TEST_FRACTION,
             max_background_iou: DEFAULT_MAX_BACKGROUND_IOU,
             seed,
@@ -120,7 +126,11 @@ fn split_sides(keys: &[ObjectKey], frame_count: usize, params: &PairParams) -> R
             frame_count,
             &params.train_classes,
             &params.test_classes,
-            params.val_fraction,
+            if params.val_classes.is_empty() {
+                split::Validation::Fraction(params.val_fraction)
+            } else {
+                split::Validation::Classes(&params.val_classes)
+            },
             &mut rng,
         ),
         SplitKind::S => split::split_s(keys, frame_count, params.s_test_fraction, &mut rng),

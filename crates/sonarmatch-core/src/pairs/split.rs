@@ -3,7 +3,9 @@
 //! - **D** (unseen objects): train classes on one side, test classes on the other; frames
 //!   that hold any test-class object give no background to the train side.
 //! - **S** (same objects): a seeded share of the frames forms the test side.
-//! - Validation: a seeded 10% of D's train-side objects, per class, for early stopping.
+//! - Validation: a seeded 10% of D's train-side objects, per class, for early stopping; or
+//!   whole train classes held out, so that validation, like the test side, is classes the
+//!   network never saw (issue 13, section 3).
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -56,24 +58,52 @@ pub struct ObjectKey {
     pub frame: usize,
 }
 
+/// How split D chooses its validation side.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Validation<'a> {
+    /// `round(f * n)` objects of each train class (at least 2 where the class has 4 or
+    /// more, so each keeps positives on both sides); 0 for no validation side.
+    Fraction(f64),
+    /// Every object of these train classes: they leave training, and like the test
+    /// classes' frames, their frames give background to the validation side only.
+    Classes(&'a [String]),
+}
+
 /// Split D: train side (less the validation objects), validation side, test side.
 ///
 /// Every class in either list must exist; objects of classes in neither list are left out
-/// (and counted by the caller). Validation takes `round(val_fraction * n)` objects of each
-/// train class, at least 2 where the class has 4 or more, so each keeps positives on both
-/// sides.
+/// (and counted by the caller).
 pub fn split_d(
     objects: &[ObjectKey],
     frame_count: usize,
     train_classes: &[String],
     test_classes: &[String],
-    val_fraction: f64,
+    validation: Validation<'_>,
     rng: &mut impl Rng,
 ) -> Result<Vec<Side>> {
-    if !(0.0..1.0).contains(&val_fraction) {
-        return Err(Error::Config(format!(
-            "validation fraction must be in [0, 1), got {val_fraction}"
-        )));
+    match validation {
+        Validation::Fraction(f) if !(0.0..1.0).contains(&f) => {
+            return Err(Error::Config(format!(
+                "validation fraction must be in [0, 1), got {f}"
+            )));
+        }
+        Validation::Classes(held) => {
+            if let Some(c) = held.iter().find(|c| !train_classes.contains(c)) {
+                return Err(Error::Config(format!(
+                    "validation class {c:?} is not a train class (train classes: {})",
+                    train_classes.join(", ")
+                )));
+            }
+            if held.is_empty() || held.len() >= train_classes.len() {
+                return Err(Error::Config(format!(
+                    "validation classes must be at least one and fewer than the {} train \
+                     classes, got {}",
+                    train_classes.len(),
+                    held.len()
+                )));
+            }
+        }
+        Validation::Fraction(_) => {}
     }
     let present: BTreeSet<&str> = objects.iter().map(|o| o.class.as_str()).collect();
     for class in train_classes.iter().chain(test_classes) {
@@ -103,15 +133,25 @@ pub fn split_d(
     }
     let mut train = Vec::new();
     let mut val = Vec::new();
-    for members in by_class.values() {
-        let mut members = members.clone();
-        members.shuffle(rng);
-        let mut n_val = (val_fraction * members.len() as f64).round() as usize;
-        if val_fraction > 0.0 && members.len() >= 4 {
-            n_val = n_val.max(2);
+    let mut val_frames = BTreeSet::new();
+    for (class, members) in &by_class {
+        match validation {
+            Validation::Fraction(f) => {
+                let mut members = members.clone();
+                members.shuffle(rng);
+                let mut n_val = (f * members.len() as f64).round() as usize;
+                if f > 0.0 && members.len() >= 4 {
+                    n_val = n_val.max(2);
+                }
+                val.extend_from_slice(&members[..n_val]);
+                train.extend_from_slice(&members[n_val..]);
+            }
+            Validation::Classes(held) if held.iter().any(|h| h == class) => {
+                val.extend_from_slice(members);
+                val_frames.extend(members.iter().map(|&i| objects[i].frame));
+            }
+            Validation::Classes(_) => train.extend_from_slice(members),
         }
-        val.extend_from_slice(&members[..n_val]);
-        train.extend_from_slice(&members[n_val..]);
     }
     train.sort_unstable();
     val.sort_unstable();
@@ -119,18 +159,28 @@ pub fn split_d(
         .filter(|&i| test_classes.contains(&objects[i].class))
         .collect();
     let train_frames: Vec<usize> = (0..frame_count)
-        .filter(|f| !test_frames.contains(f))
+        .filter(|f| !test_frames.contains(f) && !val_frames.contains(f))
         .collect();
+    // Held-out classes keep their frames' background, minus frames the test side owns;
+    // a fraction of objects shares the train side's frames.
+    let val_background: Vec<usize> = match validation {
+        Validation::Classes(_) => val_frames
+            .iter()
+            .copied()
+            .filter(|f| !test_frames.contains(f))
+            .collect(),
+        Validation::Fraction(_) => train_frames.clone(),
+    };
     let mut sides = vec![Side {
         name: "train",
         objects: train,
-        background_frames: train_frames.clone(),
+        background_frames: train_frames,
     }];
     if !val.is_empty() {
         sides.push(Side {
             name: "val",
             objects: val,
-            background_frames: train_frames,
+            background_frames: val_background,
         });
     }
     sides.push(Side {
@@ -209,7 +259,15 @@ mod tests {
     fn d_separates_classes_and_frames() {
         let objs = objects();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let sides = split_d(&objs, 17, &names(&["A"]), &names(&["B"]), 0.1, &mut rng).unwrap();
+        let sides = split_d(
+            &objs,
+            17,
+            &names(&["A"]),
+            &names(&["B"]),
+            Validation::Fraction(0.1),
+            &mut rng,
+        )
+        .unwrap();
         let (train, val, test) = (&sides[0], &sides[1], &sides[2]);
         // 20 A objects: round(0.1 * 20) = 2 to validation, 18 stay.
         assert_eq!((train.objects.len(), val.objects.len()), (18, 2));
@@ -229,11 +287,86 @@ mod tests {
     fn d_rejects_unknown_and_overlapping_classes() {
         let objs = objects();
         let mut rng = ChaCha8Rng::seed_from_u64(1);
-        let e = split_d(&objs, 17, &names(&["A"]), &names(&["Z"]), 0.1, &mut rng)
-            .unwrap_err()
-            .to_string();
+        let e = split_d(
+            &objs,
+            17,
+            &names(&["A"]),
+            &names(&["Z"]),
+            Validation::Fraction(0.1),
+            &mut rng,
+        )
+        .unwrap_err()
+        .to_string();
         assert!(e.contains("\"Z\""), "{e}");
-        assert!(split_d(&objs, 17, &names(&["A"]), &names(&["A"]), 0.1, &mut rng).is_err());
+        assert!(split_d(
+            &objs,
+            17,
+            &names(&["A"]),
+            &names(&["A"]),
+            Validation::Fraction(0.1),
+            &mut rng
+        )
+        .is_err());
+    }
+
+    #[test]
+    fn d_can_hold_out_whole_classes_for_validation() {
+        // Train classes A (frames 0..10, 2 each) and C (frame 15); B (frames 10..15) is
+        // the test class; C is held out for validation.
+        let objs = objects();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let held = names(&["C"]);
+        let sides = split_d(
+            &objs,
+            17,
+            &names(&["A", "C"]),
+            &names(&["B"]),
+            Validation::Classes(&held),
+            &mut rng,
+        )
+        .unwrap();
+        let (train, val, test) = (&sides[0], &sides[1], &sides[2]);
+        // Every A object trains (no fraction is taken), C's one object validates.
+        assert_eq!(train.objects, (0..20).collect::<Vec<_>>());
+        assert_eq!(val.objects, vec![25]);
+        assert_eq!(test.objects.len(), 5);
+        // 17 frames less B's five and C's one give train background; C's frame is the
+        // validation side's.
+        assert_eq!(train.background_frames.len(), 11);
+        assert!(!train.background_frames.contains(&15));
+        assert_eq!(val.background_frames, vec![15]);
+    }
+
+    #[test]
+    fn d_refuses_validation_classes_outside_training() {
+        let objs = objects();
+        let mut rng = ChaCha8Rng::seed_from_u64(1);
+        let train = names(&["A", "C"]);
+        let test = names(&["B"]);
+        let unknown = names(&["B"]);
+        let e = split_d(
+            &objs,
+            17,
+            &train,
+            &test,
+            Validation::Classes(&unknown),
+            &mut rng,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("\"B\" is not a train class"), "{e}");
+        let all = names(&["A", "C"]);
+        let e = split_d(
+            &objs,
+            17,
+            &train,
+            &test,
+            Validation::Classes(&all),
+            &mut rng,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("fewer than the 2 train classes"), "{e}");
     }
 
     #[test]
