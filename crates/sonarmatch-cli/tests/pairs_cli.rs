@@ -336,3 +336,44 @@ fn val_classes_hold_out_whole_train_classes() {
             "validation class \"E\" is not a train class",
         ));
 }
+
+#[test]
+fn info_with_data_audits_backgrounds_and_the_cut_check_clears_them() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    small_dataset(&data);
+    let audit = |out: &Path| -> serde_json::Value {
+        let o = sonarmatch()
+            .args(["pairs", "info", "--json", "--data"])
+            .arg(&data)
+            .arg(out.join("train.pairs"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let info: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        info["background_audit"].clone()
+    };
+    let cut = tmp.path().join("cut");
+    sonarmatch()
+        .args(d_args(&data, &cut))
+        .args(["--background-check", "cut"])
+        .assert()
+        .success();
+    let a = audit(&cut);
+    // 6 train objects x 5 background pairs, each with its own patch.
+    assert_eq!(a["patches"], 30);
+    assert_eq!(a["crop"], "square");
+    // Tested as cut, no square leaves the frame's fan or overlaps a box by IoU 0.1.
+    assert_eq!(a["cut_leaves_fan"], 0);
+    assert_eq!(a["cut_overlaps_box"], 0);
+    assert_eq!(a["objects"], 6);
+
+    // The text form says the same.
+    sonarmatch()
+        .args(["pairs", "info", "--data"])
+        .arg(&data)
+        .arg(cut.join("train.pairs"))
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("leave the fan       0 of 30"));
+}

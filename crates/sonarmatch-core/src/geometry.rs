@@ -24,14 +24,23 @@ impl BBox {
         (self.x + self.w / 2.0, self.y + self.h / 2.0)
     }
 
-    /// Intersection over union; 0 when either box is empty.
-    pub fn iou(&self, other: &BBox) -> f32 {
+    /// Area the two boxes share; 0 when they do not overlap.
+    pub fn intersection(&self, other: &BBox) -> f32 {
         let ix = (self.x + self.w).min(other.x + other.w) - self.x.max(other.x);
         let iy = (self.y + self.h).min(other.y + other.h) - self.y.max(other.y);
         if ix <= 0.0 || iy <= 0.0 {
+            0.0
+        } else {
+            ix * iy
+        }
+    }
+
+    /// Intersection over union; 0 when either box is empty.
+    pub fn iou(&self, other: &BBox) -> f32 {
+        let inter = self.intersection(other);
+        if inter <= 0.0 {
             return 0.0;
         }
-        let inter = ix * iy;
         let union = self.area() + other.area() - inter;
         if union <= 0.0 {
             0.0
@@ -66,6 +75,7 @@ mod tests {
         let a = BBox::new(0.0, 0.0, 10.0, 10.0);
         let b = BBox::new(5.0, 0.0, 10.0, 10.0);
         assert!((a.iou(&b) - 1.0 / 3.0).abs() < 1e-6);
+        assert_eq!(a.intersection(&b), 50.0);
         assert_eq!(a.iou(&a), 1.0);
         // Touching edges share no area.
         assert_eq!(a.iou(&BBox::new(10.0, 0.0, 5.0, 5.0)), 0.0);

@@ -71,13 +71,7 @@ impl Patch {
     /// images are not patch-sized already.
     pub fn from_image(image: &GrayImage) -> Patch {
         let (w, h) = image.dimensions();
-        let region = Region {
-            x: 0.0,
-            y: 0.0,
-            w: w as f32,
-            h: h as f32,
-        };
-        resample(image, region)
+        resample(image, BBox::new(0.0, 0.0, w as f32, h as f32))
     }
 }
 
@@ -102,39 +96,22 @@ impl std::fmt::Display for CropMode {
     }
 }
 
-/// A rectangle in frame coordinates (may leave the frame).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Region {
-    x: f32,
-    y: f32,
-    w: f32,
-    h: f32,
-}
-
-fn crop_region(bbox: &BBox, mode: CropMode) -> Region {
+/// The region of the frame that `mode` resizes to 96x96 for `bbox` (it may leave the
+/// frame): what a patch of the box actually shows.
+pub fn cut_box(bbox: &BBox, mode: CropMode) -> BBox {
     match mode {
-        CropMode::Stretch => Region {
-            x: bbox.x,
-            y: bbox.y,
-            w: bbox.w,
-            h: bbox.h,
-        },
+        CropMode::Stretch => *bbox,
         CropMode::Square => {
             let side = bbox.w.max(bbox.h);
             let (cx, cy) = bbox.center();
-            Region {
-                x: cx - side / 2.0,
-                y: cy - side / 2.0,
-                w: side,
-                h: side,
-            }
+            BBox::new(cx - side / 2.0, cy - side / 2.0, side, side)
         }
     }
 }
 
 /// Cuts the patch of `bbox` out of `frame`.
 pub fn extract_patch(frame: &GrayImage, bbox: &BBox, mode: CropMode) -> Patch {
-    resample(frame, crop_region(bbox, mode))
+    resample(frame, cut_box(bbox, mode))
 }
 
 /// The frame's value at integer pixel (x, y), 0 outside the frame (the zero padding).
@@ -150,7 +127,7 @@ fn pixel_or_zero(frame: &GrayImage, x: i64, y: i64) -> f32 {
 /// Bilinear resampling of `region` to 96x96 with pixel-centre alignment (the convention of
 /// OpenCV's and PIL's bilinear resize): output pixel i samples source position
 /// `x + (i + 0.5) * w / 96 - 0.5`.
-fn resample(frame: &GrayImage, region: Region) -> Patch {
+fn resample(frame: &GrayImage, region: BBox) -> Patch {
     let scale_x = region.w / PATCH_SIZE as f32;
     let scale_y = region.h / PATCH_SIZE as f32;
     let mut pixels = Vec::with_capacity(PATCH_PIXELS);
@@ -183,17 +160,9 @@ mod tests {
     #[test]
     fn square_region_is_centred_on_the_box() {
         // A 20x10 box at (10, 20): centre (20, 25), side 20, so the square starts at (10, 15).
-        let r = crop_region(&BBox::new(10.0, 20.0, 20.0, 10.0), CropMode::Square);
-        assert_eq!(
-            r,
-            Region {
-                x: 10.0,
-                y: 15.0,
-                w: 20.0,
-                h: 20.0
-            }
-        );
-        let s = crop_region(&BBox::new(10.0, 20.0, 20.0, 10.0), CropMode::Stretch);
+        let r = cut_box(&BBox::new(10.0, 20.0, 20.0, 10.0), CropMode::Square);
+        assert_eq!(r, BBox::new(10.0, 15.0, 20.0, 20.0));
+        let s = cut_box(&BBox::new(10.0, 20.0, 20.0, 10.0), CropMode::Stretch);
         assert_eq!((s.w, s.h), (20.0, 10.0));
     }
 

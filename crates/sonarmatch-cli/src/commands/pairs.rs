@@ -7,8 +7,9 @@ use clap::{Subcommand, ValueEnum};
 use sonarmatch::core::data::{crops, csv_pairs, Dataset};
 
 use crate::reporter::Terminal;
+use sonarmatch::core::pairs::audit::{audit_backgrounds, BackgroundAudit};
 use sonarmatch::core::pairs::generate::{NegativePool, PairCounts};
-use sonarmatch::core::pairs::make::{self, PairParams};
+use sonarmatch::core::pairs::make::{self, BackgroundCheck, PairParams};
 use sonarmatch::core::pairs::split::SplitKind;
 use sonarmatch::core::pairs::{format, sheet, PairSet};
 use sonarmatch::core::patch::CropMode;
@@ -52,12 +53,19 @@ enum PairsCommand {
         no_header: bool,
     },
     /// Summarise a pair file: pairs, positives, kinds, classes, how it was made.
+    ///
+    /// With --data, also re-test every background patch as it was actually cut (with
+    /// square crops, the max(w, h) square around the drawn box) against its frame's fan
+    /// and boxes, and count those that show the fan's edge or an object.
     Info {
         /// The pair file.
         file: PathBuf,
         /// Print one JSON object instead of text.
         #[arg(long)]
         json: bool,
+        /// The data set the file was made from, to audit its background patches.
+        #[arg(long)]
+        data: Option<PathBuf>,
     },
     /// Draw a contact sheet of sample pairs of each kind (like the paper's Fig. 1): a row
     /// per kind, a frame coloured by label, each patch captioned with its class.
@@ -151,6 +159,19 @@ struct MakeArgs {
     /// Share of frames in S's test side.
     #[arg(long, default_value_t = 0.15)]
     s_test_fraction: f64,
+    /// What must lie inside the fan and clear of the boxes for a background patch: the
+    /// drawn box (PROTOCOL.md) or the region actually cut (the square around it, with
+    /// square crops). `pairs info FILE --data DIR` counts how often the two differ.
+    #[arg(long, value_enum, default_value = "box")]
+    background_check: CheckArg,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum CheckArg {
+    /// The drawn w x h box.
+    Box,
+    /// The region cut for the patch.
+    Cut,
 }
 
 /// Turns the command line into the core's validated parameters.
@@ -183,6 +204,10 @@ fn params(args: &MakeArgs) -> anyhow::Result<PairParams> {
     p.val_fraction = args.val_fraction;
     p.val_classes = args.val_classes.clone().unwrap_or_default();
     p.s_test_fraction = args.s_test_fraction;
+    p.background_check = match args.background_check {
+        CheckArg::Box => BackgroundCheck::Box,
+        CheckArg::Cut => BackgroundCheck::Cut,
+    };
     Ok(p.check()?)
 }
 
@@ -210,7 +235,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        Some(PairsCommand::Info { file, json }) => info(&file, json),
+        Some(PairsCommand::Info { file, json, data }) => info(&file, json, data.as_deref()),
         Some(PairsCommand::Sheet {
             file,
             out,
@@ -287,8 +312,32 @@ pub fn print_warnings(warnings: &[String]) {
     }
 }
 
-fn info(file: &Path, json: bool) -> anyhow::Result<()> {
+/// The background audit of `set` against the data set at `data`, with the crop mode and
+/// IoU limit its metadata records.
+fn background_audit(file: &Path, set: &PairSet, data: &Path) -> anyhow::Result<BackgroundAudit> {
+    let params = set.meta.get("params");
+    let crop: CropMode = params
+        .and_then(|p| p.get("crop"))
+        .and_then(|c| serde_json::from_value(c.clone()).ok())
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "{}: the metadata does not say how patches were cut (not made by `sonarmatch \
+                 pairs --data`), so its backgrounds cannot be audited",
+                file.display()
+            )
+        })?;
+    let max_iou = params
+        .and_then(|p| p.get("max_background_iou"))
+        .and_then(|v| v.as_f64())
+        .map_or(make::DEFAULT_MAX_BACKGROUND_IOU, |v| v as f32);
+    let (dataset, _) = Dataset::load(data, &Terminal)?;
+    audit_backgrounds(set, &dataset, crop, max_iou)
+        .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))
+}
+
+fn info(file: &Path, json: bool, data: Option<&Path>) -> anyhow::Result<()> {
     let set: PairSet = format::read(file)?;
+    let audit = data.map(|d| background_audit(file, &set, d)).transpose()?;
     let kinds: serde_json::Map<String, serde_json::Value> = set
         .kind_counts()
         .into_iter()
@@ -311,6 +360,10 @@ fn info(file: &Path, json: bool) -> anyhow::Result<()> {
             "classes": classes,
             "meta": set.meta,
         });
+        let mut value = value;
+        if let Some(a) = &audit {
+            value["background_audit"] = serde_json::to_value(a)?;
+        }
         println!("{}", serde_json::to_string_pretty(&value)?);
         return Ok(());
     }
@@ -336,6 +389,33 @@ fn info(file: &Path, json: bool) -> anyhow::Result<()> {
         if let Some(v) = set.meta.get(key) {
             println!("  {key:<10} {v}");
         }
+    }
+    if let Some(a) = &audit {
+        let share = |n: usize| 100.0 * n as f64 / a.patches.max(1) as f64;
+        println!("  background patches as cut ({} crops):", a.crop);
+        println!(
+            "    leave the fan       {} of {} ({:.1}%)",
+            a.cut_leaves_fan,
+            a.patches,
+            share(a.cut_leaves_fan)
+        );
+        println!(
+            "    overlap a box       {} ({:.1}%, IoU at or above the limit)",
+            a.cut_overlaps_box,
+            share(a.cut_overlaps_box)
+        );
+        println!(
+            "    hold half a box     {} ({:.1}%)",
+            a.cut_holds_half_a_box,
+            share(a.cut_holds_half_a_box)
+        );
+        println!("    any of these        {} ({:.1}%)", a.any, share(a.any));
+        println!(
+            "  object patches as cut: {} of {} leave the fan ({:.1}%)",
+            a.objects_cut_leaves_fan,
+            a.objects,
+            100.0 * a.objects_cut_leaves_fan as f64 / a.objects.max(1) as f64
+        );
     }
     Ok(())
 }

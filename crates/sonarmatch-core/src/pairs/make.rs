@@ -13,7 +13,7 @@ use crate::data::crops::CropSet;
 use crate::data::Dataset;
 use crate::fan::FanMask;
 use crate::geometry::BBox;
-use crate::patch::{extract_patch, CropMode};
+use crate::patch::{cut_box, extract_patch, CropMode};
 use crate::progress::Reporter;
 use crate::{Error, Patch, Result};
 
@@ -44,7 +44,33 @@ pub struct PairParams {
     pub val_classes: Vec<String>,
     pub s_test_fraction: f64,
     pub max_background_iou: f32,
+    /// What the fan and overlap tests of a background patch look at. Left out of the
+    /// metadata when it is the default, so that older pair files keep their fingerprint.
+    #[serde(default, skip_serializing_if = "BackgroundCheck::is_box")]
+    pub background_check: BackgroundCheck,
     pub seed: u64,
+}
+
+/// Which region of a drawn background box must lie in the fan and clear of the boxes.
+///
+/// With square crops a box of w x h is cut as the max(w, h) square around it, so the
+/// patch can show more than the box that was tested: fan edge, zero padding beyond the
+/// frame, or part of an object (`pairs info --data` counts how often).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum BackgroundCheck {
+    /// The drawn w x h box, as PROTOCOL.md words it.
+    #[default]
+    Box,
+    /// The region actually cut (the square, for square crops), so that the patch itself
+    /// is inside the fan and overlaps no box by the IoU limit.
+    Cut,
+}
+
+impl BackgroundCheck {
+    fn is_box(&self) -> bool {
+        *self == BackgroundCheck::Box
+    }
 }
 
 impl PairParams {
@@ -63,6 +89,7 @@ impl PairParams {
             val_classes: Vec::new(),
             s_test_fraction: split::DEFAULT_S_TEST_FRACTION,
             max_background_iou: DEFAULT_MAX_BACKGROUND_IOU,
+            background_check: BackgroundCheck::Box,
             seed,
         }
     }
@@ -187,6 +214,7 @@ struct FrameSource<'a> {
     /// Widths and heights of the side's object boxes, drawn from for background boxes.
     sizes: Vec<(f32, f32)>,
     max_iou: f32,
+    check: BackgroundCheck,
 }
 
 impl FrameSource<'_> {
@@ -236,8 +264,12 @@ impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
             let x = rng.random_range(0.0..=(fw - w)).floor();
             let y = rng.random_range(0.0..=(fh - h)).floor();
             let bbox = BBox::new(x, y, w, h);
+            let tested = match self.check {
+                BackgroundCheck::Box => bbox,
+                BackgroundCheck::Cut => cut_box(&bbox, self.crop),
+            };
             let loaded = self.loaded(f)?;
-            if !bbox
+            if !tested
                 .corners()
                 .iter()
                 .all(|&(cx, cy)| loaded.fan.contains(cx, cy))
@@ -247,7 +279,7 @@ impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
             if frame
                 .objects
                 .iter()
-                .any(|a| a.bbox.iou(&bbox) >= self.max_iou)
+                .any(|a| a.bbox.iou(&tested) >= self.max_iou)
             {
                 continue;
             }
@@ -369,6 +401,7 @@ pub fn make_from_frames(
                 .map(|&o| (objects[o].bbox.w, objects[o].bbox.h))
                 .collect(),
             max_iou: params.max_background_iou,
+            check: params.background_check,
         };
         let set = pairs_of_side(
             params,

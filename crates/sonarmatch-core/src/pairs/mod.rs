@@ -1,6 +1,7 @@
 //! Patch pairs: the paper's Algorithm 1 ([`generate`]), the splits D and S ([`split`]),
 //! and the pair-set file ([`format`]).
 
+pub mod audit;
 pub mod format;
 pub mod generate;
 pub mod make;

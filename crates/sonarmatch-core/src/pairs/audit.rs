@@ -1,0 +1,223 @@
+//! What a pair file's background patches actually show (issue 13, section 5): each was
+//! drawn as a w x h box tested against the fan and the boxes, but with square crops the
+//! patch is the max(w, h) square around it. This re-tests the region really cut.
+
+use std::collections::BTreeMap;
+
+use serde::Serialize;
+
+use super::PairSet;
+use crate::data::Dataset;
+use crate::fan::FanMask;
+use crate::geometry::BBox;
+use crate::patch::{cut_box, CropMode};
+use crate::{Error, Result};
+
+/// Counts over a pair file's background patches (each patch once, however many pairs use it).
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize)]
+pub struct BackgroundAudit {
+    /// The crop mode the file was made with, which decides what was cut.
+    pub crop: CropMode,
+    pub patches: usize,
+    /// The cut region has a corner outside the fan (or the frame): the patch shows the
+    /// fan's edge or zero padding.
+    pub cut_leaves_fan: usize,
+    /// The cut region overlaps a ground-truth box with IoU at or above the limit.
+    pub cut_overlaps_box: usize,
+    /// The cut region covers half or more of some ground-truth box: an object is in the
+    /// patch, though the IoU (diluted by the larger square) may stay under the limit.
+    pub cut_holds_half_a_box: usize,
+    /// Patches failing any of the three.
+    pub any: usize,
+    /// Object patches with a box, for comparison: an object near the fan's edge shows it
+    /// too, so the edge is a shortcut only where the two rates differ.
+    pub objects: usize,
+    /// Object patches whose cut region leaves the fan.
+    pub objects_cut_leaves_fan: usize,
+}
+
+/// Re-tests every background patch of `set` as it was cut, against the frames of `dataset`
+/// it names, with the IoU limit `max_iou`. Errors name the patch and frame that cannot be
+/// checked (a background without a box, a frame not in the data set).
+pub fn audit_backgrounds(
+    set: &PairSet,
+    dataset: &Dataset,
+    crop: CropMode,
+    max_iou: f32,
+) -> Result<BackgroundAudit> {
+    let frame_index: BTreeMap<&str, usize> = dataset
+        .frames
+        .iter()
+        .enumerate()
+        .map(|(i, f)| (f.name.as_str(), i))
+        .collect();
+    let mut by_frame: BTreeMap<usize, Vec<BBox>> = BTreeMap::new();
+    let mut objects_by_frame: BTreeMap<usize, Vec<BBox>> = BTreeMap::new();
+    for (i, info) in set.patch_info.iter().enumerate() {
+        if info.class.is_some() {
+            // Objects of imported pair files carry no box: nothing to compare them by.
+            if let (Some(bbox), Some(&frame)) = (info.bbox, frame_index.get(info.source.as_str())) {
+                objects_by_frame.entry(frame).or_default().push(bbox);
+            }
+            continue;
+        }
+        let bbox = info.bbox.ok_or_else(|| {
+            Error::Dataset(format!(
+                "background patch {i} ({}) has no box: it was not cut from a frame",
+                info.source
+            ))
+        })?;
+        let &frame = frame_index.get(info.source.as_str()).ok_or_else(|| {
+            Error::Dataset(format!(
+                "background patch {i} names frame {:?}, which {} does not hold",
+                info.source,
+                dataset.root.display()
+            ))
+        })?;
+        by_frame.entry(frame).or_default().push(bbox);
+    }
+    let mut audit = BackgroundAudit {
+        crop,
+        ..BackgroundAudit::default()
+    };
+    let frames: std::collections::BTreeSet<usize> = by_frame
+        .keys()
+        .chain(objects_by_frame.keys())
+        .copied()
+        .collect();
+    for index in frames {
+        let frame = &dataset.frames[index];
+        let fan = FanMask::from_frame(&frame.load_image()?);
+        let leaves = |b: &BBox| !b.corners().iter().all(|&(x, y)| fan.contains(x, y));
+        for bbox in objects_by_frame.get(&index).into_iter().flatten() {
+            audit.objects += 1;
+            audit.objects_cut_leaves_fan += usize::from(leaves(&cut_box(bbox, crop)));
+        }
+        for bbox in by_frame.get(&index).into_iter().flatten() {
+            let cut = cut_box(bbox, crop);
+            let leaves_fan = leaves(&cut);
+            let overlaps = frame.objects.iter().any(|o| o.bbox.iou(&cut) >= max_iou);
+            let holds = frame
+                .objects
+                .iter()
+                .any(|o| o.bbox.area() > 0.0 && o.bbox.intersection(&cut) >= 0.5 * o.bbox.area());
+            audit.patches += 1;
+            audit.cut_leaves_fan += usize::from(leaves_fan);
+            audit.cut_overlaps_box += usize::from(overlaps);
+            audit.cut_holds_half_a_box += usize::from(holds);
+            audit.any += usize::from(leaves_fan || overlaps || holds);
+        }
+    }
+    Ok(audit)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::data::{Annotation, Frame};
+    use crate::pairs::PatchInfo;
+
+    /// A 100x100 frame, bright (inside the fan) everywhere but a dark 20-pixel band on the
+    /// right, with one 10x10 object at (40, 5).
+    fn dataset(root: &std::path::Path) -> Dataset {
+        let image =
+            image::GrayImage::from_fn(100, 100, |x, _| image::Luma([if x < 80 { 120 } else { 0 }]));
+        image.save(root.join("f.png")).unwrap();
+        let frame = Frame {
+            name: "f.png".into(),
+            image_path: root.join("f.png"),
+            annotation_path: root.join("f.xml"),
+            width: 100,
+            height: 100,
+            objects: vec![Annotation {
+                class: "A".into(),
+                bbox: BBox::new(40.0, 5.0, 10.0, 10.0),
+            }],
+        };
+        Dataset {
+            root: root.to_path_buf(),
+            frames: vec![frame],
+        }
+    }
+
+    /// A fresh folder of this test process (tempfile is not among this crate's dependencies).
+    fn temp_dir(tag: &str) -> std::path::PathBuf {
+        let dir = std::env::temp_dir().join(format!("sm-audit-{tag}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+
+    fn set_of(infos: Vec<PatchInfo>) -> PairSet {
+        PairSet {
+            patches: Vec::new(),
+            patch_info: infos,
+            pairs: Vec::new(),
+            meta: serde_json::Value::Null,
+        }
+    }
+
+    fn background(bbox: BBox) -> PatchInfo {
+        PatchInfo {
+            source: "f.png".into(),
+            class: None,
+            bbox: Some(bbox),
+            box_index: None,
+        }
+    }
+
+    #[test]
+    fn counts_what_the_square_shows() {
+        let tmp = temp_dir("square");
+        let data = dataset(&tmp);
+        // 1: a 10x10 box far from everything: clean in both modes.
+        // 2: a 40x4 box at (20, 60): its 40x40 square spans y 42..82, still clean.
+        // 3: a 40x4 box at (36, 30): the square spans y 12..52 and x 36..76 and covers the
+        //    object's lower 3 rows (30 of its 100 pixels, IoU 30/1670): clean.
+        // 4: a 4x40 box at (70, 50): the square spans x 52..92, past the dark band at 80.
+        // 5: a 30x8 box at (30, 16): the square spans y 5..35 and x 30..60, holding the
+        //    whole object (IoU 100/900 = 0.11, over the limit, and over half of it).
+        let set = set_of(
+            [
+                BBox::new(10.0, 70.0, 10.0, 10.0),
+                BBox::new(20.0, 60.0, 40.0, 4.0),
+                BBox::new(36.0, 30.0, 40.0, 4.0),
+                BBox::new(70.0, 50.0, 4.0, 40.0),
+                BBox::new(30.0, 16.0, 30.0, 8.0),
+            ]
+            .into_iter()
+            .map(background)
+            .chain([PatchInfo {
+                source: "f.png".into(),
+                class: Some("A".into()),
+                bbox: Some(BBox::new(40.0, 5.0, 10.0, 10.0)),
+                box_index: Some(0),
+            }])
+            .collect(),
+        );
+        let audit = audit_backgrounds(&set, &data, CropMode::Square, 0.1).unwrap();
+        assert_eq!(audit.patches, 5);
+        assert_eq!(audit.cut_leaves_fan, 1);
+        assert_eq!(audit.cut_overlaps_box, 1);
+        assert_eq!(audit.cut_holds_half_a_box, 1);
+        assert_eq!(audit.any, 2);
+        // The object's own 10x10 square lies in the fan.
+        assert_eq!((audit.objects, audit.objects_cut_leaves_fan), (1, 0));
+        // Stretched crops cut the box itself: all five are clean.
+        let audit = audit_backgrounds(&set, &data, CropMode::Stretch, 0.1).unwrap();
+        assert_eq!(audit.any, 0);
+    }
+
+    #[test]
+    fn names_a_frame_the_data_lacks() {
+        let tmp = temp_dir("missing");
+        let data = dataset(&tmp);
+        let mut info = background(BBox::new(1.0, 1.0, 5.0, 5.0));
+        info.source = "missing.png".into();
+        let set = set_of(vec![info]);
+        let e = audit_backgrounds(&set, &data, CropMode::Square, 0.1)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("\"missing.png\""), "{e}");
+    }
+}
