@@ -12,6 +12,7 @@
 //! - [`eval`]: ROC, AUC, FPR95, accuracy per pair kind, plots and reports.
 //! - [`descriptors`]: descriptor files, one descriptor a patch; [`retrieval`]: indexes
 //!   (exact, and approximate with feature `hnsw`) and retrieval figures (mAP, recall@k).
+//! - [`distance`]: the squared Euclidean distance of matchers, kernel machines and retrieval.
 //! - [`synth`]: a synthetic forward-looking sonar, the built-in default data.
 
 #![forbid(unsafe_code)]
@@ -20,6 +21,7 @@
 pub mod baselines;
 pub mod data;
 pub mod descriptors;
+pub mod distance;
 pub mod error;
 pub mod eval;
 pub mod fan;

@@ -125,12 +125,7 @@ pub fn squared_distances(rows: &[f32], dim: usize, query: &[f32]) -> Vec<f32> {
         return Vec::new();
     }
     rows.chunks_exact(dim)
-        .map(|r| {
-            r.iter()
-                .zip(query)
-                .map(|(a, b)| (a - b) * (a - b))
-                .sum::<f32>()
-        })
+        .map(|r| crate::distance::squared_l2(r, query))
         .collect()
 }
 

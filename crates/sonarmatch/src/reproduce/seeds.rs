@@ -215,11 +215,14 @@ pub fn markdown(networks: &[NetworkSeeds]) -> String {
     if let Some(b) = best(networks) {
         let _ = writeln!(
             md,
-            "\n**sonarmatch best**, chosen among the {} networks above by {CHOSEN_BY}: {}, D \
+            "\n**sonarmatch best**, {}: {}, D \
              AUC {} over {} seeds. \
              **sonarmatch ensemble**, its {} seeds averaged: D AUC {:.3} [{:.3}, {:.3}], S {}. \
              `results.json` has them under `d.best`, `d.ensemble`, `s.best` and `s.ensemble`.",
-            networks.len(),
+            match networks.len() {
+                1 => "the only network above".to_string(),
+                n => format!("chosen among the {n} networks above by {CHOSEN_BY}"),
+            },
             b.method,
             mean_sd_cell(Some(b.d())),
             b.runs.len(),
@@ -345,6 +348,12 @@ mod tests {
         );
         assert!(
             md.contains("siamese-descriptor, D AUC 0.850 ± 0.050 over 3 seeds"),
+            "{md}"
+        );
+        // With one network there is no choice to describe.
+        let md = markdown(&networks[1..]);
+        assert!(
+            md.contains("**sonarmatch best**, the only network above: siamese-descriptor"),
             "{md}"
         );
     }

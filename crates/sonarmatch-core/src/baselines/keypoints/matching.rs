@@ -66,7 +66,7 @@ fn two_nearest(distances: impl Iterator<Item = f32>) -> Option<(f32, f32)> {
 
 /// Euclidean distance of two descriptors.
 fn l2(a: &[f32], b: &[f32]) -> f32 {
-    crate::baselines::squared_l2(a, b).sqrt()
+    crate::distance::squared_l2(a, b).sqrt()
 }
 
 /// Bytes compared at once in [`hamming`].

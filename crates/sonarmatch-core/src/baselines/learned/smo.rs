@@ -24,7 +24,7 @@
 
 use rayon::prelude::*;
 
-use super::super::squared_l2;
+use crate::distance::squared_l2;
 
 use crate::{Error, Result};
 

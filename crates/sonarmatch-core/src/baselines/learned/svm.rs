@@ -5,7 +5,7 @@
 
 use super::features::Table;
 use super::smo::{self, Problem};
-use crate::baselines::squared_l2;
+use crate::distance::squared_l2;
 use crate::{Error, Result};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
