@@ -49,6 +49,22 @@ fn small_dataset(root: &Path) {
     }
 }
 
+/// `pairs info --json FILE` (with `extra` flags before the file), parsed.
+fn info_json(file: &Path, extra: &[&std::ffi::OsStr]) -> serde_json::Value {
+    let out = sonarmatch()
+        .args(["pairs", "info", "--json"])
+        .args(extra)
+        .arg(file)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
 fn d_args(data: &Path, out: &Path) -> Vec<String> {
     [
         "pairs",
@@ -84,13 +100,7 @@ fn makes_split_d_and_the_same_seed_gives_the_same_bytes() {
         assert_eq!(a, b, "{side}.pairs differs between two runs with one seed");
     }
     // Train side: A and B have 3 objects each: 6 x 20 pairs, half positive, 6 x 5 background.
-    let out = sonarmatch()
-        .args(["pairs", "info", "--json"])
-        .arg(one.join("train.pairs"))
-        .output()
-        .unwrap();
-    assert!(out.status.success());
-    let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let info = info_json(&one.join("train.pairs"), &[]);
     assert_eq!(info["pairs"], 120);
     assert_eq!(info["positives"], 60);
     assert_eq!(info["kinds"]["obj-bg-"], 30);
@@ -315,16 +325,8 @@ fn val_classes_hold_out_whole_train_classes() {
         cmd
     };
     make("C,D").assert().success();
-    let classes = |side: &str| {
-        let out = sonarmatch()
-            .args(["pairs", "info", "--json"])
-            .arg(out.join(format!("{side}.pairs")))
-            .output()
-            .unwrap();
-        assert!(out.status.success());
-        let info: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
-        info["classes"].clone()
-    };
+    let classes =
+        |side: &str| info_json(&out.join(format!("{side}.pairs")), &[])["classes"].clone();
     assert_eq!(classes("train"), serde_json::json!({"A": 3, "B": 3}));
     assert_eq!(classes("val"), serde_json::json!({"C": 3, "D": 3}));
     assert_eq!(classes("test"), serde_json::json!({"E": 3, "F": 3}));
@@ -342,16 +344,9 @@ fn info_with_data_audits_backgrounds_and_the_cut_check_clears_them() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     small_dataset(&data);
-    let audit = |out: &Path| -> serde_json::Value {
-        let o = sonarmatch()
-            .args(["pairs", "info", "--json", "--data"])
-            .arg(&data)
-            .arg(out.join("train.pairs"))
-            .output()
-            .unwrap();
-        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-        let info: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-        info["background_audit"].clone()
+    let audit = |out: &Path| {
+        let flags = ["--data".as_ref(), data.as_os_str()];
+        info_json(&out.join("train.pairs"), &flags)["background_audit"].clone()
     };
     let cut = tmp.path().join("cut");
     sonarmatch()
