@@ -153,15 +153,18 @@ struct MakeArgs {
     val_fraction: f64,
     /// Instead of a share of every train class, hold these train classes out whole for
     /// validation (comma-separated): then validation, like the test side, is classes the
-    /// network never trained on, e.g. --val-classes Hook,Propeller.
+    /// network never trained on, e.g. --val-classes Hook,Propeller. Split d only; hold out
+    /// at least 2 and keep at least 2 (object-object negatives need two classes a side);
+    /// not with --negatives-from any, which would pair them with training objects.
     #[arg(long, value_delimiter = ',')]
     val_classes: Option<Vec<String>>,
     /// Share of frames in S's test side.
     #[arg(long, default_value_t = 0.15)]
     s_test_fraction: f64,
-    /// What must lie inside the fan and clear of the boxes for a background patch: the
-    /// drawn box (PROTOCOL.md) or the region actually cut (the square around it, with
-    /// square crops). `pairs info FILE --data DIR` counts how often the two differ.
+    /// What must lie inside the fan and overlap no box by IoU 0.1 for a background patch:
+    /// the drawn box (PROTOCOL.md) or the region actually cut, the square around it (with
+    /// square crops; stretched crops cut the box itself, so there the two are one).
+    /// `pairs info FILE --data DIR` counts how often they differ.
     #[arg(long, value_enum, default_value = "box")]
     background_check: CheckArg,
 }
@@ -330,7 +333,15 @@ fn background_audit(file: &Path, set: &PairSet, data: &Path) -> anyhow::Result<B
         .and_then(|p| p.get("max_background_iou"))
         .and_then(|v| v.as_f64())
         .map_or(make::DEFAULT_MAX_BACKGROUND_IOU, |v| v as f32);
-    let (dataset, _) = Dataset::load(data, &Terminal)?;
+    if crops::is_crop_set(data) {
+        anyhow::bail!(
+            "{} is a crop set: its patches were not cut from frames, so there is nothing to \
+             re-test (the audit is for files made from box-labelled frames)",
+            data.display()
+        );
+    }
+    let (dataset, report) = Dataset::load(data, &Terminal)?;
+    print_warnings(&report.warnings);
     audit_backgrounds(set, &dataset, crop, max_iou)
         .map_err(|e| anyhow::anyhow!("{}: {e}", file.display()))
 }
@@ -388,6 +399,17 @@ fn info(file: &Path, json: bool, data: Option<&Path>) -> anyhow::Result<()> {
     for key in ["split", "side", "seed", "dataset"] {
         if let Some(v) = set.meta.get(key) {
             println!("  {key:<10} {v}");
+        }
+    }
+    // The choices a reader of a file most needs to know (the JSON form has them all).
+    let params = set.meta.get("params");
+    for (key, label) in [
+        ("crop", "crop"),
+        ("val_classes", "validation classes"),
+        ("background_check", "background check"),
+    ] {
+        if let Some(v) = params.and_then(|p| p.get(key)) {
+            println!("  {label:<10} {v}");
         }
     }
     if let Some(a) = &audit {

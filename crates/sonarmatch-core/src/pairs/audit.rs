@@ -10,7 +10,7 @@ use super::PairSet;
 use crate::data::Dataset;
 use crate::fan::FanMask;
 use crate::geometry::BBox;
-use crate::patch::{cut_box, CropMode};
+use crate::patch::{cut_box, extract_patch, CropMode};
 use crate::{Error, Result};
 
 /// Counts over a pair file's background patches (each patch once, however many pairs use it).
@@ -37,8 +37,10 @@ pub struct BackgroundAudit {
 }
 
 /// Re-tests every background patch of `set` as it was cut, against the frames of `dataset`
-/// it names, with the IoU limit `max_iou`. Errors name the patch and frame that cannot be
-/// checked (a background without a box, a frame not in the data set).
+/// it names, with the IoU limit `max_iou`. Every patch with a box is cut again from its
+/// frame first and must equal the stored one, so that a data set other than the file's
+/// (same frame names, other pixels or boxes) is an error, not other figures. Errors name
+/// the patch and frame.
 pub fn audit_backgrounds(
     set: &PairSet,
     dataset: &Dataset,
@@ -51,50 +53,52 @@ pub fn audit_backgrounds(
         .enumerate()
         .map(|(i, f)| (f.name.as_str(), i))
         .collect();
-    let mut by_frame: BTreeMap<usize, Vec<BBox>> = BTreeMap::new();
-    let mut objects_by_frame: BTreeMap<usize, Vec<BBox>> = BTreeMap::new();
+    // Patch indices by frame, each with its box.
+    let mut by_frame: BTreeMap<usize, Vec<(usize, BBox)>> = BTreeMap::new();
     for (i, info) in set.patch_info.iter().enumerate() {
-        if info.class.is_some() {
-            // Objects of imported pair files carry no box: nothing to compare them by.
-            if let (Some(bbox), Some(&frame)) = (info.bbox, frame_index.get(info.source.as_str())) {
-                objects_by_frame.entry(frame).or_default().push(bbox);
+        let Some(bbox) = info.bbox else {
+            if info.class.is_none() {
+                return Err(Error::Dataset(format!(
+                    "background patch {i} ({}) has no box: it was not cut from a frame",
+                    info.source
+                )));
             }
+            // Objects of imported pair files carry no box: nothing to compare them by.
             continue;
-        }
-        let bbox = info.bbox.ok_or_else(|| {
-            Error::Dataset(format!(
-                "background patch {i} ({}) has no box: it was not cut from a frame",
-                info.source
-            ))
-        })?;
+        };
         let &frame = frame_index.get(info.source.as_str()).ok_or_else(|| {
             Error::Dataset(format!(
-                "background patch {i} names frame {:?}, which {} does not hold",
+                "patch {i} names frame {:?}, which {} does not hold",
                 info.source,
                 dataset.root.display()
             ))
         })?;
-        by_frame.entry(frame).or_default().push(bbox);
+        by_frame.entry(frame).or_default().push((i, bbox));
     }
     let mut audit = BackgroundAudit {
         crop,
         ..BackgroundAudit::default()
     };
-    let frames: std::collections::BTreeSet<usize> = by_frame
-        .keys()
-        .chain(objects_by_frame.keys())
-        .copied()
-        .collect();
-    for index in frames {
+    for (index, patches) in by_frame {
         let frame = &dataset.frames[index];
-        let fan = FanMask::from_frame(&frame.load_image()?);
+        let image = frame.load_image()?;
+        let fan = FanMask::from_frame(&image);
         let leaves = |b: &BBox| !b.corners().iter().all(|&(x, y)| fan.contains(x, y));
-        for bbox in objects_by_frame.get(&index).into_iter().flatten() {
-            audit.objects += 1;
-            audit.objects_cut_leaves_fan += usize::from(leaves(&cut_box(bbox, crop)));
-        }
-        for bbox in by_frame.get(&index).into_iter().flatten() {
-            let cut = cut_box(bbox, crop);
+        for (i, bbox) in patches {
+            if set.patches.get(i) != Some(&extract_patch(&image, &bbox, crop)) {
+                return Err(Error::Dataset(format!(
+                    "patch {i} is not what frame {:?} of {} cuts at its box: the pair file \
+                     was made from other data (or with other crop settings)",
+                    frame.name,
+                    dataset.root.display()
+                )));
+            }
+            let cut = cut_box(&bbox, crop);
+            if set.patch_info[i].class.is_some() {
+                audit.objects += 1;
+                audit.objects_cut_leaves_fan += usize::from(leaves(&cut));
+                continue;
+            }
             let leaves_fan = leaves(&cut);
             let overlaps = frame.objects.iter().any(|o| o.bbox.iou(&cut) >= max_iou);
             let holds = frame
@@ -117,11 +121,16 @@ mod tests {
     use crate::data::{Annotation, Frame};
     use crate::pairs::PatchInfo;
 
-    /// A 100x100 frame, bright (inside the fan) everywhere but a dark 20-pixel band on the
-    /// right, with one 10x10 object at (40, 5).
-    fn dataset(root: &std::path::Path) -> Dataset {
-        let image =
-            image::GrayImage::from_fn(100, 100, |x, _| image::Luma([if x < 80 { 120 } else { 0 }]));
+    /// A 100x100 frame, textured (inside the fan) everywhere but a dark 20-pixel band on
+    /// the right, with one 10x10 object at (40, 5); `shift` changes the texture.
+    fn dataset_with(root: &std::path::Path, shift: u32) -> Dataset {
+        let image = image::GrayImage::from_fn(100, 100, |x, y| {
+            image::Luma([if x < 80 {
+                (100 + (x + 2 * y + shift) % 50) as u8
+            } else {
+                0
+            }])
+        });
         image.save(root.join("f.png")).unwrap();
         let frame = Frame {
             name: "f.png".into(),
@@ -148,13 +157,22 @@ mod tests {
         dir
     }
 
-    fn set_of(infos: Vec<PatchInfo>) -> PairSet {
+    /// A pair set of these patches, each cut from the test frame as `crop` cuts it.
+    fn set_of(root: &std::path::Path, infos: Vec<PatchInfo>, crop: CropMode) -> PairSet {
+        let image = image::open(root.join("f.png")).unwrap().to_luma8();
         PairSet {
-            patches: Vec::new(),
+            patches: infos
+                .iter()
+                .map(|i| extract_patch(&image, &i.bbox.unwrap(), crop))
+                .collect(),
             patch_info: infos,
             pairs: Vec::new(),
             meta: serde_json::Value::Null,
         }
+    }
+
+    fn dataset(root: &std::path::Path) -> Dataset {
+        dataset_with(root, 0)
     }
 
     fn background(bbox: BBox) -> PatchInfo {
@@ -177,24 +195,23 @@ mod tests {
         // 4: a 4x40 box at (70, 50): the square spans x 52..92, past the dark band at 80.
         // 5: a 30x8 box at (30, 16): the square spans y 5..35 and x 30..60, holding the
         //    whole object (IoU 100/900 = 0.11, over the limit, and over half of it).
-        let set = set_of(
-            [
-                BBox::new(10.0, 70.0, 10.0, 10.0),
-                BBox::new(20.0, 60.0, 40.0, 4.0),
-                BBox::new(36.0, 30.0, 40.0, 4.0),
-                BBox::new(70.0, 50.0, 4.0, 40.0),
-                BBox::new(30.0, 16.0, 30.0, 8.0),
-            ]
-            .into_iter()
-            .map(background)
-            .chain([PatchInfo {
-                source: "f.png".into(),
-                class: Some("A".into()),
-                bbox: Some(BBox::new(40.0, 5.0, 10.0, 10.0)),
-                box_index: Some(0),
-            }])
-            .collect(),
-        );
+        let infos: Vec<PatchInfo> = [
+            BBox::new(10.0, 70.0, 10.0, 10.0),
+            BBox::new(20.0, 60.0, 40.0, 4.0),
+            BBox::new(36.0, 30.0, 40.0, 4.0),
+            BBox::new(70.0, 50.0, 4.0, 40.0),
+            BBox::new(30.0, 16.0, 30.0, 8.0),
+        ]
+        .into_iter()
+        .map(background)
+        .chain([PatchInfo {
+            source: "f.png".into(),
+            class: Some("A".into()),
+            bbox: Some(BBox::new(40.0, 5.0, 10.0, 10.0)),
+            box_index: Some(0),
+        }])
+        .collect();
+        let set = set_of(&tmp, infos.clone(), CropMode::Square);
         let audit = audit_backgrounds(&set, &data, CropMode::Square, 0.1).unwrap();
         assert_eq!(audit.patches, 5);
         assert_eq!(audit.cut_leaves_fan, 1);
@@ -204,17 +221,44 @@ mod tests {
         // The object's own 10x10 square lies in the fan.
         assert_eq!((audit.objects, audit.objects_cut_leaves_fan), (1, 0));
         // Stretched crops cut the box itself: all five are clean.
-        let audit = audit_backgrounds(&set, &data, CropMode::Stretch, 0.1).unwrap();
+        let stretched = set_of(&tmp, infos, CropMode::Stretch);
+        let audit = audit_backgrounds(&stretched, &data, CropMode::Stretch, 0.1).unwrap();
         assert_eq!(audit.any, 0);
+        // Audited with the wrong crop mode, the patches are not what the frame cuts.
+        let e = audit_backgrounds(&stretched, &data, CropMode::Square, 0.1)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("is not what frame \"f.png\""), "{e}");
+    }
+
+    #[test]
+    fn refuses_a_data_set_with_the_same_names_and_other_pixels() {
+        let tmp = temp_dir("other");
+        let data = dataset(&tmp);
+        let set = set_of(
+            &tmp,
+            vec![background(BBox::new(10.0, 70.0, 10.0, 10.0))],
+            CropMode::Square,
+        );
+        let other = temp_dir("other-pixels");
+        let other = dataset_with(&other, 7);
+        let e = audit_backgrounds(&set, &other, CropMode::Square, 0.1)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("patch 0 is not what frame"), "{e}");
+        assert!(audit_backgrounds(&set, &data, CropMode::Square, 0.1).is_ok());
     }
 
     #[test]
     fn names_a_frame_the_data_lacks() {
         let tmp = temp_dir("missing");
         let data = dataset(&tmp);
-        let mut info = background(BBox::new(1.0, 1.0, 5.0, 5.0));
-        info.source = "missing.png".into();
-        let set = set_of(vec![info]);
+        let mut set = set_of(
+            &tmp,
+            vec![background(BBox::new(1.0, 1.0, 5.0, 5.0))],
+            CropMode::Square,
+        );
+        set.patch_info[0].source = "missing.png".into();
         let e = audit_backgrounds(&set, &data, CropMode::Square, 0.1)
             .unwrap_err()
             .to_string();

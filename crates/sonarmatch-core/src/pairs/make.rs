@@ -51,6 +51,59 @@ pub struct PairParams {
     pub seed: u64,
 }
 
+impl PairParams {
+    /// Held-out validation classes: split D only, distinct, and leaving two classes on
+    /// each side where object-object negatives are drawn within the side; not with
+    /// partners drawn from any class, which would put them back into training.
+    fn check_val_classes(&mut self) -> Result<()> {
+        if self.val_classes.is_empty() {
+            return Ok(());
+        }
+        if self.split != SplitKind::D {
+            return Err(Error::Config(
+                "validation classes apply to split D only (split S has no validation side)".into(),
+            ));
+        }
+        for (i, c) in self.val_classes.iter().enumerate() {
+            if self.val_classes[..i].contains(c) {
+                return Err(Error::Config(format!(
+                    "validation class {c:?} is given twice"
+                )));
+            }
+            if !self.train_classes.contains(c) {
+                return Err(Error::Config(format!(
+                    "validation class {c:?} is not a train class (train classes: {})",
+                    self.train_classes.join(", ")
+                )));
+            }
+        }
+        if self.negatives_from == NegativePool::Any {
+            return Err(Error::Config(
+                "validation classes cannot go with object-object partners from any class: \
+                 the held-out classes would be paired with training objects and so trained on"
+                    .into(),
+            ));
+        }
+        let held = self.val_classes.len();
+        let left = self
+            .train_classes
+            .iter()
+            .filter(|c| !self.val_classes.contains(c))
+            .count();
+        if self.counts.object_negatives > 0 && (held < 2 || left < 2) {
+            return Err(Error::Config(format!(
+                "{held} validation classes leave {left} train classes: object-object negatives \
+                 need two classes on each side, so hold out at least 2 of the {} train classes \
+                 and keep at least 2",
+                self.train_classes.len()
+            )));
+        }
+        // The fraction is not used; recording it would say otherwise.
+        self.val_fraction = 0.0;
+        Ok(())
+    }
+}
+
 /// Which region of a drawn background box must lie in the fan and clear of the boxes.
 ///
 /// With square crops a box of w x h is cut as the max(w, h) square around it, so the
@@ -94,8 +147,14 @@ impl PairParams {
         }
     }
 
-    /// Checks ranges once, so generation can trust them.
-    pub fn check(self) -> Result<PairParams> {
+    /// Checks ranges once, so generation can trust them. Options that cannot change the
+    /// pairs are put back to their defaults (a cut check with stretched crops, which cut
+    /// the box itself), so they change no fingerprint.
+    pub fn check(mut self) -> Result<PairParams> {
+        self.check_val_classes()?;
+        if self.crop == CropMode::Stretch {
+            self.background_check = BackgroundCheck::Box;
+        }
         if self.counts.per_object() == 0 {
             return Err(Error::Config(
                 "all pair counts are 0: no pair to make".into(),
@@ -215,6 +274,8 @@ struct FrameSource<'a> {
     sizes: Vec<(f32, f32)>,
     max_iou: f32,
     check: BackgroundCheck,
+    /// The side's name, for errors.
+    side: &'static str,
 }
 
 impl FrameSource<'_> {
@@ -249,16 +310,26 @@ impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
 
     fn background_patch(&mut self, rng: &mut ChaCha8Rng) -> Result<(Patch, PatchInfo)> {
         if self.background_frames.is_empty() || self.sizes.is_empty() {
-            return Err(Error::Dataset(
-                "no frame on this side can give a background patch".into(),
-            ));
+            return Err(Error::Dataset(format!(
+                "no frame can give the {} side a background patch: every frame holds an \
+                 object of another side's classes (test or validation classes keep their \
+                 frames' background to themselves); choose classes that leave it frames of \
+                 its own",
+                self.side
+            )));
         }
         for _ in 0..MAX_BACKGROUND_ATTEMPTS {
             let f = self.background_frames[rng.random_range(0..self.background_frames.len())];
             let (w, h) = self.sizes[rng.random_range(0..self.sizes.len())];
             let frame = &self.dataset.frames[f];
             let (fw, fh) = (frame.width as f32, frame.height as f32);
-            if w > fw || h > fh {
+            // What is tested must fit the frame: the box, or with the cut check the square
+            // around it.
+            let (tw, th) = match (self.check, self.crop) {
+                (BackgroundCheck::Cut, CropMode::Square) => (w.max(h), w.max(h)),
+                _ => (w, h),
+            };
+            if tw > fw || th > fh {
                 continue;
             }
             let x = rng.random_range(0.0..=(fw - w)).floor();
@@ -294,10 +365,15 @@ impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
                 },
             ));
         }
+        let tested = match self.check {
+            BackgroundCheck::Box => "box",
+            BackgroundCheck::Cut => "cut region (the square around the box, with square crops)",
+        };
         Err(Error::Dataset(format!(
-            "found no background box inside the fan with IoU < {} after {MAX_BACKGROUND_ATTEMPTS} \
-             tries; are the frames' fans empty?",
-            self.max_iou
+            "found no background {tested} for the {} side inside the fan with IoU < {} after \
+             {MAX_BACKGROUND_ATTEMPTS} tries; are the frames' fans empty, or the object boxes \
+             (and so the background sizes) too large for the frames?",
+            self.side, self.max_iou
         )))
     }
 }
@@ -402,6 +478,7 @@ pub fn make_from_frames(
                 .collect(),
             max_iou: params.max_background_iou,
             check: params.background_check,
+            side: side.name,
         };
         let set = pairs_of_side(
             params,
@@ -549,4 +626,48 @@ pub fn make_from_crops(crops: &CropSet, params: &PairParams) -> Result<SideSets>
 
 fn all_backgrounds(crops: &CropSet) -> Vec<usize> {
     (0..crops.backgrounds.len()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn held(classes: &[&str]) -> PairParams {
+        let mut p = PairParams::watertank(SplitKind::D, 1);
+        p.val_classes = classes.iter().map(|c| c.to_string()).collect();
+        p
+    }
+
+    #[test]
+    fn validation_classes_are_checked_once() {
+        let p = held(&["Hook", "Propeller"]).check().unwrap();
+        // The fraction is not used with held-out classes, and the record says so.
+        assert_eq!(p.val_fraction, 0.0);
+        let err = |p: PairParams| p.check().unwrap_err().to_string();
+        assert!(err(held(&["Hook", "Hook"])).contains("\"Hook\" is given twice"));
+        assert!(err(held(&["Hook", "Valve"])).contains("\"Valve\" is not a train class"));
+        // One class cannot make object-object negatives on its own side...
+        assert!(err(held(&["Hook"])).contains("1 validation classes leave 6"));
+        // ...but can without them.
+        let mut p = held(&["Hook"]);
+        p.counts.object_negatives = 0;
+        assert!(p.check().is_ok());
+        let mut p = held(&["Hook", "Propeller"]);
+        p.negatives_from = NegativePool::Any;
+        assert!(err(p).contains("trained on"));
+        let mut p = held(&["Hook", "Propeller"]);
+        p.split = SplitKind::S;
+        assert!(err(p).contains("split D only"));
+    }
+
+    #[test]
+    fn a_cut_check_on_stretched_crops_is_the_box_check() {
+        let mut p = PairParams::watertank(SplitKind::D, 1);
+        p.crop = CropMode::Stretch;
+        p.background_check = BackgroundCheck::Cut;
+        assert_eq!(p.check().unwrap().background_check, BackgroundCheck::Box);
+        let mut p = PairParams::watertank(SplitKind::D, 1);
+        p.background_check = BackgroundCheck::Cut;
+        assert_eq!(p.check().unwrap().background_check, BackgroundCheck::Cut);
+    }
 }
