@@ -5,7 +5,7 @@
 
 mod common;
 
-use common::sonarmatch;
+use common::{sonarmatch, synth};
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -16,11 +16,7 @@ use predicates::prelude::*;
 /// Tiny synthetic data: 40 frames, few pairs an object, so that an epoch takes a second.
 fn make_pairs(root: &Path, seed: &str) -> PathBuf {
     let data = root.join(format!("data-{seed}"));
-    sonarmatch()
-        .args(["synth", "--frames", "40", "--seed", seed, "--out"])
-        .arg(&data)
-        .assert()
-        .success();
+    synth(&data, 40, seed.parse().expect("a numeric seed"));
     let pairs = root.join(format!("d-{seed}"));
     sonarmatch()
         .args(["pairs", "--data"])
@@ -273,11 +269,7 @@ fn results_of(report: &Path) -> serde_json::Value {
 fn a_killed_reproduce_resumes_to_the_uninterrupted_report() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
-    sonarmatch()
-        .args(["synth", "--frames", "40", "--seed", "8", "--out"])
-        .arg(&data)
-        .assert()
-        .success();
+    synth(&data, 40, 8);
     let whole = tmp.path().join("whole");
     sonarmatch()
         .args(reproduce_args(&data, &whole))

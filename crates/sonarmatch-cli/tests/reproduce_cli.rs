@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{json, sonarmatch};
+use common::{json, sonarmatch, synth};
 use predicates::prelude::*;
 
 #[test]
@@ -11,11 +11,7 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     let report = tmp.path().join("report");
-    sonarmatch()
-        .args(["synth", "--frames", "40", "--seed", "5", "--out"])
-        .arg(&data)
-        .assert()
-        .success();
+    synth(&data, 40, 5);
     let reproduce_on = |data: &std::path::Path, steps: &str| {
         let mut cmd = sonarmatch();
         cmd.args([
@@ -88,11 +84,7 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
 
     // Other data: the pairs and every step made from them are redone, never relabelled.
     let other = tmp.path().join("other");
-    sonarmatch()
-        .args(["synth", "--frames", "40", "--seed", "6", "--out"])
-        .arg(&other)
-        .assert()
-        .success();
+    synth(&other, 40, 6);
     let before = json(&report.join("steps/orb.json"));
     reproduce_on(&other, "orb")
         .assert()
@@ -119,11 +111,7 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     let report = tmp.path().join("report");
-    sonarmatch()
-        .args(["synth", "--frames", "40", "--seed", "5", "--out"])
-        .arg(&data)
-        .assert()
-        .success();
+    synth(&data, 40, 5);
     let reproduce = || {
         let mut cmd = sonarmatch();
         cmd.args(["reproduce", "--quick", "--epochs", "1", "--seeds", "2"])

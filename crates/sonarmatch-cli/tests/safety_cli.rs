@@ -4,20 +4,12 @@
 
 mod common;
 
-use common::sonarmatch;
+use common::{sonarmatch, synth};
 
 use std::path::Path;
 
 use predicates::prelude::*;
 use predicates::str::contains;
-
-fn synth(out: &Path, frames: &str, seed: &str) {
-    sonarmatch()
-        .args(["synth", "--frames", frames, "--seed", seed, "--out"])
-        .arg(out)
-        .assert()
-        .success();
-}
 
 fn pairs_args(data: &Path, out: &Path, seed: &str) -> Vec<std::ffi::OsString> {
     let mut args: Vec<std::ffi::OsString> = vec!["pairs".into(), "--data".into(), data.into()];
@@ -44,7 +36,7 @@ fn pairs_args(data: &Path, out: &Path, seed: &str) -> Vec<std::ffi::OsString> {
 fn pair_sets_are_replaced_whole_and_a_second_writer_is_refused() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
-    synth(&data, "40", "1");
+    synth(&data, 40, 1);
     let out = tmp.path().join("d");
     sonarmatch()
         .args(pairs_args(&data, &out, "1"))
@@ -103,7 +95,7 @@ fn pair_sets_are_replaced_whole_and_a_second_writer_is_refused() {
 fn outputs_never_replace_inputs_or_another_kind_of_run() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
-    synth(&data, "40", "1");
+    synth(&data, 40, 1);
     let d = tmp.path().join("d");
     sonarmatch()
         .args(pairs_args(&data, &d, "1"))
@@ -246,7 +238,7 @@ fn outputs_never_replace_inputs_or_another_kind_of_run() {
 fn inspect_decodes_every_image_and_names_each_bad_one() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
-    synth(&data, "5", "1");
+    synth(&data, 5, 1);
     let images = data.join("Images");
     std::fs::write(images.join("synth-00000.png"), b"").unwrap();
     let good = std::fs::read(images.join("synth-00001.png")).unwrap();
@@ -269,7 +261,7 @@ fn inspect_decodes_every_image_and_names_each_bad_one() {
 fn a_frame_set_without_annotations_is_refused_not_read_as_crops() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
-    synth(&data, "5", "1");
+    synth(&data, 5, 1);
     std::fs::remove_dir_all(data.join("BoxAnnotations")).unwrap();
     for cmd in ["inspect", "pairs"] {
         let mut c = sonarmatch();

@@ -14,6 +14,16 @@ pub fn sonarmatch() -> Command {
     cmd
 }
 
+/// `sonarmatch synth --frames FRAMES --seed SEED --out OUT`, which must succeed.
+pub fn synth(out: &Path, frames: usize, seed: u64) {
+    sonarmatch()
+        .args(["synth", "--frames", &frames.to_string()])
+        .args(["--seed", &seed.to_string(), "--out"])
+        .arg(out)
+        .assert()
+        .success();
+}
+
 /// A small synthetic data set and its split-D pairs in a temporary folder.
 pub struct Fixture {
     pub tmp: tempfile::TempDir,
@@ -27,18 +37,7 @@ impl Fixture {
         let tmp = tempfile::tempdir().expect("a temporary folder");
         let data = tmp.path().join("data");
         let pairs = tmp.path().join("pairs");
-        sonarmatch()
-            .args([
-                "synth",
-                "--frames",
-                &frames.to_string(),
-                "--seed",
-                "5",
-                "--out",
-            ])
-            .arg(&data)
-            .assert()
-            .success();
+        synth(&data, frames, 5);
         sonarmatch()
             .args(["pairs", "--split", "d", "--seed", "1", "--data"])
             .arg(&data)
