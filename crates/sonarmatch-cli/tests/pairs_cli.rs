@@ -101,6 +101,10 @@ fn makes_split_d_and_the_same_seed_gives_the_same_bytes() {
     }
     // Train side: A and B have 3 objects each: 6 x 20 pairs, half positive, 6 x 5 background.
     let info = info_json(&one.join("train.pairs"), &[]);
+    // Files made without the newer options record none of them, so that their
+    // fingerprints are those of files made before the options existed.
+    let params = info["meta"]["params"].as_object().unwrap();
+    assert!(!params.contains_key("val_classes") && !params.contains_key("background_check"));
     assert_eq!(info["pairs"], 120);
     assert_eq!(info["positives"], 60);
     assert_eq!(info["kinds"]["obj-bg-"], 30);
@@ -297,6 +301,17 @@ fn crop_folders_make_pairs() {
     let out = tmp.path().join("o");
     sonarmatch().args(d_args(&crops, &out)).assert().success();
     assert!(out.join("train.pairs").is_file() && out.join("test.pairs").is_file());
+    // Held-out validation classes need frames to keep their background apart.
+    let mut args = d_args(&crops, &tmp.path().join("held"));
+    args.truncate(args.len() - 2); // --val-fraction conflicts with --val-classes
+    sonarmatch()
+        .args(&args)
+        .args(["--object-negatives", "0", "--val-classes", "A"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "validation classes need box-labelled frames",
+        ));
 }
 
 #[test]
@@ -330,6 +345,9 @@ fn val_classes_hold_out_whole_train_classes() {
     assert_eq!(classes("train"), serde_json::json!({"A": 3, "B": 3}));
     assert_eq!(classes("val"), serde_json::json!({"C": 3, "D": 3}));
     assert_eq!(classes("test"), serde_json::json!({"E": 3, "F": 3}));
+    let params = info_json(&out.join("val.pairs"), &[])["meta"]["params"].clone();
+    assert_eq!(params["val_classes"], serde_json::json!(["C", "D"]));
+    assert_eq!(params["val_fraction"], 0.0);
 
     make("E")
         .assert()
@@ -343,25 +361,46 @@ fn val_classes_hold_out_whole_train_classes() {
 fn info_with_data_audits_backgrounds_and_the_cut_check_clears_them() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
-    small_dataset(&data);
+    // Flat 40x6 boxes, so that a patch is a 40x40 square reaching far above and below its
+    // box, and a fan that ends at x = 90 (black beyond, as outside a sonar's fan).
+    for i in 0..12u32 {
+        let class = ["A", "B", "C", "D"][i as usize % 4];
+        let name = format!("f{i}");
+        write_frame(&data, &name, &[(class, 10 + 2 * i, 40, 40, 6)]);
+        let path = data.join("Images").join(format!("{name}.png"));
+        let mut image = image::open(&path).unwrap().to_luma8();
+        for (x, _, p) in image.enumerate_pixels_mut() {
+            p.0[0] = if x < 90 { p.0[0].max(1) } else { 0 };
+        }
+        image.save(&path).unwrap();
+    }
     let audit = |out: &Path| {
         let flags = ["--data".as_ref(), data.as_os_str()];
         info_json(&out.join("train.pairs"), &flags)["background_audit"].clone()
     };
-    let cut = tmp.path().join("cut");
-    sonarmatch()
-        .args(d_args(&data, &cut))
-        .args(["--background-check", "cut"])
-        .assert()
-        .success();
+    let make = |out: &Path, check: &str| {
+        sonarmatch()
+            .args(d_args(&data, out))
+            .args(["--background-check", check])
+            .assert()
+            .success();
+    };
+    let (boxed, cut) = (tmp.path().join("box"), tmp.path().join("cut"));
+    make(&boxed, "box");
+    make(&cut, "cut");
+    // Tested as a box, some squares around the boxes leave the frame (and so the fan).
+    let a = audit(&boxed);
+    assert_eq!(a["patches"], 30, "6 train objects x 5 background pairs");
+    assert!(a["cut_leaves_fan"].as_u64().unwrap() > 0, "{a}");
+    // Tested as cut, none does, and none overlaps a box by IoU 0.1.
     let a = audit(&cut);
-    // 6 train objects x 5 background pairs, each with its own patch.
     assert_eq!(a["patches"], 30);
     assert_eq!(a["crop"], "square");
-    // Tested as cut, no square leaves the frame's fan or overlaps a box by IoU 0.1.
     assert_eq!(a["cut_leaves_fan"], 0);
     assert_eq!(a["cut_overlaps_box"], 0);
     assert_eq!(a["objects"], 6);
+    let params = info_json(&cut.join("train.pairs"), &[])["meta"]["params"].clone();
+    assert_eq!(params["background_check"], "cut");
 
     // The text form says the same.
     sonarmatch()

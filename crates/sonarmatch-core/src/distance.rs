@@ -6,10 +6,11 @@
 /// lanes too).
 const L2_LANES: usize = 16;
 
-/// `|a - b|^2` over the common length, in [`L2_LANES`] partial sums, then the tail: the
+/// `|a - b|^2` of two equally long vectors, in [`L2_LANES`] partial sums, then the tail: the
 /// keypoint matcher's descriptor distance (its square root), the kernel machines' RBF
 /// argument and retrieval's ranking distance.
 pub fn squared_l2(a: &[f32], b: &[f32]) -> f32 {
+    debug_assert_eq!(a.len(), b.len(), "squared_l2 of vectors of unequal length");
     let mut acc = [0.0f32; L2_LANES];
     let (xs, ys) = (a.chunks_exact(L2_LANES), b.chunks_exact(L2_LANES));
     let tail: f32 = xs

@@ -39,8 +39,8 @@ pub struct BackgroundAudit {
 /// Re-tests every background patch of `set` as it was cut, against the frames of `dataset`
 /// it names, with the IoU limit `max_iou`. Every patch with a box is cut again from its
 /// frame first and must equal the stored one, so that a data set other than the file's
-/// (same frame names, other pixels or boxes) is an error, not other figures. Errors name
-/// the patch and frame.
+/// (same frame names, other pixels) is an error, not other figures; the overlap tests use
+/// `dataset`'s boxes, which this cannot check. Errors name the patch and frame.
 pub fn audit_backgrounds(
     set: &PairSet,
     dataset: &Dataset,
@@ -63,7 +63,7 @@ pub fn audit_backgrounds(
                     info.source
                 )));
             }
-            // Objects of imported pair files carry no box: nothing to compare them by.
+            // Objects of crop sets and imported pair files carry no box: nothing to compare.
             continue;
         };
         let &frame = frame_index.get(info.source.as_str()).ok_or_else(|| {

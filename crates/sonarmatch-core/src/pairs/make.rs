@@ -92,7 +92,7 @@ impl PairParams {
             .count();
         if self.counts.object_negatives > 0 && (held < 2 || left < 2) {
             return Err(Error::Config(format!(
-                "{held} validation classes leave {left} train classes: object-object negatives \
+                "{held} validation class(es) leave {left} train class(es): object-object negatives \
                  need two classes on each side, so hold out at least 2 of the {} train classes \
                  and keep at least 2",
                 self.train_classes.len()
@@ -147,9 +147,9 @@ impl PairParams {
         }
     }
 
-    /// Checks ranges once, so generation can trust them. Options that cannot change the
-    /// pairs are put back to their defaults (a cut check with stretched crops, which cut
-    /// the box itself), so they change no fingerprint.
+    /// Checks ranges once, so generation can trust them. A cut check with stretched
+    /// crops (which cut the box itself) is put back to the box check, so that it changes
+    /// no fingerprint; with validation classes the unused fraction is recorded as 0.
     pub fn check(mut self) -> Result<PairParams> {
         self.check_val_classes()?;
         if self.crop == CropMode::Stretch {
@@ -578,6 +578,15 @@ pub fn make_from_crops(crops: &CropSet, params: &PairParams) -> Result<SideSets>
     if crops.objects.is_empty() {
         return Err(Error::Dataset("the crop set holds no object crop".into()));
     }
+    // A crop set's background crops have no frames to keep apart: held-out classes would
+    // share training's, unlike the test side, which gets a share of its own.
+    if !params.val_classes.is_empty() {
+        return Err(Error::Config(
+            "validation classes need box-labelled frames (a crop set's background crops \
+             cannot be kept apart from training's)"
+                .into(),
+        ));
+    }
     let keys: Vec<ObjectKey> = crops
         .objects
         .iter()
@@ -647,7 +656,7 @@ mod tests {
         assert!(err(held(&["Hook", "Hook"])).contains("\"Hook\" is given twice"));
         assert!(err(held(&["Hook", "Valve"])).contains("\"Valve\" is not a train class"));
         // One class cannot make object-object negatives on its own side...
-        assert!(err(held(&["Hook"])).contains("1 validation classes leave 6"));
+        assert!(err(held(&["Hook"])).contains("1 validation class(es) leave 6"));
         // ...but can without them.
         let mut p = held(&["Hook"]);
         p.counts.object_negatives = 0;

@@ -5,7 +5,8 @@
 //! - **S** (same objects): a seeded share of the frames forms the test side.
 //! - Validation: a seeded 10% of D's train-side objects, per class, for early stopping; or
 //!   whole train classes held out, so that validation, like the test side, is classes the
-//!   network never saw (issue 13, section 3).
+//!   network never saw (issue 13, section 3); their frames, like the test classes',
+//!   then give no background to the train side.
 
 use std::collections::{BTreeMap, BTreeSet};
 
@@ -65,7 +66,8 @@ pub enum Validation<'a> {
     /// more, so each keeps positives on both sides); 0 for no validation side.
     Fraction(f64),
     /// Every object of these train classes: they leave training, and like the test
-    /// classes' frames, their frames give background to the validation side only.
+    /// classes' frames, their frames give no background to training (and give it to the
+    /// validation side unless the test side owns them).
     Classes(&'a [String]),
 }
 
