@@ -64,19 +64,7 @@ impl PairParams {
                 "validation classes apply to split D only (split S has no validation side)".into(),
             ));
         }
-        for (i, c) in self.val_classes.iter().enumerate() {
-            if self.val_classes[..i].contains(c) {
-                return Err(Error::Config(format!(
-                    "validation class {c:?} is given twice"
-                )));
-            }
-            if !self.train_classes.contains(c) {
-                return Err(Error::Config(format!(
-                    "validation class {c:?} is not a train class (train classes: {})",
-                    self.train_classes.join(", ")
-                )));
-            }
-        }
+        split::check_held_out(&self.val_classes, &self.train_classes)?;
         if self.negatives_from == NegativePool::Any {
             return Err(Error::Config(
                 "validation classes cannot go with object-object partners from any class: \

@@ -71,6 +71,38 @@ pub enum Validation<'a> {
     Classes(&'a [String]),
 }
 
+/// Checks validation classes against the train classes: each a train class, none twice,
+/// at least one held out and at least one left to train on. The one copy of these rules:
+/// [`crate::pairs::make::PairParams`] calls it before any frame is read, [`split_d`] for
+/// callers that come to it directly.
+///
+/// # Errors
+/// Naming the class, or the counts.
+pub fn check_held_out(held: &[String], train_classes: &[String]) -> Result<()> {
+    for (i, c) in held.iter().enumerate() {
+        if held[..i].contains(c) {
+            return Err(Error::Config(format!(
+                "validation class {c:?} is given twice"
+            )));
+        }
+        if !train_classes.contains(c) {
+            return Err(Error::Config(format!(
+                "validation class {c:?} is not a train class (train classes: {})",
+                train_classes.join(", ")
+            )));
+        }
+    }
+    if held.is_empty() || held.len() >= train_classes.len() {
+        return Err(Error::Config(format!(
+            "validation classes must be at least one and fewer than the {} train \
+             classes, got {}",
+            train_classes.len(),
+            held.len()
+        )));
+    }
+    Ok(())
+}
+
 /// Split D: train side (less the validation objects), validation side, test side.
 ///
 /// Every class in either list must exist; objects of classes in neither list are left out
@@ -89,22 +121,7 @@ pub fn split_d(
                 "validation fraction must be in [0, 1), got {f}"
             )));
         }
-        Validation::Classes(held) => {
-            if let Some(c) = held.iter().find(|c| !train_classes.contains(c)) {
-                return Err(Error::Config(format!(
-                    "validation class {c:?} is not a train class (train classes: {})",
-                    train_classes.join(", ")
-                )));
-            }
-            if held.is_empty() || held.len() >= train_classes.len() {
-                return Err(Error::Config(format!(
-                    "validation classes must be at least one and fewer than the {} train \
-                     classes, got {}",
-                    train_classes.len(),
-                    held.len()
-                )));
-            }
-        }
+        Validation::Classes(held) => check_held_out(held, train_classes)?,
         Validation::Fraction(_) => {}
     }
     let present: BTreeSet<&str> = objects.iter().map(|o| o.class.as_str()).collect();
@@ -369,6 +386,21 @@ mod tests {
         .unwrap_err()
         .to_string();
         assert!(e.contains("fewer than the 2 train classes"), "{e}");
+    }
+
+    #[test]
+    fn held_out_classes_are_checked_once_for_both_callers() {
+        let train = names(&["A", "B", "C"]);
+        let err = |held: &[&str]| {
+            check_held_out(&names(held), &train)
+                .unwrap_err()
+                .to_string()
+        };
+        assert!(err(&["A", "A"]).contains("\"A\" is given twice"));
+        assert!(err(&["D"]).contains("\"D\" is not a train class (train classes: A, B, C)"));
+        assert!(err(&[]).contains("at least one and fewer than the 3 train classes, got 0"));
+        assert!(err(&["A", "B", "C"]).contains("got 3"));
+        assert!(check_held_out(&names(&["A", "B"]), &train).is_ok());
     }
 
     #[test]
