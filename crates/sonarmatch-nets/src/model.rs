@@ -103,7 +103,18 @@ pub enum Init {
     /// Glorot (Xavier) uniform weights and zero biases: what Keras did in 2017, when the
     /// paper was written.
     Glorot,
+    /// He (Kaiming) uniform weights for ReLU, variance 2 / fan_in, and zero biases. The
+    /// default's variance is 1 / (3 fan_in): after ReLU each layer keeps a sixth of the
+    /// signal's second moment, so six weight layers leave the output to the biases and
+    /// the network starts near a constant (the siamese plateau); He's keeps it level.
+    He,
 }
+
+/// He uniform: bound gain * sqrt(3 / fan_in) with gain sqrt(2), so variance 2 / fan_in.
+const HE: Initializer = Initializer::KaimingUniform {
+    gain: std::f64::consts::SQRT_2,
+    fan_out_only: false,
+};
 
 impl Init {
     fn conv(self, channels_in: usize, channels_out: usize, device: &Device) -> Conv2d {
@@ -114,6 +125,11 @@ impl Init {
                 let mut conv = config
                     .with_initializer(Initializer::XavierUniform { gain: 1.0 })
                     .init(device);
+                conv.bias = Some(Param::from_tensor(Tensor::zeros([channels_out], device)));
+                conv
+            }
+            Init::He => {
+                let mut conv = config.with_initializer(HE).init(device);
                 conv.bias = Some(Param::from_tensor(Tensor::zeros([channels_out], device)));
                 conv
             }
@@ -131,19 +147,25 @@ impl Init {
                 linear.bias = Some(Param::from_tensor(Tensor::zeros([outputs], device)));
                 linear
             }
+            Init::He => {
+                let mut linear = config.with_initializer(HE).init(device);
+                linear.bias = Some(Param::from_tensor(Tensor::zeros([outputs], device)));
+                linear
+            }
         }
     }
 }
 
 impl Init {
-    /// Both initialisations.
-    pub const ALL: [Init; 2] = [Init::Default, Init::Glorot];
+    /// Every initialisation.
+    pub const ALL: [Init; 3] = [Init::Default, Init::Glorot, Init::He];
 
     /// The `--init` name.
     pub fn name(self) -> &'static str {
         match self {
             Init::Default => "default",
             Init::Glorot => "glorot",
+            Init::He => "he",
         }
     }
 }
@@ -156,7 +178,7 @@ impl std::str::FromStr for Init {
             .find(|i| i.name() == s)
             .ok_or_else(|| {
                 Error::Config(format!(
-                    "unknown initialisation {s:?} (expected default or glorot)"
+                    "unknown initialisation {s:?} (expected default, glorot or he)"
                 ))
             })
     }
@@ -738,6 +760,57 @@ mod tests {
             assert_eq!(p.len(), 3);
             assert!(p.iter().all(|&x| (0.0..=1.0).contains(&x)), "{p:?}");
         }
+    }
+
+    #[test]
+    fn he_weights_fill_their_bound_and_start_biases_at_zero() {
+        let device = Device::flex();
+        // Conv 1->16, 5x5: fan_in 25, bound sqrt(2) * sqrt(3 / 25) = sqrt(6) / 5 = 0.48990.
+        // FC 192->64: fan_in 192, bound sqrt(6 / 192) = 0.17678. Uniform draws of 400 and
+        // 12,288 weights come within a few percent of their bound.
+        let conv = Init::He.conv(1, 16, &device);
+        let linear = Init::He.linear(192, 64, &device);
+        for (weights, bias, bound) in [
+            (
+                conv.weight
+                    .val()
+                    .into_data()
+                    .iter::<f32>()
+                    .collect::<Vec<f32>>(),
+                conv.bias
+                    .map(|b| b.val().into_data().iter::<f32>().collect::<Vec<f32>>()),
+                0.48990_f32,
+            ),
+            (
+                linear
+                    .weight
+                    .val()
+                    .into_data()
+                    .iter::<f32>()
+                    .collect::<Vec<f32>>(),
+                linear
+                    .bias
+                    .map(|b| b.val().into_data().iter::<f32>().collect::<Vec<f32>>()),
+                0.17678,
+            ),
+        ] {
+            let max = weights.iter().fold(0.0_f32, |m, w| m.max(w.abs()));
+            assert!(
+                max <= bound * 1.0001 && max > bound * 0.95,
+                "{max} vs {bound}"
+            );
+            assert!(bias.unwrap().iter().all(|&b| b == 0.0));
+        }
+        // The default's bound is 1 / sqrt(fan_in): 0.2 for the conv, sqrt(6) = 2.449 x less.
+        let default = Init::Default.conv(1, 16, &device);
+        let max = default
+            .weight
+            .val()
+            .into_data()
+            .iter::<f32>()
+            .fold(0.0_f32, |m, w| m.max(w.abs()));
+        assert!(max <= 0.2001 && max > 0.19, "{max}");
+        assert_eq!("he".parse::<Init>().unwrap(), Init::He);
     }
 
     #[test]

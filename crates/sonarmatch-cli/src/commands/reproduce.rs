@@ -76,8 +76,9 @@ pub struct Args {
     /// Where the networks train: cpu, or wgpu (GPU; needs the wgpu build feature).
     #[arg(long, default_value = "cpu", value_parser = values::devices())]
     pub device: DeviceKind,
-    /// The networks' initial weights: default (burn's, as PyTorch's) or glorot
-    /// (Glorot-uniform weights and zero biases, as Keras in 2017).
+    /// The networks' initial weights: default (burn's, as PyTorch's: Kaiming uniform
+    /// with a = sqrt(5)), glorot (Glorot-uniform weights and zero biases, as Keras in 2017)
+    /// or he (He-uniform weights for ReLU, variance 2 / fan_in, and zero biases).
     #[arg(long, default_value = "default", value_parser = values::inits())]
     pub init: Init,
     #[command(flatten)]

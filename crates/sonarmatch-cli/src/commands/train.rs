@@ -59,8 +59,9 @@ pub struct Args {
     /// `--features wgpu`).
     #[arg(long, default_value = "cpu", value_parser = values::devices())]
     pub device: DeviceKind,
-    /// Initial weights: default (burn's, as PyTorch's: Kaiming uniform) or glorot
-    /// (Glorot-uniform weights and zero biases, as Keras in 2017).
+    /// Initial weights: default (burn's, as PyTorch's: Kaiming uniform
+    /// with a = sqrt(5)), glorot (Glorot-uniform weights and zero biases, as Keras in 2017)
+    /// or he (He-uniform weights for ReLU, variance 2 / fan_in, and zero biases).
     #[arg(long, default_value = "default", value_parser = values::inits())]
     pub init: Init,
     #[command(flatten)]
