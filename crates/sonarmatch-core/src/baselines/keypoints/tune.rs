@@ -23,15 +23,26 @@ const GRID_FACTOR: f64 = std::f64::consts::SQRT_2;
 const GRID_STEPS_UP: i32 = 6;
 /// Grid points below the default: the smallest is `default / sqrt(2)^24 = default / 4096`.
 const GRID_STEPS_DOWN: i32 = 24;
+/// SIFT's grid stops 12 steps below its default, at 0.04 / 64 = 0.000625: there its
+/// contrast test already passes every extremum, so each lower threshold finds the same
+/// keypoints (measured: the same mean keypoints per patch to three decimals from 0.000625
+/// down to 0.04 / 4096, on the real pairs and on the demo's synthetic ones) and scores the
+/// same AUC, and those are the grid's most expensive points (about 220 keypoints a patch).
+const SIFT_GRID_STEPS_DOWN: i32 = 12;
 /// AUC tuning stops once a threshold gives more keypoints per patch than this: a 96x96
 /// patch has 9216 pixels, so past a few hundred keypoints they overlap heavily.
 pub const MAX_KEYPOINTS_PER_PATCH: f64 = 300.0;
 
 /// The candidate thresholds for `method`, largest first: half-octave steps from 8 times
-/// the default down to 1/4096 of it, keeping only valid ones.
+/// the default down to 1/4096 of it (SIFT: 1/64, see [`SIFT_GRID_STEPS_DOWN`]), keeping
+/// only valid ones.
 pub fn threshold_grid(method: KeypointMethod) -> Vec<KeypointParams> {
     let default = KeypointParams::default_for(method);
-    (-GRID_STEPS_UP..=GRID_STEPS_DOWN)
+    let steps_down = match method {
+        KeypointMethod::Sift => SIFT_GRID_STEPS_DOWN,
+        KeypointMethod::Surf | KeypointMethod::Orb | KeypointMethod::Akaze => GRID_STEPS_DOWN,
+    };
+    (-GRID_STEPS_UP..=steps_down)
         .map(|k| KeypointParams {
             detector_threshold: default.detector_threshold / GRID_FACTOR.powi(k),
             ..default
@@ -171,6 +182,13 @@ mod tests {
         // ORB: 20 / sqrt(2)^k for k = -6 (160 grey levels) to 8 (20/16 = 1.25); k = 9
         // gives 20/22.6 < 1, below the smallest FAST threshold: 15 points.
         assert_eq!(threshold_grid(KeypointMethod::Orb).len(), 15);
+        // SIFT: 0.04 / sqrt(2)^k for k = -6 (0.32) to 12 (0.04 / 64 = 0.000625): 19 points.
+        let sift = threshold_grid(KeypointMethod::Sift);
+        assert_eq!(sift.len(), 19);
+        assert!((sift[0].detector_threshold - 0.32).abs() < 1e-12);
+        assert!((sift[18].detector_threshold - 0.000625).abs() < 1e-12);
+        // SURF keeps the full range: k = -6 to 24, 31 points.
+        assert_eq!(threshold_grid(KeypointMethod::Surf).len(), 31);
     }
 
     #[test]
