@@ -108,6 +108,12 @@ pub enum Init {
     /// signal's second moment, so six weight layers leave the output to the biases and
     /// the network starts near a constant (the siamese plateau); He's keeps it level.
     He,
+    /// He for the two siamese classifiers (`siamese-class`, `siamese-score`), burn's
+    /// default for the others: what the demo trains with. At its budget (2 epochs of
+    /// 2,500 pairs) the default left the siamese classifiers constant on 2 seeds of 3 and
+    /// He cured all three, while He made the two-channel networks constant on 2 seeds of 3
+    /// and cost the descriptor network (BENCHMARKS.md, the demo's initialisations).
+    SiameseHe,
 }
 
 /// He uniform: bound gain * sqrt(3 / fan_in) with gain sqrt(2), so variance 2 / fan_in.
@@ -116,19 +122,27 @@ const HE: Initializer = Initializer::KaimingUniform {
     fan_out_only: false,
 };
 
-impl Init {
+/// How one layer's weights are drawn: what an [`Init`] comes to for one architecture.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Draw {
+    Burn,
+    Glorot,
+    He,
+}
+
+impl Draw {
     fn conv(self, channels_in: usize, channels_out: usize, device: &Device) -> Conv2d {
         let config = Conv2dConfig::new([channels_in, channels_out], [KERNEL, KERNEL]);
         match self {
-            Init::Default => config.init(device),
-            Init::Glorot => {
+            Draw::Burn => config.init(device),
+            Draw::Glorot => {
                 let mut conv = config
                     .with_initializer(Initializer::XavierUniform { gain: 1.0 })
                     .init(device);
                 conv.bias = Some(Param::from_tensor(Tensor::zeros([channels_out], device)));
                 conv
             }
-            Init::He => {
+            Draw::He => {
                 let mut conv = config.with_initializer(HE).init(device);
                 conv.bias = Some(Param::from_tensor(Tensor::zeros([channels_out], device)));
                 conv
@@ -139,15 +153,15 @@ impl Init {
     fn linear(self, inputs: usize, outputs: usize, device: &Device) -> Linear {
         let config = LinearConfig::new(inputs, outputs);
         match self {
-            Init::Default => config.init(device),
-            Init::Glorot => {
+            Draw::Burn => config.init(device),
+            Draw::Glorot => {
                 let mut linear = config
                     .with_initializer(Initializer::XavierUniform { gain: 1.0 })
                     .init(device);
                 linear.bias = Some(Param::from_tensor(Tensor::zeros([outputs], device)));
                 linear
             }
-            Init::He => {
+            Draw::He => {
                 let mut linear = config.with_initializer(HE).init(device);
                 linear.bias = Some(Param::from_tensor(Tensor::zeros([outputs], device)));
                 linear
@@ -158,7 +172,23 @@ impl Init {
 
 impl Init {
     /// Every initialisation.
-    pub const ALL: [Init; 3] = [Init::Default, Init::Glorot, Init::He];
+    pub const ALL: [Init; 4] = [Init::Default, Init::Glorot, Init::He, Init::SiameseHe];
+
+    /// How `architecture`'s layers are drawn under this initialisation.
+    fn draw(self, architecture: Architecture) -> Draw {
+        match (self, architecture) {
+            (Init::Default, _) => Draw::Burn,
+            (Init::Glorot, _) => Draw::Glorot,
+            (Init::He, _) => Draw::He,
+            (Init::SiameseHe, Architecture::SiameseClass | Architecture::SiameseScore) => Draw::He,
+            (
+                Init::SiameseHe,
+                Architecture::TwoChanClass
+                | Architecture::TwoChanScore
+                | Architecture::SiameseDescriptor,
+            ) => Draw::Burn,
+        }
+    }
 
     /// The `--init` name.
     pub fn name(self) -> &'static str {
@@ -166,6 +196,7 @@ impl Init {
             Init::Default => "default",
             Init::Glorot => "glorot",
             Init::He => "he",
+            Init::SiameseHe => "siamese-he",
         }
     }
 }
@@ -178,7 +209,7 @@ impl std::str::FromStr for Init {
             .find(|i| i.name() == s)
             .ok_or_else(|| {
                 Error::Config(format!(
-                    "unknown initialisation {s:?} (expected default, glorot or he)"
+                    "unknown initialisation {s:?} (expected default, glorot, he or siamese-he)"
                 ))
             })
     }
@@ -262,7 +293,7 @@ pub struct ConvStage {
 }
 
 impl ConvStage {
-    fn new(channels_in: usize, channels_out: usize, init: Init, device: &Device) -> ConvStage {
+    fn new(channels_in: usize, channels_out: usize, init: Draw, device: &Device) -> ConvStage {
         ConvStage {
             conv: init.conv(channels_in, channels_out, device),
             pool: MaxPool2dConfig::new([POOL, POOL]).init(),
@@ -292,7 +323,7 @@ pub struct ConvTower {
 
 impl ConvTower {
     /// A tower with `filters[i]` filters in stage `i`, reading `channels_in` channels.
-    fn new(channels_in: usize, filters: &[usize], init: Init, device: &Device) -> ConvTower {
+    fn new(channels_in: usize, filters: &[usize], init: Draw, device: &Device) -> ConvTower {
         let mut stages = Vec::with_capacity(filters.len());
         let mut channels = channels_in;
         for &f in filters {
@@ -323,7 +354,7 @@ pub struct HiddenFc {
 }
 
 impl HiddenFc {
-    fn new(inputs: usize, outputs: usize, dropout: f64, init: Init, device: &Device) -> HiddenFc {
+    fn new(inputs: usize, outputs: usize, dropout: f64, init: Draw, device: &Device) -> HiddenFc {
         HiddenFc {
             linear: init.linear(inputs, outputs, device),
             activation: Relu::new(),
@@ -360,7 +391,7 @@ pub const TWO_CHAN_FILTERS: [usize; 4] = [16, 32, 32, 16];
 pub const TWO_CHAN_FC: [usize; 2] = [64, 32];
 
 impl TwoChannel {
-    fn new(head: Head, dropout: f64, init: Init, device: &Device) -> TwoChannel {
+    fn new(head: Head, dropout: f64, init: Draw, device: &Device) -> TwoChannel {
         let flat = TWO_CHAN_FILTERS[3] * FINAL_MAP * FINAL_MAP;
         TwoChannel {
             tower: ConvTower::new(2, &TWO_CHAN_FILTERS, init, device),
@@ -411,7 +442,7 @@ pub const BRANCH_FEATURES: usize = 96;
 pub const DECISION_HIDDEN: usize = 64;
 
 impl Branch {
-    fn new(dropout: f64, init: Init, device: &Device) -> Branch {
+    fn new(dropout: f64, init: Draw, device: &Device) -> Branch {
         let flat = BRANCH_FILTERS[3] * FINAL_MAP * FINAL_MAP;
         Branch {
             tower: ConvTower::new(1, &BRANCH_FILTERS, init, device),
@@ -468,7 +499,7 @@ pub struct Descriptor {
 }
 
 impl Descriptor {
-    fn new(dropout: f64, init: Init, device: &Device) -> Descriptor {
+    fn new(dropout: f64, init: Draw, device: &Device) -> Descriptor {
         Descriptor {
             branch: Branch::new(dropout, init, device),
         }
@@ -502,7 +533,7 @@ pub struct Siamese {
 }
 
 impl Siamese {
-    fn new(head: Head, dropout: f64, init: Init, device: &Device) -> Siamese {
+    fn new(head: Head, dropout: f64, init: Draw, device: &Device) -> Siamese {
         Siamese {
             branch: Branch::new(dropout, init, device),
             fc1: HiddenFc::new(2 * BRANCH_FEATURES, DECISION_HIDDEN, dropout, init, device),
@@ -562,21 +593,22 @@ impl ModelConfig {
     /// A freshly initialised network on `device`, its weights drawn as `init` says.
     pub fn init(&self, device: &Device) -> MatchNet {
         let head = self.architecture.head();
+        let init = self.init.draw(self.architecture);
         match self.architecture {
             Architecture::TwoChanClass => {
-                MatchNet::TwoChanClass(TwoChannel::new(head, self.dropout, self.init, device))
+                MatchNet::TwoChanClass(TwoChannel::new(head, self.dropout, init, device))
             }
             Architecture::TwoChanScore => {
-                MatchNet::TwoChanScore(TwoChannel::new(head, self.dropout, self.init, device))
+                MatchNet::TwoChanScore(TwoChannel::new(head, self.dropout, init, device))
             }
             Architecture::SiameseClass => {
-                MatchNet::SiameseClass(Siamese::new(head, self.dropout, self.init, device))
+                MatchNet::SiameseClass(Siamese::new(head, self.dropout, init, device))
             }
             Architecture::SiameseScore => {
-                MatchNet::SiameseScore(Siamese::new(head, self.dropout, self.init, device))
+                MatchNet::SiameseScore(Siamese::new(head, self.dropout, init, device))
             }
             Architecture::SiameseDescriptor => {
-                MatchNet::SiameseDescriptor(Descriptor::new(self.dropout, self.init, device))
+                MatchNet::SiameseDescriptor(Descriptor::new(self.dropout, init, device))
             }
         }
     }
@@ -768,8 +800,8 @@ mod tests {
         // Conv 1->16, 5x5: fan_in 25, bound sqrt(2) * sqrt(3 / 25) = sqrt(6) / 5 = 0.48990.
         // FC 192->64: fan_in 192, bound sqrt(6 / 192) = 0.17678. Uniform draws of 400 and
         // 12,288 weights come within a few percent of their bound.
-        let conv = Init::He.conv(1, 16, &device);
-        let linear = Init::He.linear(192, 64, &device);
+        let conv = Draw::He.conv(1, 16, &device);
+        let linear = Draw::He.linear(192, 64, &device);
         for (weights, bias, bound) in [
             (
                 conv.weight
@@ -802,7 +834,7 @@ mod tests {
             assert!(bias.unwrap().iter().all(|&b| b == 0.0));
         }
         // The default's bound is 1 / sqrt(fan_in): 0.2 for the conv, sqrt(6) = 2.449 x less.
-        let default = Init::Default.conv(1, 16, &device);
+        let default = Draw::Burn.conv(1, 16, &device);
         let max = default
             .weight
             .val()
@@ -811,6 +843,52 @@ mod tests {
             .fold(0.0_f32, |m, w| m.max(w.abs()));
         assert!(max <= 0.2001 && max > 0.19, "{max}");
         assert_eq!("he".parse::<Init>().unwrap(), Init::He);
+    }
+
+    #[test]
+    fn siamese_he_draws_he_for_the_siamese_classifiers_only() {
+        let draws: Vec<Draw> = Architecture::ALL
+            .iter()
+            .map(|&a| Init::SiameseHe.draw(a))
+            .collect();
+        // ALL: two-chan-class, two-chan-score, siamese-class, siamese-score, descriptor.
+        assert_eq!(
+            draws,
+            [Draw::Burn, Draw::Burn, Draw::He, Draw::He, Draw::Burn]
+        );
+        assert_eq!("siamese-he".parse::<Init>().unwrap(), Init::SiameseHe);
+        // Through ModelConfig: He's zero biases in the siamese branch's first convolution,
+        // burn's nonzero ones (uniform in +-1/sqrt(25) = +-0.2) in the two-channel tower's.
+        let first_bias = |a: Architecture| {
+            let config = ModelConfig {
+                init: Init::SiameseHe,
+                ..ModelConfig::new(a)
+            };
+            let conv = match config.init(&Device::flex()) {
+                MatchNet::SiameseClass(n) | MatchNet::SiameseScore(n) => {
+                    n.branch.tower.stages[0].conv.clone()
+                }
+                MatchNet::TwoChanClass(n) | MatchNet::TwoChanScore(n) => {
+                    n.tower.stages[0].conv.clone()
+                }
+                MatchNet::SiameseDescriptor(n) => n.branch().tower.stages[0].conv.clone(),
+            };
+            conv.bias
+                .map(|b| b.val().into_data().iter::<f32>().collect::<Vec<f32>>())
+                .unwrap_or_default()
+        };
+        assert!(first_bias(Architecture::SiameseClass)
+            .iter()
+            .all(|&b| b == 0.0));
+        assert!(first_bias(Architecture::SiameseScore)
+            .iter()
+            .all(|&b| b == 0.0));
+        assert!(first_bias(Architecture::TwoChanClass)
+            .iter()
+            .any(|&b| b != 0.0));
+        assert!(first_bias(Architecture::SiameseDescriptor)
+            .iter()
+            .any(|&b| b != 0.0));
     }
 
     #[test]

@@ -65,7 +65,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         max_test_pairs: args.max_pairs,
         lr: 1e-3,
         device: DeviceKind::Cpu,
-        init: Init::Default,
+        // The siamese classifiers start He-initialised: with burn's default weights they
+        // stayed constant at this budget on 2 seeds of 3 (BENCHMARKS.md).
+        init: Init::SiameseHe,
         augment: Default::default(),
         title: "sonarmatch demo: the paper's experiment on synthetic sonar".into(),
     };

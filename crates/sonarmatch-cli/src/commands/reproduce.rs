@@ -78,7 +78,9 @@ pub struct Args {
     pub device: DeviceKind,
     /// The networks' initial weights: default (burn's, as PyTorch's: Kaiming uniform
     /// with a = sqrt(5)), glorot (Glorot-uniform weights and zero biases, as Keras in 2017)
-    /// or he (He-uniform weights for ReLU, variance 2 / fan_in, and zero biases).
+    /// he (He-uniform weights for ReLU, variance 2 / fan_in, and zero biases) or
+    /// siamese-he (he for siamese-class and siamese-score, default for the others: the
+    /// demo's).
     #[arg(long, default_value = "default", value_parser = values::inits())]
     pub init: Init,
     #[command(flatten)]
