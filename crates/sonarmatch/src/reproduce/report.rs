@@ -355,14 +355,15 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
         md,
         "- Budget of the last run (each step's own is in the table below and its record): \
          {} epochs, batch {}, Adam learning rate {}, train pairs {}, validation pairs {}, \
-         test pairs {}; device {}.",
+         test pairs {}; device {}; initial weights {}.",
         b.epochs,
         b.batch_size,
         b.learning_rate,
         cap(b.max_train_pairs),
         cap(b.max_val_pairs),
         cap(b.max_test_pairs),
-        b.device.name()
+        b.device.name(),
+        b.init.name()
     );
     let _ = writeln!(md, "- Machine: {}\n", machine());
     md += "| step | time | notes |\n|---|---:|---|\n";
