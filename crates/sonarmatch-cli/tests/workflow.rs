@@ -242,6 +242,12 @@ fn demo_runs_end_to_end_on_a_tiny_budget() {
     for m in ["sift", "rf-class", "two-chan-class", "siamese-score"] {
         assert!(results["d"][m]["auc"].is_number(), "{m}");
     }
+    // The demo trains with He weights in the siamese classifiers (BENCHMARKS.md), and its
+    // report says so.
+    let step = json(&out.join("report/steps/siamese-class.json"));
+    assert_eq!(step["budget"]["init"], "siamese-he");
+    let report = std::fs::read_to_string(out.join("report/README.md")).unwrap();
+    assert!(report.contains("initial weights siamese-he"), "{report}");
 }
 
 #[test]
