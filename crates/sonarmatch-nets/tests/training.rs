@@ -4,7 +4,7 @@
 //! easiest kinds, so a few hundred steps suffice.
 
 use sonarmatch_core::progress::Silent;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -82,10 +82,12 @@ fn one_training_at_a_time() -> std::sync::MutexGuard<'static, ()> {
     BACKEND_RNG.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-fn temp_dir(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sm-nets-it-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    dir
+/// A fresh folder, removed when the guard drops (a failing test leaves nothing either).
+fn temp_dir(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("sm-nets-it-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 /// The small two-epoch task of the repeatability tests: 48 training and 32 validation
@@ -106,17 +108,17 @@ fn train_and_discard(
     name: &str,
 ) -> sonarmatch_nets::training::TrainingSummary {
     let dir = temp_dir(name);
-    let run = train(
+    let dir = dir.path();
+
+    train(
         config,
         train_set,
         val_set,
-        &dir,
+        dir,
         &TrainOptions::default(),
         &Silent,
     )
-    .unwrap();
-    std::fs::remove_dir_all(&dir).unwrap();
-    run
+    .unwrap()
 }
 
 fn config(architecture: Architecture, train: &PairSet, val: &PairSet) -> TrainingConfig {
@@ -144,12 +146,13 @@ fn learns_saves_loads_and_scores_the_same() {
     let train_set = pair_set(400, 1);
     let val_set = pair_set(100, 2);
     let dir = temp_dir("learn");
+    let dir = dir.path();
     let config = config(Architecture::TwoChanClass, &train_set, &val_set);
     let summary = train(
         &config,
         &train_set,
         &val_set,
-        &dir,
+        dir,
         &TrainOptions::default(),
         &Silent,
     )
@@ -175,7 +178,7 @@ fn learns_saves_loads_and_scores_the_same() {
     assert_eq!(log.lines().count(), 1 + summary.history.len());
 
     // The selected weights, loaded back, give the AUC training measured for them.
-    let matcher = Matcher::load(&dir).unwrap();
+    let matcher = Matcher::load(dir).unwrap();
     assert_eq!(matcher.name(), "two-chan-class");
     let scores = val_scores(&matcher, &val_set);
     let labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
@@ -186,7 +189,7 @@ fn learns_saves_loads_and_scores_the_same() {
         summary.best_val_auc
     );
     // Loading again gives the same scores; one pair alone scores as in a batch.
-    let again = val_scores(&Matcher::load(&dir).unwrap(), &val_set);
+    let again = val_scores(&Matcher::load(dir).unwrap(), &val_set);
     assert_eq!(scores, again);
     let (a, b) = val_set.patches_of(0);
     assert!((matcher.score(a, b).unwrap() - scores[0]).abs() < 1e-5);
@@ -196,13 +199,12 @@ fn learns_saves_loads_and_scores_the_same() {
         &config,
         &train_set,
         &val_set,
-        &dir,
+        dir,
         &TrainOptions::default(),
         &Silent,
     )
     .unwrap_err();
     assert!(err.to_string().contains("--resume"), "{err}");
-    std::fs::remove_dir_all(&dir).unwrap();
 }
 
 #[test]
@@ -214,19 +216,20 @@ fn resume_continues_from_the_checkpoint() {
 
     // A "kill" after epoch 1: the call stops there, leaving its checkpoint.
     let cut = temp_dir("cut");
+    let cut = cut.path();
     let first = TrainOptions {
         resume: false,
         stop_after: Some(1),
         watch: None,
     };
-    let part = train(&config, &train_set, &val_set, &cut, &first, &Silent).unwrap();
+    let part = train(&config, &train_set, &val_set, cut, &first, &Silent).unwrap();
     assert_eq!(part.history.len(), 1);
     let resume = TrainOptions {
         resume: true,
         stop_after: None,
         watch: None,
     };
-    let resumed = train(&config, &train_set, &val_set, &cut, &resume, &Silent).unwrap();
+    let resumed = train(&config, &train_set, &val_set, cut, &resume, &Silent).unwrap();
     assert_eq!(resumed.first_epoch, 2);
     assert_eq!(resumed.history.len(), 2);
     assert_eq!(resumed.history[0], part.history[0]);
@@ -263,7 +266,7 @@ fn resume_continues_from_the_checkpoint() {
     // epoch left re-derives log.csv (and model.bpk) from the committed state.
     std::fs::write(cut.join("log.csv"), "stale").unwrap();
     std::fs::write(cut.join("model.bpk"), "stale").unwrap();
-    let again = train(&config, &train_set, &val_set, &cut, &resume, &Silent).unwrap();
+    let again = train(&config, &train_set, &val_set, cut, &resume, &Silent).unwrap();
     assert_eq!(again.history, resumed.history);
     let log = std::fs::read_to_string(cut.join("log.csv")).unwrap();
     assert_eq!(log.lines().count(), 3, "{log}");
@@ -283,14 +286,13 @@ fn resume_continues_from_the_checkpoint() {
     } else {
         PairKind::ObjBgNeg
     };
-    let err = train(&config, &changed, &val_set, &cut, &resume, &Silent).unwrap_err();
+    let err = train(&config, &changed, &val_set, cut, &resume, &Silent).unwrap_err();
     assert!(err.to_string().contains("training data changed"), "{err}");
 
     // Resuming under another seed is refused.
     let other = config.clone().with_seed(99);
-    let err = train(&other, &train_set, &val_set, &cut, &resume, &Silent).unwrap_err();
+    let err = train(&other, &train_set, &val_set, cut, &resume, &Silent).unwrap_err();
     assert!(err.to_string().contains("/seed"), "{err}");
-    std::fs::remove_dir_all(&cut).unwrap();
 }
 
 fn copy_run(from: &Path, to: &Path) {
@@ -307,55 +309,56 @@ fn bad_run_directories_fail_clearly() {
     let train_set = pair_set(16, 8);
     let val_set = pair_set(8, 9);
     let good = temp_dir("good");
+    let good = good.path();
     let config = config(Architecture::SiameseScore, &train_set, &val_set).with_epochs(1);
     train(
         &config,
         &train_set,
         &val_set,
-        &good,
+        good,
         &TrainOptions::default(),
         &Silent,
     )
     .unwrap();
-    assert_eq!(Matcher::load(&good).unwrap().name(), "siamese-score");
+    assert_eq!(Matcher::load(good).unwrap().name(), "siamese-score");
 
-    let missing = temp_dir("missing");
+    let scratch = temp_dir("missing");
+    let missing = scratch.path().join("no-such-run");
     let err = Matcher::load(&missing).unwrap_err().to_string();
     assert!(err.contains("not a directory"), "{err}");
 
     // config.json of another architecture than its weights.
     let other = temp_dir("other");
-    copy_run(&good, &other);
+    let other = other.path();
+    copy_run(good, other);
     let text = std::fs::read_to_string(other.join("config.json")).unwrap();
     std::fs::write(
         other.join("config.json"),
         text.replace("siamese-score", "two-chan-class"),
     )
     .unwrap();
-    let err = Matcher::load(&other).unwrap_err().to_string();
+    let err = Matcher::load(other).unwrap_err().to_string();
     assert!(err.contains("holds siamese-score weights"), "{err}");
 
     // A truncated weights file.
     let cut = temp_dir("truncated");
-    copy_run(&good, &cut);
+    let cut = cut.path();
+    copy_run(good, cut);
     let bytes = std::fs::read(cut.join("model.bpk")).unwrap();
     std::fs::write(cut.join("model.bpk"), &bytes[..bytes.len() * 2 / 3]).unwrap();
-    let err = Matcher::load(&cut).unwrap_err().to_string();
+    let err = Matcher::load(cut).unwrap_err().to_string();
     assert!(err.contains("model.bpk"), "{err}");
 
     // A newer format version.
     let newer = temp_dir("newer");
-    copy_run(&good, &newer);
+    let newer = newer.path();
+    copy_run(good, newer);
     let mut json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(newer.join("config.json")).unwrap()).unwrap();
     json["format_version"] = serde_json::json!(2);
     std::fs::write(newer.join("config.json"), json.to_string()).unwrap();
-    let err = Matcher::load(&newer).unwrap_err().to_string();
+    let err = Matcher::load(newer).unwrap_err().to_string();
     assert!(err.contains("newer than this sonarmatch reads"), "{err}");
-
-    for d in [good, other, cut, newer] {
-        std::fs::remove_dir_all(d).unwrap();
-    }
 }
 
 /// The fixed-seed promise on CPU: the same settings give the same run, loss for loss.

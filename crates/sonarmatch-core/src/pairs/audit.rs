@@ -149,12 +149,12 @@ mod tests {
         }
     }
 
-    /// A fresh folder of this test process (tempfile is not among this crate's dependencies).
-    fn temp_dir(tag: &str) -> std::path::PathBuf {
-        let dir = std::env::temp_dir().join(format!("sm-audit-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
+    /// A fresh folder, removed when the test ends.
+    fn temp_dir(tag: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("sm-audit-{tag}-"))
+            .tempdir()
+            .unwrap()
     }
 
     /// A pair set of these patches, each cut from the test frame as `crop` cuts it.
@@ -187,7 +187,8 @@ mod tests {
     #[test]
     fn counts_what_the_square_shows() {
         let tmp = temp_dir("square");
-        let data = dataset(&tmp);
+        let tmp = tmp.path();
+        let data = dataset(tmp);
         // 1: a 10x10 box far from everything: clean in both modes.
         // 2: a 40x4 box at (20, 60): its 40x40 square spans y 42..82, still clean.
         // 3: a 40x4 box at (36, 30): the square spans y 12..52 and x 36..76 and covers the
@@ -211,7 +212,7 @@ mod tests {
             box_index: Some(0),
         }])
         .collect();
-        let set = set_of(&tmp, infos.clone(), CropMode::Square);
+        let set = set_of(tmp, infos.clone(), CropMode::Square);
         let audit = audit_backgrounds(&set, &data, CropMode::Square, 0.1).unwrap();
         assert_eq!(audit.patches, 5);
         assert_eq!(audit.cut_leaves_fan, 1);
@@ -221,7 +222,7 @@ mod tests {
         // The object's own 10x10 square lies in the fan.
         assert_eq!((audit.objects, audit.objects_cut_leaves_fan), (1, 0));
         // Stretched crops cut the box itself: all five are clean.
-        let stretched = set_of(&tmp, infos, CropMode::Stretch);
+        let stretched = set_of(tmp, infos, CropMode::Stretch);
         let audit = audit_backgrounds(&stretched, &data, CropMode::Stretch, 0.1).unwrap();
         assert_eq!(audit.any, 0);
         // Audited with the wrong crop mode, the patches are not what the frame cuts.
@@ -234,14 +235,15 @@ mod tests {
     #[test]
     fn refuses_a_data_set_with_the_same_names_and_other_pixels() {
         let tmp = temp_dir("other");
-        let data = dataset(&tmp);
+        let tmp = tmp.path();
+        let data = dataset(tmp);
         let set = set_of(
-            &tmp,
+            tmp,
             vec![background(BBox::new(10.0, 70.0, 10.0, 10.0))],
             CropMode::Square,
         );
-        let other = temp_dir("other-pixels");
-        let other = dataset_with(&other, 7);
+        let other_dir = temp_dir("other-pixels");
+        let other = dataset_with(other_dir.path(), 7);
         let e = audit_backgrounds(&set, &other, CropMode::Square, 0.1)
             .unwrap_err()
             .to_string();
@@ -252,9 +254,10 @@ mod tests {
     #[test]
     fn names_a_frame_the_data_lacks() {
         let tmp = temp_dir("missing");
-        let data = dataset(&tmp);
+        let tmp = tmp.path();
+        let data = dataset(tmp);
         let mut set = set_of(
-            &tmp,
+            tmp,
             vec![background(BBox::new(1.0, 1.0, 5.0, 5.0))],
             CropMode::Square,
         );
