@@ -9,7 +9,7 @@ use sonarmatch_core::{Patch, Scorer};
 
 use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
-use crate::model::{Architecture, MatchNet, ModelConfig};
+use crate::model::{Architecture, Head, MatchNet, ModelConfig, DEFAULT_DECISION_DISTANCE};
 use crate::run_dir::{self, CONFIG_FILE, WEIGHTS_FILE};
 use crate::training::probabilities;
 use crate::{Error, Result};
@@ -28,6 +28,9 @@ pub struct Matcher {
     model: Mutex<MatchNet>,
     /// SHA-256 of the weights file, the id of this network's descriptors.
     weights_id: String,
+    /// The descriptor network's decision distance ([`run_dir::Decision`]); half the margin
+    /// for a run without `decision.json`; unused by the other networks.
+    decision: f32,
 }
 
 impl Matcher {
@@ -68,7 +71,13 @@ impl Matcher {
         let bytes = sonarmatch_core::io::read_bytes(&weights)?;
         let weights_id = DescriptorModel::id_of(&bytes);
         let model = run_dir::load_weights_from(model_config.init(&device), bytes, &weights)?;
+        let decision = match architecture.head() {
+            Head::Distance => run_dir::read_decision(dir)?
+                .map_or(DEFAULT_DECISION_DISTANCE, |d| d.decision_distance),
+            Head::Class | Head::Score => DEFAULT_DECISION_DISTANCE,
+        };
         Ok(Matcher {
+            decision,
             architecture,
             dir: dir.to_path_buf(),
             batcher: PairBatcher::new(device),
@@ -99,7 +108,7 @@ impl Matcher {
                 .iter()
                 .map(|&(a, b)| PairItem { a, b, label: false })
                 .collect();
-            out.extend(probabilities(&model, &self.batcher, &items));
+            out.extend(probabilities(&model, &self.batcher, &items, self.decision));
         }
         Ok(out)
     }
@@ -164,7 +173,7 @@ impl Matcher {
             .model
             .lock()
             .map_err(|_| Error::run_dir(&self.dir, "the network's lock was poisoned by a panic"))?;
-        crate::onnx::export(&model, self.architecture)
+        crate::onnx::export(&model, self.architecture, self.decision)
     }
 
     fn to_core(&self, e: Error) -> sonarmatch_core::Error {

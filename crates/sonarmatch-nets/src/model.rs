@@ -50,7 +50,18 @@ pub(crate) const NORM_EPSILON: f32 = 1e-12;
 /// non-matches (pushed past the margin). Monotone, so AUC and ROC are those of `-d`; the
 /// scale only makes the usual 0.5 threshold mean "closer than half the margin".
 pub fn distance_to_probability(d: f32) -> f32 {
-    1.0 / (1.0 + (-DISTANCE_SHARPNESS * (CONTRASTIVE_MARGIN / 2.0 - d)).exp())
+    distance_to_probability_at(d, DEFAULT_DECISION_DISTANCE)
+}
+
+/// Where a descriptor network calls a pair a match when its run chose no distance of its
+/// own (runs of before [`crate::run_dir::DECISION_FILE`], runs stopped before their end):
+/// half the margin, the boundary the contrastive loss aims at.
+pub const DEFAULT_DECISION_DISTANCE: f32 = CONTRASTIVE_MARGIN / 2.0;
+
+/// [`distance_to_probability`] with its one half at `decision` instead of half the margin:
+/// `sigmoid(DISTANCE_SHARPNESS * (decision - d))`.
+pub fn distance_to_probability_at(d: f32, decision: f32) -> f32 {
+    1.0 / (1.0 + (-DISTANCE_SHARPNESS * (decision - d)).exp())
 }
 
 /// Which of the four networks.
@@ -640,13 +651,19 @@ impl MatchNet {
     /// `forward`'s output `[B, 2|1]` -> match probability `[B]`: softmax's element 1, the
     /// sigmoid, or [`distance_to_probability`] of the distance.
     pub fn match_probability(&self, logits: Tensor<2>) -> Tensor<1> {
+        self.match_probability_at(logits, DEFAULT_DECISION_DISTANCE)
+    }
+
+    /// [`MatchNet::match_probability`] with the descriptor network's one half at distance
+    /// `decision` ([`distance_to_probability_at`]); the other heads do not use it.
+    pub fn match_probability_at(&self, logits: Tensor<2>, decision: f32) -> Tensor<1> {
         match self.architecture().head() {
             Head::Class => softmax(logits, 1).narrow(1, 1, 1).flatten(0, 1),
             Head::Score => sigmoid(logits).flatten(0, 1),
             Head::Distance => sigmoid(
                 logits
                     .neg()
-                    .add_scalar(CONTRASTIVE_MARGIN / 2.0)
+                    .add_scalar(decision)
                     .mul_scalar(DISTANCE_SHARPNESS),
             )
             .flatten(0, 1),

@@ -26,8 +26,8 @@ use burn::prelude::*;
 
 use crate::data::INPUT_SCALE;
 use crate::model::{
-    Architecture, Branch, ConvTower, Descriptor, MatchNet, Siamese, TwoChannel, CONTRASTIVE_MARGIN,
-    DISTANCE_SHARPNESS, KERNEL, NORM_EPSILON, POOL,
+    Architecture, Branch, ConvTower, Descriptor, MatchNet, Siamese, TwoChannel, DISTANCE_SHARPNESS,
+    KERNEL, NORM_EPSILON, POOL,
 };
 use crate::{Error, Result};
 
@@ -275,8 +275,9 @@ fn row_norm(g: &mut Graph, x: String, eps: &str) -> String {
 }
 
 /// The descriptor network: both unit descriptors, their distance `d`, and the logit
-/// `k (m/2 - d)` of [`crate::model::distance_to_probability`] as a 1x1 Gemm.
-fn descriptor(g: &mut Graph, net: &Descriptor) -> Result<String> {
+/// `k (t - d)` of [`crate::model::distance_to_probability_at`] as a 1x1 Gemm, `t` the
+/// run's decision distance.
+fn descriptor(g: &mut Graph, net: &Descriptor, decision: f32) -> Result<String> {
     let eps = g.initializer("norm_epsilon".into(), vec![1], vec![NORM_EPSILON]);
     let mut unit = Vec::new();
     for (input, first) in [(INPUT_A, true), (INPUT_B, false)] {
@@ -291,19 +292,22 @@ fn descriptor(g: &mut Graph, net: &Descriptor) -> Result<String> {
         g,
         d,
         "distance_to_logit",
-        (1, 1, vec![-k], vec![k * CONTRASTIVE_MARGIN / 2.0]),
+        (1, 1, vec![-k], vec![k * decision]),
     )
 }
 
 /// The ONNX model of `net` (an `architecture` network), as protobuf bytes.
-pub fn export(net: &MatchNet, architecture: Architecture) -> Result<Vec<u8>> {
+///
+/// `decision` is the descriptor network's decision distance (the probability's one half);
+/// the other networks do not use it.
+pub fn export(net: &MatchNet, architecture: Architecture, decision: f32) -> Result<Vec<u8>> {
     let mut g = Graph::default();
     let logit = match net {
         MatchNet::TwoChanClass(n) => two_channel(&mut g, n, true)?,
         MatchNet::TwoChanScore(n) => two_channel(&mut g, n, false)?,
         MatchNet::SiameseClass(n) => siamese(&mut g, n, true)?,
         MatchNet::SiameseScore(n) => siamese(&mut g, n, false)?,
-        MatchNet::SiameseDescriptor(n) => descriptor(&mut g, n)?,
+        MatchNet::SiameseDescriptor(n) => descriptor(&mut g, n, decision)?,
     };
     // The last node writes the graph's output under its documented name.
     let probability = g.node("Sigmoid", vec![logit], vec![]);

@@ -50,6 +50,56 @@ pub const PLOT_FILE: &str = "loss.png";
 pub const CHECKPOINT_DIR: &str = "checkpoint";
 /// The checkpoint's commit record.
 pub const STATE_FILE: &str = "state.json";
+/// The descriptor network's decision distance, chosen on the validation pairs once
+/// training ends ([`Decision`]).
+pub const DECISION_FILE: &str = "decision.json";
+/// Descriptors are unit vectors: their distances lie in [0, 2].
+const MAX_DISTANCE: f32 = 2.0;
+
+/// Where a trained descriptor network calls a pair a match: distances below
+/// `decision_distance`. The contrastive loss aims matches at 0 and non-matches past the
+/// margin, but after little training the two can both sit below half the margin (the
+/// demo's seed 2 called every pair a match there); the distance with the best accuracy on
+/// the validation pairs follows where they actually are. AUC does not depend on it.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Decision {
+    /// Distances below it are matches: the match probability is one half there.
+    pub decision_distance: f32,
+    /// Validation pairs it was chosen on.
+    pub validation_pairs: usize,
+    /// Their accuracy at it.
+    pub validation_accuracy: f64,
+}
+
+/// Writes `decision.json` of `dir`.
+pub fn write_decision(dir: &Path, decision: &Decision) -> Result<()> {
+    write_json_atomic(&dir.join(DECISION_FILE), decision)?;
+    Ok(())
+}
+
+/// Reads `decision.json` of `dir`: `None` when there is none (a run of before this file, or
+/// one stopped before its end).
+///
+/// # Errors
+/// Naming the file, when it cannot be read, is not a decision, or its distance is not in
+/// (0, 2].
+pub fn read_decision(dir: &Path) -> Result<Option<Decision>> {
+    let path = dir.join(DECISION_FILE);
+    if !path.exists() {
+        return Ok(None);
+    }
+    let bytes = read_bytes_limited(&path, MAX_JSON_BYTES)?;
+    let decision: Decision = serde_json::from_slice(&bytes)
+        .map_err(|e| Error::run_dir(&path, format!("not a decision file: {e}")))?;
+    let d = decision.decision_distance;
+    if !(d.is_finite() && d > 0.0 && d <= MAX_DISTANCE) {
+        return Err(Error::run_dir(
+            &path,
+            format!("decision_distance {d} is not in (0, {MAX_DISTANCE}]"),
+        ));
+    }
+    Ok(Some(decision))
+}
 /// Burnpack metadata key naming the architecture the weights belong to.
 const ARCHITECTURE_KEY: &str = "sonarmatch_architecture";
 
@@ -475,6 +525,36 @@ mod tests {
         old.as_object_mut().unwrap().remove("best_file");
         std::fs::write(&path, serde_json::to_vec(&old).unwrap()).unwrap();
         assert_eq!(read_state(&dir).unwrap().unwrap().best_file, "");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn decisions_round_trip_and_bad_ones_are_refused_by_name() {
+        let dir = temp_dir("decision");
+        std::fs::create_dir_all(&dir).unwrap();
+        assert_eq!(read_decision(&dir).unwrap(), None);
+        let decision = Decision {
+            decision_distance: 0.25,
+            validation_pairs: 10,
+            validation_accuracy: 0.8,
+        };
+        write_decision(&dir, &decision).unwrap();
+        assert_eq!(read_decision(&dir).unwrap(), Some(decision));
+        for (text, says) in [
+            (
+                "{\"decision_distance\": 2.5, \"validation_pairs\": 1, \"validation_accuracy\": 1}",
+                "2.5 is not in (0, 2]",
+            ),
+            (
+                "{\"decision_distance\": 0, \"validation_pairs\": 1, \"validation_accuracy\": 1}",
+                "0 is not in (0, 2]",
+            ),
+            ("[1, 2]", "not a decision file"),
+        ] {
+            std::fs::write(dir.join(DECISION_FILE), text).unwrap();
+            let e = read_decision(&dir).unwrap_err().to_string();
+            assert!(e.contains(DECISION_FILE) && e.contains(says), "{e}");
+        }
         std::fs::remove_dir_all(&dir).unwrap();
     }
 

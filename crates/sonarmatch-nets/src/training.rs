@@ -26,7 +26,7 @@ use crate::augment::AugmentConfig;
 use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
 use crate::metrics;
-use crate::model::{Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN};
+use crate::model::{Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN, DEFAULT_DECISION_DISTANCE};
 use crate::run_dir::{self, CheckpointState, EpochRecord, FORMAT_VERSION, SCORER_KIND};
 use crate::{plot, Error, Result};
 
@@ -206,6 +206,10 @@ pub struct TrainingSummary {
     pub stopped_early: bool,
     /// The first epoch this call trained (1-based; > 1 after a resume).
     pub first_epoch: usize,
+    /// The descriptor network's decision distance, written to `decision.json` once the run
+    /// has ended; `None` for the other networks and for a run stopped before its end.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub decision: Option<run_dir::Decision>,
 }
 
 /// The training items of one epoch, in order: pair indices with a swap flag.
@@ -250,20 +254,87 @@ pub fn predict(model: &MatchNet, set: &PairSet, batch_size: usize, device: &Devi
                 label: p.label,
             })
             .collect();
-        out.extend(probabilities(model, &batcher, &items));
+        out.extend(probabilities(
+            model,
+            &batcher,
+            &items,
+            DEFAULT_DECISION_DISTANCE,
+        ));
     }
     out
 }
 
-/// Match probabilities of one batch of items.
+/// Match probabilities of one batch of items, a descriptor network's one half at distance
+/// `decision`.
 pub(crate) fn probabilities(
     model: &MatchNet,
     batcher: &PairBatcher,
     items: &[PairItem<'_>],
+    decision: f32,
 ) -> Vec<f32> {
     let batch = batcher.batch(items);
-    let p = model.match_probability(model.forward(batch.a, batch.b));
+    let p = model.match_probability_at(model.forward(batch.a, batch.b), decision);
     p.into_data().iter::<f32>().collect()
+}
+
+/// The descriptor distances of every pair of `set` under a descriptor network `model`
+/// (inference mode): its forward output, in batches.
+pub fn distances(model: &MatchNet, set: &PairSet, batch_size: usize, device: &Device) -> Vec<f32> {
+    let batcher = PairBatcher::new(device.clone());
+    let mut out = Vec::with_capacity(set.len());
+    for chunk in set.pairs.chunks(batch_size.max(1)) {
+        let items: Vec<PairItem<'_>> = chunk
+            .iter()
+            .map(|p| PairItem {
+                a: &set.patches[p.a as usize],
+                b: &set.patches[p.b as usize],
+                label: p.label,
+            })
+            .collect();
+        let batch = batcher.batch(&items);
+        out.extend(model.forward(batch.a, batch.b).into_data().iter::<f32>());
+    }
+    out
+}
+
+/// The distance below which pairs are best called matches: of the midpoints between
+/// consecutive distinct `distances`, the one with the most pairs right (a match below, a
+/// non-match at or above), the closest to half the margin among equals; with it, that
+/// accuracy. `None` with fewer than two distinct distances or no labels.
+pub fn choose_decision_distance(distances: &[f32], labels: &[bool]) -> Option<(f32, f64)> {
+    let mut order: Vec<(f32, bool)> = distances
+        .iter()
+        .copied()
+        .zip(labels.iter().copied())
+        .filter(|(d, _)| d.is_finite())
+        .collect();
+    if order.is_empty() {
+        return None;
+    }
+    order.sort_by(|a, b| a.0.total_cmp(&b.0));
+    // A threshold below every distance calls every pair a non-match.
+    let mut right = order.iter().filter(|(_, label)| !label).count() as i64;
+    let mut best: Option<(f32, i64)> = None;
+    let mut i = 0;
+    while i < order.len() {
+        // Moving the threshold past every pair at this distance.
+        let d = order[i].0;
+        while i < order.len() && order[i].0 == d {
+            right += if order[i].1 { 1 } else { -1 };
+            i += 1;
+        }
+        let Some(&(next, _)) = order.get(i) else {
+            break;
+        };
+        let t = d + (next - d) / 2.0;
+        let closer = |a: f32, b: f32| {
+            (a - DEFAULT_DECISION_DISTANCE).abs() < (b - DEFAULT_DECISION_DISTANCE).abs()
+        };
+        if best.is_none_or(|(bt, br)| right > br || (right == br && closer(t, bt))) {
+            best = Some((t, right));
+        }
+    }
+    best.map(|(t, r)| (t, r as f64 / order.len() as f64))
 }
 
 /// The training loss of a batch: softmax cross-entropy (class) or sigmoid binary
@@ -705,12 +776,38 @@ pub fn train(
         write_log(&state.history, &out.join(run_dir::LOG_FILE))?;
         plot::write(&state.history, &out.join(run_dir::PLOT_FILE))?;
     }
+    // The descriptor network's decision distance, from the weights kept, once the run has
+    // ended (a stopped run decides at half the margin until it is resumed to its end).
+    let ended = stopped_early || state.epoch >= config.epochs;
+    let decision = if ended && head == Head::Distance {
+        let path = out.join(run_dir::WEIGHTS_FILE);
+        let kept = run_dir::load_weights(config.model.init(&plain_device), &path)?;
+        let d = distances(&kept, val_set, config.batch_size, &plain_device);
+        let labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
+        let decision =
+            choose_decision_distance(&d, &labels).map(|(t, accuracy)| run_dir::Decision {
+                decision_distance: t,
+                validation_pairs: labels.len(),
+                validation_accuracy: accuracy,
+            });
+        if let Some(decision) = &decision {
+            run_dir::write_decision(out, decision)?;
+            reporter.info(&format!(
+                "decision distance {:.3} (validation accuracy {:.3}; half the margin is {})",
+                decision.decision_distance, decision.validation_accuracy, DEFAULT_DECISION_DISTANCE
+            ));
+        }
+        decision
+    } else {
+        None
+    };
     Ok(TrainingSummary {
         history: state.history,
         best_epoch: state.best_epoch,
         best_val_auc: state.best_val_auc,
         stopped_early,
         first_epoch,
+        decision,
     })
 }
 
@@ -771,6 +868,25 @@ mod tests {
         assert_ne!(order, epoch_order(5, true, 7, 1));
         assert_ne!(order, epoch_order(5, true, 8, 0));
         assert_eq!(epoch_order(5, false, 7, 0).len(), 5);
+    }
+
+    #[test]
+    fn the_decision_distance_is_the_most_accurate_midpoint_nearest_half_the_margin() {
+        // Distances 0.1 (match), 0.2 (match), 0.3 (non), 0.6 (match), 0.7 (non).
+        // Midpoints: 0.15 -> 3 right (0.1; 0.3, 0.7), 0.25 -> 4, 0.45 -> 3, 0.65 -> 4.
+        // 0.25 and 0.65 tie at 4/5; 0.65 is nearer half the margin (0.15 against 0.25).
+        let d = [0.6, 0.1, 0.7, 0.3, 0.2];
+        let y = [true, true, false, false, true];
+        let (t, acc) = choose_decision_distance(&d, &y).unwrap();
+        assert!((t - 0.65).abs() < 1e-6, "{t}");
+        assert_eq!(acc, 0.8);
+        // Everything below half the margin, matches nearer: between the classes.
+        let (t, acc) =
+            choose_decision_distance(&[0.05, 0.1, 0.3, 0.4], &[true, true, false, false]).unwrap();
+        assert!((t - 0.2).abs() < 1e-6 && acc == 1.0, "{t} {acc}");
+        // Ties in distance move together; one distinct distance gives no midpoint.
+        assert_eq!(choose_decision_distance(&[0.3, 0.3], &[true, false]), None);
+        assert_eq!(choose_decision_distance(&[], &[]), None);
     }
 
     #[test]

@@ -382,3 +382,54 @@ fn same_seed_gives_the_same_run() {
     let other = train_and_discard(&config.clone().with_seed(4), &train_set, &val_set, "other");
     assert_ne!(other.history[0].train_loss, first[0].0);
 }
+
+#[test]
+fn a_descriptor_run_decides_at_its_validation_distance_once_it_ends() {
+    let _serial = one_training_at_a_time();
+    std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
+    let train_set = pair_set(64, 11);
+    let val_set = pair_set(40, 12);
+    let config = config(Architecture::SiameseDescriptor, &train_set, &val_set).with_epochs(2);
+    let dir = temp_dir("decision");
+    let dir = dir.path();
+    // Stopped after epoch 1 of 2: no decision yet, the matcher decides at half the margin.
+    let first = TrainOptions {
+        stop_after: Some(1),
+        ..TrainOptions::default()
+    };
+    let part = train(&config, &train_set, &val_set, dir, &first, &Silent).unwrap();
+    assert_eq!(part.decision, None);
+    assert!(!dir.join("decision.json").exists());
+    // Resumed to its end: decision.json, and a match probability of one half there.
+    let resume = TrainOptions {
+        resume: true,
+        ..TrainOptions::default()
+    };
+    let summary = train(&config, &train_set, &val_set, dir, &resume, &Silent).unwrap();
+    let decision = summary.decision.expect("a decision at the run's end");
+    assert_eq!(decision.validation_pairs, 40);
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("decision.json")).unwrap()).unwrap();
+    assert_eq!(
+        saved["decision_distance"].as_f64().unwrap() as f32,
+        decision.decision_distance
+    );
+    let matcher = Matcher::load(dir).unwrap();
+    let scores = val_scores(&matcher, &val_set);
+    let labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
+    // The scores' accuracy at one half is the validation accuracy the decision recorded.
+    let right = scores
+        .iter()
+        .zip(&labels)
+        .filter(|(&p, &y)| (p > 0.5) == y)
+        .count();
+    assert_eq!(right as f64 / 40.0, decision.validation_accuracy);
+    // Without decision.json (a run of before it) the matcher decides at half the margin:
+    // the same ranking, other probabilities unless the decision was half the margin.
+    std::fs::remove_file(dir.join("decision.json")).unwrap();
+    let before = val_scores(&Matcher::load(dir).unwrap(), &val_set);
+    assert_eq!(
+        metrics::auc(&before, &labels),
+        metrics::auc(&scores, &labels)
+    );
+}
