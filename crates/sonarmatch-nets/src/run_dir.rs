@@ -77,6 +77,15 @@ pub fn write_decision(dir: &Path, decision: &Decision) -> Result<()> {
     Ok(())
 }
 
+/// Removes `decision.json` of `dir`, if there is one.
+pub fn remove_decision(dir: &Path) -> Result<()> {
+    let path = dir.join(DECISION_FILE);
+    match std::fs::remove_file(&path) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::io(&path, e)),
+        _ => Ok(()),
+    }
+}
+
 /// Reads `decision.json` of `dir`: `None` when there is none (a run of before this file, or
 /// one stopped before its end).
 ///

@@ -604,6 +604,9 @@ pub fn train(
         },
     };
     write_json_atomic(&out.join(run_dir::CONFIG_FILE), config)?;
+    // A decision belongs to the weights of the run's end: a resumed run (more epochs, a
+    // better epoch to come) chooses it again when it ends, and until then has none.
+    run_dir::remove_decision(out)?;
     if !state.history.is_empty() {
         // log.csv and loss.png are written after the commit: a kill in between leaves them an
         // epoch behind the state, and a resume with no epoch left to train would keep them so.

@@ -12,7 +12,7 @@ use sonarmatch_core::pairs::{Pair, PairKind, PairSet, PatchInfo};
 use sonarmatch_core::{Patch, Scorer, PATCH_PIXELS, PATCH_SIZE};
 use sonarmatch_nets::model::Architecture;
 use sonarmatch_nets::training::{DataConfig, TrainOptions, TrainingConfig};
-use sonarmatch_nets::{metrics, train, Matcher, ModelConfig};
+use sonarmatch_nets::{metrics, run_dir, train, Matcher, ModelConfig};
 
 /// Side of the bright square.
 const SQUARE: usize = 24;
@@ -432,4 +432,18 @@ fn a_descriptor_run_decides_at_its_validation_distance_once_it_ends() {
         metrics::auc(&before, &labels),
         metrics::auc(&scores, &labels)
     );
+
+    // Resumed for a third epoch and stopped before it: the decision of the two-epoch run
+    // is gone with the weights it was chosen for, until the run ends again.
+    run_dir::write_decision(dir, &decision).unwrap();
+    let more = config.clone().with_epochs(3);
+    let stopped = TrainOptions {
+        stop_after: Some(0),
+        ..resume.clone()
+    };
+    let part = train(&more, &train_set, &val_set, dir, &stopped, &Silent).unwrap();
+    assert_eq!(part.decision, None);
+    assert!(!dir.join("decision.json").exists());
+    let ended = train(&more, &train_set, &val_set, dir, &resume, &Silent).unwrap();
+    assert!(ended.decision.is_some() && dir.join("decision.json").is_file());
 }
