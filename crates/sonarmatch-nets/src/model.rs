@@ -89,7 +89,8 @@ pub enum Head {
     /// One logit, sigmoid, binary cross-entropy.
     Score,
     /// The Euclidean distance of two unit descriptors, contrastive loss with margin
-    /// [`CONTRASTIVE_MARGIN`]; the match probability is [`distance_to_probability`].
+    /// [`CONTRASTIVE_MARGIN`]; the match probability is [`distance_to_probability_at`] the
+    /// run's decision distance ([`crate::run_dir::Decision`]).
     Distance,
 }
 

@@ -73,7 +73,9 @@ pub struct Decision {
 
 /// Writes `decision.json` of `dir`.
 pub fn write_decision(dir: &Path, decision: &Decision) -> Result<()> {
-    write_json_atomic(&dir.join(DECISION_FILE), decision)?;
+    let path = dir.join(DECISION_FILE);
+    check_decision(decision.decision_distance, &path)?;
+    write_json_atomic(&path, decision)?;
     Ok(())
 }
 
@@ -100,14 +102,20 @@ pub fn read_decision(dir: &Path) -> Result<Option<Decision>> {
     let bytes = read_bytes_limited(&path, MAX_JSON_BYTES)?;
     let decision: Decision = serde_json::from_slice(&bytes)
         .map_err(|e| Error::run_dir(&path, format!("not a decision file: {e}")))?;
-    let d = decision.decision_distance;
-    if !(d.is_finite() && d > 0.0 && d <= MAX_DISTANCE) {
-        return Err(Error::run_dir(
-            &path,
-            format!("decision_distance {d} is not in (0, {MAX_DISTANCE}]"),
-        ));
-    }
+    check_decision(decision.decision_distance, &path)?;
     Ok(Some(decision))
+}
+
+/// The reader's and the writer's one check: a distance of unit vectors, above 0.
+fn check_decision(d: f32, path: &Path) -> Result<()> {
+    if d.is_finite() && d > 0.0 && d <= MAX_DISTANCE {
+        Ok(())
+    } else {
+        Err(Error::run_dir(
+            path,
+            format!("decision_distance {d} is not in (0, {MAX_DISTANCE}]"),
+        ))
+    }
 }
 /// Burnpack metadata key naming the architecture the weights belong to.
 const ARCHITECTURE_KEY: &str = "sonarmatch_architecture";

@@ -300,8 +300,10 @@ pub fn distances(model: &MatchNet, set: &PairSet, batch_size: usize, device: &De
 /// The distance below which pairs are best called matches: of the midpoints between
 /// consecutive distinct `distances`, the one with the most pairs right (a match below, a
 /// non-match at or above), the closest to half the margin among equals; with it, that
-/// accuracy. `None` with fewer than two distinct distances or no labels.
+/// accuracy over all pairs (a pair with a distance that is not finite counts as wrong).
+/// `None` with fewer than two distinct finite distances.
 pub fn choose_decision_distance(distances: &[f32], labels: &[bool]) -> Option<(f32, f64)> {
+    debug_assert_eq!(distances.len(), labels.len());
     let mut order: Vec<(f32, bool)> = distances
         .iter()
         .copied()
@@ -327,6 +329,10 @@ pub fn choose_decision_distance(distances: &[f32], labels: &[bool]) -> Option<(f
             break;
         };
         let t = d + (next - d) / 2.0;
+        // Two neighbouring floats have no midpoint between them: t would be one of them.
+        if t <= d || t >= next {
+            continue;
+        }
         let closer = |a: f32, b: f32| {
             (a - DEFAULT_DECISION_DISTANCE).abs() < (b - DEFAULT_DECISION_DISTANCE).abs()
         };
@@ -334,7 +340,7 @@ pub fn choose_decision_distance(distances: &[f32], labels: &[bool]) -> Option<(f
             best = Some((t, right));
         }
     }
-    best.map(|(t, r)| (t, r as f64 / order.len() as f64))
+    best.map(|(t, r)| (t, r as f64 / distances.len() as f64))
 }
 
 /// The training loss of a batch: softmax cross-entropy (class) or sigmoid binary
@@ -543,8 +549,9 @@ fn prune_checkpoint(dir: &Path, state: &CheckpointState) -> Result<()> {
 
 /// Trains `config.model` on `train_set`, selecting by AUC on `val_set`, into `out`.
 ///
-/// `out` receives `config.json`, `model.bpk` (best epoch), `log.csv`, `loss.png` and the
-/// checkpoint folder (see [`run_dir`]). An `out` that already holds a checkpoint is refused
+/// `out` receives `config.json`, `model.bpk` (best epoch), `log.csv`, `loss.png`, the
+/// checkpoint folder (see [`run_dir`]) and, for the descriptor network once the run ends,
+/// `decision.json`. An `out` that already holds a checkpoint is refused
 /// unless `options.resume` is set, in which case training continues after its last complete
 /// epoch, provided the settings that shape the run are unchanged.
 pub fn train(
@@ -793,6 +800,13 @@ pub fn train(
                 validation_pairs: labels.len(),
                 validation_accuracy: accuracy,
             });
+        if decision.is_none() {
+            reporter.warn(&format!(
+                "no decision distance: the {} validation pairs' distances do not differ, so \
+                 the network decides at half the margin ({DEFAULT_DECISION_DISTANCE})",
+                labels.len()
+            ));
+        }
         if let Some(decision) = &decision {
             run_dir::write_decision(out, decision)?;
             reporter.info(&format!(
@@ -890,6 +904,13 @@ mod tests {
         // Ties in distance move together; one distinct distance gives no midpoint.
         assert_eq!(choose_decision_distance(&[0.3, 0.3], &[true, false]), None);
         assert_eq!(choose_decision_distance(&[], &[]), None);
+        // A distance that is not finite counts as wrong: 0.1 and 0.3 right of three, 2/3.
+        let (t, acc) =
+            choose_decision_distance(&[0.1, f32::NAN, 0.3], &[true, true, false]).unwrap();
+        assert!(
+            (t - 0.2).abs() < 1e-6 && (acc - 2.0 / 3.0).abs() < 1e-12,
+            "{t} {acc}"
+        );
     }
 
     #[test]

@@ -428,6 +428,9 @@ fn a_descriptor_run_decides_at_its_validation_distance_once_it_ends() {
     // the same ranking, other probabilities unless the decision was half the margin.
     std::fs::remove_file(dir.join("decision.json")).unwrap();
     let before = val_scores(&Matcher::load(dir).unwrap(), &val_set);
+    if decision.decision_distance != 0.5 {
+        assert_ne!(before, scores);
+    }
     assert_eq!(
         metrics::auc(&before, &labels),
         metrics::auc(&scores, &labels)
