@@ -143,19 +143,22 @@ enum Draw {
 }
 
 impl Draw {
+    /// The weights' initializer, `None` for burn's own weights and biases; the others start
+    /// their biases at zero.
+    fn initializer(self) -> Option<Initializer> {
+        match self {
+            Draw::Burn => None,
+            Draw::Glorot => Some(Initializer::XavierUniform { gain: 1.0 }),
+            Draw::He => Some(HE),
+        }
+    }
+
     fn conv(self, channels_in: usize, channels_out: usize, device: &Device) -> Conv2d {
         let config = Conv2dConfig::new([channels_in, channels_out], [KERNEL, KERNEL]);
-        match self {
-            Draw::Burn => config.init(device),
-            Draw::Glorot => {
-                let mut conv = config
-                    .with_initializer(Initializer::XavierUniform { gain: 1.0 })
-                    .init(device);
-                conv.bias = Some(Param::from_tensor(Tensor::zeros([channels_out], device)));
-                conv
-            }
-            Draw::He => {
-                let mut conv = config.with_initializer(HE).init(device);
+        match self.initializer() {
+            None => config.init(device),
+            Some(initializer) => {
+                let mut conv = config.with_initializer(initializer).init(device);
                 conv.bias = Some(Param::from_tensor(Tensor::zeros([channels_out], device)));
                 conv
             }
@@ -164,17 +167,10 @@ impl Draw {
 
     fn linear(self, inputs: usize, outputs: usize, device: &Device) -> Linear {
         let config = LinearConfig::new(inputs, outputs);
-        match self {
-            Draw::Burn => config.init(device),
-            Draw::Glorot => {
-                let mut linear = config
-                    .with_initializer(Initializer::XavierUniform { gain: 1.0 })
-                    .init(device);
-                linear.bias = Some(Param::from_tensor(Tensor::zeros([outputs], device)));
-                linear
-            }
-            Draw::He => {
-                let mut linear = config.with_initializer(HE).init(device);
+        match self.initializer() {
+            None => config.init(device),
+            Some(initializer) => {
+                let mut linear = config.with_initializer(initializer).init(device);
                 linear.bias = Some(Param::from_tensor(Tensor::zeros([outputs], device)));
                 linear
             }

@@ -243,6 +243,18 @@ fn epoch_seed(seed: u64, epoch: usize) -> u64 {
 
 /// Match probabilities of every pair of `set` under `model` (inference mode), in batches.
 pub fn predict(model: &MatchNet, set: &PairSet, batch_size: usize, device: &Device) -> Vec<f32> {
+    over_batches(set, batch_size, device, |batcher, items| {
+        probabilities(model, batcher, items, DEFAULT_DECISION_DISTANCE)
+    })
+}
+
+/// `per_batch` of every pair of `set`, `batch_size` pairs at a time, concatenated.
+fn over_batches(
+    set: &PairSet,
+    batch_size: usize,
+    device: &Device,
+    per_batch: impl Fn(&PairBatcher, &[PairItem<'_>]) -> Vec<f32>,
+) -> Vec<f32> {
     let batcher = PairBatcher::new(device.clone());
     let mut out = Vec::with_capacity(set.len());
     for chunk in set.pairs.chunks(batch_size.max(1)) {
@@ -254,12 +266,7 @@ pub fn predict(model: &MatchNet, set: &PairSet, batch_size: usize, device: &Devi
                 label: p.label,
             })
             .collect();
-        out.extend(probabilities(
-            model,
-            &batcher,
-            &items,
-            DEFAULT_DECISION_DISTANCE,
-        ));
+        out.extend(per_batch(&batcher, &items));
     }
     out
 }
@@ -280,21 +287,14 @@ pub(crate) fn probabilities(
 /// The descriptor distances of every pair of `set` under a descriptor network `model`
 /// (inference mode): its forward output, in batches.
 pub fn distances(model: &MatchNet, set: &PairSet, batch_size: usize, device: &Device) -> Vec<f32> {
-    let batcher = PairBatcher::new(device.clone());
-    let mut out = Vec::with_capacity(set.len());
-    for chunk in set.pairs.chunks(batch_size.max(1)) {
-        let items: Vec<PairItem<'_>> = chunk
-            .iter()
-            .map(|p| PairItem {
-                a: &set.patches[p.a as usize],
-                b: &set.patches[p.b as usize],
-                label: p.label,
-            })
-            .collect();
-        let batch = batcher.batch(&items);
-        out.extend(model.forward(batch.a, batch.b).into_data().iter::<f32>());
-    }
-    out
+    over_batches(set, batch_size, device, |batcher, items| {
+        let batch = batcher.batch(items);
+        model
+            .forward(batch.a, batch.b)
+            .into_data()
+            .iter::<f32>()
+            .collect()
+    })
 }
 
 /// The distance below which pairs are best called matches: of the midpoints between
