@@ -1,5 +1,5 @@
 //! Command-line values parsed through the library's enums: `--model`, `--method`,
-//! `--device`, `--init` and `reproduce --steps` list their possible values in `--help`, and a typo gets the
+//! `--device`, `--init`, `--swap-batching` and `reproduce --steps` list their possible values in `--help`, and a typo gets the
 //! list (and a suggestion) from clap. The names come from the registry and the enums,
 //! never from strings here.
 
@@ -7,7 +7,7 @@ use std::ffi::OsStr;
 
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use sonarmatch::nets::model::Init;
-use sonarmatch::nets::DeviceKind;
+use sonarmatch::nets::{DeviceKind, SwapBatching};
 use sonarmatch::reproduce::Step;
 use sonarmatch::{Family, Method};
 
@@ -90,4 +90,14 @@ pub fn scorer_help() -> String {
          opencv-sift, opencv-orb, opencv-akaze), or `ensemble:RUN,RUN,...`: the mean score \
          of several networks' or learned baselines' run directories"
     )
+}
+
+/// Where swapped training pairs are batched (`--swap-batching`).
+pub fn swap_batchings() -> Choice<SwapBatching> {
+    Choice {
+        options: SwapBatching::ALL
+            .into_iter()
+            .map(|b| (b.name(), b))
+            .collect(),
+    }
 }

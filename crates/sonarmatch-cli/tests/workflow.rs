@@ -246,8 +246,14 @@ fn demo_runs_end_to_end_on_a_tiny_budget() {
     // report says so.
     let step = json(&out.join("report/steps/siamese-class.json"));
     assert_eq!(step["budget"]["init"], "siamese-he");
+    // And it batches the siamese classifiers' swapped pairs with their pairs.
+    assert_eq!(step["budget"]["swap_batching"], "siamese-together");
     let report = std::fs::read_to_string(out.join("report/README.md")).unwrap();
     assert!(report.contains("initial weights siamese-he"), "{report}");
+    assert!(
+        report.contains("swapped pairs batched siamese-together"),
+        "{report}"
+    );
 }
 
 #[test]

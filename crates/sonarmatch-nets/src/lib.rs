@@ -31,4 +31,4 @@ pub use error::{Error, Result};
 pub use fit::{NetworkFit, NetworkSpec};
 pub use inference::Matcher;
 pub use model::{Architecture, MatchNet, ModelConfig};
-pub use training::{train, TrainOptions, TrainingConfig, TrainingSummary};
+pub use training::{train, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary};

@@ -530,6 +530,13 @@ impl Descriptor {
         let d = self.embed(Tensor::cat(vec![a, b], 0));
         row_distance(d.clone().narrow(0, 0, batch), d.narrow(0, batch, batch))
     }
+
+    /// [`MatchNet::forward_both_orders`]: the distance is symmetric, so the swapped rows
+    /// repeat the given ones.
+    fn forward_both_orders(&self, a: Tensor<4>, b: Tensor<4>) -> Tensor<2> {
+        let d = self.forward(a, b);
+        Tensor::cat(vec![d.clone(), d], 0)
+    }
 }
 
 /// Two weight-shared branches, concatenated (192) into FC64-FC(2|1).
@@ -569,6 +576,23 @@ impl Siamese {
         let fa = features.clone().narrow(0, 0, batch);
         let fb = features.narrow(0, batch, batch);
         let x = Tensor::cat(vec![fa, fb], 1);
+        self.output.forward(self.fc1.forward(x))
+    }
+
+    /// [`MatchNet::forward_both_orders`]: each patch through the branch once, its
+    /// features fed to the decision layers in both orders.
+    fn forward_both_orders(&self, a: Tensor<4>, b: Tensor<4>) -> Tensor<2> {
+        let batch = a.dims()[0];
+        let features = self.branch.forward(Tensor::cat(vec![a, b], 0));
+        let fa = features.clone().narrow(0, 0, batch);
+        let fb = features.narrow(0, batch, batch);
+        let x = Tensor::cat(
+            vec![
+                Tensor::cat(vec![fa.clone(), fb.clone()], 1),
+                Tensor::cat(vec![fb, fa], 1),
+            ],
+            0,
+        );
         self.output.forward(self.fc1.forward(x))
     }
 }
@@ -642,6 +666,24 @@ impl MatchNet {
             MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => net.forward(a, b),
             MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => net.forward(a, b),
             MatchNet::SiameseDescriptor(net) => net.forward(a, b),
+        }
+    }
+
+    /// `a, b: [B, 1, 96, 96]` -> `forward`'s output for the pairs as given and then swapped,
+    /// `[2B, 2|1]`: rows `B..2B` are `forward(b, a)`. The same values as
+    /// `forward(cat(a, b), cat(b, a))` (dropout masks aside), at half the branch work for
+    /// the siamese networks, which pass each patch through their branch once for both
+    /// orders (training with [`crate::training::SwapBatching::Together`]).
+    pub fn forward_both_orders(&self, a: Tensor<4>, b: Tensor<4>) -> Tensor<2> {
+        match self {
+            MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => net.forward(
+                Tensor::cat(vec![a.clone(), b.clone()], 0),
+                Tensor::cat(vec![b, a], 0),
+            ),
+            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => {
+                net.forward_both_orders(a, b)
+            }
+            MatchNet::SiameseDescriptor(net) => net.forward_both_orders(a, b),
         }
     }
 
@@ -787,6 +829,59 @@ mod tests {
         // The two-channel networks have no descriptor.
         let two = ModelConfig::new(Architecture::TwoChanClass).init(&device);
         assert!(two.embed(Tensor::zeros([1, 1, 96, 96], &device)).is_none());
+    }
+
+    #[test]
+    fn both_orders_are_forward_on_the_pairs_and_on_their_swaps() {
+        let device = Device::flex();
+        let patches = |seed: u64| {
+            device.seed(seed);
+            Tensor::<4>::random(
+                [3, 1, INPUT_SIZE, INPUT_SIZE],
+                burn::tensor::Distribution::Uniform(0.0, 1.0),
+                &device,
+            )
+        };
+        let (a, b) = (patches(1), patches(2));
+        for architecture in Architecture::ALL {
+            // Without autodiff dropout is off, so the two must agree to rounding.
+            let net = ModelConfig::new(architecture).init(&device);
+            let both: Vec<f32> = net
+                .forward_both_orders(a.clone(), b.clone())
+                .into_data()
+                .try_to_vec()
+                .unwrap();
+            let mut apart: Vec<f32> = net
+                .forward(a.clone(), b.clone())
+                .into_data()
+                .try_to_vec()
+                .unwrap();
+            apart.extend(
+                net.forward(b.clone(), a.clone())
+                    .into_data()
+                    .try_to_vec::<f32>()
+                    .unwrap(),
+            );
+            assert_eq!(
+                both.len(),
+                6 * architecture.head().outputs(),
+                "{architecture}"
+            );
+            for (x, y) in both.iter().zip(&apart) {
+                assert!(
+                    (x - y).abs() < 1e-5,
+                    "{architecture}: {both:?} against {apart:?}"
+                );
+            }
+            // The swapped rows differ from the given ones (else the check would be empty)
+            // except for the descriptor, whose distance is symmetric.
+            let half = both.len() / 2;
+            assert_eq!(
+                both[..half] == both[half..],
+                architecture == Architecture::SiameseDescriptor,
+                "{architecture}"
+            );
+        }
     }
 
     #[test]

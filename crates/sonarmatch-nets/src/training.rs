@@ -26,7 +26,9 @@ use crate::augment::AugmentConfig;
 use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
 use crate::metrics;
-use crate::model::{Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN, DEFAULT_DECISION_DISTANCE};
+use crate::model::{
+    Architecture, Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN, DEFAULT_DECISION_DISTANCE,
+};
 use crate::run_dir::{self, CheckpointState, EpochRecord, FORMAT_VERSION, SCORER_KIND};
 use crate::{plot, Error, Result};
 
@@ -48,6 +50,9 @@ pub struct DataConfig {
     /// Each training pair (A, B) is also used as (B, A).
     #[config(default = true)]
     pub swap_pairs: bool,
+    /// Where a pair's swapped copy goes: anywhere in the shuffle, or in its pair's batch.
+    #[config(default = "SwapBatching::Apart")]
+    pub swap_batching: SwapBatching,
     /// How grey values become network input.
     #[config(default = "\"v / 255 in [0, 1], no mean subtraction\".to_string()")]
     pub input_scaling: String,
@@ -58,6 +63,66 @@ pub struct DataConfig {
     /// setting ([`data_fingerprint`]). Set by [`train`]; `--resume` refuses a run whose
     /// data changed under the same file names. `None` in runs written before it existed.
     pub fingerprint: Option<String>,
+}
+
+/// Where the swapped copy (B, A) of a training pair (A, B) is batched.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum SwapBatching {
+    /// Every pair and every swapped pair an item of its own, shuffled apart (the recipe of
+    /// every committed real-data report).
+    #[default]
+    Apart,
+    /// Each batch holds half a batch of pairs and the same pairs swapped: the same number
+    /// of items an epoch and a step. The siamese networks then pass each patch through
+    /// their branch once for both orders ([`crate::model::MatchNet::forward_both_orders`]),
+    /// half the branch work, most of a siamese training step; the two-channel networks
+    /// compute as much as apart. Augmentation, when on, changes each patch once for both
+    /// orders. For the descriptor network, whose distance is symmetric, a batch then holds
+    /// half as many different pairs as apart.
+    Together,
+    /// Together for the two siamese classifiers (`siamese-class`, `siamese-score`), where
+    /// the two orders differ and share the branch, apart for the others: what the quick
+    /// budget and the demo train with. On the demo's seed 42 together halved the siamese
+    /// classifiers' training time, while it made two-chan-class constant and cost the
+    /// descriptor network 0.085 AUC (BENCHMARKS.md, the demo).
+    SiameseTogether,
+}
+
+impl SwapBatching {
+    /// Every batching, in `--help` order.
+    pub const ALL: [SwapBatching; 3] = [
+        SwapBatching::Apart,
+        SwapBatching::Together,
+        SwapBatching::SiameseTogether,
+    ];
+
+    /// The command-line and config.json name.
+    pub fn name(self) -> &'static str {
+        match self {
+            SwapBatching::Apart => "apart",
+            SwapBatching::Together => "together",
+            SwapBatching::SiameseTogether => "siamese-together",
+        }
+    }
+
+    /// Whether `architecture` batches its swaps together under this setting.
+    pub fn together_for(self, architecture: Architecture) -> bool {
+        match (self, architecture) {
+            (SwapBatching::Apart, _) => false,
+            (SwapBatching::Together, _) => true,
+            (
+                SwapBatching::SiameseTogether,
+                Architecture::SiameseClass | Architecture::SiameseScore,
+            ) => true,
+            (
+                SwapBatching::SiameseTogether,
+                Architecture::TwoChanClass
+                | Architecture::TwoChanScore
+                | Architecture::SiameseDescriptor,
+            ) => false,
+        }
+    }
 }
 
 /// 64-bit FNV-1a, in two lanes with different offset bases: a fingerprint that changes
@@ -171,6 +236,25 @@ impl TrainingConfig {
             return Err(Error::Config("patience must be at least 1".into()));
         }
         self.data.augment.validate()?;
+        if self
+            .data
+            .swap_batching
+            .together_for(self.model.architecture)
+        {
+            let name = self.data.swap_batching.name();
+            if !self.data.swap_pairs {
+                return Err(Error::Config(format!(
+                    "swap batching {name} needs swapped pairs to batch with"
+                )));
+            }
+            if self.batch_size < 2 || !self.batch_size.is_multiple_of(2) {
+                return Err(Error::Config(format!(
+                    "swap batching {name} needs an even batch size (half pairs, half their \
+                     swaps), got {}",
+                    self.batch_size
+                )));
+            }
+        }
         if !(0.0..1.0).contains(&self.model.dropout) {
             return Err(Error::Config(format!(
                 "dropout must be in [0, 1), got {}",
@@ -227,6 +311,37 @@ pub fn epoch_order(pairs: usize, swap: bool, seed: u64, epoch: usize) -> Vec<(us
     rng.set_stream(epoch as u64);
     order.shuffle(&mut rng);
     order
+}
+
+/// The batches of one epoch, each a list of (pair index, swapped) items.
+///
+/// Apart (or no swaps): [`epoch_order`] cut into batches of `batch_size`. Together (where
+/// [`SwapBatching::together_for`] the network): the pairs shuffled by the same stream, cut
+/// into groups of `batch_size / 2`, each batch a group as given and then the same group
+/// swapped.
+pub fn epoch_batches(
+    pairs: usize,
+    swap: bool,
+    together: bool,
+    batch_size: usize,
+    seed: u64,
+    epoch: usize,
+) -> Vec<Vec<(usize, bool)>> {
+    let batch_size = batch_size.max(1);
+    if !swap || !together {
+        return epoch_order(pairs, swap, seed, epoch)
+            .chunks(batch_size)
+            .map(<[_]>::to_vec)
+            .collect();
+    }
+    let order = epoch_order(pairs, false, seed, epoch);
+    order
+        .chunks((batch_size / 2).max(1))
+        .map(|group| {
+            let swapped = group.iter().map(|&(i, _)| (i, true));
+            group.iter().copied().chain(swapped).collect()
+        })
+        .collect()
 }
 
 /// Mixed into an epoch's backend seed to seed its augmentation stream, so that the
@@ -396,6 +511,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         .and_then(|text| serde_json::from_str(&text))
         .map_err(|e| Error::Config(format!("cannot serialise the config: {e}")))?;
     let none = serde_json::to_value(AugmentConfig::none()).ok();
+    let apart = serde_json::to_value(SwapBatching::Apart).ok();
     for key in [
         "/model",
         "/optimizer",
@@ -404,11 +520,13 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/seed",
         "/data/train",
         "/data/swap_pairs",
+        "/data/swap_batching",
         "/data/augment",
     ] {
-        // Runs written before augmentation existed had none.
+        // Runs written before augmentation or swap batching existed had none and apart.
         let saved_value = match (saved.pointer(key), key) {
             (None, "/data/augment") => none.as_ref(),
+            (None, "/data/swap_batching") => apart.as_ref(),
             (v, _) => v,
         };
         if saved_value != now.pointer(key) {
@@ -622,6 +740,11 @@ pub fn train(
     }
 
     let head = config.model.architecture.head();
+    let together = config.data.swap_pairs
+        && config
+            .data
+            .swap_batching
+            .together_for(config.model.architecture);
     let batcher = PairBatcher::new(device.clone());
     let first_epoch = state.epoch + 1;
     let mut stopped_early = false;
@@ -637,19 +760,32 @@ pub fn train(
         }
         let started = Instant::now();
         device.seed(epoch_seed(config.seed, epoch));
-        let order = epoch_order(train_set.len(), config.data.swap_pairs, config.seed, epoch);
-        let batches = order.len().div_ceil(config.batch_size);
+        let batches = epoch_batches(
+            train_set.len(),
+            config.data.swap_pairs,
+            together,
+            config.batch_size,
+            config.seed,
+            epoch,
+        );
         let bar = reporter.progress(
             &format!("epoch {}/{}", epoch + 1, config.epochs),
-            batches as u64,
+            batches.len() as u64,
         );
         let (mut loss_sum, mut right, mut seen) = (0.0f64, 0usize, 0usize);
         // One augmentation stream an epoch, apart from the shuffle's and the dropout's.
         let augment = &config.data.augment;
         let mut augment_rng =
             ChaCha8Rng::seed_from_u64(epoch_seed(config.seed, epoch) ^ AUGMENT_STREAM);
-        for chunk in order.chunks(config.batch_size) {
-            let pairs: Vec<(&Patch, &Patch, bool)> = chunk
+        for batch_items in &batches {
+            // Together, the batch's second half is its first half swapped, which
+            // `forward_both_orders` computes from the first half alone.
+            let given = if together {
+                &batch_items[..batch_items.len() / 2]
+            } else {
+                &batch_items[..]
+            };
+            let pairs: Vec<(&Patch, &Patch, bool)> = given
                 .iter()
                 .map(|&(i, swapped)| {
                     let (a, b) = train_set.patches_of(i);
@@ -679,24 +815,36 @@ pub fn train(
                 })
                 .collect();
             let batch = batcher.batch(&items);
-            let logits = model.forward(batch.a, batch.b);
+            let (logits, labels) = if together {
+                let labels = Tensor::cat(vec![batch.labels.clone(), batch.labels], 0);
+                (model.forward_both_orders(batch.a, batch.b), labels)
+            } else {
+                (model.forward(batch.a, batch.b), batch.labels)
+            };
             let probs: Vec<f32> = model
                 .match_probability(logits.clone().detach())
                 .into_data()
                 .iter::<f32>()
                 .collect();
-            let batch_loss = loss(head, logits, batch.labels, &device);
+            let batch_loss = loss(head, logits, labels, &device);
             let grads = GradientsParams::from_grads(batch_loss.backward(), &model);
             model = optim.step(config.learning_rate, model, grads);
 
             let value: f32 = batch_loss.into_scalar();
-            loss_sum += f64::from(value) * items.len() as f64;
+            // Both orders of a pair carry its label.
+            let item_labels = items.iter().map(|item| item.label);
+            let item_labels: Vec<bool> = if together {
+                item_labels.clone().chain(item_labels).collect()
+            } else {
+                item_labels.collect()
+            };
+            loss_sum += f64::from(value) * item_labels.len() as f64;
             right += probs
                 .iter()
-                .zip(&items)
-                .filter(|(&p, item)| (p > 0.5) == item.label)
+                .zip(&item_labels)
+                .filter(|(&p, &label)| (p > 0.5) == label)
                 .count();
-            seen += items.len();
+            seen += item_labels.len();
             let rate = seen as f64 / started.elapsed().as_secs_f64().max(1e-9);
             bar.set_status(&format!(
                 "epoch {}/{} loss {:.4} acc {:.3} {:.0} pairs/s",
@@ -885,6 +1033,58 @@ mod tests {
         assert_ne!(order, epoch_order(5, true, 7, 1));
         assert_ne!(order, epoch_order(5, true, 8, 0));
         assert_eq!(epoch_order(5, false, 7, 0).len(), 5);
+    }
+
+    #[test]
+    fn siamese_together_batches_the_siamese_classifiers_together_only() {
+        let together: Vec<Architecture> = Architecture::ALL
+            .into_iter()
+            .filter(|&a| SwapBatching::SiameseTogether.together_for(a))
+            .collect();
+        assert_eq!(
+            together,
+            [Architecture::SiameseClass, Architecture::SiameseScore]
+        );
+        assert!(Architecture::ALL.into_iter().all(
+            |a| SwapBatching::Together.together_for(a) && !SwapBatching::Apart.together_for(a)
+        ));
+    }
+
+    #[test]
+    fn batches_apart_are_the_shuffle_cut_and_together_a_group_and_its_swaps() {
+        let apart = epoch_batches(5, true, false, 4, 7, 0);
+        let order = epoch_order(5, true, 7, 0);
+        assert_eq!(apart.iter().map(Vec::len).collect::<Vec<_>>(), [4, 4, 2]);
+        assert_eq!(apart.concat(), order);
+
+        // 5 pairs in groups of 4 / 2 = 2: batches of 4, 4 and 2 items.
+        let together = epoch_batches(5, true, true, 4, 7, 0);
+        assert_eq!(together.iter().map(Vec::len).collect::<Vec<_>>(), [4, 4, 2]);
+        let pairs: Vec<usize> = epoch_order(5, false, 7, 0)
+            .iter()
+            .map(|&(i, _)| i)
+            .collect();
+        let (p, q) = (pairs[0], pairs[1]);
+        assert_eq!(together[0], [(p, false), (q, false), (p, true), (q, true)]);
+        for batch in &together {
+            let (given, swapped) = batch.split_at(batch.len() / 2);
+            assert!(given.iter().all(|&(_, s)| !s));
+            assert_eq!(
+                swapped.to_vec(),
+                given.iter().map(|&(i, _)| (i, true)).collect::<Vec<_>>()
+            );
+        }
+        // Every pair once each way, as apart.
+        let mut all = together.concat();
+        all.sort();
+        let mut sorted = order;
+        sorted.sort();
+        assert_eq!(all, sorted);
+        // Without swaps there is nothing to batch together.
+        assert_eq!(
+            epoch_batches(5, false, true, 4, 7, 0),
+            epoch_batches(5, false, false, 4, 7, 0)
+        );
     }
 
     #[test]

@@ -11,7 +11,7 @@ use rand_chacha::ChaCha8Rng;
 use sonarmatch_core::pairs::{Pair, PairKind, PairSet, PatchInfo};
 use sonarmatch_core::{Patch, Scorer, PATCH_PIXELS, PATCH_SIZE};
 use sonarmatch_nets::model::Architecture;
-use sonarmatch_nets::training::{DataConfig, TrainOptions, TrainingConfig};
+use sonarmatch_nets::training::{DataConfig, SwapBatching, TrainOptions, TrainingConfig};
 use sonarmatch_nets::{metrics, run_dir, train, Matcher, ModelConfig};
 
 /// Side of the bright square.
@@ -293,6 +293,82 @@ fn resume_continues_from_the_checkpoint() {
     let other = config.clone().with_seed(99);
     let err = train(&other, &train_set, &val_set, cut, &resume, &Silent).unwrap_err();
     assert!(err.to_string().contains("/seed"), "{err}");
+}
+
+#[test]
+fn swaps_batched_together_train_every_pair_both_ways_and_resume_only_so() {
+    let _serial = one_training_at_a_time();
+    std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
+    let train_set = pair_set(48, 5);
+    let val_set = pair_set(32, 6);
+    let apart = config(Architecture::SiameseClass, &train_set, &val_set).with_epochs(1);
+    let mut together = apart.clone();
+    together.data.swap_batching = SwapBatching::Together;
+
+    let run = train_and_discard(&together, &train_set, &val_set, "together");
+    // 48 pairs, each also swapped: 96 items, as apart.
+    assert_eq!(run.history[0].train_items, 96);
+    // Other batches than apart, so another run (else the setting would do nothing).
+    let other = train_and_discard(&apart, &train_set, &val_set, "apart");
+    assert_ne!(run.history[0].train_loss, other.history[0].train_loss);
+
+    // A run begun together does not resume apart.
+    let dir = temp_dir("together-resume");
+    let dir = dir.path();
+    let first = TrainOptions {
+        stop_after: Some(1),
+        ..TrainOptions::default()
+    };
+    train(
+        &together.clone().with_epochs(2),
+        &train_set,
+        &val_set,
+        dir,
+        &first,
+        &Silent,
+    )
+    .unwrap();
+    let resume = TrainOptions {
+        resume: true,
+        ..TrainOptions::default()
+    };
+    let err = train(
+        &apart.clone().with_epochs(2),
+        &train_set,
+        &val_set,
+        dir,
+        &resume,
+        &Silent,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("/data/swap_batching"), "{err}");
+
+    // Half pairs, half swaps: an odd batch is refused before training, and so is together
+    // without swaps.
+    let odd = together.clone().with_batch_size(31);
+    let dir = temp_dir("together-odd");
+    let err = train(
+        &odd,
+        &train_set,
+        &val_set,
+        dir.path(),
+        &TrainOptions::default(),
+        &Silent,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("even batch size"), "{err}");
+    let mut unswapped = together;
+    unswapped.data.swap_pairs = false;
+    let err = train(
+        &unswapped,
+        &train_set,
+        &val_set,
+        dir.path(),
+        &TrainOptions::default(),
+        &Silent,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("needs swapped pairs"), "{err}");
 }
 
 fn copy_run(from: &Path, to: &Path) {

@@ -68,6 +68,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         // The siamese classifiers start He-initialised: with burn's default weights they
         // stayed constant at this budget on 2 seeds of 3 (BENCHMARKS.md).
         init: Init::SiameseHe,
+        swap_batching: None,
         augment: Default::default(),
         title: "sonarmatch demo: the paper's experiment on synthetic sonar".into(),
     };

@@ -9,7 +9,7 @@ use sonarmatch::core::pairs::make::PairParams;
 use sonarmatch::core::pairs::split::SplitKind;
 use sonarmatch::core::synth;
 use sonarmatch::nets::model::Init;
-use sonarmatch::nets::DeviceKind;
+use sonarmatch::nets::{DeviceKind, SwapBatching};
 use sonarmatch::progress::Reporter;
 use sonarmatch::reproduce::{self, Budget, Plan, Step};
 
@@ -83,6 +83,11 @@ pub struct Args {
     /// demo's).
     #[arg(long, default_value = "default", value_parser = values::inits())]
     pub init: Init,
+    /// Where the networks batch each pair's swapped copy: apart, together or
+    /// siamese-together (see `train --help`). Default: apart, or siamese-together with
+    /// --quick.
+    #[arg(long, value_parser = values::swap_batchings())]
+    pub swap_batching: Option<SwapBatching>,
     #[command(flatten)]
     pub augment: super::train::AugmentArgs,
     /// Use at most this many training pairs (a stratified seeded sample).
@@ -125,6 +130,9 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     budget.learning_rate = args.lr;
     budget.device = args.device;
     budget.init = args.init;
+    if let Some(batching) = args.swap_batching {
+        budget.swap_batching = batching;
+    }
     budget.augment = args.augment.config();
     // Refused now, not after the pairs and every classic method have run.
     budget.augment.validate()?;

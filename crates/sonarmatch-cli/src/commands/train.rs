@@ -8,7 +8,7 @@ use sonarmatch::core::fit::{Fit, FitData, ParamGuard};
 use sonarmatch::core::pairs::format;
 use sonarmatch::nets::augment::AugmentConfig;
 use sonarmatch::nets::model::Init;
-use sonarmatch::nets::{DeviceKind, TrainingSummary};
+use sonarmatch::nets::{DeviceKind, SwapBatching, TrainingSummary};
 use sonarmatch::{FitSpec, Method};
 
 use crate::reporter::Terminal;
@@ -66,6 +66,13 @@ pub struct Args {
     /// demo's).
     #[arg(long, default_value = "default", value_parser = values::inits())]
     pub init: Init,
+    /// Where each pair's swapped copy is batched: apart (anywhere in the epoch's shuffle,
+    /// the committed reports' recipe), together (in its pair's batch, so the siamese
+    /// networks pass each patch through their branch once for both orders: half the work;
+    /// needs an even --batch) or siamese-together (together for siamese-class and
+    /// siamese-score, apart for the others: the demo's).
+    #[arg(long, default_value = "apart", value_parser = values::swap_batchings())]
+    pub swap_batching: SwapBatching,
     #[command(flatten)]
     pub augment: AugmentArgs,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
@@ -110,6 +117,7 @@ pub fn spec(args: &Args) -> FitSpec {
     if let FitSpec::Network(n) = &mut spec {
         n.config.model.init = args.init;
         n.config.data.augment = args.augment.config();
+        n.config.data.swap_batching = args.swap_batching;
         n.config.epochs = args.epochs;
         n.config.batch_size = args.batch;
         n.config.learning_rate = args.lr;

@@ -20,7 +20,7 @@ use sonarmatch_core::progress::Reporter;
 use sonarmatch_core::{Ensemble, Family, Method, Scorer};
 use sonarmatch_nets::augment::AugmentConfig;
 use sonarmatch_nets::model::Init;
-use sonarmatch_nets::DeviceKind;
+use sonarmatch_nets::{DeviceKind, SwapBatching};
 
 use super::{fingerprint, STEPS_DIR, WORK_DIR};
 use crate::fit::FitSpec;
@@ -127,9 +127,17 @@ pub struct Budget {
     /// that records made before this field existed stay current.
     #[serde(default, skip_serializing_if = "is_default_init")]
     pub init: Init,
+    /// Where the networks' swapped training pairs are batched. Left out of the record when
+    /// apart (the default), so that records made before this field existed stay current.
+    #[serde(default, skip_serializing_if = "is_apart")]
+    pub swap_batching: SwapBatching,
     /// Training-time augmentation of the networks; left out of the record when none.
     #[serde(default = "AugmentConfig::none", skip_serializing_if = "is_no_augment")]
     pub augment: AugmentConfig,
+}
+
+fn is_apart(batching: &SwapBatching) -> bool {
+    *batching == SwapBatching::Apart
 }
 
 fn is_no_augment(augment: &AugmentConfig) -> bool {
@@ -154,16 +162,19 @@ impl Budget {
             keypoint_tuning_pairs: KEYPOINT_TUNING_PAIRS,
             device: DeviceKind::Cpu,
             init: Init::Default,
+            swap_batching: SwapBatching::Apart,
             augment: AugmentConfig::none(),
         }
     }
 
     /// A budget that runs every step on 2 cores in minutes, for the demo and smoke tests.
-    /// Batches of 32 give the networks four times the updates of 128 on so few pairs.
+    /// Batches of 32 give the networks four times the updates of 128 on so few pairs;
+    /// the siamese classifiers' swapped pairs batched together halve their branch work.
     pub fn quick() -> Budget {
         Budget {
             epochs: 2,
             batch_size: 32,
+            swap_batching: SwapBatching::SiameseTogether,
             max_train_pairs: Some(2500),
             max_val_pairs: Some(400),
             max_test_pairs: Some(1000),
@@ -607,6 +618,7 @@ fn fit_spec(plan: &Plan, method: Method, seed: u64, dir: &Path) -> FitSpec {
         n.config.patience = b.patience;
         n.config.device = b.device;
         n.config.model.init = b.init;
+        n.config.data.swap_batching = b.swap_batching;
         n.config.data.augment = b.augment.clone();
         // A run killed mid-training left a checkpoint: continue it.
         n.options.resume = dir.join("config.json").is_file();
