@@ -227,3 +227,39 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
         .get("best")
         .is_none());
 }
+
+#[test]
+fn an_odd_batch_for_swaps_batched_together_is_refused_before_any_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    synth(&data, 40, 3);
+    let out = tmp.path().join("report");
+    // --quick batches the siamese classifiers' swaps together: half pairs, half swaps.
+    sonarmatch()
+        .args(["reproduce", "--quick", "--batch", "33", "--data"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "--swap-batching siamese-together needs an even --batch",
+        ));
+    assert!(!out.join("steps").exists(), "no step ran");
+    // Apart, any batch goes.
+    sonarmatch()
+        .args([
+            "reproduce",
+            "--quick",
+            "--batch",
+            "33",
+            "--swap-batching",
+            "apart",
+        ])
+        .args(["--steps", "pairs", "--data"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&out)
+        .assert()
+        .success();
+}

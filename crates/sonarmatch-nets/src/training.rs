@@ -511,7 +511,6 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         .and_then(|text| serde_json::from_str(&text))
         .map_err(|e| Error::Config(format!("cannot serialise the config: {e}")))?;
     let none = serde_json::to_value(AugmentConfig::none()).ok();
-    let apart = serde_json::to_value(SwapBatching::Apart).ok();
     for key in [
         "/model",
         "/optimizer",
@@ -520,13 +519,11 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/seed",
         "/data/train",
         "/data/swap_pairs",
-        "/data/swap_batching",
         "/data/augment",
     ] {
-        // Runs written before augmentation or swap batching existed had none and apart.
+        // Runs written before augmentation existed had none.
         let saved_value = match (saved.pointer(key), key) {
             (None, "/data/augment") => none.as_ref(),
-            (None, "/data/swap_batching") => apart.as_ref(),
             (v, _) => v,
         };
         if saved_value != now.pointer(key) {
@@ -539,6 +536,32 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
                 ),
             ));
         }
+    }
+    // What counts is whether this network batches its swaps together: siamese-together
+    // trains two-chan-class as apart does, so either resumes the other. Runs written
+    // before the setting existed batched apart.
+    let saved_batching = match saved.pointer("/data/swap_batching") {
+        None => SwapBatching::Apart,
+        Some(v) => serde_json::from_value::<SwapBatching>(v.clone()).map_err(|e| {
+            Error::run_dir(
+                dir.join(run_dir::CONFIG_FILE),
+                format!("/data/swap_batching {v} is not a swap batching ({e})"),
+            )
+        })?,
+    };
+    let architecture = config.model.architecture;
+    if saved_batching.together_for(architecture)
+        != config.data.swap_batching.together_for(architecture)
+    {
+        return Err(Error::run_dir(
+            dir.join(run_dir::CONFIG_FILE),
+            format!(
+                "cannot resume: /data/swap_batching was {} and is now {}, which batch \
+                 {architecture}'s swapped pairs differently",
+                saved_batching.name(),
+                config.data.swap_batching.name()
+            ),
+        ));
     }
     // Runs written before the fingerprint existed have none to compare.
     let saved_print = saved.pointer("/data/fingerprint").and_then(|v| v.as_str());
@@ -1019,6 +1042,45 @@ mod tests {
         old["data"].as_object_mut().unwrap().remove("augment");
         check_resumable(&old, &plain, dir).unwrap();
         assert!(check_resumable(&old, &flip, dir).is_err());
+    }
+
+    #[test]
+    fn resuming_compares_what_the_swap_batching_does_to_this_network() {
+        let dir = Path::new("run");
+        let with = |architecture: Architecture, batching: SwapBatching| {
+            let mut c = config(AugmentConfig::none());
+            c.model.architecture = architecture;
+            c.data.swap_batching = batching;
+            c
+        };
+        let two = |b| with(Architecture::TwoChanClass, b);
+        let siamese = |b| with(Architecture::SiameseClass, b);
+        // siamese-together batches two-chan-class apart: either resumes the other.
+        let apart = saved(&two(SwapBatching::Apart));
+        check_resumable(&apart, &two(SwapBatching::SiameseTogether), dir).unwrap();
+        let e = check_resumable(&apart, &two(SwapBatching::Together), dir).unwrap_err();
+        assert!(e.to_string().contains("/data/swap_batching"), "{e}");
+        // Not so siamese-class.
+        let apart = saved(&siamese(SwapBatching::Apart));
+        let e = check_resumable(&apart, &siamese(SwapBatching::SiameseTogether), dir).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("was apart and is now siamese-together"),
+            "{e}"
+        );
+        // A config.json written before the setting existed batched apart.
+        let mut old = apart;
+        old["data"].as_object_mut().unwrap().remove("swap_batching");
+        check_resumable(&old, &siamese(SwapBatching::Apart), dir).unwrap();
+        assert!(check_resumable(&old, &siamese(SwapBatching::Together), dir).is_err());
+        // An unknown value is refused by name.
+        old["data"]["swap_batching"] = serde_json::json!("sideways");
+        let e = check_resumable(&old, &siamese(SwapBatching::Apart), dir).unwrap_err();
+        assert!(
+            e.to_string()
+                .contains("\"sideways\" is not a swap batching"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -43,8 +43,8 @@ pub struct Args {
     /// The report folder (created; finished steps in it are kept).
     #[arg(long)]
     pub out: PathBuf,
-    /// A small budget: 2 epochs of batch 32 on 2,500 training pairs, 1,000 test pairs.
-    /// Minutes, not hours.
+    /// A small budget: 2 epochs of batch 32 on 2,500 training pairs, 1,000 test pairs,
+    /// the siamese classifiers' swaps batched together. Minutes, not hours.
     #[arg(long)]
     pub quick: bool,
     /// Seed for pairs, splits, training and the bootstrap.
@@ -136,6 +136,15 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     budget.augment = args.augment.config();
     // Refused now, not after the pairs and every classic method have run.
     budget.augment.validate()?;
+    if budget.swap_batching != SwapBatching::Apart
+        && (budget.batch_size < 2 || !budget.batch_size.is_multiple_of(2))
+    {
+        anyhow::bail!(
+            "--swap-batching {} needs an even --batch (half pairs, half their swaps), got {}",
+            budget.swap_batching.name(),
+            budget.batch_size
+        );
+    }
     let steps = args.steps.clone().unwrap_or_else(Step::all);
     let plan = Plan {
         data: args.data.clone(),

@@ -580,10 +580,20 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec) -> Result<()> {
     }
     let saved: serde_json::Value = serde_json::from_slice(&io::read_bytes(&path)?)
         .map_err(|e| Error::Reproduce(format!("{}: not a run's config ({e})", path.display())))?;
+    // Runs written before swap batching existed batched apart; an unknown value is
+    // another budget's too.
+    let architecture = n.config.model.architecture;
+    let saved_together = match saved.pointer("/data/swap_batching") {
+        None => Some(false),
+        Some(v) => serde_json::from_value::<SwapBatching>(v.clone())
+            .ok()
+            .map(|b| b.together_for(architecture)),
+    };
     let same = saved.get("epochs").and_then(serde_json::Value::as_u64)
         == Some(n.config.epochs as u64)
         && saved.get("patience").and_then(serde_json::Value::as_u64)
-            == n.config.patience.map(|p| p as u64);
+            == n.config.patience.map(|p| p as u64)
+        && saved_together == Some(n.config.data.swap_batching.together_for(architecture));
     if !same {
         remove_dir(dir)?;
     }
@@ -831,6 +841,66 @@ mod tests {
         std::fs::write(run.join("config.json"), "not json").unwrap();
         let e = remove_other_budget_run(&run, &network(5, None)).unwrap_err();
         assert!(e.to_string().contains("config.json"), "{e}");
+    }
+
+    #[test]
+    fn a_run_whose_swaps_were_batched_otherwise_for_its_network_is_redone() {
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let write = |batching: Option<&str>| {
+            std::fs::create_dir_all(&run).unwrap();
+            let mut config = serde_json::json!({"epochs": 5, "patience": null, "data": {}});
+            if let Some(b) = batching {
+                config["data"]["swap_batching"] = b.into();
+            }
+            std::fs::write(run.join("config.json"), config.to_string()).unwrap();
+        };
+        let spec = |method: Method, batching: SwapBatching| {
+            let mut spec = FitSpec::defaults(method, 1);
+            if let FitSpec::Network(n) = &mut spec {
+                n.config.epochs = 5;
+                n.config.data.swap_batching = batching;
+            }
+            spec
+        };
+        // Written before the setting existed: apart, which siamese-together is for
+        // two-chan-class, so kept; for siamese-class it is not, so redone.
+        write(None);
+        remove_other_budget_run(
+            &run,
+            &spec(Method::TwoChanClass, SwapBatching::SiameseTogether),
+        )
+        .unwrap();
+        assert!(run.is_dir());
+        remove_other_budget_run(
+            &run,
+            &spec(Method::SiameseClass, SwapBatching::SiameseTogether),
+        )
+        .unwrap();
+        assert!(!run.exists());
+        write(Some("together"));
+        remove_other_budget_run(
+            &run,
+            &spec(Method::SiameseClass, SwapBatching::SiameseTogether),
+        )
+        .unwrap();
+        assert!(run.is_dir());
+        write(Some("sideways"));
+        remove_other_budget_run(&run, &spec(Method::SiameseClass, SwapBatching::Apart)).unwrap();
+        assert!(!run.exists(), "an unknown batching is another budget's");
+    }
+
+    #[test]
+    fn budgets_record_swap_batching_only_when_not_apart() {
+        let full = serde_json::to_value(Budget::full()).unwrap();
+        assert!(full.get("swap_batching").is_none(), "{full}");
+        let quick = serde_json::to_value(Budget::quick()).unwrap();
+        assert_eq!(quick["swap_batching"], "siamese-together");
+        // A record written before the field existed reads as apart.
+        let mut old = full;
+        old.as_object_mut().unwrap().remove("swap_batching");
+        let read: Budget = serde_json::from_value(old).unwrap();
+        assert_eq!(read, Budget::full());
     }
 
     #[test]
