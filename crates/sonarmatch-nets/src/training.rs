@@ -106,6 +106,24 @@ impl SwapBatching {
         }
     }
 
+    /// The batching a run's saved `config.json` records; runs written before the setting
+    /// existed batched apart.
+    ///
+    /// # Errors
+    /// The recorded value, when it names no batching.
+    pub fn of_saved_config(saved: &serde_json::Value) -> std::result::Result<SwapBatching, String> {
+        match saved.pointer("/data/swap_batching") {
+            None => Ok(SwapBatching::Apart),
+            Some(v) => serde_json::from_value(v.clone())
+                .map_err(|e| format!("/data/swap_batching {v} is not a swap batching ({e})")),
+        }
+    }
+
+    /// Whether a batch of `batch_size` items can be half pairs and half their swaps.
+    pub fn splits_batch(batch_size: usize) -> bool {
+        batch_size >= 2 && batch_size.is_multiple_of(2)
+    }
+
     /// Whether `architecture` batches its swaps together under this setting.
     pub fn together_for(self, architecture: Architecture) -> bool {
         match (self, architecture) {
@@ -247,7 +265,7 @@ impl TrainingConfig {
                     "swap batching {name} needs swapped pairs to batch with"
                 )));
             }
-            if self.batch_size < 2 || !self.batch_size.is_multiple_of(2) {
+            if !SwapBatching::splits_batch(self.batch_size) {
                 return Err(Error::Config(format!(
                     "swap batching {name} needs an even batch size (half pairs, half their \
                      swaps), got {}",
@@ -538,17 +556,9 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         }
     }
     // What counts is whether this network batches its swaps together: siamese-together
-    // trains two-chan-class as apart does, so either resumes the other. Runs written
-    // before the setting existed batched apart.
-    let saved_batching = match saved.pointer("/data/swap_batching") {
-        None => SwapBatching::Apart,
-        Some(v) => serde_json::from_value::<SwapBatching>(v.clone()).map_err(|e| {
-            Error::run_dir(
-                dir.join(run_dir::CONFIG_FILE),
-                format!("/data/swap_batching {v} is not a swap batching ({e})"),
-            )
-        })?,
-    };
+    // trains two-chan-class as apart does, so either resumes the other.
+    let saved_batching = SwapBatching::of_saved_config(saved)
+        .map_err(|e| Error::run_dir(dir.join(run_dir::CONFIG_FILE), e))?;
     let architecture = config.model.architecture;
     if saved_batching.together_for(architecture)
         != config.data.swap_batching.together_for(architecture)

@@ -345,30 +345,19 @@ fn swaps_batched_together_train_every_pair_both_ways_and_resume_only_so() {
 
     // Half pairs, half swaps: an odd batch is refused before training, and so is together
     // without swaps.
-    let odd = together.clone().with_batch_size(31);
-    let dir = temp_dir("together-odd");
-    let err = train(
-        &odd,
-        &train_set,
-        &val_set,
-        dir.path(),
-        &TrainOptions::default(),
-        &Silent,
-    )
-    .unwrap_err();
-    assert!(err.to_string().contains("even batch size"), "{err}");
+    let dir = temp_dir("together-refused");
+    let refused = |config: &TrainingConfig| {
+        let options = TrainOptions::default();
+        train(config, &train_set, &val_set, dir.path(), &options, &Silent)
+            .unwrap_err()
+            .to_string()
+    };
+    let err = refused(&together.clone().with_batch_size(31));
+    assert!(err.contains("even batch size"), "{err}");
     let mut unswapped = together;
     unswapped.data.swap_pairs = false;
-    let err = train(
-        &unswapped,
-        &train_set,
-        &val_set,
-        dir.path(),
-        &TrainOptions::default(),
-        &Silent,
-    )
-    .unwrap_err();
-    assert!(err.to_string().contains("needs swapped pairs"), "{err}");
+    let err = refused(&unswapped);
+    assert!(err.contains("needs swapped pairs"), "{err}");
 }
 
 fn copy_run(from: &Path, to: &Path) {

@@ -136,8 +136,7 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     budget.augment = args.augment.config();
     // Refused now, not after the pairs and every classic method have run.
     budget.augment.validate()?;
-    if budget.swap_batching != SwapBatching::Apart
-        && (budget.batch_size < 2 || !budget.batch_size.is_multiple_of(2))
+    if budget.swap_batching != SwapBatching::Apart && !SwapBatching::splits_batch(budget.batch_size)
     {
         anyhow::bail!(
             "--swap-batching {} needs an even --batch (half pairs, half their swaps), got {}",

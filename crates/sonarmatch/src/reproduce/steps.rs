@@ -580,15 +580,11 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec) -> Result<()> {
     }
     let saved: serde_json::Value = serde_json::from_slice(&io::read_bytes(&path)?)
         .map_err(|e| Error::Reproduce(format!("{}: not a run's config ({e})", path.display())))?;
-    // Runs written before swap batching existed batched apart; an unknown value is
-    // another budget's too.
+    // An unknown batching is another budget's too.
     let architecture = n.config.model.architecture;
-    let saved_together = match saved.pointer("/data/swap_batching") {
-        None => Some(false),
-        Some(v) => serde_json::from_value::<SwapBatching>(v.clone())
-            .ok()
-            .map(|b| b.together_for(architecture)),
-    };
+    let saved_together = SwapBatching::of_saved_config(&saved)
+        .ok()
+        .map(|b| b.together_for(architecture));
     let same = saved.get("epochs").and_then(serde_json::Value::as_u64)
         == Some(n.config.epochs as u64)
         && saved.get("patience").and_then(serde_json::Value::as_u64)
