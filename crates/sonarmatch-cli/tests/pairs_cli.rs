@@ -104,7 +104,9 @@ fn makes_split_d_and_the_same_seed_gives_the_same_bytes() {
     // Files made without the newer options record none of them, so that their
     // fingerprints are those of files made before the options existed.
     let params = info["meta"]["params"].as_object().unwrap();
-    assert!(!params.contains_key("val_classes") && !params.contains_key("background_check"));
+    for newer in ["val_classes", "background_check", "background_place"] {
+        assert!(!params.contains_key(newer), "{newer}");
+    }
     assert_eq!(info["pairs"], 120);
     assert_eq!(info["positives"], 60);
     assert_eq!(info["kinds"]["obj-bg-"], 30);
@@ -401,6 +403,31 @@ fn info_with_data_audits_backgrounds_and_the_cut_check_clears_them() {
     assert_eq!(a["objects"], 6);
     let params = info_json(&cut.join("train.pairs"), &[])["meta"]["params"].clone();
     assert_eq!(params["background_check"], "cut");
+
+    // Edge-matched backgrounds are recorded, and refused with the cut check, which
+    // keeps every background's cut inside the fan.
+    let matched = tmp.path().join("matched");
+    sonarmatch()
+        .args(d_args(&data, &matched))
+        .args(["--background-place", "edge-matched"])
+        .assert()
+        .success();
+    let params = info_json(&matched.join("train.pairs"), &[])["meta"]["params"].clone();
+    assert_eq!(params["background_place"], "edge-matched");
+    sonarmatch()
+        .args(d_args(&data, &tmp.path().join("refused")))
+        .args([
+            "--background-place",
+            "edge-matched",
+            "--background-check",
+            "cut",
+        ])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "need square crops and the box check",
+        ));
+    assert!(!tmp.path().join("refused").exists());
 
     // The text form says the same.
     sonarmatch()

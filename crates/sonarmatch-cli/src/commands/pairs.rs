@@ -9,7 +9,7 @@ use sonarmatch::core::data::{crops, csv_pairs, Dataset};
 use crate::reporter::Terminal;
 use sonarmatch::core::pairs::audit::{audit_backgrounds, BackgroundAudit};
 use sonarmatch::core::pairs::generate::{NegativePool, PairCounts};
-use sonarmatch::core::pairs::make::{self, BackgroundCheck, PairParams};
+use sonarmatch::core::pairs::make::{self, BackgroundCheck, BackgroundPlace, PairParams};
 use sonarmatch::core::pairs::split::SplitKind;
 use sonarmatch::core::pairs::{format, sheet, PairSet};
 use sonarmatch::core::patch::CropMode;
@@ -167,6 +167,21 @@ struct MakeArgs {
     /// `pairs info FILE --data DIR` counts how often they differ.
     #[arg(long, value_enum, default_value = "box")]
     background_check: CheckArg,
+    /// Where a background box may lie in its frame: anywhere (uniformly, PROTOCOL.md) or
+    /// edge-matched (drawn again until its patch shows the fan's edge exactly when the
+    /// patch of the object whose size it took does), so that backgrounds show the edge as
+    /// often as the objects do (`pairs info FILE --data DIR` counts both). Frame data
+    /// sets only.
+    #[arg(long, value_enum, default_value = "anywhere")]
+    background_place: PlaceArg,
+}
+
+#[derive(Debug, Clone, Copy, ValueEnum)]
+enum PlaceArg {
+    /// Uniformly at random in the frame.
+    Anywhere,
+    /// Showing the fan's edge as often as the objects.
+    EdgeMatched,
 }
 
 #[derive(Debug, Clone, Copy, ValueEnum)]
@@ -210,6 +225,10 @@ fn params(args: &MakeArgs) -> anyhow::Result<PairParams> {
     p.background_check = match args.background_check {
         CheckArg::Box => BackgroundCheck::Box,
         CheckArg::Cut => BackgroundCheck::Cut,
+    };
+    p.background_place = match args.background_place {
+        PlaceArg::Anywhere => BackgroundPlace::Anywhere,
+        PlaceArg::EdgeMatched => BackgroundPlace::EdgeMatched,
     };
     Ok(p.check()?)
 }
@@ -407,6 +426,7 @@ fn info(file: &Path, json: bool, data: Option<&Path>) -> anyhow::Result<()> {
         ("crop", "crop"),
         ("val_classes", "validation classes"),
         ("background_check", "background check"),
+        ("background_place", "background place"),
     ] {
         if let Some(v) = params.and_then(|p| p.get(key)) {
             println!("  {label:<10} {v}");

@@ -36,6 +36,15 @@ pub struct BackgroundAudit {
     pub objects_cut_leaves_fan: usize,
 }
 
+/// Whether the region `crop` cuts for `bbox` has a corner outside `fan` (or the frame):
+/// the patch then shows the fan's edge or zero padding.
+pub(crate) fn cut_leaves_fan(fan: &FanMask, bbox: &BBox, crop: CropMode) -> bool {
+    !cut_box(bbox, crop)
+        .corners()
+        .iter()
+        .all(|&(x, y)| fan.contains(x, y))
+}
+
 /// Re-tests every background patch of `set` as it was cut, against the frames of `dataset`
 /// it names, with the IoU limit `max_iou`. Every patch with a box is cut again from its
 /// frame first and must equal the stored one, so that a data set other than the file's
@@ -83,7 +92,6 @@ pub fn audit_backgrounds(
         let frame = &dataset.frames[index];
         let image = frame.load_image()?;
         let fan = FanMask::from_frame(&image);
-        let leaves = |b: &BBox| !b.corners().iter().all(|&(x, y)| fan.contains(x, y));
         for (i, bbox) in patches {
             if set.patches.get(i) != Some(&extract_patch(&image, &bbox, crop)) {
                 return Err(Error::Dataset(format!(
@@ -94,12 +102,12 @@ pub fn audit_backgrounds(
                 )));
             }
             let cut = cut_box(&bbox, crop);
+            let leaves_fan = cut_leaves_fan(&fan, &bbox, crop);
             if set.patch_info[i].class.is_some() {
                 audit.objects += 1;
-                audit.objects_cut_leaves_fan += usize::from(leaves(&cut));
+                audit.objects_cut_leaves_fan += usize::from(leaves_fan);
                 continue;
             }
-            let leaves_fan = leaves(&cut);
             let overlaps = frame.objects.iter().any(|o| o.bbox.iou(&cut) >= max_iou);
             let holds = frame
                 .objects

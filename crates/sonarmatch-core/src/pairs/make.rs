@@ -6,6 +6,7 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
+use super::audit::cut_leaves_fan;
 use super::generate::{algorithm1, NegativePool, PairCounts, PatchSource};
 use super::split::{self, ObjectKey, Side, SplitKind};
 use super::{PairSet, PatchInfo};
@@ -22,6 +23,9 @@ pub const DEFAULT_MAX_BACKGROUND_IOU: f32 = 0.1;
 /// Draws per background patch before giving up: the fan and the boxes leave room in any
 /// sane frame, so running out means the data cannot give background at all.
 const MAX_BACKGROUND_ATTEMPTS: usize = 100_000;
+/// Places drawn for one object's size and edge before another object is drawn, so that an
+/// object whose edge no place matches cannot use up every attempt.
+const EDGE_MATCH_DRAWS: usize = 1_000;
 
 /// Everything that decides which pairs are made, as given by the user.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -48,6 +52,10 @@ pub struct PairParams {
     /// metadata when it is the default, so that older pair files keep their fingerprint.
     #[serde(default, skip_serializing_if = "BackgroundCheck::is_box")]
     pub background_check: BackgroundCheck,
+    /// Where a background box is placed in its frame. Left out of the metadata when it is
+    /// the default, so that older pair files keep their fingerprint.
+    #[serde(default, skip_serializing_if = "BackgroundPlace::is_anywhere")]
+    pub background_place: BackgroundPlace,
     pub seed: u64,
 }
 
@@ -114,6 +122,33 @@ impl BackgroundCheck {
     }
 }
 
+/// Where a background box may lie in its frame.
+///
+/// Objects in the water-tank frames often lie near the fan's edge, so their square cuts
+/// show the edge (or the zero padding beyond the frame) three times as often as uniformly
+/// placed backgrounds do (ablations.md, section 5): a cue for "object" that the test
+/// side's backgrounds do not share. Matching the edge removes it from training.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BackgroundPlace {
+    /// Uniformly at random in the frame, with the size of a random object of the side
+    /// (PROTOCOL.md).
+    #[default]
+    Anywhere,
+    /// As `Anywhere`, but the patch cut shows the fan's edge exactly when the cut of the
+    /// object whose size it took does (placed again until it does; after 1,000 places
+    /// another object is drawn), so that backgrounds show the edge as often as the side's
+    /// objects. Square crops with the box check only: stretched crops and the cut check
+    /// keep every background's cut inside the fan.
+    EdgeMatched,
+}
+
+impl BackgroundPlace {
+    fn is_anywhere(&self) -> bool {
+        *self == BackgroundPlace::Anywhere
+    }
+}
+
 impl PairParams {
     /// PROTOCOL.md's defaults for the water-tank data.
     pub fn watertank(split: SplitKind, seed: u64) -> PairParams {
@@ -131,6 +166,7 @@ impl PairParams {
             s_test_fraction: split::DEFAULT_S_TEST_FRACTION,
             max_background_iou: DEFAULT_MAX_BACKGROUND_IOU,
             background_check: BackgroundCheck::Box,
+            background_place: BackgroundPlace::Anywhere,
             seed,
         }
     }
@@ -140,6 +176,16 @@ impl PairParams {
     /// no fingerprint; with validation classes the unused fraction is recorded as 0.
     pub fn check(mut self) -> Result<PairParams> {
         self.check_val_classes()?;
+        if self.background_place == BackgroundPlace::EdgeMatched
+            && (self.crop == CropMode::Stretch || self.background_check == BackgroundCheck::Cut)
+        {
+            return Err(Error::Config(
+                "edge-matched backgrounds need square crops and the box check: stretched \
+                 crops and the cut check keep every background's cut inside the fan, so an \
+                 object's cut that leaves it could not be matched"
+                    .into(),
+            ));
+        }
         if self.crop == CropMode::Stretch {
             self.background_check = BackgroundCheck::Box;
         }
@@ -258,10 +304,14 @@ struct FrameSource<'a> {
     frames: &'a [Option<LoadedFrame>],
     crop: CropMode,
     background_frames: &'a [usize],
-    /// Widths and heights of the side's object boxes, drawn from for background boxes.
-    sizes: Vec<(f32, f32)>,
+    /// The side's object boxes, drawn from for the size of background boxes.
+    boxes: Vec<BBox>,
+    /// For each of `boxes`, whether the object's cut leaves its frame's fan (read with
+    /// [`BackgroundPlace::EdgeMatched`] only).
+    edges: Vec<bool>,
     max_iou: f32,
     check: BackgroundCheck,
+    place: BackgroundPlace,
     /// The side's name, for errors.
     side: &'static str,
 }
@@ -297,7 +347,7 @@ impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
     }
 
     fn background_patch(&mut self, rng: &mut ChaCha8Rng) -> Result<(Patch, PatchInfo)> {
-        if self.background_frames.is_empty() || self.sizes.is_empty() {
+        if self.background_frames.is_empty() || self.boxes.is_empty() {
             return Err(Error::Dataset(format!(
                 "no frame can give the {} side a background patch: every frame holds an \
                  object of another side's classes (test or validation classes keep their \
@@ -306,9 +356,20 @@ impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
                 self.side
             )));
         }
-        for _ in 0..MAX_BACKGROUND_ATTEMPTS {
+        // Edge matching keeps its object for a run of draws: drawing the object again with
+        // every place would favour the objects whose edge is easy to match (those whose cut
+        // stays in the fan), and so miss the objects' share again.
+        let mut kept = None;
+        for attempt in 0..MAX_BACKGROUND_ATTEMPTS {
             let f = self.background_frames[rng.random_range(0..self.background_frames.len())];
-            let (w, h) = self.sizes[rng.random_range(0..self.sizes.len())];
+            let drawn = match kept {
+                Some(j) if attempt % EDGE_MATCH_DRAWS != 0 => j,
+                _ => rng.random_range(0..self.boxes.len()),
+            };
+            if self.place == BackgroundPlace::EdgeMatched {
+                kept = Some(drawn);
+            }
+            let (w, h) = (self.boxes[drawn].w, self.boxes[drawn].h);
             let frame = &self.dataset.frames[f];
             let (fw, fh) = (frame.width as f32, frame.height as f32);
             // What is tested must fit the frame: the box, or with the cut check the square
@@ -339,6 +400,11 @@ impl PatchSource<ChaCha8Rng> for FrameSource<'_> {
                 .objects
                 .iter()
                 .any(|a| a.bbox.iou(&tested) >= self.max_iou)
+            {
+                continue;
+            }
+            if self.place == BackgroundPlace::EdgeMatched
+                && cut_leaves_fan(&loaded.fan, &bbox, self.crop) != self.edges[drawn]
             {
                 continue;
             }
@@ -459,13 +525,18 @@ pub fn make_from_frames(
             frames: &frames,
             crop: params.crop,
             background_frames: &side.background_frames,
-            sizes: side
+            boxes: side.objects.iter().map(|&o| objects[o].bbox).collect(),
+            edges: side
                 .objects
                 .iter()
-                .map(|&o| (objects[o].bbox.w, objects[o].bbox.h))
+                .map(|&o| {
+                    let frame = frames[objects[o].frame].as_ref();
+                    frame.is_some_and(|f| cut_leaves_fan(&f.fan, &objects[o].bbox, params.crop))
+                })
                 .collect(),
             max_iou: params.max_background_iou,
             check: params.background_check,
+            place: params.background_place,
             side: side.name,
         };
         let set = pairs_of_side(
@@ -575,6 +646,14 @@ pub fn make_from_crops(crops: &CropSet, params: &PairParams) -> Result<SideSets>
                 .into(),
         ));
     }
+    // Nor a fan: they are cut already.
+    if params.background_place != BackgroundPlace::Anywhere {
+        return Err(Error::Config(
+            "edge-matched background placement needs box-labelled frames (a crop set's \
+             background crops are cut already)"
+                .into(),
+        ));
+    }
     let keys: Vec<ObjectKey> = crops
         .objects
         .iter()
@@ -666,5 +745,129 @@ mod tests {
         let mut p = PairParams::watertank(SplitKind::D, 1);
         p.background_check = BackgroundCheck::Cut;
         assert_eq!(p.check().unwrap().background_check, BackgroundCheck::Cut);
+    }
+
+    /// Eight textured 100x100 frames, dark (outside the fan) from x = 80 on, frame `i`
+    /// holding one 4x20 object of class A, B, C or D; the objects of `at_edge` lie at
+    /// x = 72, where their 20x20 square cut reaches past the fan, the others at x = 40,
+    /// where it does not.
+    fn eight_frames(root: &std::path::Path, at_edge: &[&str]) -> Dataset {
+        use crate::data::{Annotation, Frame};
+        let frames = (0..8u32)
+            .map(|i| {
+                let image = image::GrayImage::from_fn(100, 100, |x, y| {
+                    image::Luma([if x < 80 {
+                        (60 + (x * 3 + y * 7 + i) % 120) as u8
+                    } else {
+                        0
+                    }])
+                });
+                let name = format!("f{i}.png");
+                image.save(root.join(&name)).unwrap();
+                let class = ["A", "B", "C", "D"][i as usize % 4];
+                let x = if at_edge.contains(&class) { 72.0 } else { 40.0 };
+                Frame {
+                    name: name.clone(),
+                    image_path: root.join(&name),
+                    annotation_path: root.join(format!("f{i}.xml")),
+                    width: 100,
+                    height: 100,
+                    objects: vec![Annotation {
+                        class: class.into(),
+                        bbox: BBox::new(x, 10.0 + 8.0 * i as f32, 4.0, 20.0),
+                    }],
+                }
+            })
+            .collect();
+        Dataset {
+            root: root.to_path_buf(),
+            frames,
+        }
+    }
+
+    /// The train side's background audit, with the objects of `at_edge` at the fan's
+    /// edge, `per_object` background pairs an object, placed as `place`.
+    fn train_audit(
+        place: BackgroundPlace,
+        at_edge: &[&str],
+        per_object: usize,
+    ) -> super::super::audit::BackgroundAudit {
+        let tmp = tempfile::tempdir().unwrap();
+        let data = eight_frames(tmp.path(), at_edge);
+        let mut p = PairParams::watertank(SplitKind::D, 3);
+        p.train_classes = vec!["A".into(), "B".into()];
+        p.test_classes = vec!["C".into(), "D".into()];
+        p.ignored_classes = Vec::new();
+        p.val_fraction = 0.0;
+        p.counts.background_negatives = per_object;
+        p.background_place = place;
+        let (sets, _) =
+            make_from_frames(&data, &p.check().unwrap(), &crate::progress::Silent).unwrap();
+        let train = &sets.iter().find(|(n, _)| n == "train").unwrap().1;
+        super::super::audit::audit_backgrounds(train, &data, CropMode::Square, 0.1).unwrap()
+    }
+
+    #[test]
+    fn edge_matched_backgrounds_show_the_edge_as_the_objects_do() {
+        // 4 train objects x 5 object-background pairs each.
+        for (at_edge, leaving) in [(&["A", "B"][..], 20), (&[][..], 0)] {
+            let a = train_audit(BackgroundPlace::EdgeMatched, at_edge, 5);
+            assert_eq!((a.patches, a.objects), (20, 4));
+            assert_eq!(a.objects_cut_leaves_fan, 4 * leaving / 20);
+            assert_eq!(a.cut_leaves_fan, leaving, "{a:?}");
+        }
+        // Half the objects at the edge: about half of 200 backgrounds show it (binomial,
+        // sd 7). Were the object drawn again with every place, the few places where a cut
+        // leaves the fan (16 of 77, below) would let only about 1 in 5 do so.
+        let a = train_audit(BackgroundPlace::EdgeMatched, &["A"], 50);
+        assert_eq!((a.patches, a.objects_cut_leaves_fan), (200, 2));
+        assert!((70..=130).contains(&a.cut_leaves_fan), "{a:?}");
+        // Anywhere, a 4x20 box inside the fan has its square leave the fan or the frame
+        // for x in 69..=76 or x < 8, 16 of the 77 places: about one in five, so neither
+        // all twenty nor none.
+        for at_edge in [&["A", "B"][..], &[][..]] {
+            let a = train_audit(BackgroundPlace::Anywhere, at_edge, 5);
+            assert_eq!(a.patches, 20);
+            assert!((1..20).contains(&a.cut_leaves_fan), "{a:?}");
+        }
+    }
+
+    #[test]
+    fn edge_matching_needs_square_crops_and_the_box_check() {
+        let mut p = PairParams::watertank(SplitKind::D, 1);
+        p.background_place = BackgroundPlace::EdgeMatched;
+        assert!(p.clone().check().is_ok());
+        let mut stretch = p.clone();
+        stretch.crop = CropMode::Stretch;
+        let mut cut = p;
+        cut.background_check = BackgroundCheck::Cut;
+        for p in [stretch, cut] {
+            assert!(p
+                .check()
+                .unwrap_err()
+                .to_string()
+                .contains("need square crops"));
+        }
+    }
+
+    #[test]
+    fn crop_sets_refuse_edge_matched_backgrounds() {
+        let mut p = PairParams::watertank(SplitKind::D, 1);
+        p.background_place = BackgroundPlace::EdgeMatched;
+        let crop = crate::data::crops::Crop {
+            patch: Patch::zeros(),
+            info: PatchInfo {
+                source: "a.png".into(),
+                class: Some("A".into()),
+                bbox: None,
+                box_index: None,
+            },
+        };
+        let crops = CropSet {
+            objects: vec![crop],
+            backgrounds: vec![],
+        };
+        let err = make_from_crops(&crops, &p.check().unwrap()).unwrap_err();
+        assert!(err.to_string().contains("edge-matched"), "{err}");
     }
 }
