@@ -348,11 +348,12 @@ fn fuzz(target: &Target, seed: u64, cases: usize, budget: Duration) -> Outcome {
     outcome
 }
 
-fn scratch(name: &str) -> PathBuf {
-    let dir = std::env::temp_dir().join(format!("sm-fuzz-{name}-{}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&dir);
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
+/// A fresh folder, removed when the test ends (pass or fail).
+fn scratch(name: &str) -> tempfile::TempDir {
+    tempfile::Builder::new()
+        .prefix(&format!("sm-fuzz-{name}-"))
+        .tempdir()
+        .unwrap()
 }
 
 /// A small pair set with two classes of patches.
@@ -401,7 +402,8 @@ fn targets() -> &'static [Target] {
 }
 
 fn build_targets() -> Vec<Target> {
-    let root = scratch("seeds");
+    let tmp = scratch("seeds");
+    let root = tmp.path();
     // Box XML and PNG frames: two synthetic frames as `synth` writes them.
     let data = root.join("synth");
     let config = SynthConfig {

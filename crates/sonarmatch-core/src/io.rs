@@ -689,8 +689,8 @@ mod tests {
 
     #[test]
     fn atomic_writes_refuse_to_replace_what_is_not_a_regular_file() {
-        let dir = std::env::temp_dir().join(format!("sm-io-special-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
+        let tmp = temp_dir("special");
+        let dir = tmp.path();
         let sub = dir.join("sub");
         std::fs::create_dir_all(&sub).unwrap();
         let e = write_bytes_atomic(&sub, b"x").unwrap_err().to_string();
@@ -709,14 +709,14 @@ mod tests {
         write_bytes_atomic(&f, b"a").unwrap();
         write_bytes_atomic(&f, b"b").unwrap();
         assert_eq!(std::fs::read(&f).unwrap(), b"b");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
-    fn temp_dir(tag: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("sm-io-{tag}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
+    /// A fresh folder, removed when the test ends (pass or fail).
+    fn temp_dir(tag: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("sm-io-{tag}-"))
+            .tempdir()
+            .unwrap()
     }
 
     fn names(dir: &Path) -> Vec<String> {
@@ -730,7 +730,8 @@ mod tests {
 
     #[test]
     fn several_files_are_replaced_together_or_not_at_all() {
-        let dir = temp_dir("several");
+        let tmp = temp_dir("several");
+        let dir = tmp.path();
         let (a, b) = (dir.join("a.desc"), dir.join("a.csv"));
         write_files_atomic(&[(&a, b"old a"), (&b, b"old b")]).unwrap();
         // The second output cannot be written (a folder is in its way): the first keeps
@@ -739,11 +740,10 @@ mod tests {
         std::fs::create_dir_all(&sub).unwrap();
         assert!(write_files_atomic(&[(&a, b"new a"), (&sub, b"x")]).is_err());
         assert_eq!(std::fs::read(&a).unwrap(), b"old a");
-        assert_eq!(names(&dir), ["a.csv", "a.desc", "sub"]);
+        assert_eq!(names(dir), ["a.csv", "a.desc", "sub"]);
         write_files_atomic(&[(&a, b"new a"), (&b, b"new b")]).unwrap();
         assert_eq!(std::fs::read(&a).unwrap(), b"new a");
         assert_eq!(std::fs::read(&b).unwrap(), b"new b");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     /// A PID that is certainly not alive: above Linux's pid_max limit (2^22).
@@ -751,7 +751,8 @@ mod tests {
 
     #[test]
     fn atomic_write_replaces_and_leaves_no_temp() {
-        let dir = temp_dir("atomic");
+        let tmp = temp_dir("atomic");
+        let dir = tmp.path();
         let path = dir.join("out.txt");
         write_bytes_atomic(&path, b"one").unwrap();
         write_bytes_atomic(&path, b"two").unwrap();
@@ -759,9 +760,8 @@ mod tests {
         let failed = write_atomic(&path, |_| Err(std::io::Error::other("boom")));
         assert!(failed.is_err());
         assert_eq!(std::fs::read(&path).unwrap(), b"two");
-        let leftovers = std::fs::read_dir(&dir).unwrap().count();
+        let leftovers = std::fs::read_dir(dir).unwrap().count();
         assert_eq!(leftovers, 1);
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
@@ -795,7 +795,8 @@ mod tests {
     #[cfg(unix)]
     #[test]
     fn a_write_removes_only_its_own_dead_temps() {
-        let dir = temp_dir("stale");
+        let tmp = temp_dir("stale");
+        let dir = tmp.path();
         let mine_dead = dir.join(format!("log.csv.tmp{DEAD_PID}"));
         let other = dir.join(format!("other.csv.tmp{DEAD_PID}"));
         let user = dir.join("log.csv.tmpfoo");
@@ -808,19 +809,19 @@ mod tests {
         assert!(!mine_dead.exists());
         assert!(other.exists() && user.exists());
         assert_eq!(
-            names(&dir),
+            names(dir),
             vec![
                 "log.csv".to_string(),
                 "log.csv.tmpfoo".to_string(),
                 format!("other.csv.tmp{DEAD_PID}")
             ]
         );
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
     fn output_over_input_is_refused_canonically() {
-        let dir = temp_dir("over");
+        let tmp = temp_dir("over");
+        let dir = tmp.path();
         let input = dir.join("v.pairs");
         std::fs::write(&input, b"pairs").unwrap();
         let dotted = dir.join(".").join("v.pairs");
@@ -837,7 +838,7 @@ mod tests {
             std::fs::hard_link(&input, &hard).unwrap();
             assert!(refuse_output_over_input(&hard, &[&input]).is_err());
         }
-        assert!(refuse_output_over_input(&dir, &[&input]).is_err());
+        assert!(refuse_output_over_input(dir, &[&input]).is_err());
         assert!(refuse_output_over_input(&dir.join("scores.csv"), &[&input]).is_ok());
         // A run directory's own files count as inputs of the scorer that loads it.
         let run = dir.join("run");
@@ -849,33 +850,33 @@ mod tests {
             .to_string();
         assert!(err.contains("config.json"), "{err}");
         assert!(refuse_output_over_input(&run.join("eval.json"), &inputs).is_ok());
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
     fn run_dir_kinds_are_not_mixed() {
-        let dir = temp_dir("kind");
-        assert!(check_run_dir_kind(&dir, "network").is_ok());
+        let tmp = temp_dir("kind");
+        let dir = tmp.path();
+        assert!(check_run_dir_kind(dir, "network").is_ok());
         std::fs::write(
             dir.join("config.json"),
             r#"{"scorer_kind":"learned-baseline"}"#,
         )
         .unwrap();
-        assert!(check_run_dir_kind(&dir, "learned-baseline").is_ok());
-        let err = check_run_dir_kind(&dir, "network").unwrap_err().to_string();
+        assert!(check_run_dir_kind(dir, "learned-baseline").is_ok());
+        let err = check_run_dir_kind(dir, "network").unwrap_err().to_string();
         assert!(err.contains("holds a learned-baseline run"), "{err}");
         std::fs::write(dir.join("config.json"), "{}").unwrap();
-        let err = check_run_dir_kind(&dir, "network").unwrap_err().to_string();
+        let err = check_run_dir_kind(dir, "network").unwrap_err().to_string();
         assert!(
             err.contains("config.json") && err.contains("scorer_kind"),
             "{err}"
         );
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
     fn a_second_writer_is_refused_by_name() {
-        let dir = temp_dir("lock");
+        let tmp = temp_dir("lock");
+        let dir = tmp.path();
         let target = dir.join("d");
         let first = OutputLock::acquire(&target).unwrap();
         let err = OutputLock::acquire(&target).unwrap_err().to_string();
@@ -884,15 +885,15 @@ mod tests {
             "{err}"
         );
         drop(first);
-        assert!(names(&dir).is_empty(), "{:?}", names(&dir));
+        assert!(names(dir).is_empty(), "{:?}", names(dir));
         let again = OutputLock::acquire(&target).unwrap();
         drop(again);
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
     fn a_set_replaces_the_old_one_whole_or_not_at_all() {
-        let dir = temp_dir("set");
+        let tmp = temp_dir("set");
+        let dir = tmp.path();
         let target = dir.join("d");
         let pairs = |n: &str, _: bool| n.ends_with(".pairs");
         let set = OutputSet::begin(&target, pairs).unwrap();
@@ -914,20 +915,20 @@ mod tests {
         set.commit().unwrap();
         assert_eq!(names(&target), ["test.pairs"]);
         assert_eq!(std::fs::read(target.join("test.pairs")).unwrap(), b"three");
-        assert_eq!(names(&dir), ["d"]);
+        assert_eq!(names(dir), ["d"]);
 
         // A folder holding anything else is refused, naming it, not deleted.
         std::fs::write(target.join("notes.txt"), b"mine").unwrap();
         let err = OutputSet::begin(&target, pairs).unwrap_err().to_string();
         assert!(err.contains("notes.txt"), "{err}");
         assert!(target.join("notes.txt").exists());
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[cfg(unix)]
     #[test]
     fn a_set_behind_a_symbolic_link_is_replaced_where_it_points() {
-        let dir = temp_dir("link");
+        let tmp = temp_dir("link");
+        let dir = tmp.path();
         let real = dir.join("real");
         std::fs::create_dir_all(&real).unwrap();
         std::fs::write(real.join("test.pairs"), b"old").unwrap();
@@ -941,13 +942,13 @@ mod tests {
             .file_type()
             .is_symlink());
         assert_eq!(std::fs::read(real.join("test.pairs")).unwrap(), b"new");
-        assert_eq!(names(&dir), ["d", "real"]);
-        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(names(dir), ["d", "real"]);
     }
 
     #[test]
     fn a_kill_between_the_renames_is_recovered() {
-        let dir = temp_dir("recover");
+        let tmp = temp_dir("recover");
+        let dir = tmp.path();
         let target = dir.join("d");
         // What a writer killed between its two renames leaves: the old set aside, no target,
         // and its staging folder.
@@ -963,6 +964,5 @@ mod tests {
             assert!(!old.exists() && !staging.exists());
         }
         drop(set);
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -84,14 +84,15 @@ mod tests {
 
     #[test]
     fn png_has_both_colours() {
-        let dir = std::env::temp_dir().join(format!("sm-loss-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let path = dir.join("loss.png");
+        let dir = tempfile::Builder::new()
+            .prefix("sm-loss-")
+            .tempdir()
+            .unwrap();
+        let path = dir.path().join("loss.png");
         write(&[record(1, 1.0, 0.8), record(2, 0.6, 0.5)], &path).unwrap();
         let img = image::open(&path).unwrap().to_rgb8();
         // The plotter's first two line colours (Okabe and Ito vermillion and blue).
         let has = |c: [u8; 3]| img.pixels().any(|p| p.0 == c);
         assert!(has([213, 94, 0]) && has([0, 114, 178]));
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 }

@@ -423,16 +423,18 @@ mod tests {
     use burn::module::Module;
     use burn::tensor::Device;
 
-    fn temp_dir(name: &str) -> PathBuf {
-        let dir = std::env::temp_dir().join(format!("sm-nets-{name}-{}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&dir);
-        std::fs::create_dir_all(&dir).unwrap();
-        dir
+    /// A fresh folder, removed when the test ends (pass or fail).
+    fn temp_dir(name: &str) -> tempfile::TempDir {
+        tempfile::Builder::new()
+            .prefix(&format!("sm-nets-{name}-"))
+            .tempdir()
+            .unwrap()
     }
 
     #[test]
     fn weights_round_trip_and_refuse_other_architectures() {
-        let dir = temp_dir("weights");
+        let tmp = temp_dir("weights");
+        let dir = tmp.path();
         let device = Device::flex();
         let net = ModelConfig::new(Architecture::TwoChanScore).init(&device);
         let path = dir.join("w.bpk");
@@ -451,7 +453,6 @@ mod tests {
         let fresh = ModelConfig::new(Architecture::TwoChanScore).init(&device);
         let err = load_weights(fresh, &cut).unwrap_err().to_string();
         assert!(err.contains("cut.bpk"), "{err}");
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     fn state(epoch: usize) -> CheckpointState {
@@ -500,10 +501,11 @@ mod tests {
 
     #[test]
     fn a_state_naming_a_path_or_disagreeing_epochs_is_refused() {
-        let dir = temp_dir("state");
-        write_state(&dir, &state(2)).unwrap();
-        assert_eq!(read_state(&dir).unwrap(), Some(state(2)));
-        let path = checkpoint_path(&dir, STATE_FILE);
+        let tmp = temp_dir("state");
+        let dir = tmp.path();
+        write_state(dir, &state(2)).unwrap();
+        assert_eq!(read_state(dir).unwrap(), Some(state(2)));
+        let path = checkpoint_path(dir, STATE_FILE);
         type Change = Box<dyn Fn(&mut CheckpointState)>;
         let cases: Vec<(Change, &str)> = vec![
             (
@@ -534,29 +536,29 @@ mod tests {
             let mut bad = state(2);
             change(&mut bad);
             std::fs::write(&path, serde_json::to_vec(&bad).unwrap()).unwrap();
-            let err = read_state(&dir).unwrap_err().to_string();
+            let err = read_state(dir).unwrap_err().to_string();
             assert!(err.contains("state.json") && err.contains(field), "{err}");
         }
         // A state written before best_file existed still reads.
         let mut old = serde_json::to_value(state(2)).unwrap();
         old.as_object_mut().unwrap().remove("best_file");
         std::fs::write(&path, serde_json::to_vec(&old).unwrap()).unwrap();
-        assert_eq!(read_state(&dir).unwrap().unwrap().best_file, "");
-        std::fs::remove_dir_all(&dir).unwrap();
+        assert_eq!(read_state(dir).unwrap().unwrap().best_file, "");
     }
 
     #[test]
     fn decisions_round_trip_and_bad_ones_are_refused_by_name() {
-        let dir = temp_dir("decision");
-        std::fs::create_dir_all(&dir).unwrap();
-        assert_eq!(read_decision(&dir).unwrap(), None);
+        let tmp = temp_dir("decision");
+        let dir = tmp.path();
+        std::fs::create_dir_all(dir).unwrap();
+        assert_eq!(read_decision(dir).unwrap(), None);
         let decision = Decision {
             decision_distance: 0.25,
             validation_pairs: 10,
             validation_accuracy: 0.8,
         };
-        write_decision(&dir, &decision).unwrap();
-        assert_eq!(read_decision(&dir).unwrap(), Some(decision));
+        write_decision(dir, &decision).unwrap();
+        assert_eq!(read_decision(dir).unwrap(), Some(decision));
         for (text, says) in [
             (
                 "{\"decision_distance\": 2.5, \"validation_pairs\": 1, \"validation_accuracy\": 1}",
@@ -569,29 +571,28 @@ mod tests {
             ("[1, 2]", "not a decision file"),
         ] {
             std::fs::write(dir.join(DECISION_FILE), text).unwrap();
-            let e = read_decision(&dir).unwrap_err().to_string();
+            let e = read_decision(dir).unwrap_err().to_string();
             assert!(e.contains(DECISION_FILE) && e.contains(says), "{e}");
         }
-        std::fs::remove_dir_all(&dir).unwrap();
     }
 
     #[test]
     fn config_header_is_checked() {
-        let dir = temp_dir("header");
+        let tmp = temp_dir("header");
+        let dir = tmp.path();
         let path = dir.join(CONFIG_FILE);
         std::fs::write(&path, r#"{"scorer_kind":"network","format_version":99}"#).unwrap();
-        let err = read_config_json(&dir).unwrap_err().to_string();
+        let err = read_config_json(dir).unwrap_err().to_string();
         assert!(err.contains("format_version 99 is newer"), "{err}");
         std::fs::write(
             &path,
             r#"{"scorer_kind":"learned-baseline","format_version":1}"#,
         )
         .unwrap();
-        let err = read_config_json(&dir).unwrap_err().to_string();
+        let err = read_config_json(dir).unwrap_err().to_string();
         assert!(err.contains("not a network run"), "{err}");
         std::fs::write(&path, "{ not json").unwrap();
-        assert!(read_config_json(&dir).is_err());
-        std::fs::remove_dir_all(&dir).unwrap();
-        assert!(read_config_json(&dir).is_err());
+        assert!(read_config_json(dir).is_err());
+        assert!(read_config_json(dir).is_err());
     }
 }

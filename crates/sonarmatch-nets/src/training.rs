@@ -6,7 +6,7 @@
 //! run resumed after epoch `e` continues exactly as if never stopped, on the same backend and
 //! thread count (see the README for where bit-identity is not promised).
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::time::Instant;
 
 use burn::nn::loss::{BinaryCrossEntropyLossConfig, CrossEntropyLoss};
@@ -1007,19 +1007,6 @@ pub fn train(
         first_epoch,
         decision,
     })
-}
-
-/// Paths of the files a finished run directory holds, for messages.
-pub fn run_files(out: &Path) -> Vec<PathBuf> {
-    [
-        run_dir::CONFIG_FILE,
-        run_dir::WEIGHTS_FILE,
-        run_dir::LOG_FILE,
-        run_dir::PLOT_FILE,
-    ]
-    .iter()
-    .map(|f| out.join(f))
-    .collect()
 }
 
 #[cfg(test)]
