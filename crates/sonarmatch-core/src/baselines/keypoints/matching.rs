@@ -5,6 +5,7 @@
 //! descriptors (SIFT, SURF) use the Euclidean distance, binary ones (ORB, AKAZE) the
 //! Hamming distance, as OpenCV's `BFMatcher` does for each.
 
+use crate::distance::squared_l2;
 use crate::{Error, Result};
 
 /// The descriptors of one patch, one row per keypoint.
@@ -47,7 +48,9 @@ impl Descriptors {
     }
 }
 
-/// The two smallest distances from a query to a set, when the set has at least two members.
+/// The two smallest of a query's distances to a set, when the set has at least two
+/// members. Squared Euclidean distances rank like the distances themselves (the square
+/// root is monotonic), so the float matcher takes roots of these two only.
 fn two_nearest(distances: impl Iterator<Item = f32>) -> Option<(f32, f32)> {
     let mut best = f32::INFINITY;
     let mut second = f32::INFINITY;
@@ -64,32 +67,51 @@ fn two_nearest(distances: impl Iterator<Item = f32>) -> Option<(f32, f32)> {
     (seen >= 2).then_some((best, second))
 }
 
-/// Euclidean distance of two descriptors.
-fn l2(a: &[f32], b: &[f32]) -> f32 {
-    crate::distance::squared_l2(a, b).sqrt()
-}
-
-/// Bytes compared at once in [`hamming`].
+/// Bytes compared at once by the Hamming distance.
 const WORD: usize = std::mem::size_of::<u64>();
 
-fn hamming(a: &[u8], b: &[u8]) -> f32 {
-    let (xs, ys) = (a.chunks_exact(WORD), b.chunks_exact(WORD));
-    let tail: u32 = xs
-        .remainder()
-        .iter()
-        .zip(ys.remainder())
-        .map(|(x, y)| (x ^ y).count_ones())
-        .sum();
-    let word = |c: &[u8]| {
-        let mut w = [0u8; WORD];
-        w.copy_from_slice(c);
-        u64::from_ne_bytes(w)
-    };
-    let words: u32 = xs
-        .zip(ys)
-        .map(|(x, y)| (word(x) ^ word(y)).count_ones())
-        .sum();
-    (words + tail) as f32
+/// Binary descriptors as rows of `W` 64-bit words, the last one zero-padded (padding
+/// bits are zero on both sides, so they add nothing to a distance).
+fn to_words<const W: usize>(bytes: usize, data: &[u8]) -> Vec<[u64; W]> {
+    data.chunks_exact(bytes)
+        .map(|row| {
+            let mut words = [0u64; W];
+            for (word, chunk) in words.iter_mut().zip(row.chunks(WORD)) {
+                let mut w = [0u8; WORD];
+                w[..chunk.len()].copy_from_slice(chunk);
+                *word = u64::from_ne_bytes(w);
+            }
+            words
+        })
+        .collect()
+}
+
+/// Hamming distance of two rows of words.
+fn hamming<const W: usize>(a: &[u64; W], b: &[u64; W]) -> u32 {
+    a.iter().zip(b).map(|(x, y)| (x ^ y).count_ones()).sum()
+}
+
+/// Good matches of binary descriptors `W` words wide. The two nearest are tracked in
+/// integers without branches (`second = min(second, max(best, d))`, then `best = min(best,
+/// d)`, the same update as [`two_nearest`]'s): ORB's patches have hundreds of keypoints,
+/// so this loop is most of its matching time.
+fn count_binary<const W: usize>(bytes: usize, qa: &[u8], qb: &[u8], ratio: f32) -> usize {
+    let (a, b) = (to_words::<W>(bytes, qa), to_words::<W>(bytes, qb));
+    if b.len() < 2 {
+        return 0;
+    }
+    a.iter()
+        .filter(|q| {
+            let (mut best, mut second) = (u32::MAX, u32::MAX);
+            for t in &b {
+                let d = hamming(q, t);
+                second = second.min(best.max(d));
+                best = best.min(d);
+            }
+            // Distances are whole numbers of at most 8 * bytes bits: exact in f32.
+            (best as f32) < ratio * second as f32
+        })
+        .count()
 }
 
 /// Number of descriptors of `a` that pass the ratio test against `b`.
@@ -114,7 +136,10 @@ pub fn count_good_matches(a: &Descriptors, b: &Descriptors, ratio: f32) -> Resul
         {
             Ok(qa
                 .chunks_exact(*da)
-                .filter(|q| good(two_nearest(qb.chunks_exact(*db).map(|t| l2(q, t)))))
+                .filter(|q| {
+                    let nearest = two_nearest(qb.chunks_exact(*db).map(|t| squared_l2(q, t)));
+                    good(nearest.map(|(d1, d2)| (d1.sqrt(), d2.sqrt())))
+                })
                 .count())
         }
         (
@@ -126,16 +151,30 @@ pub fn count_good_matches(a: &Descriptors, b: &Descriptors, ratio: f32) -> Resul
                 bytes: db,
                 data: qb,
             },
-        ) if da == db && *da > 0 => Ok(qa
-            .chunks_exact(*da)
-            .filter(|q| good(two_nearest(qb.chunks_exact(*db).map(|t| hamming(q, t)))))
-            .count()),
+        ) if da == db && *da > 0 => Ok(match da.div_ceil(WORD) {
+            // ORB's 32 bytes and AKAZE's 61 get loops of a fixed width.
+            4 => count_binary::<4>(*da, qa, qb, ratio),
+            8 => count_binary::<8>(*da, qa, qb, ratio),
+            _ => qa
+                .chunks_exact(*da)
+                .filter(|q| {
+                    let distances = qb.chunks_exact(*db).map(|t| hamming_bytes(q, t));
+                    good(two_nearest(distances))
+                })
+                .count(),
+        }),
         _ => Err(Error::Config(format!(
             "cannot match descriptors of different kinds or widths: {} against {}",
             describe(a),
             describe(b)
         ))),
     }
+}
+
+/// Hamming distance of two byte strings of any length.
+fn hamming_bytes(a: &[u8], b: &[u8]) -> f32 {
+    let words: u32 = a.iter().zip(b).map(|(x, y)| (x ^ y).count_ones()).sum();
+    words as f32
 }
 
 fn describe(d: &Descriptors) -> String {
@@ -213,17 +252,79 @@ mod tests {
             let mut a = vec![0.0f32; dim];
             a[0] = 3.0;
             a[dim - 1] += 4.0;
-            assert_eq!(l2(&a, &vec![0.0; dim]), 5.0, "dim {dim}");
+            assert_eq!(squared_l2(&a, &vec![0.0; dim]), 25.0, "dim {dim}");
         }
-        let ones = vec![1.0f32; 128];
-        assert_eq!(l2(&ones, &vec![0.0; 128]), 128f32.sqrt());
-        // Hamming over whole words and a tail: 0xFF against 0x00 is 8 bits a byte.
+        // Hamming over whole words and a zero-padded last word: 0xFF against 0x00 is 8
+        // bits a byte.
+        fn words(bytes: &[u8]) -> [u64; 8] {
+            to_words::<8>(bytes.len(), bytes)[0]
+        }
         for bytes in [1usize, 8, 13, 32, 61] {
             let a = vec![0xFFu8; bytes];
             let mut b = vec![0u8; bytes];
-            assert_eq!(hamming(&a, &b), (8 * bytes) as f32, "{bytes} bytes");
+            assert_eq!(
+                hamming(&words(&a), &words(&b)),
+                8 * bytes as u32,
+                "{bytes} bytes"
+            );
+            assert_eq!(hamming_bytes(&a, &b), (8 * bytes) as f32, "{bytes} bytes");
             b[bytes - 1] = 0b0101_0101;
-            assert_eq!(hamming(&a, &b), (8 * bytes - 4) as f32, "{bytes} bytes");
+            assert_eq!(
+                hamming(&words(&a), &words(&b)),
+                8 * bytes as u32 - 4,
+                "{bytes} bytes"
+            );
+            assert_eq!(
+                hamming_bytes(&a, &b),
+                (8 * bytes - 4) as f32,
+                "{bytes} bytes"
+            );
+        }
+    }
+
+    /// The ratio test written the plain way: every distance as a float, sorted.
+    fn good_matches_by_sorting(a: &[u8], b: &[u8], bytes: usize, ratio: f32) -> usize {
+        a.chunks_exact(bytes)
+            .filter(|q| {
+                let mut d: Vec<f32> = b.chunks_exact(bytes).map(|t| hamming_bytes(q, t)).collect();
+                d.sort_by(f32::total_cmp);
+                d.len() >= 2 && d[0] < ratio * d[1]
+            })
+            .count()
+    }
+
+    #[test]
+    fn fixed_width_binary_matching_counts_what_sorting_counts() {
+        // Pseudo-random bytes (a 64-bit LCG), few distinct values so that ties occur.
+        let mut state = 7u64;
+        let mut byte = || {
+            state = state
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            [0u8, 1, 3, 0xF0, 0xFF][(state >> 33) as usize % 5]
+        };
+        for bytes in [13usize, 32, 61] {
+            for (na, nb) in [(0usize, 5usize), (5, 0), (5, 1), (40, 2), (60, 90)] {
+                let a: Vec<u8> = (0..na * bytes).map(|_| byte()).collect();
+                let b: Vec<u8> = (0..nb * bytes).map(|_| byte()).collect();
+                let (da, db) = (
+                    Descriptors::Binary {
+                        bytes,
+                        data: a.clone(),
+                    },
+                    Descriptors::Binary {
+                        bytes,
+                        data: b.clone(),
+                    },
+                );
+                for ratio in [0.75f32, 1.0] {
+                    assert_eq!(
+                        count_good_matches(&da, &db, ratio).unwrap(),
+                        good_matches_by_sorting(&a, &b, bytes, ratio),
+                        "{bytes} bytes, {na} against {nb}, ratio {ratio}"
+                    );
+                }
+            }
         }
     }
 
