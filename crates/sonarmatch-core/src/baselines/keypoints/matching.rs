@@ -87,31 +87,102 @@ fn to_words<const W: usize>(bytes: usize, data: &[u8]) -> Vec<[u64; W]> {
 }
 
 /// Hamming distance of two rows of words.
+#[cfg(test)]
 fn hamming<const W: usize>(a: &[u64; W], b: &[u64; W]) -> u32 {
     a.iter().zip(b).map(|(x, y)| (x ^ y).count_ones()).sum()
 }
 
-/// Good matches of binary descriptors `W` words wide. The two nearest are tracked in
-/// integers without branches (`second = min(second, max(best, d))`, then `best = min(best,
-/// d)`, the same update as [`two_nearest`]'s): ORB's patches have hundreds of keypoints,
-/// so this loop is most of its matching time.
+/// Targets compared with one query at once: a block of them is stored word by word
+/// (`block[k][l]` is word `k` of target `l`), so the distances to the whole block are a
+/// few vector XORs, popcounts and adds, which the compiler vectorises (eight 64-bit lanes
+/// are one AVX-512 register).
+const LANES: usize = 8;
+
+/// The targets as blocks of [`LANES`], word-major, and how many lanes of the last block
+/// hold targets (the rest are zeros, masked out of the distances).
+fn to_blocks<const W: usize>(targets: &[[u64; W]]) -> (Vec<[[u64; LANES]; W]>, usize) {
+    let blocks = targets
+        .chunks(LANES)
+        .map(|chunk| {
+            let mut block = [[0u64; LANES]; W];
+            for (l, t) in chunk.iter().enumerate() {
+                for (k, word) in t.iter().enumerate() {
+                    block[k][l] = *word;
+                }
+            }
+            block
+        })
+        .collect();
+    let last = match targets.len() % LANES {
+        0 => LANES,
+        r => r,
+    };
+    (blocks, last)
+}
+
+/// Whether one query passes the ratio test against the target blocks. Each lane keeps
+/// the two smallest distances it has seen, updated without branches (`second =
+/// min(second, max(best, d))`, then `best = min(best, d)`, [`two_nearest`]'s update);
+/// the two smallest of all the targets are among the lanes' two smallest, so the lanes'
+/// pairs are merged at the end. Lanes past the last target get the distance `u32::MAX`,
+/// which no real distance (at most 64 * W bits) reaches.
+#[inline(always)]
+fn passes_ratio<const W: usize>(
+    q: &[u64; W],
+    blocks: &[[[u64; LANES]; W]],
+    last: usize,
+    ratio: f32,
+) -> bool {
+    let mut best = [u32::MAX; LANES];
+    let mut second = [u32::MAX; LANES];
+    let n = blocks.len();
+    for (i, block) in blocks.iter().enumerate() {
+        let mut d = [0u32; LANES];
+        for (word, lanes) in q.iter().zip(block) {
+            for (dl, t) in d.iter_mut().zip(lanes) {
+                *dl += (word ^ t).count_ones();
+            }
+        }
+        if i + 1 == n {
+            for dl in &mut d[last..] {
+                *dl = u32::MAX;
+            }
+        }
+        for ((b, s), dl) in best.iter_mut().zip(&mut second).zip(d) {
+            *s = (*s).min((*b).max(dl));
+            *b = (*b).min(dl);
+        }
+    }
+    let (mut b1, mut b2) = (u32::MAX, u32::MAX);
+    for d in best.into_iter().chain(second) {
+        b2 = b2.min(b1.max(d));
+        b1 = b1.min(d);
+    }
+    // Distances are whole numbers of at most 64 * W bits: exact in f32.
+    (b1 as f32) < ratio * b2 as f32
+}
+
+/// Good matches of `a` against target blocks.
+fn count_blocks<const W: usize>(
+    a: &[[u64; W]],
+    blocks: &[[[u64; LANES]; W]],
+    last: usize,
+    ratio: f32,
+) -> usize {
+    a.iter()
+        .filter(|q| passes_ratio(q, blocks, last, ratio))
+        .count()
+}
+
+/// Good matches of binary descriptors `W` words wide: ORB's patches have hundreds of
+/// keypoints, so this loop is most of ORB's time.
 fn count_binary<const W: usize>(bytes: usize, qa: &[u8], qb: &[u8], ratio: f32) -> usize {
     let (a, b) = (to_words::<W>(bytes, qa), to_words::<W>(bytes, qb));
     if b.len() < 2 {
         return 0;
     }
-    a.iter()
-        .filter(|q| {
-            let (mut best, mut second) = (u32::MAX, u32::MAX);
-            for t in &b {
-                let d = hamming(q, t);
-                second = second.min(best.max(d));
-                best = best.min(d);
-            }
-            // Distances are whole numbers of at most 8 * bytes bits: exact in f32.
-            (best as f32) < ratio * second as f32
-        })
-        .count()
+    let (blocks, last) = to_blocks(&b);
+    count_blocks(&a, &blocks, last, ratio)
 }
 
 /// Number of descriptors of `a` that pass the ratio test against `b`.
@@ -304,7 +375,15 @@ mod tests {
             [0u8, 1, 3, 0xF0, 0xFF][(state >> 33) as usize % 5]
         };
         for bytes in [13usize, 32, 61] {
-            for (na, nb) in [(0usize, 5usize), (5, 0), (5, 1), (40, 2), (60, 90)] {
+            for (na, nb) in [
+                (0usize, 5usize),
+                (5, 0),
+                (5, 1),
+                (40, 2),
+                (9, 8),
+                (9, 16),
+                (60, 90),
+            ] {
                 let a: Vec<u8> = (0..na * bytes).map(|_| byte()).collect();
                 let b: Vec<u8> = (0..nb * bytes).map(|_| byte()).collect();
                 let (da, db) = (
