@@ -86,12 +86,6 @@ fn to_words<const W: usize>(bytes: usize, data: &[u8]) -> Vec<[u64; W]> {
         .collect()
 }
 
-/// Hamming distance of two rows of words.
-#[cfg(test)]
-fn hamming<const W: usize>(a: &[u64; W], b: &[u64; W]) -> u32 {
-    a.iter().zip(b).map(|(x, y)| (x ^ y).count_ones()).sum()
-}
-
 /// Targets compared with one query at once: a block of them is stored word by word
 /// (`block[k][l]` is word `k` of target `l`), so the distances to the whole block are a
 /// few vector XORs, popcounts and adds, which the compiler vectorises (eight 64-bit lanes
@@ -120,6 +114,19 @@ fn to_blocks<const W: usize>(targets: &[[u64; W]]) -> (Vec<[[u64; LANES]; W]>, u
     (blocks, last)
 }
 
+/// Hamming distances of one query to the eight targets of a block (zero-padded lanes
+/// count as targets of all-zero words).
+#[inline(always)]
+fn block_distances<const W: usize>(q: &[u64; W], block: &[[u64; LANES]; W]) -> [u32; LANES] {
+    let mut d = [0u32; LANES];
+    for (word, lanes) in q.iter().zip(block) {
+        for (dl, t) in d.iter_mut().zip(lanes) {
+            *dl += (word ^ t).count_ones();
+        }
+    }
+    d
+}
+
 /// Whether one query passes the ratio test against the target blocks. Each lane keeps
 /// the two smallest distances it has seen, updated without branches (`second =
 /// min(second, max(best, d))`, then `best = min(best, d)`, [`two_nearest`]'s update);
@@ -137,12 +144,7 @@ fn passes_ratio<const W: usize>(
     let mut second = [u32::MAX; LANES];
     let n = blocks.len();
     for (i, block) in blocks.iter().enumerate() {
-        let mut d = [0u32; LANES];
-        for (word, lanes) in q.iter().zip(block) {
-            for (dl, t) in d.iter_mut().zip(lanes) {
-                *dl += (word ^ t).count_ones();
-            }
-        }
+        let mut d = block_distances(q, block);
         if i + 1 == n {
             for dl in &mut d[last..] {
                 *dl = u32::MAX;
@@ -326,25 +328,20 @@ mod tests {
             assert_eq!(squared_l2(&a, &vec![0.0; dim]), 25.0, "dim {dim}");
         }
         // Hamming over whole words and a zero-padded last word: 0xFF against 0x00 is 8
-        // bits a byte.
-        fn words(bytes: &[u8]) -> [u64; 8] {
-            to_words::<8>(bytes.len(), bytes)[0]
+        // bits a byte. The block's first lane holds `b`, the others are padding (zeros).
+        fn hamming(a: &[u8], b: &[u8]) -> u32 {
+            let (q, t) = (to_words::<8>(a.len(), a), to_words::<8>(b.len(), b));
+            let (blocks, last) = to_blocks(&t);
+            assert_eq!((blocks.len(), last), (1, 1));
+            block_distances(&q[0], &blocks[0])[0]
         }
         for bytes in [1usize, 8, 13, 32, 61] {
             let a = vec![0xFFu8; bytes];
             let mut b = vec![0u8; bytes];
-            assert_eq!(
-                hamming(&words(&a), &words(&b)),
-                8 * bytes as u32,
-                "{bytes} bytes"
-            );
+            assert_eq!(hamming(&a, &b), 8 * bytes as u32, "{bytes} bytes");
             assert_eq!(hamming_bytes(&a, &b), (8 * bytes) as f32, "{bytes} bytes");
             b[bytes - 1] = 0b0101_0101;
-            assert_eq!(
-                hamming(&words(&a), &words(&b)),
-                8 * bytes as u32 - 4,
-                "{bytes} bytes"
-            );
+            assert_eq!(hamming(&a, &b), 8 * bytes as u32 - 4, "{bytes} bytes");
             assert_eq!(
                 hamming_bytes(&a, &b),
                 (8 * bytes - 4) as f32,
