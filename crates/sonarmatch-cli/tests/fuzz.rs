@@ -472,6 +472,8 @@ fn build_targets() -> Vec<Target> {
         best_val_auc: 0.61,
         best_file: run_dir::checkpoint_file("best", 1),
         history: vec![record(1), record(2)],
+        average_file: String::new(),
+        average_updates: 0,
     };
     let state_seed = serde_json::to_vec_pretty(&state).unwrap();
 

@@ -263,3 +263,26 @@ fn an_odd_batch_for_swaps_batched_together_is_refused_before_any_step() {
         .assert()
         .success();
 }
+
+#[test]
+fn a_weight_average_outside_zero_to_one_is_refused_before_any_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    synth(&data, 40, 3);
+    let out = tmp.path().join("report");
+    for decay in ["1", "0", "-0.5"] {
+        sonarmatch()
+            .args(["reproduce", "--quick"])
+            .arg(format!("--weight-average={decay}"))
+            .arg("--data")
+            .arg(&data)
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .failure()
+            .stderr(predicate::str::contains(format!(
+                "decay must be in (0, 1), got {decay}"
+            )));
+        assert!(!out.join("steps").exists(), "no step ran");
+    }
+}

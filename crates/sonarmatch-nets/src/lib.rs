@@ -4,6 +4,7 @@
 //! - [`model`]: the networks (`two-chan-class`, `two-chan-score`, `siamese-class`,
 //!   `siamese-score`) as one [`MatchNet`] module.
 //! - [`data`]: u8 patch pairs to f32 `[B, 1, 96, 96]` tensors in [0, 1].
+//! - [`average`]: the moving average of the weights that `--weight-average` trains with.
 //! - [`training`]: Adam, swapped pairs, early stopping on validation AUC, checkpoints, resume.
 //! - [`fit`]: a network behind the workspace's one `Fit` interface ([`NetworkSpec`]).
 //! - [`inference`]: [`Matcher`], a trained run directory loaded as a scorer.
@@ -13,6 +14,7 @@
 //! - [`device`]: the CPU (flex) and optional GPU (wgpu) backends.
 
 pub mod augment;
+pub mod average;
 pub mod data;
 pub mod device;
 pub mod error;

@@ -161,6 +161,17 @@ pub struct CheckpointState {
     pub best_val_auc: f64,
     /// Every epoch so far.
     pub history: Vec<EpochRecord>,
+    /// The moving average of the weights after that epoch (`average-NNN.bpk`), for runs
+    /// trained with one; empty otherwise and in states written before it existed.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub average_file: String,
+    /// Steps folded into that average (its decay warms up over the first ones).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub average_updates: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// The fields of `config.json` that say what wrote it, read before anything else so that a
@@ -341,6 +352,16 @@ fn check_state(state: &CheckpointState, path: &Path) -> Result<()> {
             ));
         }
     }
+    if !state.average_file.is_empty()
+        && checkpoint_file_epoch(&state.average_file, "average") != Some(state.epoch)
+    {
+        return bad(format!(
+            "average_file {:?} is not {:?}: a checkpoint names its own files in the \
+             checkpoint folder, never a path",
+            state.average_file,
+            checkpoint_file("average", state.epoch)
+        ));
+    }
     // best_epoch 0: no epoch has had a validation AUC above -infinity yet (a NaN AUC).
     if state.best_epoch > state.epoch {
         return bad(format!(
@@ -477,6 +498,8 @@ mod tests {
                     watch_auc: None,
                 })
                 .collect(),
+            average_file: String::new(),
+            average_updates: 0,
         }
     }
 
@@ -531,6 +554,14 @@ mod tests {
                 "history",
             ),
             (Box::new(|s| s.history[1].epoch = 7), "history row 2"),
+            (
+                Box::new(|s| s.average_file = "../model.bpk".into()),
+                "average_file",
+            ),
+            (
+                Box::new(|s| s.average_file = checkpoint_file("average", 1)),
+                "average_file",
+            ),
         ];
         for (change, field) in cases {
             let mut bad = state(2);
@@ -544,6 +575,12 @@ mod tests {
         old.as_object_mut().unwrap().remove("best_file");
         std::fs::write(&path, serde_json::to_vec(&old).unwrap()).unwrap();
         assert_eq!(read_state(dir).unwrap().unwrap().best_file, "");
+        // As does one with the weight average's file of its own epoch.
+        let mut averaged = state(2);
+        averaged.average_file = checkpoint_file("average", 2);
+        averaged.average_updates = 40;
+        write_state(dir, &averaged).unwrap();
+        assert_eq!(read_state(dir).unwrap(), Some(averaged));
     }
 
     #[test]

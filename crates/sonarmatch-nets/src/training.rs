@@ -23,6 +23,7 @@ use sonarmatch_core::progress::Reporter;
 use sonarmatch_core::Patch;
 
 use crate::augment::AugmentConfig;
+use crate::average::WeightAverage;
 use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
 use crate::metrics;
@@ -229,6 +230,11 @@ pub struct TrainingConfig {
     /// The backend trained on.
     #[config(default = "DeviceKind::Cpu")]
     pub device: DeviceKind,
+    /// Decay of the moving average of the weights that validation, the kept epoch and
+    /// `model.bpk` use ([`crate::average`]); `None` uses the raw weights (the paper's, and
+    /// runs saved before this option existed).
+    #[config(default = "None")]
+    pub weight_average: Option<f64>,
 }
 
 impl TrainingConfig {
@@ -254,6 +260,9 @@ impl TrainingConfig {
             return Err(Error::Config("patience must be at least 1".into()));
         }
         self.data.augment.validate()?;
+        if let Some(decay) = self.weight_average {
+            crate::average::check_decay(decay)?;
+        }
         if self
             .data
             .swap_batching
@@ -538,10 +547,12 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/data/train",
         "/data/swap_pairs",
         "/data/augment",
+        "/weight_average",
     ] {
-        // Runs written before augmentation existed had none.
+        // Runs written before augmentation or the weight average existed had none.
         let saved_value = match (saved.pointer(key), key) {
             (None, "/data/augment") => none.as_ref(),
+            (None, "/weight_average") => Some(&serde_json::Value::Null),
             (v, _) => v,
         };
         if saved_value != now.pointer(key) {
@@ -678,19 +689,26 @@ fn publish_best(dir: &Path, state: &CheckpointState) -> Result<()> {
 fn prune_checkpoint(dir: &Path, state: &CheckpointState) -> Result<()> {
     let folder = dir.join(run_dir::CHECKPOINT_DIR);
     let entries = std::fs::read_dir(&folder).map_err(|e| Error::io(&folder, e))?;
-    let keep = [&state.model_file, &state.optimizer_file, &state.best_file];
+    let keep = [
+        &state.model_file,
+        &state.optimizer_file,
+        &state.best_file,
+        &state.average_file,
+    ];
     for entry in entries {
         let entry = entry.map_err(|e| Error::io(&folder, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
         let is_checkpoint_file = |n: &str| {
-            ["model", "optimizer", "best"]
+            ["model", "optimizer", "best", "average"]
                 .iter()
                 .any(|p| run_dir::checkpoint_file_epoch(n, p).is_some())
         };
         // A temporary file of a checkpoint file, left by the killed writer.
         let stale_temp = sonarmatch_core::io::stale_temp_base(&name)
             .is_some_and(|base| is_checkpoint_file(base) || base == run_dir::STATE_FILE);
-        if stale_temp || (is_checkpoint_file(&name) && !keep.iter().any(|k| **k == name)) {
+        if stale_temp
+            || (is_checkpoint_file(&name) && !keep.iter().any(|k| !k.is_empty() && **k == name))
+        {
             let path = entry.path();
             std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
         }
@@ -758,8 +776,23 @@ pub fn train(
                 best_val_auc: f64::NEG_INFINITY,
                 best_file: String::new(),
                 history: Vec::new(),
+                average_file: String::new(),
+                average_updates: 0,
             },
         },
+    };
+    let mut average = match config.weight_average {
+        None => None,
+        Some(decay) if state.average_file.is_empty() => Some(WeightAverage::new(decay)?),
+        Some(decay) => {
+            let path = run_dir::checkpoint_path(out, &state.average_file);
+            let saved = run_dir::load_weights(config.model.init(&plain_device), &path)?;
+            Some(WeightAverage::resumed(
+                decay,
+                &saved,
+                state.average_updates,
+            )?)
+        }
     };
     write_json_atomic(&out.join(run_dir::CONFIG_FILE), config)?;
     // A decision belongs to the weights of the run's end: a resumed run (more epochs, a
@@ -862,6 +895,9 @@ pub fn train(
             let batch_loss = loss(head, logits, labels, &device);
             let grads = GradientsParams::from_grads(batch_loss.backward(), &model);
             model = optim.step(config.learning_rate, model, grads);
+            if let Some(average) = &mut average {
+                average.update(&model)?;
+            }
 
             let value: f32 = batch_loss.into_scalar();
             // Both orders of a pair carry its label.
@@ -892,7 +928,11 @@ pub fn train(
         drop(bar);
         let train_seconds = started.elapsed().as_secs_f64();
 
-        let inference = model.valid();
+        // Validation, the kept epoch and model.bpk see the averaged weights, if any.
+        let inference = match &average {
+            Some(average) => average.apply(model.valid())?,
+            None => model.valid(),
+        };
         let val_probs = predict(&inference, val_set, config.batch_size, &plain_device);
         let val_labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
         let val_auc = metrics::auc(&val_probs, &val_labels).unwrap_or(0.5);
@@ -936,6 +976,7 @@ pub fn train(
             state.model_file.clone(),
             state.optimizer_file.clone(),
             state.best_file.clone(),
+            state.average_file.clone(),
         ];
         // The best weights go to the checkpoint folder under their epoch's name, and reach
         // model.bpk only after the state naming them is committed (see `publish_best`).
@@ -954,10 +995,21 @@ pub fn train(
         run_dir::save_weights(&model, &model_path)?;
         let optim_path = run_dir::checkpoint_path(out, &state.optimizer_file);
         write_bytes_atomic(&optim_path, &optimizer_to_bytes(&optim, &optim_path)?)?;
+        if let Some(average) = &average {
+            state.average_file = run_dir::checkpoint_file("average", state.epoch);
+            state.average_updates = average.updates();
+            let average_path = run_dir::checkpoint_path(out, &state.average_file);
+            run_dir::save_weights(&inference, &average_path)?;
+        }
         run_dir::write_state(out, &state)?;
         publish_best(out, &state)?;
         // Only now, with the new checkpoint committed, is the previous one unneeded.
-        let keep = [&state.model_file, &state.optimizer_file, &state.best_file];
+        let keep = [
+            &state.model_file,
+            &state.optimizer_file,
+            &state.best_file,
+            &state.average_file,
+        ];
         for old in previous {
             if !old.is_empty() && !keep.contains(&&old) {
                 let path = run_dir::checkpoint_path(out, &old);

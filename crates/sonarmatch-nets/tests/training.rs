@@ -296,6 +296,74 @@ fn resume_continues_from_the_checkpoint() {
 }
 
 #[test]
+fn a_weight_averaged_run_validates_the_average_and_resumes_it_exactly() {
+    let _serial = one_training_at_a_time();
+    let (train_set, val_set, config) = two_epoch_task();
+    let averaged = config.clone().with_weight_average(Some(0.9));
+    let plain = train_and_discard(&config, &train_set, &val_set, "avg-plain");
+    let whole = train_and_discard(&averaged, &train_set, &val_set, "avg-whole");
+    // The same steps (the average never feeds back into training): the training figures
+    // agree, while validation scores other weights.
+    for (a, p) in whole.history.iter().zip(&plain.history) {
+        assert_eq!(
+            (a.train_loss, a.train_accuracy),
+            (p.train_loss, p.train_accuracy)
+        );
+    }
+    assert_ne!(
+        whole.history.iter().map(|r| r.val_loss).collect::<Vec<_>>(),
+        plain.history.iter().map(|r| r.val_loss).collect::<Vec<_>>()
+    );
+
+    // Killed after epoch 1 and resumed: the average continues from its saved state.
+    let cut = temp_dir("avg-cut");
+    let cut = cut.path();
+    let first = TrainOptions {
+        resume: false,
+        stop_after: Some(1),
+        watch: None,
+    };
+    train(&averaged, &train_set, &val_set, cut, &first, &Silent).unwrap();
+    let state = run_dir::read_state(cut).unwrap().unwrap();
+    assert_eq!(state.average_file, "average-001.bpk");
+    // 48 pairs and their swaps in batches of 32: 3 steps an epoch.
+    assert_eq!(state.average_updates, 3);
+    let resume = TrainOptions {
+        resume: true,
+        stop_after: None,
+        watch: None,
+    };
+    let resumed = train(&averaged, &train_set, &val_set, cut, &resume, &Silent).unwrap();
+    assert_eq!(resumed.history[1].val_loss, whole.history[1].val_loss);
+    assert_eq!(resumed.history[1].val_auc, whole.history[1].val_auc);
+    let mut kept: Vec<String> = std::fs::read_dir(cut.join("checkpoint"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    kept.sort();
+    assert!(
+        kept.contains(&"average-002.bpk".to_string())
+            && !kept.contains(&"average-001.bpk".to_string()),
+        "{kept:?}"
+    );
+    // The published weights score as validation did: the average, not the last step.
+    let best = resumed.best_epoch - 1;
+    let matcher = Matcher::load(cut).unwrap();
+    let labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
+    let auc = metrics::auc(&val_scores(&matcher, &val_set), &labels).unwrap();
+    assert!((auc - resumed.history[best].val_auc).abs() < 1e-9);
+
+    // Resuming with another decay, or without the average, is refused.
+    for other in [
+        config.clone().with_weight_average(Some(0.5)),
+        config.clone(),
+    ] {
+        let err = train(&other, &train_set, &val_set, cut, &resume, &Silent).unwrap_err();
+        assert!(err.to_string().contains("/weight_average"), "{err}");
+    }
+}
+
+#[test]
 fn swaps_batched_together_train_every_pair_both_ways_and_resume_only_so() {
     let _serial = one_training_at_a_time();
     std::env::set_var("SONARMATCH_NO_PROGRESS", "1");

@@ -70,6 +70,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         init: Init::SiameseHe,
         swap_batching: None,
         augment: Default::default(),
+        weight_average: None,
         title: "sonarmatch demo: the paper's experiment on synthetic sonar".into(),
     };
     let (plan, steps) = reproduce::plan(&repro)?;

@@ -90,6 +90,10 @@ pub struct Args {
     pub swap_batching: Option<SwapBatching>,
     #[command(flatten)]
     pub augment: super::train::AugmentArgs,
+    /// Validate and keep the networks' moving average of weights with this decay (see
+    /// `train --help`); off by default.
+    #[arg(long, value_name = "DECAY")]
+    pub weight_average: Option<f64>,
     /// Use at most this many training pairs (a stratified seeded sample).
     #[arg(long)]
     pub max_train_pairs: Option<usize>,
@@ -134,8 +138,12 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
         budget.swap_batching = batching;
     }
     budget.augment = args.augment.config();
+    budget.weight_average = args.weight_average;
     // Refused now, not after the pairs and every classic method have run.
     budget.augment.validate()?;
+    if let Some(decay) = budget.weight_average {
+        sonarmatch::nets::average::check_decay(decay)?;
+    }
     if budget.swap_batching != SwapBatching::Apart && !SwapBatching::splits_batch(budget.batch_size)
     {
         anyhow::bail!(

@@ -75,6 +75,13 @@ pub struct Args {
     pub swap_batching: SwapBatching,
     #[command(flatten)]
     pub augment: AugmentArgs,
+    /// Validate, keep and publish a moving average of the weights rather than the last
+    /// step's (Polyak averaging; training itself is unchanged). Each step moves the average
+    /// by 1 - DECAY, after a warm-up over the first steps, so it spans about 1 / (1 - DECAY)
+    /// steps: 0.99 averages the last hundred or so of the real data's 678 steps an epoch.
+    /// Off by default, as in the paper.
+    #[arg(long, value_name = "DECAY")]
+    pub weight_average: Option<f64>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
     /// and on the terminal), e.g. the test pairs, to study how well the validation pairs
     /// pick the epoch. Never used to choose the epoch kept or to stop.
@@ -122,6 +129,7 @@ pub fn spec(args: &Args) -> FitSpec {
         n.config.batch_size = args.batch;
         n.config.learning_rate = args.lr;
         n.config.patience = args.patience;
+        n.config.weight_average = args.weight_average;
         n.config.device = args.device;
         n.options.resume = args.resume;
     }

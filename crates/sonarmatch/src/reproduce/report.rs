@@ -355,7 +355,7 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
         md,
         "- Budget of the last run (each step's own is in the table below and its record): \
          {} epochs, batch {}, Adam learning rate {}, train pairs {}, validation pairs {}, \
-         test pairs {}; device {}; initial weights {}; swapped pairs batched {}.",
+         test pairs {}; device {}; initial weights {}; swapped pairs batched {}{}.",
         b.epochs,
         b.batch_size,
         b.learning_rate,
@@ -364,7 +364,9 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
         cap(b.max_test_pairs),
         b.device.name(),
         b.init.name(),
-        b.swap_batching.name()
+        b.swap_batching.name(),
+        b.weight_average
+            .map_or(String::new(), |d| format!("; weights averaged, decay {d}"))
     );
     let _ = writeln!(md, "- Machine: {}\n", machine());
     md += "| step | time | notes |\n|---|---:|---|\n";

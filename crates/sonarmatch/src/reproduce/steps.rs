@@ -134,6 +134,10 @@ pub struct Budget {
     /// Training-time augmentation of the networks; left out of the record when none.
     #[serde(default = "AugmentConfig::none", skip_serializing_if = "is_no_augment")]
     pub augment: AugmentConfig,
+    /// Decay of the networks' moving average of weights (`train --weight-average`); left
+    /// out of the record when none.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weight_average: Option<f64>,
 }
 
 fn is_apart(batching: &SwapBatching) -> bool {
@@ -164,6 +168,7 @@ impl Budget {
             init: Init::Default,
             swap_batching: SwapBatching::Apart,
             augment: AugmentConfig::none(),
+            weight_average: None,
         }
     }
 
@@ -626,6 +631,7 @@ fn fit_spec(plan: &Plan, method: Method, seed: u64, dir: &Path) -> FitSpec {
         n.config.model.init = b.init;
         n.config.data.swap_batching = b.swap_batching;
         n.config.data.augment = b.augment.clone();
+        n.config.weight_average = b.weight_average;
         // A run killed mid-training left a checkpoint: continue it.
         n.options.resume = dir.join("config.json").is_file();
     }
