@@ -3,9 +3,7 @@
 //! file, re-derives `model.bpk` from the committed checkpoint, and refuses a checkpoint that
 //! names a file outside its folder or training data that changed under the same name.
 
-mod common;
-
-use common::{sonarmatch, synth};
+use crate::common::{sonarmatch, synth};
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;

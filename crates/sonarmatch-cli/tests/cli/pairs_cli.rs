@@ -1,9 +1,7 @@
 //! The `pairs` and `inspect` commands on small hand-made data sets in a temp dir,
 //! including every kind of bad input the issue lists.
 
-mod common;
-
-use common::sonarmatch;
+use crate::common::sonarmatch;
 
 use std::path::Path;
 

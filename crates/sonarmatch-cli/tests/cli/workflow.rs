@@ -2,9 +2,7 @@
 //! family fits into a run directory that the others load, and the registry's names are
 //! what `--help` lists and a typo is answered with.
 
-mod common;
-
-use common::{json, sonarmatch, Fixture};
+use crate::common::{json, sonarmatch, Fixture};
 use predicates::prelude::*;
 
 /// `sonarmatch score --model MODEL` on the fixture's test pairs: the CSV's header checked,

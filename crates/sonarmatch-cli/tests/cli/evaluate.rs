@@ -1,8 +1,6 @@
 //! `sonarmatch evaluate` end to end, on a pair file this test writes.
 
-mod common;
-
-use common::sonarmatch;
+use crate::common::sonarmatch;
 
 use std::path::Path;
 
@@ -65,7 +63,7 @@ fn write_pairs(path: &Path) {
         patches,
         patch_info,
         pairs,
-        meta: serde_json::json!({"made_by": "tests/evaluate.rs"}),
+        meta: serde_json::json!({"made_by": "tests/cli/evaluate.rs"}),
     };
     format::write(&set, path).unwrap();
 }

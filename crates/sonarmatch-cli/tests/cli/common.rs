@@ -1,8 +1,6 @@
 //! What every CLI integration test shares: the binary with progress bars off, and a small
 //! synthetic data set with its pairs, made once per test in a temporary folder.
 
-#![allow(dead_code)]
-
 use std::path::{Path, PathBuf};
 
 use assert_cmd::Command;
@@ -27,7 +25,6 @@ pub fn synth(out: &Path, frames: usize, seed: u64) {
 /// A small synthetic data set and its split-D pairs in a temporary folder.
 pub struct Fixture {
     pub tmp: tempfile::TempDir,
-    pub data: PathBuf,
     pub pairs: PathBuf,
 }
 
@@ -45,7 +42,7 @@ impl Fixture {
             .arg(&pairs)
             .assert()
             .success();
-        Fixture { tmp, data, pairs }
+        Fixture { tmp, pairs }
     }
 
     /// A path inside the temporary folder.

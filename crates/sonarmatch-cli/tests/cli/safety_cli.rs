@@ -2,9 +2,7 @@
 //! another kind, output sets are written whole under a lock, `inspect` decodes every image,
 //! and a frame set without annotations is not read as a crop set.
 
-mod common;
-
-use common::{sonarmatch, synth};
+use crate::common::{sonarmatch, synth};
 
 use std::path::Path;
 

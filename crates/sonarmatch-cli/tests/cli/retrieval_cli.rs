@@ -2,9 +2,7 @@
 //! network trained briefly, its descriptors searched exactly and through the graph, and
 //! every refusal of input that does not belong together.
 
-mod common;
-
-use common::{json, sonarmatch, Fixture};
+use crate::common::{json, sonarmatch, Fixture};
 use predicates::prelude::*;
 
 fn train(fx: &Fixture, model: &str, out: &std::path::Path) {

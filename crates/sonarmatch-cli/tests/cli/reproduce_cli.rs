@@ -1,9 +1,7 @@
 //! `reproduce` end to end on a small synthetic data set: every kind of step, the report,
 //! and resuming without redoing finished steps.
 
-mod common;
-
-use common::{json, sonarmatch, synth};
+use crate::common::{json, sonarmatch, synth};
 use predicates::prelude::*;
 
 #[test]
