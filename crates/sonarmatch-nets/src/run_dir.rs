@@ -9,10 +9,13 @@
 //! RUN_DIR/checkpoint/model-NNN.bpk        weights after epoch NNN
 //! RUN_DIR/checkpoint/optimizer-NNN.bpk    Adam's moments after epoch NNN
 //! RUN_DIR/checkpoint/best-NNN.bpk         weights of the best epoch NNN so far
+//! RUN_DIR/checkpoint/average-NNN.bpk      the moving average of the weights after epoch NNN
+//!                                         (`--weight-average` runs only; `average_updates`
+//!                                         in state.json counts its steps)
 //! ```
 //!
 //! Every file is written atomically (temporary file, then rename), and `state.json` is
-//! written last: it is the commit point of a checkpoint, naming the three files it belongs
+//! written last: it is the commit point of a checkpoint, naming the files it belongs
 //! to, so a kill at any moment leaves the previous complete epoch to resume from. `model.bpk`
 //! is copied from the committed state's best file only after the commit (and again on
 //! resume), so it never runs ahead of the state that says which epoch it holds.
@@ -34,8 +37,13 @@ use sonarmatch_core::io::{
 use crate::model::{Architecture, MatchNet};
 use crate::{Error, Result};
 
-/// The run-directory format this build writes; it reads this version and older.
-pub const FORMAT_VERSION: u32 = 1;
+/// The newest run-directory format this build reads (it reads older ones too). Runs with a
+/// weight average are written as version 2, so that builds from before it, which would
+/// resume them without their average, refuse them; every other run stays version 1
+/// ([`PLAIN_FORMAT_VERSION`]), which those builds still read.
+pub const FORMAT_VERSION: u32 = 2;
+/// The format of runs without a weight average.
+pub const PLAIN_FORMAT_VERSION: u32 = 1;
 /// The `scorer_kind` that marks a network run for `sonarmatch::load`.
 pub const SCORER_KIND: &str = sonarmatch_core::Family::Network.scorer_kind();
 /// The run's configuration.
@@ -352,6 +360,13 @@ fn check_state(state: &CheckpointState, path: &Path) -> Result<()> {
             ));
         }
     }
+    if state.average_file.is_empty() != (state.average_updates == 0) {
+        return bad(format!(
+            "average_file {:?} and average_updates {} disagree: an average has at least one \
+             step, and none has a file",
+            state.average_file, state.average_updates
+        ));
+    }
     if !state.average_file.is_empty()
         && checkpoint_file_epoch(&state.average_file, "average") != Some(state.epoch)
     {
@@ -555,13 +570,24 @@ mod tests {
             ),
             (Box::new(|s| s.history[1].epoch = 7), "history row 2"),
             (
-                Box::new(|s| s.average_file = "../model.bpk".into()),
+                Box::new(|s| {
+                    s.average_file = "../model.bpk".into();
+                    s.average_updates = 3;
+                }),
                 "average_file",
             ),
             (
-                Box::new(|s| s.average_file = checkpoint_file("average", 1)),
+                Box::new(|s| {
+                    s.average_file = checkpoint_file("average", 1);
+                    s.average_updates = 3;
+                }),
                 "average_file",
             ),
+            (
+                Box::new(|s| s.average_file = checkpoint_file("average", 2)),
+                "average_updates 0 disagree",
+            ),
+            (Box::new(|s| s.average_updates = 5), "average_updates 5"),
         ];
         for (change, field) in cases {
             let mut bad = state(2);

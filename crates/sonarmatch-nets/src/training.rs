@@ -30,7 +30,7 @@ use crate::metrics;
 use crate::model::{
     Architecture, Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN, DEFAULT_DECISION_DISTANCE,
 };
-use crate::run_dir::{self, CheckpointState, EpochRecord, FORMAT_VERSION, SCORER_KIND};
+use crate::run_dir::{self, CheckpointState, EpochRecord, PLAIN_FORMAT_VERSION, SCORER_KIND};
 use crate::{plot, Error, Result};
 
 /// Adam's epsilon: PyTorch's default, so the two sides of the benchmark optimise alike
@@ -201,7 +201,7 @@ pub struct TrainingConfig {
     #[config(default = "SCORER_KIND.to_string()")]
     pub scorer_kind: String,
     /// Run-directory format version.
-    #[config(default = "FORMAT_VERSION")]
+    #[config(default = "PLAIN_FORMAT_VERSION")]
     pub format_version: u32,
     /// The sonarmatch version that trained it.
     #[config(default = "env!(\"CARGO_PKG_VERSION\").to_string()")]
@@ -735,6 +735,10 @@ pub fn train(
     check_sets(train_set, val_set, config)?;
     let mut config = config.clone();
     config.data.fingerprint = Some(data_fingerprint(train_set, val_set, config.data.swap_pairs));
+    config.format_version = match config.weight_average {
+        Some(_) => run_dir::FORMAT_VERSION,
+        None => run_dir::PLAIN_FORMAT_VERSION,
+    };
     let config = &config;
     // A learned baseline's directory would lose its config.json to this run.
     sonarmatch_core::io::check_run_dir_kind(out, SCORER_KIND)?;
@@ -783,6 +787,14 @@ pub fn train(
     };
     let mut average = match config.weight_average {
         None => None,
+        Some(_) if state.epoch > 0 && state.average_file.is_empty() => {
+            // check_resumable has compared the configs: only an edited state gets here, and
+            // averaging afresh from the resumed weights would mix two kinds of epochs.
+            return Err(Error::run_dir(
+                run_dir::checkpoint_path(out, run_dir::STATE_FILE),
+                "the run averages its weights but its checkpoint holds no average to resume",
+            ));
+        }
         Some(decay) if state.average_file.is_empty() => Some(WeightAverage::new(decay)?),
         Some(decay) => {
             let path = run_dir::checkpoint_path(out, &state.average_file);

@@ -326,6 +326,8 @@ fn a_weight_averaged_run_validates_the_average_and_resumes_it_exactly() {
     train(&averaged, &train_set, &val_set, cut, &first, &Silent).unwrap();
     let state = run_dir::read_state(cut).unwrap().unwrap();
     assert_eq!(state.average_file, "average-001.bpk");
+    // Written as format 2, which builds from before the average refuse to resume.
+    assert_eq!(run_dir::read_config_json(cut).unwrap()["format_version"], 2);
     // 48 pairs and their swaps in batches of 32: 3 steps an epoch.
     assert_eq!(state.average_updates, 3);
     let resume = TrainOptions {
@@ -352,6 +354,17 @@ fn a_weight_averaged_run_validates_the_average_and_resumes_it_exactly() {
     let labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
     let auc = metrics::auc(&val_scores(&matcher, &val_set), &labels).unwrap();
     assert!((auc - resumed.history[best].val_auc).abs() < 1e-9);
+
+    // A state that lost its average is refused rather than averaged afresh.
+    let state_path = cut.join("checkpoint").join("state.json");
+    let committed = std::fs::read(&state_path).unwrap();
+    let mut edited: serde_json::Value = serde_json::from_slice(&committed).unwrap();
+    edited.as_object_mut().unwrap().remove("average_file");
+    edited.as_object_mut().unwrap().remove("average_updates");
+    std::fs::write(&state_path, serde_json::to_vec(&edited).unwrap()).unwrap();
+    let err = train(&averaged, &train_set, &val_set, cut, &resume, &Silent).unwrap_err();
+    assert!(err.to_string().contains("no average to resume"), "{err}");
+    std::fs::write(&state_path, committed).unwrap();
 
     // Resuming with another decay, or without the average, is refused.
     for other in [
@@ -488,7 +501,7 @@ fn bad_run_directories_fail_clearly() {
     copy_run(good, newer);
     let mut json: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(newer.join("config.json")).unwrap()).unwrap();
-    json["format_version"] = serde_json::json!(2);
+    json["format_version"] = serde_json::json!(run_dir::FORMAT_VERSION + 1);
     std::fs::write(newer.join("config.json"), json.to_string()).unwrap();
     let err = Matcher::load(newer).unwrap_err().to_string();
     assert!(err.contains("newer than this sonarmatch reads"), "{err}");
