@@ -1,5 +1,5 @@
-//! An exponential moving average of a network's weights during training (Polyak averaging;
-//! as TensorFlow's `ExponentialMovingAverage` with `num_updates`).
+//! An exponential moving average of a network's weights during training (Polyak averaging),
+//! bias-corrected as Adam corrects its moments.
 //!
 //! Why: on split D one training run is a draw (issue 13): the weights after the last step
 //! are one point of a noisy walk, and which point generalises to unseen classes varies from
@@ -18,12 +18,17 @@ use burn::prelude::*;
 use crate::model::MatchNet;
 use crate::{Error, Result};
 
-/// How far each step's weights move the average: the decay of step `t` (0-based count of
-/// the updates before it) is `min(decay, (1 + t) / (10 + t))`, so that the first steps,
-/// far from any minimum, are forgotten quickly whatever `decay` is.
+/// How much of the average survives update number `updates_before + 1`: the bias-corrected
+/// exponential average with decay `decay` (`m_t = decay m_(t-1) + (1 - decay) w_t` from
+/// `m_0 = 0`, divided by `1 - decay^t`) as a running mean, `1 - (1 - decay) / (1 - decay^t)`.
+/// 0 at the first update (the average is the weights), one half at the second, and `decay`
+/// once `decay^t` is small: so the early steps count as in a plain mean of every step so far,
+/// and after about `1 / (1 - decay)` steps the average spans the last `1 / (1 - decay)` or so.
 pub fn step_decay(decay: f64, updates_before: u64) -> f64 {
-    let t = updates_before as f64;
-    decay.min((1.0 + t) / (10.0 + t))
+    let t = updates_before.saturating_add(1);
+    // decay^t underflows to 0 long before t reaches i32::MAX for any decay below 1.
+    let power = decay.powi(i32::try_from(t).unwrap_or(i32::MAX));
+    1.0 - (1.0 - decay) / (1.0 - power)
 }
 
 /// The running average of one network's float parameters.
@@ -167,13 +172,16 @@ mod tests {
     use crate::model::{Architecture, ModelConfig};
 
     #[test]
-    fn the_decay_warms_up_from_small_to_the_given_one() {
-        // (1 + t) / (10 + t): 0.1, 2/11, 0.25, ... until it reaches `decay`.
-        assert!((step_decay(0.999, 0) - 0.1).abs() < 1e-12);
-        assert!((step_decay(0.999, 1) - 2.0 / 11.0).abs() < 1e-12);
-        assert!((step_decay(0.999, 2) - 0.25).abs() < 1e-12);
-        assert!((step_decay(0.2, 2) - 0.2).abs() < 1e-12);
+    fn the_decay_is_the_bias_corrected_one() {
+        // 1 - (1 - d) / (1 - d^t): decay 0.5 gives 0, 1 - 0.5 / 0.75 = 1/3, 1 - 0.5 / 0.875
+        // = 3/7; decay 0.9 at the second update 1 - 0.1 / 0.19 = 9/19.
+        assert_eq!(step_decay(0.5, 0), 0.0);
+        assert!((step_decay(0.5, 1) - 1.0 / 3.0).abs() < 1e-12);
+        assert!((step_decay(0.5, 2) - 3.0 / 7.0).abs() < 1e-12);
+        assert!((step_decay(0.9, 1) - 9.0 / 19.0).abs() < 1e-12);
+        // Long after the start it is the decay itself.
         assert!((step_decay(0.99, 10_000) - 0.99).abs() < 1e-12);
+        assert!((step_decay(0.998, u64::MAX) - 0.998).abs() < 1e-12);
     }
 
     #[test]
@@ -193,13 +201,13 @@ mod tests {
     #[test]
     fn the_average_of_three_networks_is_the_hand_computed_mix() {
         let (m1, m2, m3) = (net(1), net(2), net(3));
-        let mut average = WeightAverage::new(0.1).unwrap();
+        let mut average = WeightAverage::new(0.5).unwrap();
         average.update(&m1).unwrap();
         average.update(&m2).unwrap();
         average.update(&m3).unwrap();
         assert_eq!(average.updates(), 3);
-        // Step 1 sets the average to m1; steps 2 and 3 decay by min(0.1, 2/11) and
-        // min(0.1, 3/12), both 0.1: 0.1 * (0.1 * m1 + 0.9 * m2) + 0.9 * m3.
+        // The bias-corrected average with decay 1/2 weighs the three steps 1/4 : 1/2 : 1,
+        // that is 1/7, 2/7 and 4/7 (by the running mean: 3/7 * (1/3 m1 + 2/3 m2) + 4/7 m3).
         let mixed = collect(&average.apply(net(4)).unwrap());
         let (w1, w2, w3) = (collect(&m1), collect(&m2), collect(&m3));
         assert_eq!(mixed.len(), w1.len());
@@ -207,7 +215,7 @@ mod tests {
         assert!(w1 != w2 && w2 != w3);
         for (p, got) in mixed.iter().enumerate() {
             for i in [0, got.len() / 2, got.len() - 1] {
-                let want = 0.1 * (0.1 * w1[p][i] + 0.9 * w2[p][i]) + 0.9 * w3[p][i];
+                let want = (w1[p][i] + 2.0 * w2[p][i] + 4.0 * w3[p][i]) / 7.0;
                 assert!(
                     (got[i] - want).abs() < 1e-6,
                     "param {p}[{i}]: {} vs {want}",

@@ -76,10 +76,11 @@ pub struct Args {
     #[command(flatten)]
     pub augment: AugmentArgs,
     /// Validate, keep and publish a moving average of the weights rather than the last
-    /// step's (Polyak averaging; training itself is unchanged). Each step moves the average
-    /// by 1 - DECAY, after a warm-up over the first steps, so it spans about 1 / (1 - DECAY)
-    /// steps: 0.99 averages the last hundred or so of the real data's 678 steps an epoch.
-    /// Off by default, as in the paper.
+    /// step's (Polyak averaging, bias-corrected; training itself is unchanged). Each step
+    /// moves the average by about 1 - DECAY, so it spans about the last 1 / (1 - DECAY)
+    /// steps (all so far, as a plain mean, until there are that many): 0.99 the last hundred
+    /// or so of the real data's 678 steps an epoch, 0.998 most of the epoch. Off by default,
+    /// as in the paper.
     #[arg(long, value_name = "DECAY")]
     pub weight_average: Option<f64>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
