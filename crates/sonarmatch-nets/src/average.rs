@@ -21,12 +21,13 @@ use crate::{Error, Result};
 /// How much of the average survives update number `updates_before + 1`: the bias-corrected
 /// exponential average with decay `decay` (`m_t = decay m_(t-1) + (1 - decay) w_t` from
 /// `m_0 = 0`, divided by `1 - decay^t`) as a running mean, `1 - (1 - decay) / (1 - decay^t)`.
-/// 0 at the first update (the average is the weights), one half at the second, and `decay`
-/// once `decay^t` is small: so the early steps count as in a plain mean of every step so far,
+/// 0 at the first update (the average is the weights), `decay / (1 + decay)` at the second
+/// (about one half), and `decay` once `decay^t` is small: so the early steps count as in a plain mean of every step so far,
 /// and after about `1 / (1 - decay)` steps the average spans the last `1 / (1 - decay)` or so.
 pub fn step_decay(decay: f64, updates_before: u64) -> f64 {
     let t = updates_before.saturating_add(1);
-    // decay^t underflows to 0 long before t reaches i32::MAX for any decay below 1.
+    // Past i32::MAX updates the power stays decay^i32::MAX: below 1e-9 for any decay up to
+    // 1 - 1e-8, so the step's decay is `decay` to nine digits there.
     let power = decay.powi(i32::try_from(t).unwrap_or(i32::MAX));
     1.0 - (1.0 - decay) / (1.0 - power)
 }
