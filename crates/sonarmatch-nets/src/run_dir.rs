@@ -178,6 +178,23 @@ pub struct CheckpointState {
     pub average_updates: u64,
 }
 
+/// Prefixes of the checkpoint files (`PREFIX-NNN.bpk`), in the order of
+/// [`CheckpointState::files`].
+pub const CHECKPOINT_PREFIXES: [&str; 4] = ["model", "optimizer", "best", "average"];
+
+impl CheckpointState {
+    /// The checkpoint files this state names, one a prefix of [`CHECKPOINT_PREFIXES`]; empty
+    /// where it has none (no best epoch yet, no weight average).
+    pub fn files(&self) -> [&str; 4] {
+        [
+            &self.model_file,
+            &self.optimizer_file,
+            &self.best_file,
+            &self.average_file,
+        ]
+    }
+}
+
 fn is_zero(n: &u64) -> bool {
     *n == 0
 }

@@ -689,26 +689,21 @@ fn publish_best(dir: &Path, state: &CheckpointState) -> Result<()> {
 fn prune_checkpoint(dir: &Path, state: &CheckpointState) -> Result<()> {
     let folder = dir.join(run_dir::CHECKPOINT_DIR);
     let entries = std::fs::read_dir(&folder).map_err(|e| Error::io(&folder, e))?;
-    let keep = [
-        &state.model_file,
-        &state.optimizer_file,
-        &state.best_file,
-        &state.average_file,
-    ];
+    let keep = state.files();
     for entry in entries {
         let entry = entry.map_err(|e| Error::io(&folder, e))?;
         let name = entry.file_name().to_string_lossy().into_owned();
         let is_checkpoint_file = |n: &str| {
-            ["model", "optimizer", "best", "average"]
+            run_dir::CHECKPOINT_PREFIXES
                 .iter()
                 .any(|p| run_dir::checkpoint_file_epoch(n, p).is_some())
         };
         // A temporary file of a checkpoint file, left by the killed writer.
         let stale_temp = sonarmatch_core::io::stale_temp_base(&name)
             .is_some_and(|base| is_checkpoint_file(base) || base == run_dir::STATE_FILE);
-        if stale_temp
-            || (is_checkpoint_file(&name) && !keep.iter().any(|k| !k.is_empty() && **k == name))
-        {
+        // (A directory entry's name is never empty, so the empty names of absent files
+        // keep nothing.)
+        if stale_temp || (is_checkpoint_file(&name) && !keep.contains(&name.as_str())) {
             let path = entry.path();
             std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
         }
@@ -984,12 +979,7 @@ pub fn train(
             record.seconds
         ));
 
-        let previous = [
-            state.model_file.clone(),
-            state.optimizer_file.clone(),
-            state.best_file.clone(),
-            state.average_file.clone(),
-        ];
+        let previous = state.files().map(str::to_owned);
         // The best weights go to the checkpoint folder under their epoch's name, and reach
         // model.bpk only after the state naming them is committed (see `publish_best`).
         if val_auc > state.best_val_auc {
@@ -1016,14 +1006,9 @@ pub fn train(
         run_dir::write_state(out, &state)?;
         publish_best(out, &state)?;
         // Only now, with the new checkpoint committed, is the previous one unneeded.
-        let keep = [
-            &state.model_file,
-            &state.optimizer_file,
-            &state.best_file,
-            &state.average_file,
-        ];
+        let keep = state.files();
         for old in previous {
-            if !old.is_empty() && !keep.contains(&&old) {
+            if !old.is_empty() && !keep.contains(&old.as_str()) {
                 let path = run_dir::checkpoint_path(out, &old);
                 std::fs::remove_file(&path).map_err(|e| Error::io(&path, e))?;
             }
