@@ -32,7 +32,8 @@ pub struct Args {
     #[arg(long, default_value_t = 2)]
     epochs: usize,
     /// Use at most this many training, validation and test pairs each (default: the quick
-    /// budget's 2,500 / 400 / 1,000), for a smoke test in seconds.
+    /// budget's 2,500 (6,000 for the descriptor network) / 400 / 1,000), for a smoke test
+    /// in seconds.
     #[arg(long, value_name = "N")]
     max_pairs: Option<usize>,
 }

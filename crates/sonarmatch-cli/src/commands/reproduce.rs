@@ -94,7 +94,8 @@ pub struct Args {
     /// `train --help`); off by default.
     #[arg(long, value_name = "DECAY")]
     pub weight_average: Option<f64>,
-    /// Use at most this many training pairs (a stratified seeded sample).
+    /// Use at most this many training pairs (a stratified seeded sample), in every
+    /// network's step; `--quick` alone gives 2,500, and 6,000 to siamese-descriptor.
     #[arg(long)]
     pub max_train_pairs: Option<usize>,
     /// Use at most this many validation pairs (early stopping, keypoint tuning).
@@ -122,6 +123,10 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
         budget.batch_size = b;
     }
     budget.patience = args.patience;
+    // A cap named on the command line is every network's, the descriptor's included.
+    if args.max_train_pairs.is_some() {
+        budget.descriptor_train_pairs = None;
+    }
     for (cap, arg) in [
         (&mut budget.max_train_pairs, args.max_train_pairs),
         (&mut budget.max_val_pairs, args.max_val_pairs),

@@ -359,7 +359,14 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
         b.epochs,
         b.batch_size,
         b.learning_rate,
-        cap(b.max_train_pairs),
+        match b.descriptor_train_pairs {
+            Some(n) => format!(
+                "{} ({} for siamese-descriptor)",
+                cap(b.max_train_pairs),
+                cap(Some(n))
+            ),
+            None => cap(b.max_train_pairs),
+        },
         cap(b.max_val_pairs),
         cap(b.max_test_pairs),
         b.device.name(),
