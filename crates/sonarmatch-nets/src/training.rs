@@ -384,6 +384,16 @@ fn epoch_seed(seed: u64, epoch: usize) -> u64 {
 }
 
 /// Match probabilities of every pair of `set` under `model` (inference mode), in batches.
+/// The one score every pair got, when they all got the same (to within a millionth):
+/// a network collapsed to a constant. `None` for varied or no scores.
+fn constant_score(scores: &[f32]) -> Option<f32> {
+    let first = *scores.first()?;
+    let (lo, hi) = scores
+        .iter()
+        .fold((first, first), |(lo, hi), &s| (lo.min(s), hi.max(s)));
+    (hi - lo <= 1e-6).then_some(first)
+}
+
 pub fn predict(model: &MatchNet, set: &PairSet, batch_size: usize, device: &Device) -> Vec<f32> {
     over_batches(set, batch_size, device, |batcher, items| {
         probabilities(model, batcher, items, DEFAULT_DECISION_DISTANCE)
@@ -943,6 +953,15 @@ pub fn train(
         let val_probs = predict(&inference, val_set, config.batch_size, &plain_device);
         let val_labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
         let val_auc = metrics::auc(&val_probs, &val_labels).unwrap_or(0.5);
+        if let Some(score) = constant_score(&val_probs) {
+            reporter.warn(&format!(
+                "epoch {}: all {} validation pairs score {score:.4}: the network has \
+                 collapsed to a constant and ranks nothing (AUC 0.5); it seldom recovers, \
+                 another --seed usually trains",
+                epoch + 1,
+                val_probs.len()
+            ));
+        }
         let watch_auc = match &options.watch {
             Some(set) => {
                 let probs = predict(&inference, set, config.batch_size, &plain_device);
@@ -1061,6 +1080,16 @@ pub fn train(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_constant_score_is_found_and_varied_scores_are_not() {
+        assert_eq!(constant_score(&[0.98, 0.98, 0.98]), Some(0.98));
+        // Within a millionth: float noise of a constant network.
+        assert_eq!(constant_score(&[0.5, 0.500_000_5]), Some(0.5));
+        assert_eq!(constant_score(&[0.5, 0.5001]), None);
+        assert_eq!(constant_score(&[]), None);
+        assert_eq!(constant_score(&[f32::NAN, f32::NAN]), None);
+    }
 
     fn config(augment: AugmentConfig) -> TrainingConfig {
         let mut data = DataConfig::new("t.pairs".into(), "v.pairs".into(), 10, 4);

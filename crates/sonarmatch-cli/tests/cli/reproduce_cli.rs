@@ -284,3 +284,38 @@ fn a_weight_average_outside_zero_to_one_is_refused_before_any_step() {
         assert!(!out.join("steps").exists(), "no step ran");
     }
 }
+
+#[test]
+fn the_quick_budgets_descriptor_share_is_recorded_and_reported() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let report = tmp.path().join("report");
+    synth(&data, 40, 5);
+    // No --max-train-pairs: the quick budget's own caps, the descriptor network's share
+    // included.
+    sonarmatch()
+        .args(["reproduce", "--quick", "--epochs", "1"])
+        .args(["--max-val-pairs", "120", "--max-test-pairs", "200"])
+        .args(["--steps", "two-chan-score,siamese-descriptor", "--data"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&report)
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("left out of the report").not());
+    let descriptor = json(&report.join("steps/siamese-descriptor.json"));
+    assert_eq!(descriptor["budget"]["max_train_pairs"], 6000);
+    assert_eq!(descriptor["inputs"]["settings"]["max_train_pairs"], 6000);
+    let other = json(&report.join("steps/two-chan-score.json"));
+    assert_eq!(other["budget"]["max_train_pairs"], 2500);
+    assert!(other["budget"].get("descriptor_train_pairs").is_none());
+    let results = json(&report.join("results.json"));
+    for scorer in ["two-chan-score", "siamese-descriptor"] {
+        assert!(results["d"][scorer]["auc"].is_number(), "{scorer} reported");
+    }
+    let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
+    assert!(
+        readme.contains("train pairs at most 2500 (at most 6000 for siamese-descriptor)"),
+        "{readme}"
+    );
+}

@@ -11,7 +11,9 @@ use sonarmatch_core::pairs::generate::NegativePool;
 use sonarmatch_core::{Family, Method};
 
 use super::seeds;
-use super::steps::{read_record, record_state, Plan, RecordState, Step, StepRecord, SEEDS_SUFFIX};
+use super::steps::{
+    read_record, record_state, Plan, RecordState, Step, StepInputs, StepRecord, SEEDS_SUFFIX,
+};
 use crate::Result;
 
 /// What [`assemble`] wrote, for the caller to show.
@@ -74,8 +76,9 @@ fn machine() -> String {
 pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     let mut records: Vec<StepRecord> = Vec::new();
     let mut stale = Vec::new();
-    // Every method step reads the same pair files under the same seed and budget, so their
-    // inputs are fingerprinted once here, not once a step (the files are tens of MB).
+    // Every method step reads the same pair files under the same seed, so their inputs are
+    // fingerprinted once here, not once a step (the files are tens of MB); the budget is
+    // each method's own.
     let pairs_inputs = plan.inputs(&Step::Pairs)?;
     let mut method_inputs = None;
     let steps = plan.expand(&Step::all());
@@ -83,11 +86,19 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
         let record = read_record(&plan.record_path(step))?;
         let now = match step {
             Step::Pairs => pairs_inputs.clone(),
-            Step::Method(_) => match &method_inputs {
-                Some(inputs) => inputs,
-                None => method_inputs.insert(plan.inputs(step)?),
+            Step::Method(m) => {
+                let shared = match &method_inputs {
+                    Some(inputs) => inputs,
+                    None => method_inputs.insert(plan.inputs(step)?),
+                };
+                match shared {
+                    Some(inputs) => Some(StepInputs {
+                        settings: plan.method_settings(*m)?,
+                        ..inputs.clone()
+                    }),
+                    None => None,
+                }
             }
-            .clone(),
             // Each seeds step's inputs name its network's own weights.
             Step::Seeds(_) => plan.inputs(step)?,
         };

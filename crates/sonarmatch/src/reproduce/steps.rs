@@ -346,6 +346,11 @@ impl Plan {
         })
     }
 
+    /// The settings a step of `method` is made under: its budget, as JSON.
+    pub(crate) fn method_settings(&self, method: Method) -> Result<serde_json::Value> {
+        to_json(&self.budget.for_method(method))
+    }
+
     /// The inputs `step` would be made from now. For a method step, `None` while the pair
     /// files are missing; for a seeds step, also while its network's own weights are (they
     /// are part of its fingerprint, and the seeds list part of its settings).
@@ -363,7 +368,7 @@ impl Plan {
                 StepInputs {
                     fingerprint,
                     seed: self.seed,
-                    settings: to_json(&self.budget.for_method(*m))?,
+                    settings: self.method_settings(*m)?,
                 }
             }
             Step::Seeds(m) => {
