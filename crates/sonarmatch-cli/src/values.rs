@@ -88,7 +88,10 @@ pub fn scorer_help() -> String {
          train`, or a built-in keypoint matcher ({keypoints}; `NAME:THRESHOLD` such as \
          `akaze:0.0001` sets its detector threshold; with the `opencv` build feature also \
          opencv-sift, opencv-orb, opencv-akaze), or `ensemble:RUN,RUN,...`: the mean score \
-         of several networks' or learned baselines' run directories"
+         of several networks' or learned baselines' run directories. `mirrored:` before any \
+         of these averages each pair's score with that of the pair mirrored left to right \
+         (test-time augmentation: on the real data's unseen classes it helped the descriptor \
+         network, on its training classes it cost a little)"
     )
 }
 

@@ -56,6 +56,18 @@ impl Patch {
         self.pixels[y * PATCH_SIZE + x]
     }
 
+    /// The patch mirrored left to right (column `x` becomes column `95 - x`): in a sonar
+    /// patch, the scene seen from the mirrored bearing at the same range.
+    pub fn mirrored(&self) -> Patch {
+        let mut pixels = self.pixels.to_vec();
+        for row in pixels.chunks_exact_mut(PATCH_SIZE) {
+            row.reverse();
+        }
+        Patch {
+            pixels: pixels.into_boxed_slice(),
+        }
+    }
+
     /// Grey values scaled to [0, 1], the networks' input scaling.
     pub fn to_f32(&self) -> Vec<f32> {
         self.pixels.iter().map(|&p| p as f32 / 255.0).collect()
@@ -156,6 +168,19 @@ fn resample(frame: &GrayImage, region: BBox) -> Patch {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mirroring_reverses_each_row_and_twice_is_the_patch() {
+        let pixels: Vec<u8> = (0..PATCH_PIXELS).map(|i| (i % 251) as u8).collect();
+        let p = Patch::from_pixels(pixels).unwrap();
+        let m = p.mirrored();
+        // Row 0: pixel 0 goes to column 95; row 1 starts at index 96, value 96.
+        assert_eq!(m.get(95, 0), 0);
+        assert_eq!(m.get(0, 0), 95);
+        assert_eq!(m.get(95, 1), 96);
+        assert_eq!(m.get(0, 1), 191);
+        assert_eq!(m.mirrored(), p);
+    }
 
     #[test]
     fn square_region_is_centred_on_the_box() {

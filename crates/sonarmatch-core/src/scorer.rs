@@ -115,6 +115,70 @@ impl Scorer for Ensemble {
     }
 }
 
+/// A scorer averaged over each pair as it is and mirrored left to right (both patches):
+/// test-time augmentation. On the real data's unseen classes it raised the one-epoch
+/// descriptor network's AUC on every seed and lowered it a little on the training
+/// classes (docs/results/ablations.md), so it is a choice, not a default.
+pub struct Mirrored<S> {
+    inner: S,
+}
+
+impl<S: Scorer> Mirrored<S> {
+    pub fn new(inner: S) -> Mirrored<S> {
+        Mirrored { inner }
+    }
+}
+
+impl<S: Scorer> Scorer for Mirrored<S> {
+    /// `mirrored(NAME)` of the scorer averaged.
+    fn name(&self) -> String {
+        format!("mirrored({})", self.inner.name())
+    }
+
+    fn score(&self, a: &Patch, b: &Patch) -> Result<f32> {
+        let scores = self.score_batch(&[(a, b)])?;
+        scores.first().copied().ok_or_else(|| crate::Error::Scorer {
+            scorer: self.name(),
+            message: "no score for a single pair".into(),
+        })
+    }
+
+    /// The mean of the scores of the pairs and of their mirrored copies.
+    fn score_batch(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
+        let plain = self.inner.score_batch(pairs)?;
+        let mirrored: Vec<(Patch, Patch)> = pairs
+            .iter()
+            .map(|(a, b)| (a.mirrored(), b.mirrored()))
+            .collect();
+        let refs: Vec<(&Patch, &Patch)> = mirrored.iter().map(|(a, b)| (a, b)).collect();
+        let flipped = self.inner.score_batch(&refs)?;
+        if plain.len() != pairs.len() || flipped.len() != pairs.len() {
+            return Err(crate::Error::Scorer {
+                scorer: self.inner.name(),
+                message: format!(
+                    "{} and {} scores for {} pairs",
+                    plain.len(),
+                    flipped.len(),
+                    pairs.len()
+                ),
+            });
+        }
+        Ok(plain
+            .iter()
+            .zip(&flipped)
+            .map(|(&p, &f)| ((f64::from(p) + f64::from(f)) / 2.0) as f32)
+            .collect())
+    }
+
+    fn threshold(&self) -> f32 {
+        self.inner.threshold()
+    }
+
+    fn unit_scale(&self) -> bool {
+        self.inner.unit_scale()
+    }
+}
+
 impl<S: Scorer + ?Sized> Scorer for Box<S> {
     fn name(&self) -> String {
         (**self).name()
@@ -187,5 +251,35 @@ mod tests {
             "{e}"
         );
         assert!(Ensemble::new(vec![member(0.2, true)], &[]).is_err());
+    }
+
+    /// Scores a pair by the first pixel of `a`: mirroring moves it to the row's end.
+    struct FirstPixel;
+
+    impl Scorer for FirstPixel {
+        fn name(&self) -> String {
+            "first".into()
+        }
+        fn score(&self, a: &Patch, _: &Patch) -> Result<f32> {
+            Ok(f32::from(a.get(0, 0)) / 255.0)
+        }
+        fn unit_scale(&self) -> bool {
+            true
+        }
+    }
+
+    #[test]
+    fn mirrored_averages_the_pair_and_its_mirror_image() {
+        let mut pixels = vec![0u8; crate::PATCH_PIXELS];
+        pixels[0] = 255; // column 0 of row 0; the mirror puts column 95's 51 there
+        pixels[95] = 51;
+        let a = Patch::from_pixels(pixels).unwrap();
+        let m = Mirrored::new(FirstPixel);
+        // (255 + 51) / 2 / 255 = 0.6.
+        let score = m.score(&a, &a).unwrap();
+        assert!((score - 0.6).abs() < 1e-6, "{score}");
+        assert_eq!(m.name(), "mirrored(first)");
+        assert!(m.unit_scale());
+        assert_eq!(m.score_batch(&[(&a, &a), (&a, &a)]).unwrap().len(), 2);
     }
 }

@@ -56,12 +56,19 @@ pub fn load_on(run_dir: &Path, device: DeviceKind) -> Result<Box<dyn Scorer>> {
 /// What starts an ensemble's scorer spec: `ensemble:RUN,RUN[,RUN...]`.
 pub const ENSEMBLE_PREFIX: &str = "ensemble:";
 
+/// What starts a mirrored scorer's spec: `mirrored:SPEC`, any other spec.
+pub const MIRRORED_PREFIX: &str = "mirrored:";
+
 /// The scorer `spec` names: a built-in keypoint matcher (`sift`, `akaze:0.0001` with its
 /// detector threshold, `opencv-orb`), a run directory, or `ensemble:RUN,RUN,...`, the
 /// mean score of several networks' and learned baselines' run directories (so a run
-/// directory whose path contains a comma, or starts with `ensemble:`, cannot be named
-/// here; rename it).
+/// directory whose path contains a comma, or starts with `ensemble:` or `mirrored:`,
+/// cannot be named here; rename it); any of these after `mirrored:` is averaged with its
+/// score of the mirrored pair ([`sonarmatch_core::Mirrored`]).
 pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
+    if let Some(inner) = spec.strip_prefix(MIRRORED_PREFIX) {
+        return Ok(Box::new(sonarmatch_core::Mirrored::new(scorer(inner)?)));
+    }
     if let Some(list) = spec.strip_prefix(ENSEMBLE_PREFIX) {
         let dirs: Vec<String> = list.split(',').map(str::to_string).collect();
         if dirs.iter().any(|d| d.is_empty()) {

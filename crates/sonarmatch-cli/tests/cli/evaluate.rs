@@ -198,6 +198,45 @@ fn an_unknown_scorer_and_a_missing_pair_file_are_named() {
         .stderr(contains("--bootstrap"));
 }
 
+#[test]
+fn a_mirrored_scorer_scores_beside_its_plain_one_and_names_a_bad_inner_spec() {
+    let dir = tempfile::tempdir().unwrap();
+    let pairs = dir.path().join("test.pairs");
+    write_pairs(&pairs);
+    let csv = dir.path().join("scores.csv");
+    sonarmatch()
+        .args([
+            "evaluate",
+            "--scorer",
+            "orb",
+            "--scorer",
+            "mirrored:orb",
+            "--pairs",
+        ])
+        .arg(&pairs)
+        .arg("--scores")
+        .arg(&csv)
+        .assert()
+        .success()
+        .stdout(contains("mirrored(orb)"));
+    let scores = std::fs::read_to_string(&csv).unwrap();
+    // Every pair once for each scorer.
+    assert_eq!(scores.lines().filter(|l| l.starts_with("orb,")).count(), 12);
+    assert_eq!(
+        scores
+            .lines()
+            .filter(|l| l.starts_with("mirrored(orb),"))
+            .count(),
+        12
+    );
+    sonarmatch()
+        .args(["evaluate", "--scorer", "mirrored:no-such-scorer", "--pairs"])
+        .arg(&pairs)
+        .assert()
+        .failure()
+        .stderr(contains("no-such-scorer: neither a built-in matcher"));
+}
+
 /// OpenCV's matchers are scorer names in every build: with the `opencv` feature they score
 /// like the native ones, without it the error says how to get them.
 #[test]
