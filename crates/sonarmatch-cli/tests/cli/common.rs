@@ -22,6 +22,31 @@ pub fn synth(out: &Path, frames: usize, seed: u64) {
         .success();
 }
 
+/// `pairs --data DATA --split d` with few pairs per object (2 positives, 1 object and 1
+/// background negative) and `--seed SEED --out OUT`: split-D pairs of a small data set in
+/// a second or two.
+pub fn small_pairs_args(data: &Path, out: &Path, seed: u64) -> Vec<std::ffi::OsString> {
+    let mut args: Vec<std::ffi::OsString> = vec!["pairs".into(), "--data".into(), data.into()];
+    let seed = seed.to_string();
+    for a in [
+        "--split",
+        "d",
+        "--positives",
+        "2",
+        "--object-negatives",
+        "1",
+        "--background-negatives",
+        "1",
+        "--seed",
+        &seed,
+        "--out",
+    ] {
+        args.push(a.into());
+    }
+    args.push(out.into());
+    args
+}
+
 /// A small synthetic data set and its split-D pairs in a temporary folder.
 pub struct Fixture {
     pub tmp: tempfile::TempDir,

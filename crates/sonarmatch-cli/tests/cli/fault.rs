@@ -3,7 +3,7 @@
 //! file, re-derives `model.bpk` from the committed checkpoint, and refuses a checkpoint that
 //! names a file outside its folder or training data that changed under the same name.
 
-use crate::common::{sonarmatch, synth};
+use crate::common::{small_pairs_args, sonarmatch, synth};
 
 use std::path::{Path, PathBuf};
 use std::process::Stdio;
@@ -13,24 +13,12 @@ use predicates::prelude::*;
 
 /// Tiny synthetic data: 40 frames, few pairs an object, so that an epoch takes a second.
 fn make_pairs(root: &Path, seed: &str) -> PathBuf {
+    let seed: u64 = seed.parse().expect("a numeric seed");
     let data = root.join(format!("data-{seed}"));
-    synth(&data, 40, seed.parse().expect("a numeric seed"));
+    synth(&data, 40, seed);
     let pairs = root.join(format!("d-{seed}"));
     sonarmatch()
-        .args(["pairs", "--data"])
-        .arg(&data)
-        .args([
-            "--split",
-            "d",
-            "--positives",
-            "2",
-            "--object-negatives",
-            "1",
-            "--background-negatives",
-            "1",
-            "--out",
-        ])
-        .arg(&pairs)
+        .args(small_pairs_args(&data, &pairs, seed))
         .assert()
         .success();
     pairs

@@ -2,33 +2,10 @@
 //! another kind, output sets are written whole under a lock, `inspect` decodes every image,
 //! and a frame set without annotations is not read as a crop set.
 
-use crate::common::{sonarmatch, synth};
-
-use std::path::Path;
+use crate::common::{small_pairs_args, sonarmatch, synth};
 
 use predicates::prelude::*;
 use predicates::str::contains;
-
-fn pairs_args(data: &Path, out: &Path, seed: &str) -> Vec<std::ffi::OsString> {
-    let mut args: Vec<std::ffi::OsString> = vec!["pairs".into(), "--data".into(), data.into()];
-    for a in [
-        "--split",
-        "d",
-        "--positives",
-        "2",
-        "--object-negatives",
-        "1",
-        "--background-negatives",
-        "1",
-        "--seed",
-        seed,
-        "--out",
-    ] {
-        args.push(a.into());
-    }
-    args.push(out.into());
-    args
-}
 
 #[test]
 fn pair_sets_are_replaced_whole_and_a_second_writer_is_refused() {
@@ -37,7 +14,7 @@ fn pair_sets_are_replaced_whole_and_a_second_writer_is_refused() {
     synth(&data, 40, 1);
     let out = tmp.path().join("d");
     sonarmatch()
-        .args(pairs_args(&data, &out, "1"))
+        .args(small_pairs_args(&data, &out, 1))
         .assert()
         .success();
     let first: Vec<Vec<u8>> = ["train", "val", "test"]
@@ -48,7 +25,7 @@ fn pair_sets_are_replaced_whole_and_a_second_writer_is_refused() {
     // Another writer holds the output's lock: refused, naming the lock file; nothing changed.
     let lock = sonarmatch::core::io::OutputLock::acquire(&out).unwrap();
     sonarmatch()
-        .args(pairs_args(&data, &out, "2"))
+        .args(small_pairs_args(&data, &out, 2))
         .assert()
         .failure()
         .stderr(contains(".d.lock"))
@@ -63,7 +40,7 @@ fn pair_sets_are_replaced_whole_and_a_second_writer_is_refused() {
 
     // A second seed replaces all three files, never some.
     sonarmatch()
-        .args(pairs_args(&data, &out, "2"))
+        .args(small_pairs_args(&data, &out, 2))
         .assert()
         .success();
     for (s, bytes) in ["train", "val", "test"].iter().zip(&first) {
@@ -82,7 +59,7 @@ fn pair_sets_are_replaced_whole_and_a_second_writer_is_refused() {
     // A folder holding other files is refused rather than replaced.
     std::fs::write(out.join("notes.txt"), b"mine").unwrap();
     sonarmatch()
-        .args(pairs_args(&data, &out, "3"))
+        .args(small_pairs_args(&data, &out, 3))
         .assert()
         .failure()
         .stderr(contains("notes.txt"));
@@ -96,7 +73,7 @@ fn outputs_never_replace_inputs_or_another_kind_of_run() {
     synth(&data, 40, 1);
     let d = tmp.path().join("d");
     sonarmatch()
-        .args(pairs_args(&data, &d, "1"))
+        .args(small_pairs_args(&data, &d, 1))
         .assert()
         .success();
     let val = d.join("val.pairs");
@@ -266,7 +243,7 @@ fn a_frame_set_without_annotations_is_refused_not_read_as_crops() {
         if cmd == "inspect" {
             c.arg("inspect").arg(&data);
         } else {
-            c.args(pairs_args(&data, &tmp.path().join("o"), "1"));
+            c.args(small_pairs_args(&data, &tmp.path().join("o"), 1));
         }
         c.assert()
             .failure()
