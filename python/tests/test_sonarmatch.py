@@ -115,6 +115,26 @@ def test_a_trained_network_scores_like_the_command_line(pairs_dir: Path, net_dir
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
 
 
+def test_a_mirrored_network_scores_like_the_command_line(pairs_dir: Path, net_dir: Path) -> None:
+    d = pairs_dir / "d"
+    test = sm.read_pairs(d / "test.pairs")
+    spec = "mirrored:" + str(net_dir)
+    net = sm.load(spec)
+    assert net.name == "mirrored(two-chan-score)"
+    ours = net.score_batch(test.a, test.b)
+    # The mean of the plain scores and those of both patches mirrored left to right.
+    plain = sm.load(str(net_dir))
+    a_m = np.ascontiguousarray(test.a[:, :, ::-1])
+    b_m = np.ascontiguousarray(test.b[:, :, ::-1])
+    by_hand = (plain.score_batch(test.a, test.b) + plain.score_batch(a_m, b_m)) / 2
+    np.testing.assert_allclose(ours, by_hand, rtol=0, atol=1e-6)
+    out = pairs_dir / "mirrored.csv"
+    run("score", "--model", spec, "--pairs", str(d / "test.pairs"), "--out", str(out))
+    with open(out) as f:
+        theirs = np.array([float(r["score"]) for r in csv.DictReader(f)], dtype=np.float32)
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
+
+
 def test_scoring_releases_the_gil(pairs_dir: Path) -> None:
     test = sm.read_pairs(pairs_dir / "d" / "test.pairs")
     sift = sm.load("sift")

@@ -316,19 +316,21 @@ pub fn refuse_output_over_input<P: AsRef<Path>>(out: &Path, inputs: &[P]) -> Res
 /// against them too: `evaluate --json RUN/config.json` would otherwise destroy the run.
 const RUN_DIR_INPUTS: &[&str] = &["config.json", "model.bpk", "model.postcard"];
 
-/// The inputs of a command that reads `files` and scores with `specs` (a run directory or a
-/// matcher name such as `sift`): the files, and for each spec that is a folder, the folder
-/// and the files a scorer loads from it.
+/// The inputs of a command that reads `files` and scores with `specs` (a run directory, a
+/// matcher name such as `sift`, an ensemble of runs, any of them mirrored): the files, and
+/// for each run directory a spec names, the folder and the files a scorer loads from it.
 pub fn inputs_with_scorers<P: AsRef<Path>, S: AsRef<str>>(
     files: &[P],
     specs: &[S],
 ) -> Vec<PathBuf> {
     let mut inputs: Vec<PathBuf> = files.iter().map(|f| f.as_ref().to_path_buf()).collect();
     for spec in specs {
-        let dir = Path::new(spec.as_ref());
-        if dir.is_dir() {
-            inputs.push(dir.to_path_buf());
-            inputs.extend(RUN_DIR_INPUTS.iter().map(|f| dir.join(f)));
+        for part in crate::scorer::spec_parts(spec.as_ref()) {
+            let dir = Path::new(part);
+            if dir.is_dir() {
+                inputs.push(dir.to_path_buf());
+                inputs.extend(RUN_DIR_INPUTS.iter().map(|f| dir.join(f)));
+            }
         }
     }
     inputs
@@ -850,6 +852,19 @@ mod tests {
             .to_string();
         assert!(err.contains("config.json"), "{err}");
         assert!(refuse_output_over_input(&run.join("eval.json"), &inputs).is_ok());
+        // So do those of a run named inside a mirrored spec or an ensemble's list.
+        let other = dir.join("other");
+        std::fs::create_dir_all(&other).unwrap();
+        for spec in [
+            format!("mirrored:{}", run.display()),
+            format!("mirrored:ensemble:{},{}", other.display(), run.display()),
+        ] {
+            let inputs = inputs_with_scorers(&[&input], &[spec.as_str()]);
+            assert!(
+                refuse_output_over_input(&run.join("config.json"), &inputs).is_err(),
+                "{spec}"
+            );
+        }
     }
 
     #[test]

@@ -115,10 +115,32 @@ impl Scorer for Ensemble {
     }
 }
 
+/// What starts an ensemble's scorer spec: `ensemble:RUN,RUN[,RUN...]`.
+pub const ENSEMBLE_PREFIX: &str = "ensemble:";
+/// What starts a mirrored scorer's spec: `mirrored:SPEC`, any other spec.
+pub const MIRRORED_PREFIX: &str = "mirrored:";
+
+/// The run directories and matcher names a scorer spec is made of: `mirrored:` taken off,
+/// an ensemble's list split at its commas. For the checks that an output never replaces
+/// an input ([`crate::io::inputs_with_scorers`]); the parsing itself is the `sonarmatch`
+/// crate's.
+pub fn spec_parts(spec: &str) -> Vec<&str> {
+    let mut rest = spec;
+    while let Some(inner) = rest.strip_prefix(MIRRORED_PREFIX) {
+        rest = inner;
+    }
+    match rest.strip_prefix(ENSEMBLE_PREFIX) {
+        Some(list) => list.split(',').collect(),
+        None => vec![rest],
+    }
+}
+
 /// A scorer averaged over each pair as it is and mirrored left to right (both patches):
 /// test-time augmentation. On the real data's unseen classes it raised the one-epoch
 /// descriptor network's AUC on every seed and lowered it a little on the training
-/// classes (docs/results/ablations.md), so it is a choice, not a default.
+/// classes (docs/results/ablations.md), so it is a choice, not a default. A keypoint
+/// matcher's score becomes the mean of two match counts, so that a pair is called a match
+/// when its two views have at least two good matches together (AUC is unaffected).
 pub struct Mirrored<S> {
     inner: S,
 }
@@ -253,33 +275,54 @@ mod tests {
         assert!(Ensemble::new(vec![member(0.2, true)], &[]).is_err());
     }
 
-    /// Scores a pair by the first pixel of `a`: mirroring moves it to the row's end.
-    struct FirstPixel;
+    /// Scores a pair by the first pixel of row 0 of `a` and the last of `b`, in 1/1000s:
+    /// mirroring swaps each patch's two ends.
+    struct Ends;
 
-    impl Scorer for FirstPixel {
+    impl Scorer for Ends {
         fn name(&self) -> String {
-            "first".into()
+            "ends".into()
         }
-        fn score(&self, a: &Patch, _: &Patch) -> Result<f32> {
-            Ok(f32::from(a.get(0, 0)) / 255.0)
+        fn score(&self, a: &Patch, b: &Patch) -> Result<f32> {
+            Ok((f32::from(a.get(0, 0)) + 10.0 * f32::from(b.get(95, 0))) / 1000.0)
         }
         fn unit_scale(&self) -> bool {
             true
         }
     }
 
-    #[test]
-    fn mirrored_averages_the_pair_and_its_mirror_image() {
+    /// A patch whose row 0 starts with `first` and ends with `last`.
+    fn ends(first: u8, last: u8) -> Patch {
         let mut pixels = vec![0u8; crate::PATCH_PIXELS];
-        pixels[0] = 255; // column 0 of row 0; the mirror puts column 95's 51 there
-        pixels[95] = 51;
-        let a = Patch::from_pixels(pixels).unwrap();
-        let m = Mirrored::new(FirstPixel);
-        // (255 + 51) / 2 / 255 = 0.6.
-        let score = m.score(&a, &a).unwrap();
-        assert!((score - 0.6).abs() < 1e-6, "{score}");
-        assert_eq!(m.name(), "mirrored(first)");
+        pixels[0] = first;
+        pixels[95] = last;
+        Patch::from_pixels(pixels).unwrap()
+    }
+
+    #[test]
+    fn mirrored_averages_each_pair_with_both_its_patches_mirrored() {
+        let m = Mirrored::new(Ends);
+        let (a, b) = (ends(10, 20), ends(3, 7));
+        // Plain: 10 + 10 * 7 = 80; mirrored: a(0,0) = 20, b(95,0) = 3, 20 + 30 = 50;
+        // the mean 65, over 1000.
+        let score = m.score(&a, &b).unwrap();
+        assert!((score - 0.065).abs() < 1e-6, "{score}");
+        // In a batch, each pair with its own mirror, in order: (b, a) is 3 + 200 = 203
+        // plain, 7 + 100 = 107 mirrored, the mean 155.
+        let batch = m.score_batch(&[(&a, &b), (&b, &a)]).unwrap();
+        assert_eq!(batch.len(), 2);
+        assert!((batch[0] - 0.065).abs() < 1e-6, "{batch:?}");
+        assert!((batch[1] - 0.155).abs() < 1e-6, "{batch:?}");
+        assert_eq!(m.name(), "mirrored(ends)");
         assert!(m.unit_scale());
-        assert_eq!(m.score_batch(&[(&a, &a), (&a, &a)]).unwrap().len(), 2);
+    }
+
+    #[test]
+    fn a_specs_parts_are_its_runs_and_names() {
+        assert_eq!(spec_parts("runs/a"), ["runs/a"]);
+        assert_eq!(spec_parts("mirrored:runs/a"), ["runs/a"]);
+        assert_eq!(spec_parts("mirrored:ensemble:r1,r2"), ["r1", "r2"]);
+        assert_eq!(spec_parts("ensemble:r1,r2,r3"), ["r1", "r2", "r3"]);
+        assert_eq!(spec_parts("sift:0.01"), ["sift:0.01"]);
     }
 }

@@ -383,17 +383,21 @@ fn epoch_seed(seed: u64, epoch: usize) -> u64 {
     seed.wrapping_add(SPREAD.wrapping_mul(epoch as u64 + 1))
 }
 
-/// Match probabilities of every pair of `set` under `model` (inference mode), in batches.
-/// The one score every pair got, when they all got the same (to within a millionth):
-/// a network collapsed to a constant. `None` for varied or no scores.
+/// The one score every pair got, when at least two pairs all got the same (to within a
+/// millionth): a network collapsed to a constant. `None` for varied scores, fewer than
+/// two, or any that is not a number (a fault of its own, not this one).
 fn constant_score(scores: &[f32]) -> Option<f32> {
     let first = *scores.first()?;
+    if scores.len() < 2 || scores.iter().any(|s| s.is_nan()) {
+        return None;
+    }
     let (lo, hi) = scores
         .iter()
         .fold((first, first), |(lo, hi), &s| (lo.min(s), hi.max(s)));
     (hi - lo <= 1e-6).then_some(first)
 }
 
+/// Match probabilities of every pair of `set` under `model` (inference mode), in batches.
 pub fn predict(model: &MatchNet, set: &PairSet, batch_size: usize, device: &Device) -> Vec<f32> {
     over_batches(set, batch_size, device, |batcher, items| {
         probabilities(model, batcher, items, DEFAULT_DECISION_DISTANCE)
@@ -955,9 +959,9 @@ pub fn train(
         let val_auc = metrics::auc(&val_probs, &val_labels).unwrap_or(0.5);
         if let Some(score) = constant_score(&val_probs) {
             reporter.warn(&format!(
-                "epoch {}: all {} validation pairs score {score:.4}: the network has \
-                 collapsed to a constant and ranks nothing (AUC 0.5); it seldom recovers, \
-                 another --seed usually trains",
+                "epoch {}: all {} validation pairs score {score:.4} (validation AUC \
+                 {val_auc:.4}): the network has collapsed to a constant and ranks nothing; \
+                 it seldom recovers, another training seed usually trains",
                 epoch + 1,
                 val_probs.len()
             ));
@@ -1089,6 +1093,9 @@ mod tests {
         assert_eq!(constant_score(&[0.5, 0.5001]), None);
         assert_eq!(constant_score(&[]), None);
         assert_eq!(constant_score(&[f32::NAN, f32::NAN]), None);
+        assert_eq!(constant_score(&[0.5, f32::NAN, 0.5]), None);
+        // One pair cannot tell a constant network from any other.
+        assert_eq!(constant_score(&[0.7]), None);
     }
 
     fn config(augment: AugmentConfig) -> TrainingConfig {

@@ -179,8 +179,9 @@ impl Scorer {
     }
 }
 
-/// Loads a scorer: a run directory (`sonarmatch train` or `baseline train` wrote it) or a
-/// built-in keypoint matcher's name (`sift`, `orb:20`).
+/// Loads a scorer: a run directory (`sonarmatch train` or `baseline train` wrote it), a
+/// built-in keypoint matcher's name (`sift`, `orb:20`), `ensemble:RUN,RUN,...`, or any of
+/// these after `mirrored:` (each pair's score averaged with that of the pair mirrored).
 #[pyfunction]
 fn load(py: Python<'_>, spec: &str) -> PyResult<Scorer> {
     let owned = spec.to_string();

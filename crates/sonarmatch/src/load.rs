@@ -53,11 +53,7 @@ pub fn load_on(run_dir: &Path, device: DeviceKind) -> Result<Box<dyn Scorer>> {
     })
 }
 
-/// What starts an ensemble's scorer spec: `ensemble:RUN,RUN[,RUN...]`.
-pub const ENSEMBLE_PREFIX: &str = "ensemble:";
-
-/// What starts a mirrored scorer's spec: `mirrored:SPEC`, any other spec.
-pub const MIRRORED_PREFIX: &str = "mirrored:";
+pub use sonarmatch_core::scorer::{ENSEMBLE_PREFIX, MIRRORED_PREFIX};
 
 /// The scorer `spec` names: a built-in keypoint matcher (`sift`, `akaze:0.0001` with its
 /// detector threshold, `opencv-orb`), a run directory, or `ensemble:RUN,RUN,...`, the
@@ -67,6 +63,13 @@ pub const MIRRORED_PREFIX: &str = "mirrored:";
 /// score of the mirrored pair ([`sonarmatch_core::Mirrored`]).
 pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
     if let Some(inner) = spec.strip_prefix(MIRRORED_PREFIX) {
+        // Mirroring twice scores each pair four times for the same mean.
+        if inner.is_empty() || inner.starts_with(MIRRORED_PREFIX) {
+            return Err(Error::Core(sonarmatch_core::Error::Config(format!(
+                "{spec:?}: `{MIRRORED_PREFIX}` takes one scorer spec after it (a run \
+                 directory, a matcher name or an ensemble), once"
+            ))));
+        }
         return Ok(Box::new(sonarmatch_core::Mirrored::new(scorer(inner)?)));
     }
     if let Some(list) = spec.strip_prefix(ENSEMBLE_PREFIX) {
@@ -203,6 +206,21 @@ fn builtin(spec: &str) -> Result<Option<KeypointMatcher>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn mirrored_needs_one_spec_after_it_once() {
+        for spec in ["mirrored:", "mirrored:mirrored:sift"] {
+            let e = scorer(spec)
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default();
+            assert!(e.contains("takes one scorer spec after it"), "{spec}: {e}");
+        }
+        let m = scorer("mirrored:sift")
+            .map(|s| s.name())
+            .unwrap_or_default();
+        assert_eq!(m, "mirrored(sift)");
+    }
 
     #[test]
     fn names_and_thresholds_give_matchers() {

@@ -43,7 +43,8 @@ pub struct Args {
     /// The report folder (created; finished steps in it are kept).
     #[arg(long)]
     pub out: PathBuf,
-    /// A small budget: 2 epochs of batch 32 on 2,500 training pairs, 1,000 test pairs,
+    /// A small budget: 2 epochs of batch 32 on 2,500 training pairs (6,000 for
+    /// siamese-descriptor), 1,000 test pairs,
     /// the siamese classifiers' swaps batched together. Minutes, not hours.
     #[arg(long)]
     pub quick: bool,
@@ -232,4 +233,46 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let (plan, steps) = plan(&args)?;
     execute(&plan, &steps, &args.title)
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::Parser;
+    use sonarmatch::core::Method;
+
+    use super::super::{Cli, Command};
+
+    fn plan_of(extra: &[&str]) -> sonarmatch::reproduce::Plan {
+        let mut argv = vec![
+            "sonarmatch",
+            "reproduce",
+            "--data",
+            "d",
+            "--out",
+            "o",
+            "--quick",
+        ];
+        argv.extend_from_slice(extra);
+        let Command::Reproduce(args) = Cli::try_parse_from(argv).expect("parses").command else {
+            panic!("not the reproduce command");
+        };
+        super::plan(&args).expect("a plan").0
+    }
+
+    #[test]
+    fn a_training_cap_on_the_command_line_is_every_networks() {
+        let quick = plan_of(&[]).budget;
+        assert_eq!(
+            quick.for_method(Method::SiameseDescriptor).max_train_pairs,
+            Some(6000)
+        );
+        assert_eq!(
+            quick.for_method(Method::TwoChanClass).max_train_pairs,
+            Some(2500)
+        );
+        let capped = plan_of(&["--max-train-pairs", "400"]).budget;
+        for m in [Method::SiameseDescriptor, Method::TwoChanClass] {
+            assert_eq!(capped.for_method(m).max_train_pairs, Some(400), "{m}");
+        }
+    }
 }

@@ -290,13 +290,15 @@ fn the_quick_budgets_descriptor_share_is_recorded_and_reported() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     let report = tmp.path().join("report");
-    synth(&data, 40, 5);
+    // 72 frames give 2,640 training pairs: more than the others' 2,500, fewer than the
+    // descriptor network's 6,000.
+    synth(&data, 72, 5);
     // No --max-train-pairs: the quick budget's own caps, the descriptor network's share
     // included.
     sonarmatch()
         .args(["reproduce", "--quick", "--epochs", "1"])
-        .args(["--max-val-pairs", "120", "--max-test-pairs", "200"])
-        .args(["--steps", "two-chan-score,siamese-descriptor", "--data"])
+        .args(["--max-val-pairs", "60", "--max-test-pairs", "100"])
+        .args(["--steps", "rf-class,siamese-descriptor", "--data"])
         .arg(&data)
         .arg("--out")
         .arg(&report)
@@ -306,11 +308,17 @@ fn the_quick_budgets_descriptor_share_is_recorded_and_reported() {
     let descriptor = json(&report.join("steps/siamese-descriptor.json"));
     assert_eq!(descriptor["budget"]["max_train_pairs"], 6000);
     assert_eq!(descriptor["inputs"]["settings"]["max_train_pairs"], 6000);
-    let other = json(&report.join("steps/two-chan-score.json"));
+    // A forest reads the training pairs under the same caps as a network, and trains in a
+    // second where one more network would take many.
+    let other = json(&report.join("steps/rf-class.json"));
     assert_eq!(other["budget"]["max_train_pairs"], 2500);
     assert!(other["budget"].get("descriptor_train_pairs").is_none());
+    // What each method was fed: the caps applied, each its own (the forest's rows are
+    // the pairs and their swapped copies).
+    assert_eq!(other["details"]["train"]["fitted_rows"], 5000);
+    assert_eq!(descriptor["details"]["config"]["data"]["train_pairs"], 2640);
     let results = json(&report.join("results.json"));
-    for scorer in ["two-chan-score", "siamese-descriptor"] {
+    for scorer in ["rf-class", "siamese-descriptor"] {
         assert!(results["d"][scorer]["auc"].is_number(), "{scorer} reported");
     }
     let readme = std::fs::read_to_string(report.join("README.md")).unwrap();

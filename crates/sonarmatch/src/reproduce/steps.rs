@@ -119,7 +119,8 @@ pub struct Budget {
     /// Training pairs of the descriptor network (`siamese-descriptor`) where it gets
     /// another share than the rest: the quick budget spends its time there, on the network
     /// that is best in its demo. `max_train_pairs` when `None`; [`Budget::for_method`]
-    /// resolves it, and step records hold the resolved budget, without this field.
+    /// resolves it, and method steps' records hold the resolved budget, without this field
+    /// (the pairs step's holds the plan's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub descriptor_train_pairs: Option<usize>,
     /// Validation pairs used for early stopping and tuning, all when `None`.
@@ -604,10 +605,13 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
     }))
 }
 
-/// Removes `dir` when it holds a network run made under other epochs or patience than
-/// `spec`'s: a run left by a killed step of another budget, which resuming would count
-/// as this budget's (a resume checks the rest of the settings itself, and refuses).
-fn remove_other_budget_run(dir: &Path, spec: &FitSpec) -> Result<()> {
+/// Removes `dir` when it holds a network run made under other epochs, patience or swap
+/// batching than `spec`'s, or fed other data than `fingerprint` (the
+/// [`sonarmatch_nets::training::data_fingerprint`] of the pairs it would be fed now,
+/// another training-pair cap's sample for one): a run left by a killed step of another
+/// budget, which resuming would count as this budget's or refuse. A resume checks the
+/// rest of the settings itself, and refuses.
+fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>) -> Result<()> {
     let FitSpec::Network(n) = spec else {
         return Ok(());
     };
@@ -627,7 +631,15 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec) -> Result<()> {
         && saved.get("patience").and_then(serde_json::Value::as_u64)
             == n.config.patience.map(|p| p as u64)
         && saved_together == Some(n.config.data.swap_batching.together_for(architecture));
-    if !same {
+    // Runs written before the fingerprint existed have none to compare.
+    let saved_print = saved
+        .pointer("/data/fingerprint")
+        .and_then(serde_json::Value::as_str);
+    let same_data = match (saved_print, fingerprint) {
+        (Some(then), Some(now)) => then == now,
+        _ => true,
+    };
+    if !same || !same_data {
         remove_dir(dir)?;
     }
     Ok(())
@@ -644,7 +656,20 @@ fn fit(
     reporter: &dyn Reporter,
 ) -> Result<sonarmatch_core::fit::FitReport> {
     let probe = fit_spec(plan, method, seed, dir);
-    remove_other_budget_run(dir, &probe)?;
+    // Only a run left behind has a fingerprint to compare (hashing every pair costs a pass).
+    let fingerprint = match (&probe, data.val) {
+        (FitSpec::Network(n), Some(val))
+            if dir.join(sonarmatch_nets::run_dir::CONFIG_FILE).is_file() =>
+        {
+            Some(sonarmatch_nets::training::data_fingerprint(
+                data.train,
+                val,
+                n.config.data.swap_pairs,
+            ))
+        }
+        _ => None,
+    };
+    remove_other_budget_run(dir, &probe, fingerprint.as_deref())?;
     fit_spec(plan, method, seed, dir)
         .check()?
         .fit(data, dir, reporter)
@@ -881,22 +906,49 @@ mod tests {
             std::fs::write(run.join("config.json"), config.to_string()).unwrap();
         };
         write(5, None);
-        remove_other_budget_run(&run, &network(5, None)).unwrap();
+        remove_other_budget_run(&run, &network(5, None), None).unwrap();
         assert!(run.is_dir(), "the same budget is kept, to be resumed");
-        remove_other_budget_run(&run, &network(2, None)).unwrap();
+        remove_other_budget_run(&run, &network(2, None), None).unwrap();
         assert!(!run.exists(), "other epochs: redone");
         write(5, Some(2));
-        remove_other_budget_run(&run, &network(5, None)).unwrap();
+        remove_other_budget_run(&run, &network(5, None), None).unwrap();
         assert!(!run.exists(), "other patience: redone");
         // No run yet, or not a network: nothing to do.
-        remove_other_budget_run(&run, &network(5, None)).unwrap();
-        remove_other_budget_run(tmp.path(), &FitSpec::defaults(Method::Sift, 1)).unwrap();
+        remove_other_budget_run(&run, &network(5, None), None).unwrap();
+        remove_other_budget_run(tmp.path(), &FitSpec::defaults(Method::Sift, 1), None).unwrap();
         assert!(tmp.path().is_dir());
         // A config that is not JSON is an error naming it, not a silent removal.
         std::fs::create_dir_all(&run).unwrap();
         std::fs::write(run.join("config.json"), "not json").unwrap();
-        let e = remove_other_budget_run(&run, &network(5, None)).unwrap_err();
+        let e = remove_other_budget_run(&run, &network(5, None), None).unwrap_err();
         assert!(e.to_string().contains("config.json"), "{e}");
+    }
+
+    #[test]
+    fn a_run_fed_other_pairs_is_redone_and_one_fed_these_kept() {
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let write = |fingerprint: Option<&str>| {
+            std::fs::create_dir_all(&run).unwrap();
+            let mut config = serde_json::json!({"epochs": 5, "patience": null, "data": {}});
+            if let Some(f) = fingerprint {
+                config["data"]["fingerprint"] = f.into();
+            }
+            std::fs::write(run.join("config.json"), config.to_string()).unwrap();
+        };
+        write(Some("aaaa"));
+        remove_other_budget_run(&run, &network(5, None), Some("aaaa")).unwrap();
+        assert!(run.is_dir(), "the same pairs: kept, to be resumed");
+        // A killed run of another training-pair cap: its sample is other pairs.
+        remove_other_budget_run(&run, &network(5, None), Some("bbbb")).unwrap();
+        assert!(!run.exists(), "other pairs: redone");
+        // A run from before fingerprints, or no fingerprint to compare: kept.
+        write(None);
+        remove_other_budget_run(&run, &network(5, None), Some("bbbb")).unwrap();
+        assert!(run.is_dir());
+        write(Some("aaaa"));
+        remove_other_budget_run(&run, &network(5, None), None).unwrap();
+        assert!(run.is_dir());
     }
 
     #[test]
@@ -925,12 +977,14 @@ mod tests {
         remove_other_budget_run(
             &run,
             &spec(Method::TwoChanClass, SwapBatching::SiameseTogether),
+            None,
         )
         .unwrap();
         assert!(run.is_dir());
         remove_other_budget_run(
             &run,
             &spec(Method::SiameseClass, SwapBatching::SiameseTogether),
+            None,
         )
         .unwrap();
         assert!(!run.exists());
@@ -938,11 +992,13 @@ mod tests {
         remove_other_budget_run(
             &run,
             &spec(Method::SiameseClass, SwapBatching::SiameseTogether),
+            None,
         )
         .unwrap();
         assert!(run.is_dir());
         write(Some("sideways"));
-        remove_other_budget_run(&run, &spec(Method::SiameseClass, SwapBatching::Apart)).unwrap();
+        remove_other_budget_run(&run, &spec(Method::SiameseClass, SwapBatching::Apart), None)
+            .unwrap();
         assert!(!run.exists(), "an unknown batching is another budget's");
     }
 
