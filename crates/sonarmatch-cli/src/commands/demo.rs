@@ -62,6 +62,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         batch: None,
         patience: None,
         max_train_pairs: args.max_pairs,
+        descriptor_train_pairs: None,
         max_val_pairs: args.max_pairs,
         max_test_pairs: args.max_pairs,
         lr: 1e-3,

@@ -99,6 +99,10 @@ pub struct Args {
     /// network's step; `--quick` alone gives 2,500, and 6,000 to siamese-descriptor.
     #[arg(long)]
     pub max_train_pairs: Option<usize>,
+    /// Training pairs of siamese-descriptor where it should get another share than the
+    /// other networks (`--quick` gives it 6,000); otherwise `--max-train-pairs`'s.
+    #[arg(long, value_name = "N")]
+    pub descriptor_train_pairs: Option<usize>,
     /// Use at most this many validation pairs (early stopping, keypoint tuning).
     #[arg(long)]
     pub max_val_pairs: Option<usize>,
@@ -124,9 +128,13 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
         budget.batch_size = b;
     }
     budget.patience = args.patience;
-    // A cap named on the command line is every network's, the descriptor's included.
+    // A cap named on the command line is every network's, the descriptor's included,
+    // unless its own share is named too.
     if args.max_train_pairs.is_some() {
         budget.descriptor_train_pairs = None;
+    }
+    if args.descriptor_train_pairs.is_some() {
+        budget.descriptor_train_pairs = args.descriptor_train_pairs;
     }
     for (cap, arg) in [
         (&mut budget.max_train_pairs, args.max_train_pairs),
@@ -274,5 +282,20 @@ mod tests {
         for m in [Method::SiameseDescriptor, Method::TwoChanClass] {
             assert_eq!(capped.for_method(m).max_train_pairs, Some(400), "{m}");
         }
+        let both = plan_of(&[
+            "--max-train-pairs",
+            "400",
+            "--descriptor-train-pairs",
+            "900",
+        ]);
+        let b = both.budget;
+        assert_eq!(
+            b.for_method(Method::SiameseDescriptor).max_train_pairs,
+            Some(900)
+        );
+        assert_eq!(
+            b.for_method(Method::TwoChanClass).max_train_pairs,
+            Some(400)
+        );
     }
 }

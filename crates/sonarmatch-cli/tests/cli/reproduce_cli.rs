@@ -286,17 +286,23 @@ fn a_weight_average_outside_zero_to_one_is_refused_before_any_step() {
 }
 
 #[test]
-fn the_quick_budgets_descriptor_share_is_recorded_and_reported() {
+fn the_descriptor_networks_share_is_recorded_and_reported() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     let report = tmp.path().join("report");
-    // 72 frames give 2,640 training pairs: more than the others' 2,500, fewer than the
-    // descriptor network's 6,000.
-    synth(&data, 72, 5);
-    // No --max-train-pairs: the quick budget's own caps, the descriptor network's share
-    // included.
+    synth(&data, 40, 5);
+    // The quick budget's own share (6,000) needs more pairs than a test can afford; the
+    // same share on a small scale: 300 pairs for every method, 600 for the descriptor.
     sonarmatch()
-        .args(["reproduce", "--quick", "--epochs", "1"])
+        .args([
+            "reproduce",
+            "--quick",
+            "--epochs",
+            "1",
+            "--max-train-pairs",
+            "300",
+        ])
+        .args(["--descriptor-train-pairs", "600"])
         .args(["--max-val-pairs", "60", "--max-test-pairs", "100"])
         .args(["--steps", "rf-class,siamese-descriptor", "--data"])
         .arg(&data)
@@ -306,24 +312,23 @@ fn the_quick_budgets_descriptor_share_is_recorded_and_reported() {
         .success()
         .stderr(predicate::str::contains("left out of the report").not());
     let descriptor = json(&report.join("steps/siamese-descriptor.json"));
-    assert_eq!(descriptor["budget"]["max_train_pairs"], 6000);
-    assert_eq!(descriptor["inputs"]["settings"]["max_train_pairs"], 6000);
-    // A forest reads the training pairs under the same caps as a network, and trains in a
-    // second where one more network would take many.
+    assert_eq!(descriptor["budget"]["max_train_pairs"], 600);
+    assert_eq!(descriptor["inputs"]["settings"]["max_train_pairs"], 600);
+    // A forest reads the training pairs under the same caps as a network, in a second.
     let other = json(&report.join("steps/rf-class.json"));
-    assert_eq!(other["budget"]["max_train_pairs"], 2500);
+    assert_eq!(other["budget"]["max_train_pairs"], 300);
     assert!(other["budget"].get("descriptor_train_pairs").is_none());
-    // What each method was fed: the caps applied, each its own (the forest's rows are
-    // the pairs and their swapped copies).
-    assert_eq!(other["details"]["train"]["fitted_rows"], 5000);
-    assert_eq!(descriptor["details"]["config"]["data"]["train_pairs"], 2640);
+    // What each method was fed: its own cap (the forest's rows are the pairs and their
+    // swapped copies).
+    assert_eq!(other["details"]["train"]["fitted_rows"], 600);
+    assert_eq!(descriptor["details"]["config"]["data"]["train_pairs"], 600);
     let results = json(&report.join("results.json"));
     for scorer in ["rf-class", "siamese-descriptor"] {
         assert!(results["d"][scorer]["auc"].is_number(), "{scorer} reported");
     }
     let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
     assert!(
-        readme.contains("train pairs at most 2500 (at most 6000 for siamese-descriptor)"),
+        readme.contains("train pairs at most 300 (at most 600 for siamese-descriptor)"),
         "{readme}"
     );
 }
