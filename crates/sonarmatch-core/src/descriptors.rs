@@ -260,6 +260,69 @@ pub trait Describer: Send + Sync {
     fn describe(&self, patches: &[&crate::Patch]) -> Result<Vec<f32>>;
 }
 
+impl<D: Describer + ?Sized> Describer for Box<D> {
+    fn model(&self) -> DescriptorModel {
+        (**self).model()
+    }
+    fn describe(&self, patches: &[&crate::Patch]) -> Result<Vec<f32>> {
+        (**self).describe(patches)
+    }
+}
+
+/// A describer made indifferent to a left-right mirror: each patch's descriptor and its
+/// mirror image's, summed and scaled back to unit length. On the real data's unseen classes
+/// it raised the one-epoch descriptor network's retrieval mAP on six seeds of six, and
+/// lowered it on the training classes (docs/results/ablations.md): a choice, not a default.
+pub struct MirroredDescriber<D> {
+    inner: D,
+}
+
+impl<D: Describer> MirroredDescriber<D> {
+    pub fn new(inner: D) -> MirroredDescriber<D> {
+        MirroredDescriber { inner }
+    }
+}
+
+impl<D: Describer> Describer for MirroredDescriber<D> {
+    /// `mirrored(NAME)`, an id of its own (derived from the inner model's), so that an
+    /// index of mirrored descriptors refuses plain ones and the other way round.
+    fn model(&self) -> DescriptorModel {
+        let inner = self.inner.model();
+        DescriptorModel {
+            name: format!("mirrored({})", inner.name),
+            id: DescriptorModel::id_of(format!("mirrored:{}", inner.id).as_bytes()),
+            dim: inner.dim,
+        }
+    }
+
+    fn describe(&self, patches: &[&crate::Patch]) -> Result<Vec<f32>> {
+        let dim = self.inner.model().dim;
+        let plain = self.inner.describe(patches)?;
+        let mirrored: Vec<crate::Patch> = patches.iter().map(|p| p.mirrored()).collect();
+        let refs: Vec<&crate::Patch> = mirrored.iter().collect();
+        let flipped = self.inner.describe(&refs)?;
+        let want = patches.len() * dim;
+        if plain.len() != want || flipped.len() != want {
+            return Err(Error::Config(format!(
+                "{}: {} and {} values for {} patches of width {dim}",
+                self.inner.model().name,
+                plain.len(),
+                flipped.len(),
+                patches.len()
+            )));
+        }
+        let mut out: Vec<f32> = plain.iter().zip(&flipped).map(|(a, b)| a + b).collect();
+        for row in out.chunks_exact_mut(dim.max(1)) {
+            let norm = row.iter().map(|v| v * v).sum::<f32>().sqrt();
+            // A zero row (nothing described in either view) stays zero.
+            if norm > 0.0 {
+                row.iter_mut().for_each(|v| *v /= norm);
+            }
+        }
+        Ok(out)
+    }
+}
+
 /// Patches described per progress step by [`embed`].
 const EMBED_CHUNK: usize = 512;
 
@@ -319,6 +382,47 @@ pub fn normalise(v: &mut [f32]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Describes a patch by its row 0's two ends, `[first, last]` (not unit length, so
+    /// that the scaling is seen).
+    struct Ends;
+
+    impl Describer for Ends {
+        fn model(&self) -> DescriptorModel {
+            DescriptorModel {
+                name: "ends".into(),
+                id: "e".into(),
+                dim: 2,
+            }
+        }
+        fn describe(&self, patches: &[&crate::Patch]) -> Result<Vec<f32>> {
+            Ok(patches
+                .iter()
+                .flat_map(|p| [f32::from(p.get(0, 0)), f32::from(p.get(95, 0))])
+                .collect())
+        }
+    }
+
+    #[test]
+    fn a_mirrored_describer_sums_both_views_to_unit_length() {
+        let mut pixels = vec![0u8; crate::PATCH_PIXELS];
+        pixels[0] = 3;
+        pixels[95] = 1;
+        let p = crate::Patch::from_pixels(pixels).unwrap();
+        let zero = crate::Patch::zeros();
+        let m = MirroredDescriber::new(Ends);
+        // [3, 1] + [1, 3] = [4, 4], to unit length [0.7071, 0.7071]; a zero patch stays 0.
+        let d = m.describe(&[&p, &zero]).unwrap();
+        let h = std::f32::consts::FRAC_1_SQRT_2;
+        for (got, want) in d.iter().zip([h, h, 0.0, 0.0]) {
+            assert!((got - want).abs() < 1e-6, "{d:?}");
+        }
+        let model = m.model();
+        assert_eq!(model.name, "mirrored(ends)");
+        assert_eq!(model.dim, 2);
+        assert_ne!(model.id, "e");
+        assert_eq!(model.id, DescriptorModel::id_of(b"mirrored:e"));
+    }
 
     pub(crate) fn set(n: usize, dim: usize) -> DescriptorSet {
         DescriptorSet {

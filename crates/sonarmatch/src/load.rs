@@ -11,7 +11,7 @@ use sonarmatch_core::baselines::keypoints::{
     self, KeypointBackend, KeypointMatcher, KeypointMethod, KeypointParams, MeanDescriptor,
 };
 use sonarmatch_core::baselines::learned;
-use sonarmatch_core::descriptors::Describer;
+use sonarmatch_core::descriptors::{Describer, MirroredDescriber};
 use sonarmatch_core::{io, Family, Scorer};
 use sonarmatch_nets::DeviceKind;
 
@@ -125,12 +125,23 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
 
 /// The descriptor model `spec` names: a siamese network's run directory (its branch), or
 /// a keypoint matcher's mean descriptor, `sift-mean` (with `:THRESHOLD` as for the
-/// matcher) or a tuned keypoint run directory.
+/// matcher) or a tuned keypoint run directory; any of these after `mirrored:` describes
+/// each patch with its mirror image ([`MirroredDescriber`]).
 ///
 /// # Errors
 /// For a two-channel network or a learned baseline (neither describes one patch), and
 /// everything [`scorer`] refuses.
 pub fn describer(spec: &str) -> Result<Box<dyn Describer>> {
+    if let Some(inner) = spec.strip_prefix(MIRRORED_PREFIX) {
+        // As for scorers: one spec after it, once.
+        if inner.is_empty() || inner.starts_with(MIRRORED_PREFIX) {
+            return Err(Error::Core(sonarmatch_core::Error::Config(format!(
+                "{spec:?}: `{MIRRORED_PREFIX}` takes one descriptor model after it (a run \
+                 directory or NAME-mean), once"
+            ))));
+        }
+        return Ok(Box::new(MirroredDescriber::new(describer(inner)?)));
+    }
     let (name, threshold) = match spec.split_once(':') {
         Some((name, t)) => (name, Some(t)),
         None => (spec, None),

@@ -30,6 +30,9 @@ use crate::reporter::Terminal;
 pub struct Args {
     /// A siamese network's run directory, a tuned keypoint run, or a keypoint mean
     /// descriptor: sift-mean, surf-mean, orb-mean, akaze-mean (NAME-mean:THRESHOLD).
+    /// `mirrored:` before any of these describes each patch with its mirror image (the two
+    /// summed, to unit length): on the real data's unseen classes a higher mAP for the
+    /// descriptor network on every seed measured, a lower one on its training classes.
     #[arg(long, value_name = "RUN_DIR|NAME-mean")]
     pub model: String,
     /// Describe the distinct patches of this pair file (with their classes).

@@ -156,6 +156,27 @@ fn descriptors_index_and_retrieve() {
         .success()
         .stdout(predicate::str::contains("good.png"));
 
+    // Mirrored descriptors are another model's: named so, and refused by a plain index.
+    let mirrored = fx.path("mirrored.desc");
+    embed(
+        format!("mirrored:{}", run.display()),
+        &fx.side("test"),
+        &mirrored,
+    )
+    .assert()
+    .success()
+    .stderr(predicate::str::contains(
+        "mirrored(siamese-descriptor) (96 wide)",
+    ));
+    sonarmatch()
+        .args(["retrieve", "--index"])
+        .arg(&index)
+        .arg("--query")
+        .arg(&mirrored)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("mirrored(siamese-descriptor)"));
+
     // Descriptors of another model are refused by the index.
     let sift = fx.path("sift.desc");
     embed("sift-mean", &fx.side("test"), &sift)
