@@ -267,7 +267,7 @@ def test_descriptors_equal_the_command_lines(pairs_dir: Path, net_dir: Path, tmp
     run("train", "--model", "siamese-descriptor", "--train", str(d / "val.pairs"), "--val",
         str(d / "val.pairs"), "--out", str(run_dir), "--epochs", "1", "--batch", "32")
     test = sm.read_pairs(d / "test.pairs")
-    for spec, dim in [(str(run_dir), 96), ("sift-mean", 128)]:
+    for spec, dim in [(str(run_dir), 96), ("mirrored:" + str(run_dir), 96), ("sift-mean", 128)]:
         describer = sm.load_describer(spec)
         assert describer.dim == dim
         ours = describer.embed(test.patches)

@@ -314,7 +314,8 @@ impl<D: Describer> Describer for MirroredDescriber<D> {
         let mut out: Vec<f32> = plain.iter().zip(&flipped).map(|(a, b)| a + b).collect();
         for row in out.chunks_exact_mut(dim.max(1)) {
             let norm = row.iter().map(|v| v * v).sum::<f32>().sqrt();
-            // A zero row (nothing described in either view) stays zero.
+            // A zero row (nothing described in either view, or two exactly opposite views)
+            // stays zero.
             if norm > 0.0 {
                 row.iter_mut().for_each(|v| *v /= norm);
             }

@@ -213,8 +213,9 @@ impl Describer {
         self.inner.model().dim
     }
 
-    /// SHA-256 of what fixes the model (a network's weights file): descriptor files and
-    /// indexes record it, and refuse descriptors of another.
+    /// SHA-256 of what fixes the model (a network's weights file; for a mirrored model, one
+    /// derived from the inner model's): descriptor files and indexes record it, and refuse
+    /// descriptors of another.
     #[getter]
     fn model_id(&self) -> String {
         self.inner.model().id
@@ -248,7 +249,8 @@ impl Describer {
 }
 
 /// Loads a descriptor model: a siamese network's run directory, a tuned keypoint run, or
-/// a keypoint mean descriptor's name (`sift-mean`, `orb-mean:20`).
+/// a keypoint mean descriptor's name (`sift-mean`, `orb-mean:20`); any of these after
+/// `mirrored:` describes each patch with its mirror image.
 #[pyfunction]
 fn load_describer(py: Python<'_>, spec: &str) -> PyResult<Describer> {
     let owned = spec.to_string();

@@ -122,7 +122,7 @@ fn retrieval(args: &Args) -> anyhow::Result<()> {
     use sonarmatch::core::retrieval::metrics;
     let mut reports = Vec::new();
     println!(
-        "{:<22} {:>8} {:>7} {:>6} {:>6} {:>6}   descriptors",
+        "{:<30} {:>8} {:>7} {:>6} {:>6} {:>6}   descriptors",
         "model", "queries", "mAP", "R@1", "R@5", "R@10"
     );
     for path in &args.descriptors {
@@ -136,7 +136,7 @@ fn retrieval(args: &Args) -> anyhow::Result<()> {
                 .map_or(0.0, |(_, v)| *v)
         };
         println!(
-            "{:<22} {:>8} {:>7.3} {:>6.3} {:>6.3} {:>6.3}   {} ({} patches, {} background)",
+            "{:<30} {:>8} {:>7.3} {:>6.3} {:>6.3} {:>6.3}   {} ({} patches, {} background)",
             set.model.name,
             r.overall.queries,
             r.overall.map,

@@ -96,12 +96,14 @@ pub struct Args {
     #[arg(long, value_name = "DECAY")]
     pub weight_average: Option<f64>,
     /// Use at most this many training pairs (a stratified seeded sample), in every
-    /// network's step; `--quick` alone gives 2,500, and 6,000 to siamese-descriptor.
-    #[arg(long)]
+    /// method's step, siamese-descriptor's too unless `--descriptor-train-pairs` is given;
+    /// `--quick` alone gives 2,500, and 6,000 to siamese-descriptor.
+    #[arg(long, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub max_train_pairs: Option<usize>,
-    /// Training pairs of siamese-descriptor where it should get another share than the
-    /// other networks (`--quick` gives it 6,000); otherwise `--max-train-pairs`'s.
-    #[arg(long, value_name = "N")]
+    /// siamese-descriptor's own cap on training pairs, in place of `--max-train-pairs` and
+    /// `--quick`'s 6,000; the other methods keep theirs (all pairs without `--quick` or
+    /// `--max-train-pairs`).
+    #[arg(long, value_name = "N", value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
     pub descriptor_train_pairs: Option<usize>,
     /// Use at most this many validation pairs (early stopping, keypoint tuning).
     #[arg(long)]
@@ -251,15 +253,7 @@ mod tests {
     use super::super::{Cli, Command};
 
     fn plan_of(extra: &[&str]) -> sonarmatch::reproduce::Plan {
-        let mut argv = vec![
-            "sonarmatch",
-            "reproduce",
-            "--data",
-            "d",
-            "--out",
-            "o",
-            "--quick",
-        ];
+        let mut argv = vec!["sonarmatch", "reproduce", "--data", "d", "--out", "o"];
         argv.extend_from_slice(extra);
         let Command::Reproduce(args) = Cli::try_parse_from(argv).expect("parses").command else {
             panic!("not the reproduce command");
@@ -268,8 +262,8 @@ mod tests {
     }
 
     #[test]
-    fn a_training_cap_on_the_command_line_is_every_networks() {
-        let quick = plan_of(&[]).budget;
+    fn training_caps_on_the_command_line_and_the_descriptors_own() {
+        let quick = plan_of(&["--quick"]).budget;
         assert_eq!(
             quick.for_method(Method::SiameseDescriptor).max_train_pairs,
             Some(6000)
@@ -278,24 +272,50 @@ mod tests {
             quick.for_method(Method::TwoChanClass).max_train_pairs,
             Some(2500)
         );
-        let capped = plan_of(&["--max-train-pairs", "400"]).budget;
+        // A cap is every method's, the descriptor's included...
+        let capped = plan_of(&["--quick", "--max-train-pairs", "400"]).budget;
         for m in [Method::SiameseDescriptor, Method::TwoChanClass] {
             assert_eq!(capped.for_method(m).max_train_pairs, Some(400), "{m}");
         }
-        let both = plan_of(&[
-            "--max-train-pairs",
-            "400",
-            "--descriptor-train-pairs",
-            "900",
-        ]);
-        let b = both.budget;
+        // ...unless the descriptor's own is named too, or alone.
+        for (extra, others) in [
+            (&["--quick", "--max-train-pairs", "400"][..], Some(400)),
+            (&["--quick"][..], Some(2500)),
+            (&[][..], None),
+        ] {
+            let mut argv = extra.to_vec();
+            argv.extend(["--descriptor-train-pairs", "900"]);
+            let b = plan_of(&argv).budget;
+            assert_eq!(
+                b.for_method(Method::SiameseDescriptor).max_train_pairs,
+                Some(900),
+                "{argv:?}"
+            );
+            assert_eq!(
+                b.for_method(Method::TwoChanClass).max_train_pairs,
+                others,
+                "{argv:?}"
+            );
+        }
+        // The full budget: every pair for everyone.
+        let full = plan_of(&[]).budget;
         assert_eq!(
-            b.for_method(Method::SiameseDescriptor).max_train_pairs,
-            Some(900)
+            full.for_method(Method::SiameseDescriptor).max_train_pairs,
+            None
         );
-        assert_eq!(
-            b.for_method(Method::TwoChanClass).max_train_pairs,
-            Some(400)
-        );
+        // A cap of no pairs is refused where it is named.
+        for flag in ["--max-train-pairs", "--descriptor-train-pairs"] {
+            let argv = [
+                "sonarmatch",
+                "reproduce",
+                "--data",
+                "d",
+                "--out",
+                "o",
+                flag,
+                "0",
+            ];
+            assert!(Cli::try_parse_from(argv).is_err(), "{flag} 0");
+        }
     }
 }

@@ -15,7 +15,8 @@ use crate::reporter::Terminal;
 ///
 /// Queries are a descriptor file of the index's model (`--query FILE.desc`), or images
 /// (`--query-image A.png ...`, 96x96) described on the spot by `--model`, which must be
-/// the model the index was built with (checked by the weights' SHA-256).
+/// the model the index was built with (checked by the model's id, a SHA-256 of its weights;
+/// an index of `mirrored:` descriptors takes `--model mirrored:RUN`).
 ///
 /// Prints a table; `--out` writes CSV with the columns
 /// `query,query_source,rank,gallery_index,gallery_source,gallery_class,distance`

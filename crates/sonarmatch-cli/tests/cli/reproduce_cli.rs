@@ -291,8 +291,8 @@ fn the_descriptor_networks_share_is_recorded_and_reported() {
     let data = tmp.path().join("data");
     let report = tmp.path().join("report");
     synth(&data, 40, 5);
-    // The quick budget's own share (6,000) needs more pairs than a test can afford; the
-    // same share on a small scale: 300 pairs for every method, 600 for the descriptor.
+    // The quick budget's own share (6,000) needs more pairs than a test can afford; a
+    // share of its own on a small scale: 300 pairs for every method, 600 for the descriptor.
     sonarmatch()
         .args([
             "reproduce",

@@ -176,6 +176,35 @@ fn descriptors_index_and_retrieve() {
         .assert()
         .failure()
         .stderr(predicate::str::contains("mirrored(siamese-descriptor)"));
+    sonarmatch()
+        .args(["retrieve", "--index"])
+        .arg(&index)
+        .arg("--model")
+        .arg(format!("mirrored:{}", run.display()))
+        .arg("--query-image")
+        .arg(&good)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("mirrored(siamese-descriptor)"));
+    // An index of mirrored descriptors answers queries described the same way.
+    let mirrored_index = fx.path("mirrored.index");
+    sonarmatch()
+        .args(["index", "--kind", "exact", "--descriptors"])
+        .arg(&mirrored)
+        .arg("--out")
+        .arg(&mirrored_index)
+        .assert()
+        .success();
+    sonarmatch()
+        .args(["retrieve", "--k", "2", "--index"])
+        .arg(&mirrored_index)
+        .arg("--model")
+        .arg(format!("mirrored:{}", run.display()))
+        .arg("--query-image")
+        .arg(&good)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("good.png"));
 
     // Descriptors of another model are refused by the index.
     let sift = fx.path("sift.desc");
