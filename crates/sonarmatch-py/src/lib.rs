@@ -192,6 +192,9 @@ fn load(py: Python<'_>, spec: &str) -> PyResult<Scorer> {
     })
 }
 
+/// Patches described at a time by [`Describer::embed`].
+const EMBED_CHUNK: usize = 512;
+
 /// A descriptor model: a siamese network's branch or a keypoint mean descriptor.
 #[pyclass(module = "sonarmatch._native", frozen)]
 struct Describer {
@@ -229,10 +232,16 @@ impl Describer {
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let p = patches(patches_in, "patches")?;
         let dim = self.inner.model().dim;
+        // In chunks, as `sonarmatch embed` does: a describer may copy what it is given (the
+        // mirrored one copies every patch), so memory stays that of one chunk.
         let rows = py
-            .detach(|| {
+            .detach(|| -> sonarmatch::core::Result<Vec<f32>> {
                 let refs: Vec<&Patch> = p.iter().collect();
-                self.inner.describe(&refs)
+                let mut rows = Vec::with_capacity(p.len() * dim);
+                for chunk in refs.chunks(EMBED_CHUNK) {
+                    rows.extend(self.inner.describe(chunk)?);
+                }
+                Ok(rows)
             })
             .map_err(err)?;
         let array = Array2::from_shape_vec((p.len(), dim), rows).map_err(err)?;
