@@ -33,6 +33,16 @@ pub trait Scorer: Send + Sync {
     }
 }
 
+/// [`Scorer::score`] of a scorer whose work is in its [`Scorer::score_batch`]: the batch of
+/// one pair.
+pub fn score_one_by_batch<S: Scorer + ?Sized>(scorer: &S, a: &Patch, b: &Patch) -> Result<f32> {
+    let scores = scorer.score_batch(&[(a, b)])?;
+    scores.first().copied().ok_or_else(|| crate::Error::Scorer {
+        scorer: scorer.name(),
+        message: "no score for a single pair".into(),
+    })
+}
+
 /// Several scorers on the 0-1 scale as one: the mean of their scores, a match above 0.5.
 pub struct Ensemble {
     members: Vec<Box<dyn Scorer>>,
@@ -84,11 +94,7 @@ impl Scorer for Ensemble {
     }
 
     fn score(&self, a: &Patch, b: &Patch) -> Result<f32> {
-        let scores = self.score_batch(&[(a, b)])?;
-        scores.first().copied().ok_or_else(|| crate::Error::Scorer {
-            scorer: self.name(),
-            message: "no score for a single pair".into(),
-        })
+        score_one_by_batch(self, a, b)
     }
 
     /// The members' scores summed in member order, then divided by their number.
@@ -158,11 +164,7 @@ impl<S: Scorer> Scorer for Mirrored<S> {
     }
 
     fn score(&self, a: &Patch, b: &Patch) -> Result<f32> {
-        let scores = self.score_batch(&[(a, b)])?;
-        scores.first().copied().ok_or_else(|| crate::Error::Scorer {
-            scorer: self.name(),
-            message: "no score for a single pair".into(),
-        })
+        score_one_by_batch(self, a, b)
     }
 
     /// The mean of the scores of the pairs and of their mirrored copies.

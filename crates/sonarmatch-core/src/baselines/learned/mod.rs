@@ -292,11 +292,7 @@ impl Scorer for LearnedModel {
     }
 
     fn score(&self, a: &Patch, b: &Patch) -> Result<f32> {
-        let scores = self.score_batch(&[(a, b)])?;
-        scores.first().copied().ok_or_else(|| Error::Scorer {
-            scorer: self.name(),
-            message: "no score for a single pair".into(),
-        })
+        crate::scorer::score_one_by_batch(self, a, b)
     }
 
     fn score_batch(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
