@@ -327,6 +327,30 @@ impl<D: Describer> Describer for MirroredDescriber<D> {
 /// Patches described per progress step by [`embed`].
 const EMBED_CHUNK: usize = 512;
 
+/// `describer`'s descriptors of `patches`, [`EMBED_CHUNK`] at a time, reporting progress: a
+/// describer may copy what it is given (the mirrored one copies every patch), so memory
+/// stays that of one chunk.
+///
+/// # Errors
+/// When the describer fails.
+pub fn describe_in_chunks(
+    describer: &dyn Describer,
+    patches: &[&crate::Patch],
+    reporter: &dyn crate::progress::Reporter,
+) -> Result<Vec<f32>> {
+    let model = describer.model();
+    let bar = reporter.progress(
+        &format!("describing {} patches with {}", patches.len(), model.name),
+        patches.len() as u64,
+    );
+    let mut vectors = Vec::with_capacity(patches.len() * model.dim);
+    for chunk in patches.chunks(EMBED_CHUNK) {
+        vectors.extend(describer.describe(chunk)?);
+        bar.inc(chunk.len() as u64);
+    }
+    Ok(vectors)
+}
+
 /// Describes `patches` (with their provenance `patch_info`) into a set, reporting progress;
 /// `source` records what they were read from.
 ///
@@ -353,15 +377,7 @@ pub fn embed(
             model.name
         )));
     }
-    let bar = reporter.progress(
-        &format!("describing {} patches with {}", patches.len(), model.name),
-        patches.len() as u64,
-    );
-    let mut vectors = Vec::with_capacity(patches.len() * model.dim);
-    for chunk in patches.chunks(EMBED_CHUNK) {
-        vectors.extend(describer.describe(chunk)?);
-        bar.inc(chunk.len() as u64);
-    }
+    let vectors = describe_in_chunks(describer, patches, reporter)?;
     let set = DescriptorSet {
         model,
         vectors,

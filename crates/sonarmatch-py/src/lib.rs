@@ -16,7 +16,7 @@ use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 
 use sonarmatch::core::data::frames::Dataset;
-use sonarmatch::core::descriptors::Describer as CoreDescriber;
+use sonarmatch::core::descriptors::{describe_in_chunks, Describer as CoreDescriber};
 use sonarmatch::core::pairs::make::{make_from_frames, PairParams};
 use sonarmatch::core::pairs::split::SplitKind;
 use sonarmatch::core::pairs::{format, PairKind, PairSet as CorePairSet};
@@ -192,9 +192,6 @@ fn load(py: Python<'_>, spec: &str) -> PyResult<Scorer> {
     })
 }
 
-/// Patches described at a time by [`Describer::embed`].
-const EMBED_CHUNK: usize = 512;
-
 /// A descriptor model: a siamese network's branch or a keypoint mean descriptor.
 #[pyclass(module = "sonarmatch._native", frozen)]
 struct Describer {
@@ -232,16 +229,11 @@ impl Describer {
     ) -> PyResult<Bound<'py, PyArray2<f32>>> {
         let p = patches(patches_in, "patches")?;
         let dim = self.inner.model().dim;
-        // In chunks, as `sonarmatch embed` does: a describer may copy what it is given (the
-        // mirrored one copies every patch), so memory stays that of one chunk.
+        // In chunks, as `sonarmatch embed` does, so that memory stays that of one chunk.
         let rows = py
-            .detach(|| -> sonarmatch::core::Result<Vec<f32>> {
+            .detach(|| {
                 let refs: Vec<&Patch> = p.iter().collect();
-                let mut rows = Vec::with_capacity(p.len() * dim);
-                for chunk in refs.chunks(EMBED_CHUNK) {
-                    rows.extend(self.inner.describe(chunk)?);
-                }
-                Ok(rows)
+                describe_in_chunks(self.inner.as_ref(), &refs, &Silent)
             })
             .map_err(err)?;
         let array = Array2::from_shape_vec((p.len(), dim), rows).map_err(err)?;

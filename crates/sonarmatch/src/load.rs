@@ -55,6 +55,21 @@ pub fn load_on(run_dir: &Path, device: DeviceKind) -> Result<Box<dyn Scorer>> {
 
 pub use sonarmatch_core::scorer::{ENSEMBLE_PREFIX, MIRRORED_PREFIX};
 
+/// What follows `mirrored:` in `spec` (`None` without it), which must be one `what` (named
+/// with where it goes, e.g. "scorer spec after it (...)"):
+/// mirroring twice would score or describe each patch four times for the same mean.
+fn mirrored_inner<'a>(spec: &'a str, what: &str) -> Result<Option<&'a str>> {
+    let Some(inner) = spec.strip_prefix(MIRRORED_PREFIX) else {
+        return Ok(None);
+    };
+    if inner.is_empty() || inner.starts_with(MIRRORED_PREFIX) {
+        return Err(Error::Core(sonarmatch_core::Error::Config(format!(
+            "{spec:?}: `{MIRRORED_PREFIX}` takes one {what}, once"
+        ))));
+    }
+    Ok(Some(inner))
+}
+
 /// The scorer `spec` names: a built-in keypoint matcher (`sift`, `akaze:0.0001` with its
 /// detector threshold, `opencv-orb`), a run directory, or `ensemble:RUN,RUN,...`, the
 /// mean score of several networks' and learned baselines' run directories (so a run
@@ -62,14 +77,10 @@ pub use sonarmatch_core::scorer::{ENSEMBLE_PREFIX, MIRRORED_PREFIX};
 /// cannot be named here; rename it); any of these after `mirrored:` is averaged with its
 /// score of the mirrored pair ([`sonarmatch_core::Mirrored`]).
 pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
-    if let Some(inner) = spec.strip_prefix(MIRRORED_PREFIX) {
-        // Mirroring twice scores each pair four times for the same mean.
-        if inner.is_empty() || inner.starts_with(MIRRORED_PREFIX) {
-            return Err(Error::Core(sonarmatch_core::Error::Config(format!(
-                "{spec:?}: `{MIRRORED_PREFIX}` takes one scorer spec after it (a run \
-                 directory, a matcher name or an ensemble), once"
-            ))));
-        }
+    if let Some(inner) = mirrored_inner(
+        spec,
+        "scorer spec after it (a run directory, a matcher name or an ensemble)",
+    )? {
         return Ok(Box::new(sonarmatch_core::Mirrored::new(scorer(inner)?)));
     }
     if let Some(list) = spec.strip_prefix(ENSEMBLE_PREFIX) {
@@ -132,14 +143,10 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
 /// For a two-channel network or a learned baseline (neither describes one patch), and
 /// everything [`scorer`] refuses.
 pub fn describer(spec: &str) -> Result<Box<dyn Describer>> {
-    if let Some(inner) = spec.strip_prefix(MIRRORED_PREFIX) {
-        // As for scorers: one spec after it, once.
-        if inner.is_empty() || inner.starts_with(MIRRORED_PREFIX) {
-            return Err(Error::Core(sonarmatch_core::Error::Config(format!(
-                "{spec:?}: `{MIRRORED_PREFIX}` takes one descriptor model after it (a run \
-                 directory or NAME-mean), once"
-            ))));
-        }
+    if let Some(inner) = mirrored_inner(
+        spec,
+        "descriptor model after it (a run directory or NAME-mean)",
+    )? {
         return Ok(Box::new(MirroredDescriber::new(describer(inner)?)));
     }
     let (name, threshold) = match spec.split_once(':') {
