@@ -1,15 +1,16 @@
 //! Command-line values parsed through the library's enums: `--model`, `--method`,
-//! `--device`, `--init`, `--swap-batching` and `reproduce --steps` list their possible values in `--help`, and a typo gets the
+//! `--device`, `--init`, `--swap-batching`, `--test-views` and `reproduce --steps` list their possible values in `--help`, and a typo gets the
 //! list (and a suggestion) from clap. The names come from the registry and the enums,
 //! never from strings here.
 
 use std::ffi::OsStr;
 
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
+use sonarmatch::core::TestViews;
 use sonarmatch::nets::model::Init;
 use sonarmatch::nets::{DeviceKind, SwapBatching};
 use sonarmatch::reproduce::Step;
-use sonarmatch::{Family, Method};
+use sonarmatch::{Family, Method, Preset};
 
 /// A value that is one of a fixed list of named choices.
 #[derive(Clone)]
@@ -57,6 +58,31 @@ pub fn methods(families: &[Family]) -> Choice<Method> {
 /// The network methods (`train --model`).
 pub fn networks() -> Choice<Method> {
     methods(&[Family::Network])
+}
+
+/// What `train --model` names: a network with the paper's settings, or a preset recipe.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ModelChoice {
+    Network(Method),
+    Preset(Preset),
+}
+
+/// What `train --model` takes: the networks, then the presets.
+pub fn train_models() -> Choice<ModelChoice> {
+    let mut options: Vec<(&'static str, ModelChoice)> = networks()
+        .options
+        .into_iter()
+        .map(|(n, m)| (n, ModelChoice::Network(m)))
+        .collect();
+    options.extend(Preset::ALL.map(|p| (p.name(), ModelChoice::Preset(p))));
+    Choice { options }
+}
+
+/// The views a trained network scores (`train --test-views`).
+pub fn test_views() -> Choice<TestViews> {
+    Choice {
+        options: TestViews::ALL.into_iter().map(|v| (v.name(), v)).collect(),
+    }
 }
 
 /// The steps of `reproduce --steps`, in the order a full run takes them.

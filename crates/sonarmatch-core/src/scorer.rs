@@ -141,6 +141,33 @@ pub fn spec_parts(spec: &str) -> Vec<&str> {
     }
 }
 
+/// Which views of each pair a trained network scores, recorded in its run directory
+/// (`config.json`'s `"test_views"`), so that a recipe that scores mirrored (the `best`
+/// preset) does so wherever the run is loaded, without `mirrored:` in every spec.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TestViews {
+    /// Each pair as it is (the paper's; runs saved before the setting existed).
+    #[default]
+    Plain,
+    /// Each pair as it is and mirrored left to right, the scores averaged ([`Mirrored`]);
+    /// for descriptors, each patch's and its mirror image's summed to unit length.
+    Mirrored,
+}
+
+impl TestViews {
+    /// Every choice, in `--help` order.
+    pub const ALL: [TestViews; 2] = [TestViews::Plain, TestViews::Mirrored];
+
+    /// The command-line and config.json name.
+    pub fn name(self) -> &'static str {
+        match self {
+            TestViews::Plain => "plain",
+            TestViews::Mirrored => "mirrored",
+        }
+    }
+}
+
 /// A scorer averaged over each pair as it is and mirrored left to right (both patches):
 /// test-time augmentation. On the real data's unseen classes it raised the one-epoch
 /// descriptor network's AUC on every seed and lowered it a little on the training
@@ -224,6 +251,16 @@ impl<S: Scorer + ?Sized> Scorer for Box<S> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn test_views_are_named_as_config_json_records_them() {
+        for v in TestViews::ALL {
+            assert_eq!(serde_json::to_value(v).unwrap(), v.name());
+        }
+        assert_eq!(TestViews::default(), TestViews::Plain);
+        let read: TestViews = serde_json::from_str("\"mirrored\"").unwrap();
+        assert_eq!(read, TestViews::Mirrored);
+    }
 
     /// Scores every pair `value`; on the 0-1 scale when `unit`.
     struct Constant {

@@ -5,7 +5,7 @@ use std::sync::Mutex;
 
 use burn::tensor::Device;
 use sonarmatch_core::descriptors::{Describer, DescriptorModel};
-use sonarmatch_core::{Patch, Scorer};
+use sonarmatch_core::{Patch, Scorer, TestViews};
 
 use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
@@ -31,6 +31,8 @@ pub struct Matcher {
     /// The descriptor network's decision distance ([`run_dir::Decision`]); half the margin
     /// for a run without `decision.json`; unused by the other networks.
     decision: f32,
+    /// The views its run directory asks to be scored ([`Matcher::test_views`]).
+    test_views: TestViews,
 }
 
 impl Matcher {
@@ -65,6 +67,18 @@ impl Matcher {
                 format!("model.dropout {} is not in [0, 1)", model_config.dropout),
             ));
         }
+        let test_views: TestViews = config
+            .get("test_views")
+            .cloned()
+            .map(serde_json::from_value)
+            .transpose()
+            .map_err(|e| {
+                Error::run_dir(
+                    dir.join(CONFIG_FILE),
+                    format!("malformed \"test_views\": {e}"),
+                )
+            })?
+            .unwrap_or_default();
         let device: Device = device.device()?;
         let weights = dir.join(WEIGHTS_FILE);
         // One read: the id names exactly the weights that were loaded.
@@ -83,7 +97,15 @@ impl Matcher {
             batcher: PairBatcher::new(device),
             model: Mutex::new(model),
             weights_id,
+            test_views,
         })
+    }
+
+    /// The views of each pair its run directory asks to be scored (`config.json`'s
+    /// `"test_views"`; plain for runs saved before the setting). This matcher itself always
+    /// scores pairs as they are: `sonarmatch::load` adds the mirrored view where asked.
+    pub fn test_views(&self) -> TestViews {
+        self.test_views
     }
 
     /// Which network this is.

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use sonarmatch_core::io::{read_bytes, write_atomic, write_bytes_atomic, write_json_atomic};
 use sonarmatch_core::pairs::PairSet;
 use sonarmatch_core::progress::Reporter;
-use sonarmatch_core::Patch;
+use sonarmatch_core::{Patch, TestViews};
 
 use crate::augment::AugmentConfig;
 use crate::average::WeightAverage;
@@ -235,6 +235,12 @@ pub struct TrainingConfig {
     /// runs saved before this option existed).
     #[config(default = "None")]
     pub weight_average: Option<f64>,
+    /// The views of each pair the trained network scores wherever it is loaded
+    /// ([`Matcher::load`](crate::Matcher::load) reports it, `sonarmatch::load` applies it):
+    /// plain, or mirrored as well (the `best` preset). Training and validation always see
+    /// the pairs as they are.
+    #[config(default = "TestViews::Plain")]
+    pub test_views: TestViews,
 }
 
 impl TrainingConfig {
@@ -552,6 +558,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         .and_then(|text| serde_json::from_str(&text))
         .map_err(|e| Error::Config(format!("cannot serialise the config: {e}")))?;
     let none = serde_json::to_value(AugmentConfig::none()).ok();
+    let plain = serde_json::to_value(TestViews::Plain).ok();
     for key in [
         "/model",
         "/optimizer",
@@ -562,11 +569,14 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/data/swap_pairs",
         "/data/augment",
         "/weight_average",
+        "/test_views",
     ] {
-        // Runs written before augmentation or the weight average existed had none.
+        // Runs written before augmentation, the weight average or the test views existed
+        // had none (and scored pairs as they are).
         let saved_value = match (saved.pointer(key), key) {
             (None, "/data/augment") => none.as_ref(),
             (None, "/weight_average") => Some(&serde_json::Value::Null),
+            (None, "/test_views") => plain.as_ref(),
             (v, _) => v,
         };
         if saved_value != now.pointer(key) {

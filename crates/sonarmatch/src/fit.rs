@@ -68,6 +68,46 @@ fn network(method: Method) -> Architecture {
     Architecture::from_method(method).unwrap_or(Architecture::TwoChanClass)
 }
 
+/// A named training recipe: a network and the settings measured best for it
+/// (docs/results/ablations.md), as one `train --model` value.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Preset {
+    /// The best single-model recipe measured on the real data's unseen classes (split D):
+    /// `siamese-descriptor`, one epoch, a moving average of the weights with decay 0.998,
+    /// scored with each pair mirrored as well. Over six seeds on an AMD EPYC Zen 5: D AUC
+    /// 0.886 ± 0.032 against 0.846 ± 0.054 for the plain one-epoch network; on the training
+    /// classes (split S) 0.947 against 0.962.
+    Best,
+}
+
+impl Preset {
+    /// Every preset, in `--help` order.
+    pub const ALL: [Preset; 1] = [Preset::Best];
+
+    /// The command-line name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Preset::Best => "best",
+        }
+    }
+
+    /// The recipe's fit, seeded with `seed`; unchecked, like [`FitSpec::defaults`], so that
+    /// settings can be changed before [`ParamGuard::check`].
+    pub fn spec(self, seed: u64) -> FitSpec {
+        match self {
+            Preset::Best => {
+                let mut spec =
+                    NetworkSpec::paper(ModelConfig::new(Architecture::SiameseDescriptor));
+                spec.config.seed = seed;
+                spec.config.epochs = 1;
+                spec.config.weight_average = Some(0.998);
+                spec.config.test_views = sonarmatch_core::TestViews::Mirrored;
+                FitSpec::Network(spec)
+            }
+        }
+    }
+}
+
 /// A [`FitSpec`] whose parameters are in range.
 #[derive(Debug, Clone)]
 pub enum CheckedFit {
@@ -120,6 +160,20 @@ mod tests {
             assert_eq!(spec.method(), m);
             assert!(spec.check().is_ok(), "{m}");
         }
+    }
+
+    #[test]
+    fn the_best_preset_is_the_measured_recipe() {
+        let FitSpec::Network(spec) = Preset::Best.spec(3) else {
+            panic!("the best preset is a network")
+        };
+        let c = &spec.config;
+        assert_eq!(c.model.architecture, Architecture::SiameseDescriptor);
+        assert_eq!((c.epochs, c.seed, c.batch_size), (1, 3, 128));
+        assert_eq!(c.weight_average, Some(0.998));
+        assert_eq!(c.learning_rate, 1e-3);
+        assert_eq!(c.test_views, sonarmatch_core::TestViews::Mirrored);
+        assert!(FitSpec::Network(spec).check().is_ok());
     }
 
     #[test]

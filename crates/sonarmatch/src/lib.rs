@@ -28,7 +28,7 @@ pub mod load;
 pub mod reproduce;
 
 pub use error::{Error, Result};
-pub use fit::{CheckedFit, FitSpec};
+pub use fit::{CheckedFit, FitSpec, Preset};
 pub use load::{describer, load, load_on, scorer};
 pub use sonarmatch_core as core;
 pub use sonarmatch_core::fit::{Fit, FitData, FitReport, ParamGuard};

@@ -12,8 +12,8 @@ use sonarmatch_core::baselines::keypoints::{
 };
 use sonarmatch_core::baselines::learned;
 use sonarmatch_core::descriptors::{Describer, MirroredDescriber};
-use sonarmatch_core::{io, Family, Scorer};
-use sonarmatch_nets::DeviceKind;
+use sonarmatch_core::{io, Family, Scorer, TestViews};
+use sonarmatch_nets::{DeviceKind, Matcher};
 
 use crate::{Error, Result};
 
@@ -47,10 +47,51 @@ pub fn load(run_dir: &Path) -> Result<Box<dyn Scorer>> {
 /// [`load`], with a network put on `device` (other families ignore it).
 pub fn load_on(run_dir: &Path, device: DeviceKind) -> Result<Box<dyn Scorer>> {
     Ok(match family_of(run_dir)? {
-        Family::Network => Box::new(sonarmatch_nets::Matcher::load_on(run_dir, device)?),
+        Family::Network => network_scorer(Matcher::load_on(run_dir, device)?),
         Family::Learned => Box::new(learned::load(run_dir)?),
         Family::Keypoint => Box::new(keypoints::fit::load(run_dir)?),
     })
+}
+
+/// A network as the scorer its run directory asks for: mirrored as well where its
+/// `config.json` records `"test_views": "mirrored"`.
+fn network_scorer(net: Matcher) -> Box<dyn Scorer> {
+    match net.test_views() {
+        TestViews::Plain => Box::new(net),
+        TestViews::Mirrored => Box::new(sonarmatch_core::Mirrored::new(net)),
+    }
+}
+
+/// A network as the describer its run directory asks for (each patch with its mirror
+/// image where it records `"test_views": "mirrored"`); `None` for a two-channel network,
+/// which has no descriptor of one patch.
+pub(crate) fn network_describer(net: Matcher) -> Option<Box<dyn Describer>> {
+    net.descriptor_dim()?;
+    Some(match net.test_views() {
+        TestViews::Plain => Box::new(net),
+        TestViews::Mirrored => Box::new(MirroredDescriber::new(net)),
+    })
+}
+
+/// Refuses `mirrored:` before a run directory that already scores mirrored (the `best`
+/// preset's): the same scores at twice the work, and a sign of a recipe misread.
+fn refuse_mirrored_twice(spec: &str, inner: &str) -> Result<()> {
+    let dir = Path::new(inner);
+    if !dir.is_dir() || !matches!(family_of(dir), Ok(Family::Network)) {
+        return Ok(());
+    }
+    let config = sonarmatch_nets::run_dir::read_config_json(dir)?;
+    if config.get("test_views").and_then(|v| v.as_str()) == Some(TestViews::Mirrored.name()) {
+        return Err(Error::run_dir(
+            dir,
+            format!(
+                "already scores each pair mirrored (its config.json records \"test_views\": \
+                 \"mirrored\"); {spec:?} would mirror it twice: name the run without \
+                 `{MIRRORED_PREFIX}`"
+            ),
+        ));
+    }
+    Ok(())
 }
 
 pub use sonarmatch_core::scorer::{ENSEMBLE_PREFIX, MIRRORED_PREFIX};
@@ -81,6 +122,7 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
         spec,
         "scorer spec after it (a run directory, a matcher name or an ensemble)",
     )? {
+        refuse_mirrored_twice(spec, inner)?;
         return Ok(Box::new(sonarmatch_core::Mirrored::new(scorer(inner)?)));
     }
     if let Some(list) = spec.strip_prefix(ENSEMBLE_PREFIX) {
@@ -147,6 +189,7 @@ pub fn describer(spec: &str) -> Result<Box<dyn Describer>> {
         spec,
         "descriptor model after it (a run directory or NAME-mean)",
     )? {
+        refuse_mirrored_twice(spec, inner)?;
         return Ok(Box::new(MirroredDescriber::new(describer(inner)?)));
     }
     let (name, threshold) = match spec.split_once(':') {
@@ -172,19 +215,18 @@ pub fn describer(spec: &str) -> Result<Box<dyn Describer>> {
     }
     match family_of(dir)? {
         Family::Network => {
-            let net = sonarmatch_nets::Matcher::load(dir)?;
-            if net.descriptor_dim().is_none() {
-                return Err(Error::run_dir(
+            let net = Matcher::load(dir)?;
+            let architecture = net.architecture();
+            network_describer(net).ok_or_else(|| {
+                Error::run_dir(
                     dir,
                     format!(
-                        "is a {} network, which sees both patches at once and has no \
-                         descriptor of one; descriptors come from siamese-class, siamese-score \
-                         or siamese-descriptor runs, or from sift-mean",
-                        net.architecture()
+                        "is a {architecture} network, which sees both patches at once and has \
+                         no descriptor of one; descriptors come from siamese-class, \
+                         siamese-score or siamese-descriptor runs, or from sift-mean"
                     ),
-                ));
-            }
-            Ok(Box::new(net))
+                )
+            })
         }
         Family::Keypoint => Ok(Box::new(MeanDescriptor::new(keypoints::fit::load(dir)?)?)),
         Family::Learned => Err(Error::run_dir(

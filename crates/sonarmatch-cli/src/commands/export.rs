@@ -76,5 +76,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         onnx::INPUT_B,
         onnx::OUTPUT
     );
+    if matcher.test_views() == sonarmatch::core::TestViews::Mirrored {
+        eprintln!(
+            "note: {} scores each pair mirrored as well (its config.json's test_views); the \
+             ONNX model scores the pair as given: to match `sonarmatch score`, also score both \
+             patches mirrored left to right (reversed along the last axis) and average the \
+             two probabilities",
+            args.model.display()
+        );
+    }
     Ok(())
 }

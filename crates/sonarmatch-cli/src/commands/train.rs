@@ -6,13 +6,14 @@ use std::path::PathBuf;
 use anyhow::Context;
 use sonarmatch::core::fit::{Fit, FitData, ParamGuard};
 use sonarmatch::core::pairs::format;
+use sonarmatch::core::TestViews;
 use sonarmatch::nets::augment::AugmentConfig;
 use sonarmatch::nets::model::Init;
 use sonarmatch::nets::{DeviceKind, SwapBatching, TrainingSummary};
-use sonarmatch::{FitSpec, Method};
+use sonarmatch::FitSpec;
 
 use crate::reporter::Terminal;
-use crate::values;
+use crate::values::{self, ModelChoice};
 
 /// Train a matching network (Adam, every pair also swapped, early stopping on validation
 /// AUC) and write a run directory that `score`, `evaluate` and `--scorer` accept.
@@ -22,13 +23,17 @@ use crate::values;
 /// (one row an epoch), loss.png (training and validation loss) and a checkpoint after
 /// every epoch, so that `--resume` continues a killed run from its last complete epoch.
 ///
-/// Example:
+/// Examples:
 ///   sonarmatch train --model two-chan-class --train d/train.pairs --val d/val.pairs --out runs/2ch
+///   sonarmatch train --model best --train d/train.pairs --val d/val.pairs --out runs/best
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Network (the paper's section III-B).
-    #[arg(long, value_parser = values::networks())]
-    pub model: Method,
+    /// Network (the paper's section III-B), or `best`: the best recipe measured on the real
+    /// data's unseen classes (siamese-descriptor, --epochs 1, --weight-average 0.998,
+    /// --test-views mirrored; 0.886 ± 0.032 AUC over six seeds, docs/results/ablations.md).
+    /// Options given with a preset change its settings.
+    #[arg(long, value_parser = values::train_models())]
+    pub model: ModelChoice,
     /// Training pairs (a `.pairs` file from `sonarmatch pairs`).
     #[arg(long, value_name = "FILE.pairs")]
     pub train: PathBuf,
@@ -38,9 +43,9 @@ pub struct Args {
     /// Run directory to create (or to continue with --resume).
     #[arg(long, value_name = "RUN_DIR")]
     pub out: PathBuf,
-    /// Most epochs to train (the paper trains 5).
-    #[arg(long, default_value_t = 5)]
-    pub epochs: usize,
+    /// Most epochs to train [default: 5, the paper's; 1 for --model best].
+    #[arg(long)]
+    pub epochs: Option<usize>,
     /// Pairs per batch (the paper's 128).
     #[arg(long, default_value_t = 128)]
     pub batch: usize,
@@ -80,9 +85,17 @@ pub struct Args {
     /// moves the average by about 1 - DECAY, so it spans about the last 1 / (1 - DECAY)
     /// steps (all so far, as a plain mean, until there are that many): 0.99 the last hundred
     /// or so of the real data's 678 steps an epoch, 0.998 most of the epoch. Off by default,
-    /// as in the paper.
+    /// as in the paper (0.998 for --model best).
     #[arg(long, value_name = "DECAY")]
     pub weight_average: Option<f64>,
+    /// The views of each pair the trained network scores wherever the run is loaded
+    /// (`score`, `evaluate`, ensembles, `embed`, Python): plain, or mirrored (also both
+    /// patches mirrored left to right, the two scores averaged, as `--scorer mirrored:RUN`
+    /// does; on the real data's unseen classes it raised the descriptor network's AUC on
+    /// each of six seeds, on its training classes it cost 0.009). Training and validation
+    /// see the pairs as they are [default: plain; mirrored for --model best].
+    #[arg(long, value_parser = values::test_views())]
+    pub test_views: Option<TestViews>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
     /// and on the terminal), e.g. the test pairs, to study how well the validation pairs
     /// pick the epoch. Never used to choose the epoch kept or to stop.
@@ -119,18 +132,29 @@ impl AugmentArgs {
     }
 }
 
-/// The command line as the library's unchecked fit.
+/// The command line as the library's unchecked fit: the network's defaults or the
+/// preset's settings, then every option given on top.
 pub fn spec(args: &Args) -> FitSpec {
-    let mut spec = FitSpec::defaults(args.model, args.seed);
+    let mut spec = match args.model {
+        ModelChoice::Network(method) => FitSpec::defaults(method, args.seed),
+        ModelChoice::Preset(preset) => preset.spec(args.seed),
+    };
     if let FitSpec::Network(n) = &mut spec {
         n.config.model.init = args.init;
         n.config.data.augment = args.augment.config();
         n.config.data.swap_batching = args.swap_batching;
-        n.config.epochs = args.epochs;
+        if let Some(epochs) = args.epochs {
+            n.config.epochs = epochs;
+        }
         n.config.batch_size = args.batch;
         n.config.learning_rate = args.lr;
         n.config.patience = args.patience;
-        n.config.weight_average = args.weight_average;
+        if args.weight_average.is_some() {
+            n.config.weight_average = args.weight_average;
+        }
+        if let Some(views) = args.test_views {
+            n.config.test_views = views;
+        }
         n.config.device = args.device;
         n.options.resume = args.resume;
     }

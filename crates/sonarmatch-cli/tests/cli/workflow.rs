@@ -74,6 +74,115 @@ fn train_score_and_evaluate_a_network() {
     assert_eq!(json(&out)["pairs"].as_u64().unwrap() as usize, scores.len());
 }
 
+/// Copies the files of run directory `from` (and its checkpoint folder) into `to`.
+fn copy_run(from: &std::path::Path, to: &std::path::Path) {
+    for entry in walk(from) {
+        let target = to.join(entry.strip_prefix(from).unwrap());
+        std::fs::create_dir_all(target.parent().unwrap()).unwrap();
+        std::fs::copy(&entry, &target).unwrap();
+    }
+}
+
+fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    let mut files = Vec::new();
+    for entry in std::fs::read_dir(dir).unwrap() {
+        let path = entry.unwrap().path();
+        if path.is_dir() {
+            files.extend(walk(&path));
+        } else {
+            files.push(path);
+        }
+    }
+    files
+}
+
+#[test]
+fn the_best_preset_trains_its_recipe_and_its_run_scores_mirrored() {
+    let fx = Fixture::new(40);
+    let run = fx.path("best");
+    sonarmatch()
+        .args(["train", "--model", "best", "--batch", "64", "--train"])
+        .arg(fx.side("train"))
+        .arg("--val")
+        .arg(fx.side("val"))
+        .arg("--out")
+        .arg(&run)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("best epoch 1 of 1"));
+    let config = json(&run.join("config.json"));
+    assert_eq!(config["model"]["architecture"], "siamese-descriptor");
+    assert_eq!(config["epochs"], 1);
+    assert_eq!(config["weight_average"], 0.998);
+    assert_eq!(config["test_views"], "mirrored");
+    // An option given with the preset changes its setting.
+    assert_eq!(config["batch_size"], 64);
+
+    // The same weights recorded as plain (as a run saved before the setting reads) and
+    // named with `mirrored:` score every pair as the preset's run does.
+    let plain = fx.path("plain");
+    copy_run(&run, &plain);
+    let mut edited = config.clone();
+    edited.as_object_mut().unwrap().remove("test_views");
+    std::fs::write(plain.join("config.json"), edited.to_string()).unwrap();
+    let best = test_scores(&fx, run.as_os_str());
+    let as_given = test_scores(&fx, plain.as_os_str());
+    let mut spec = std::ffi::OsString::from("mirrored:");
+    spec.push(&plain);
+    assert_eq!(best, test_scores(&fx, &spec));
+    assert_ne!(best, as_given, "mirroring changed no score");
+
+    // Its descriptors are each patch's and its mirror image's.
+    let desc = fx.path("best.desc");
+    sonarmatch()
+        .args(["embed", "--model"])
+        .arg(&run)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .arg("--out")
+        .arg(&desc)
+        .assert()
+        .success();
+    let retrieval = fx.path("retrieval.json");
+    sonarmatch()
+        .args(["evaluate", "--descriptors"])
+        .arg(&desc)
+        .arg("--json")
+        .arg(&retrieval)
+        .assert()
+        .success();
+    assert_eq!(
+        json(&retrieval)["model"]["name"],
+        "mirrored(siamese-descriptor)"
+    );
+
+    // Mirroring the preset's run once more is refused, by name.
+    let mut twice = std::ffi::OsString::from("mirrored:");
+    twice.push(&run);
+    sonarmatch()
+        .args(["evaluate", "--scorer"])
+        .arg(&twice)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "already scores each pair mirrored",
+        ));
+    // A test_views that names no view is an error naming config.json.
+    edited["test_views"] = "sideways".into();
+    std::fs::write(plain.join("config.json"), edited.to_string()).unwrap();
+    sonarmatch()
+        .args(["evaluate", "--scorer"])
+        .arg(&plain)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("config.json"))
+        .stderr(predicate::str::contains("malformed \"test_views\""));
+}
+
 #[test]
 fn baseline_train_fits_a_forest_and_tunes_a_keypoint_matcher() {
     let fx = Fixture::new(40);
@@ -175,6 +284,8 @@ fn method_names_come_from_the_registry() {
     // Wrapped wherever the option column's width puts the break.
     let flat = help.split_whitespace().collect::<Vec<_>>().join(" ");
     assert!(flat.contains("[possible values: two-chan-class"), "{help}");
+    // The presets follow the networks.
+    assert!(flat.contains("siamese-descriptor, best]"), "{help}");
     sonarmatch()
         .args([
             "train",

@@ -833,11 +833,10 @@ fn retrieval(
     use sonarmatch_core::retrieval::metrics;
     let describer: Box<dyn Describer> = match method.family() {
         Family::Network => {
-            let net = sonarmatch_nets::Matcher::load_on(dir, device)?;
-            if net.descriptor_dim().is_none() {
-                return Ok(None);
+            match crate::load::network_describer(sonarmatch_nets::Matcher::load_on(dir, device)?) {
+                Some(describer) => describer,
+                None => return Ok(None),
             }
-            Box::new(net)
         }
         Family::Keypoint if method == Method::Sift => {
             Box::new(keypoints::MeanDescriptor::new(keypoints::fit::load(dir)?)?)
