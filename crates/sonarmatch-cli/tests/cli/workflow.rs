@@ -338,8 +338,11 @@ fn demo_runs_end_to_end_on_a_tiny_budget() {
             "40",
             "--epochs",
             "1",
+            // 120 pairs of each set: the keypoint matchers' threshold searches, most of
+            // this test's time, score each validation pair once a grid point (with 700
+            // the test took 2.5 times as long).
             "--max-pairs",
-            "700",
+            "120",
             "--out",
         ])
         .arg(&out)
