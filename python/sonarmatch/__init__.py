@@ -55,7 +55,8 @@ def load(spec: str) -> Scorer:
     """A scorer: a run directory (a trained network, a learned baseline, a tuned keypoint
     matcher), a built-in keypoint matcher's name such as "sift" or "orb:20", "ensemble:RUN,RUN",
     or any of these after "mirrored:" (each pair also scored mirrored left to right, the
-    two averaged)."""
+    two averaged). A run trained with `--model best` or `--test-views mirrored` scores
+    mirrored by itself, and "mirrored:" before it is refused."""
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(f"load takes a run directory or a matcher name, not {type(spec).__name__}")
     return _native.load(os.fspath(spec))
@@ -65,7 +66,8 @@ def load_describer(spec: str) -> Describer:
     """A descriptor model, for `Describer.embed` (one unit vector a patch): a siamese
     network's run directory (siamese-class, siamese-score, siamese-descriptor), a tuned keypoint
     run, or a keypoint mean descriptor's name such as "sift-mean" or "orb-mean:20"; any of
-    these after "mirrored:" describes each patch with its mirror image."""
+    these after "mirrored:" describes each patch with its mirror image (as a run trained with
+    `--model best` or `--test-views mirrored` does by itself)."""
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(
             f"load_describer takes a run directory or a descriptor name, not {type(spec).__name__}"

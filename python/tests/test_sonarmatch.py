@@ -184,7 +184,9 @@ def test_errors_name_the_file(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    "model", ["two-chan-class", "two-chan-score", "siamese-class", "siamese-score", "siamese-descriptor"]
+    # best: the preset, whose run scores each pair mirrored as well, and so does its graph.
+    "model", ["two-chan-class", "two-chan-score", "siamese-class", "siamese-score", "siamese-descriptor",
+              "best"]
 )
 def test_onnx_runtime_runs_the_export_to_the_same_scores(
     pairs_dir: Path, net_dir: Path, model: str

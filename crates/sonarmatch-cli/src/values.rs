@@ -117,7 +117,10 @@ pub fn scorer_help() -> String {
          of several networks' or learned baselines' run directories. `mirrored:` before any \
          of these averages each pair's score with that of the pair mirrored left to right \
          (test-time augmentation: on the real data's unseen classes it helped the descriptor \
-         network, on its training classes it cost a little)"
+         network, on its training classes it cost a little); a run trained with `--model \
+         best` or `--test-views mirrored` does so by itself, and `mirrored:` before it is \
+         refused (as an ensemble's member it is averaged over its mirror again: the same \
+         scores at twice the work)"
     )
 }
 

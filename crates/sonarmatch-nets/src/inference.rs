@@ -103,7 +103,8 @@ impl Matcher {
 
     /// The views of each pair its run directory asks to be scored (`config.json`'s
     /// `"test_views"`; plain for runs saved before the setting). This matcher itself always
-    /// scores pairs as they are: `sonarmatch::load` adds the mirrored view where asked.
+    /// scores pairs as they are: `sonarmatch::load` adds the mirrored view where asked, and
+    /// [`Matcher::to_onnx`] exports it.
     pub fn test_views(&self) -> TestViews {
         self.test_views
     }
@@ -189,13 +190,14 @@ impl Matcher {
         Ok(out)
     }
 
-    /// The network as an ONNX model (see [`crate::onnx`] for its inputs and output).
+    /// The network as an ONNX model (see [`crate::onnx`] for its inputs and output), scoring
+    /// the views its run records ([`Matcher::test_views`]), as `sonarmatch::load` does.
     pub fn to_onnx(&self) -> Result<Vec<u8>> {
         let model = self
             .model
             .lock()
             .map_err(|_| Error::run_dir(&self.dir, "the network's lock was poisoned by a panic"))?;
-        crate::onnx::export(&model, self.architecture, self.decision)
+        crate::onnx::export(&model, self.architecture, self.decision, self.test_views)
     }
 
     fn to_core(&self, e: Error) -> sonarmatch_core::Error {

@@ -3,7 +3,8 @@
 //!
 //! The graph uses only Conv, Relu, MaxPool, Flatten, Gemm, Concat and Sigmoid (opset
 //! [`OPSET`]; the descriptor network also ReduceSumSquare, Add, Sqrt, Div and Sub for its
-//! normalisation and distance) and has the same interface for every network:
+//! normalisation and distance, a run scored mirrored also MatMul, Add and Mul) and has the
+//! same interface for every network:
 //!
 //! - inputs `a` and `b`: `float32 [N, 1, 96, 96]`, grey values **0 to 255** as stored in a
 //!   patch (the 1/255 scaling of training is folded into the first convolution's weights);
@@ -15,6 +16,11 @@
 //! difference of its two logits (`softmax(l)[1] = sigmoid(l1 - l0)`), folded into its
 //! output layer, so that all networks end in one sigmoid. Dropout is the identity at
 //! inference and is left out.
+//!
+//! A run that scores mirrored as well ([`TestViews::Mirrored`], the `best` preset) is
+//! exported as it scores: the network once on `(a, b)` and once on both mirrored left to
+//! right (a MatMul with the 96x96 exchange matrix, exact in float), the two probabilities
+//! averaged (Add, Mul by 0.5); the weights are stored once.
 //!
 //! The ONNX protobuf is written by the small encoder below (ONNX's `onnx.proto`, the
 //! fields this graph needs), so the export needs no protobuf dependency.
@@ -30,6 +36,7 @@ use crate::model::{
     KERNEL, NORM_EPSILON, POOL,
 };
 use crate::{Error, Result};
+use sonarmatch_core::TestViews;
 
 /// The ONNX operator set the graph is written for.
 pub const OPSET: i64 = 13;
@@ -87,12 +94,17 @@ impl Graph {
         output
     }
 
+    /// Stores a tensor under `name`, once: a second call with the name (the second
+    /// siamese branch, the mirrored view's pass) reuses the first one's tensor, which holds
+    /// the same weights.
     fn initializer(&mut self, name: String, dims: Vec<i64>, values: Vec<f32>) -> String {
-        self.initializers.push(Initializer {
-            name: name.clone(),
-            dims,
-            values,
-        });
+        if !self.initializers.iter().any(|t| t.name == name) {
+            self.initializers.push(Initializer {
+                name: name.clone(),
+                dims,
+                values,
+            });
+        }
         name
     }
 }
@@ -216,10 +228,13 @@ fn output_logit(g: &mut Graph, linear: &Linear, x: String, class: bool) -> Resul
     gemm_from(g, x, "output", folded)
 }
 
-fn two_channel(g: &mut Graph, net: &TwoChannel, class: bool) -> Result<String> {
+/// The graph's two inputs as one pass sees them: the names of `a` and `b`.
+type Inputs<'a> = (&'a str, &'a str);
+
+fn two_channel(g: &mut Graph, net: &TwoChannel, class: bool, (a, b): Inputs) -> Result<String> {
     let x = g.node(
         "Concat",
-        vec![INPUT_A.into(), INPUT_B.into()],
+        vec![a.into(), b.into()],
         vec![("axis", Attribute::Int(1))],
     );
     let x = tower(g, net.tower(), x, "", 1.0 / INPUT_SCALE)?;
@@ -231,18 +246,13 @@ fn two_channel(g: &mut Graph, net: &TwoChannel, class: bool) -> Result<String> {
 }
 
 /// One branch on `input`, ending in the sigmoid (siamese) or in its linear output layer
-/// (descriptor); the second call reuses the first call's weights (the same initializer
-/// names), which is what makes the network siamese in the graph too.
-fn branch(g: &mut Graph, b: &Branch, input: &str, first: bool, sigmoid: bool) -> Result<String> {
-    let before = g.initializers.len();
+/// (descriptor); a second call reuses the first call's weights (the same initializer
+/// names, stored once), which is what makes the network siamese in the graph too.
+fn branch(g: &mut Graph, b: &Branch, input: &str, sigmoid: bool) -> Result<String> {
     let x = tower(g, b.tower(), input.into(), "branch.", 1.0 / INPUT_SCALE)?;
     let x = gemm(g, b.fc1().linear(), x, "branch.fc1")?;
     let x = g.node("Relu", vec![x], vec![]);
     let x = gemm(g, b.output(), x, "branch.output")?;
-    if !first {
-        // The same names were stored by the first branch: keep one copy.
-        g.initializers.truncate(before);
-    }
     Ok(if sigmoid {
         g.node("Sigmoid", vec![x], vec![])
     } else {
@@ -250,9 +260,9 @@ fn branch(g: &mut Graph, b: &Branch, input: &str, first: bool, sigmoid: bool) ->
     })
 }
 
-fn siamese(g: &mut Graph, net: &Siamese, class: bool) -> Result<String> {
-    let fa = branch(g, net.branch(), INPUT_A, true, true)?;
-    let fb = branch(g, net.branch(), INPUT_B, false, true)?;
+fn siamese(g: &mut Graph, net: &Siamese, class: bool, (a, b): Inputs) -> Result<String> {
+    let fa = branch(g, net.branch(), a, true)?;
+    let fb = branch(g, net.branch(), b, true)?;
     let x = g.node("Concat", vec![fa, fb], vec![("axis", Attribute::Int(1))]);
     let x = gemm(g, net.fc1().linear(), x, "fc1")?;
     let x = g.node("Relu", vec![x], vec![]);
@@ -277,11 +287,11 @@ fn row_norm(g: &mut Graph, x: String, eps: &str) -> String {
 /// The descriptor network: both unit descriptors, their distance `d`, and the logit
 /// `k (t - d)` of [`crate::model::distance_to_probability_at`] as a 1x1 Gemm, `t` the
 /// run's decision distance.
-fn descriptor(g: &mut Graph, net: &Descriptor, decision: f32) -> Result<String> {
+fn descriptor(g: &mut Graph, net: &Descriptor, decision: f32, (a, b): Inputs) -> Result<String> {
     let eps = g.initializer("norm_epsilon".into(), vec![1], vec![NORM_EPSILON]);
     let mut unit = Vec::new();
-    for (input, first) in [(INPUT_A, true), (INPUT_B, false)] {
-        let x = branch(g, net.branch(), input, first, false)?;
+    for input in [a, b] {
+        let x = branch(g, net.branch(), input, false)?;
         let norm = row_norm(g, x.clone(), &eps);
         unit.push(g.node("Div", vec![x, norm], vec![]));
     }
@@ -296,23 +306,60 @@ fn descriptor(g: &mut Graph, net: &Descriptor, decision: f32) -> Result<String> 
     )
 }
 
-/// The ONNX model of `net` (an `architecture` network), as protobuf bytes.
+/// The match probability of `net` on one view of the pair, `[N, 1]`.
+fn probability(g: &mut Graph, net: &MatchNet, decision: f32, inputs: Inputs) -> Result<String> {
+    let logit = match net {
+        MatchNet::TwoChanClass(n) => two_channel(g, n, true, inputs)?,
+        MatchNet::TwoChanScore(n) => two_channel(g, n, false, inputs)?,
+        MatchNet::SiameseClass(n) => siamese(g, n, true, inputs)?,
+        MatchNet::SiameseScore(n) => siamese(g, n, false, inputs)?,
+        MatchNet::SiameseDescriptor(n) => descriptor(g, n, decision, inputs)?,
+    };
+    Ok(g.node("Sigmoid", vec![logit], vec![]))
+}
+
+/// `x` `[N, 1, H, W]` mirrored left to right: times the `W x W` exchange matrix (ones on
+/// the anti-diagonal), so each output pixel is one input pixel times one plus zeros.
+fn mirrored(g: &mut Graph, x: &str) -> String {
+    let side = crate::model::INPUT_SIZE;
+    let mut exchange = vec![0.0f32; side * side];
+    for row in 0..side {
+        exchange[row * side + (side - 1 - row)] = 1.0;
+    }
+    let exchange = g.initializer(
+        "mirror_exchange".into(),
+        vec![side as i64, side as i64],
+        exchange,
+    );
+    g.node("MatMul", vec![x.into(), exchange], vec![])
+}
+
+/// The ONNX model of `net` (an `architecture` network), as protobuf bytes, scoring the
+/// `views` its run records.
 ///
 /// `decision` is the descriptor network's decision distance (the probability's one half);
 /// the other networks do not use it.
-pub fn export(net: &MatchNet, architecture: Architecture, decision: f32) -> Result<Vec<u8>> {
+pub fn export(
+    net: &MatchNet,
+    architecture: Architecture,
+    decision: f32,
+    views: TestViews,
+) -> Result<Vec<u8>> {
     let mut g = Graph::default();
-    let logit = match net {
-        MatchNet::TwoChanClass(n) => two_channel(&mut g, n, true)?,
-        MatchNet::TwoChanScore(n) => two_channel(&mut g, n, false)?,
-        MatchNet::SiameseClass(n) => siamese(&mut g, n, true)?,
-        MatchNet::SiameseScore(n) => siamese(&mut g, n, false)?,
-        MatchNet::SiameseDescriptor(n) => descriptor(&mut g, n, decision)?,
-    };
-    // The last node writes the graph's output under its documented name.
-    let probability = g.node("Sigmoid", vec![logit], vec![]);
+    let plain = probability(&mut g, net, decision, (INPUT_A, INPUT_B))?;
+    match views {
+        TestViews::Plain => {}
+        TestViews::Mirrored => {
+            let (a, b) = (mirrored(&mut g, INPUT_A), mirrored(&mut g, INPUT_B));
+            let flipped = probability(&mut g, net, decision, (&a, &b))?;
+            let sum = g.node("Add", vec![plain, flipped], vec![]);
+            let half = g.initializer("one_half".into(), vec![1], vec![0.5]);
+            g.node("Mul", vec![sum, half], vec![]);
+        }
+    }
+    // The last node (the sigmoid, or the mean of the two views) writes the graph's output
+    // under its documented name.
     if let Some(last) = g.nodes.last_mut() {
-        debug_assert_eq!(last.output, probability);
         last.output = OUTPUT.to_string();
     }
     Ok(encode_model(&g, architecture))
@@ -470,6 +517,50 @@ fn encode_model(g: &Graph, architecture: Architecture) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_mirrored_export_stores_the_weights_once_and_averages_two_passes() {
+        let device = burn::tensor::Device::flex();
+        let net = crate::model::ModelConfig::new(Architecture::SiameseDescriptor).init(&device);
+        let graph = |views| {
+            let mut g = Graph::default();
+            let plain = probability(&mut g, &net, 0.5, (INPUT_A, INPUT_B)).unwrap();
+            if views == TestViews::Mirrored {
+                let (a, b) = (mirrored(&mut g, INPUT_A), mirrored(&mut g, INPUT_B));
+                probability(&mut g, &net, 0.5, (&a, &b)).unwrap();
+            }
+            (g, plain)
+        };
+        let (plain, _) = graph(TestViews::Plain);
+        let (both, _) = graph(TestViews::Mirrored);
+        // One more tensor (the exchange matrix, stored once for both inputs); every
+        // weight once.
+        assert_eq!(both.initializers.len(), plain.initializers.len() + 1);
+        // Twice the nodes, and the two MatMuls that mirror a and b.
+        assert_eq!(both.nodes.len(), 2 * plain.nodes.len() + 2);
+        let exchange = both
+            .initializers
+            .iter()
+            .find(|t| t.name == "mirror_exchange")
+            .unwrap();
+        // Row r has its one in column 95 - r: x times it reverses every row of x.
+        assert_eq!(exchange.values[95], 1.0);
+        assert_eq!(exchange.values[96 + 94], 1.0);
+        assert_eq!(exchange.values.iter().sum::<f32>(), 96.0);
+        let bytes = export(
+            &net,
+            Architecture::SiameseDescriptor,
+            0.5,
+            TestViews::Mirrored,
+        )
+        .unwrap();
+        assert!(
+            bytes.len()
+                > export(&net, Architecture::SiameseDescriptor, 0.5, TestViews::Plain)
+                    .unwrap()
+                    .len()
+        );
+    }
 
     #[test]
     fn varints_are_little_endian_base_128() {

@@ -181,7 +181,8 @@ impl Scorer {
 
 /// Loads a scorer: a run directory (`sonarmatch train` or `baseline train` wrote it), a
 /// built-in keypoint matcher's name (`sift`, `orb:20`), `ensemble:RUN,RUN,...`, or any of
-/// these after `mirrored:` (each pair's score averaged with that of the pair mirrored).
+/// these after `mirrored:` (each pair's score averaged with that of the pair mirrored; a
+/// run trained with `--model best` or `--test-views mirrored` does so by itself).
 #[pyfunction]
 fn load(py: Python<'_>, spec: &str) -> PyResult<Scorer> {
     let owned = spec.to_string();
@@ -251,7 +252,8 @@ impl Describer {
 
 /// Loads a descriptor model: a siamese network's run directory, a tuned keypoint run, or
 /// a keypoint mean descriptor's name (`sift-mean`, `orb-mean:20`); any of these after
-/// `mirrored:` describes each patch with its mirror image.
+/// `mirrored:` describes each patch with its mirror image (a run trained with `--model best`
+/// or `--test-views mirrored` does so by itself).
 #[pyfunction]
 fn load_describer(py: Python<'_>, spec: &str) -> PyResult<Describer> {
     let owned = spec.to_string();

@@ -85,9 +85,9 @@ fn refuse_mirrored_twice(spec: &str, inner: &str) -> Result<()> {
         return Err(Error::run_dir(
             dir,
             format!(
-                "already scores each pair mirrored (its config.json records \"test_views\": \
-                 \"mirrored\"); {spec:?} would mirror it twice: name the run without \
-                 `{MIRRORED_PREFIX}`"
+                "already scores and describes mirrored (its config.json records \
+                 \"test_views\": \"mirrored\"); {spec:?} would mirror it twice: name the \
+                 run without `{MIRRORED_PREFIX}`"
             ),
         ));
     }

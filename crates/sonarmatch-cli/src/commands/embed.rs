@@ -32,7 +32,9 @@ pub struct Args {
     /// descriptor: sift-mean, surf-mean, orb-mean, akaze-mean (NAME-mean:THRESHOLD).
     /// `mirrored:` before any of these describes each patch with its mirror image (the two
     /// summed, to unit length): on the real data's unseen classes a higher mAP for the
-    /// descriptor network on every seed measured, a lower one on its training classes.
+    /// descriptor network on every seed measured, a lower one on its training classes. A
+    /// run trained with `--model best` or `--test-views mirrored` does so by itself (and
+    /// `mirrored:` before it is refused).
     #[arg(long, value_name = "RUN_DIR|NAME-mean")]
     pub model: String,
     /// Describe the distinct patches of this pair file (with their classes).

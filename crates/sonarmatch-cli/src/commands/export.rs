@@ -8,7 +8,10 @@ use sonarmatch::nets::{onnx, Matcher};
 /// Export a trained network as an ONNX model, for ONNX Runtime, OpenCV's DNN module or
 /// TensorRT on an onboard computer.
 ///
-/// The graph uses only Conv, Relu, MaxPool, Flatten, Gemm, Concat and Sigmoid (opset 13).
+/// The graph uses only Conv, Relu, MaxPool, Flatten, Gemm, Concat and Sigmoid (opset 13;
+/// the descriptor network adds its normalisation and distance, a run trained with
+/// `--test-views mirrored` or `--model best` a MatMul that mirrors the patches and the mean
+/// of both views' probabilities).
 /// Inputs `a` and `b`: float32 [N, 1, 96, 96] holding grey values 0 to 255 (the scaling to
 /// 0-1 is inside the graph); N, the batch size, is dynamic. Output `match_probability`:
 /// float32 [N, 1], the same probability `sonarmatch score` gives.
@@ -78,10 +81,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     );
     if matcher.test_views() == sonarmatch::core::TestViews::Mirrored {
         eprintln!(
-            "note: {} scores each pair mirrored as well (its config.json's test_views); the \
-             ONNX model scores the pair as given: to match `sonarmatch score`, also score both \
-             patches mirrored left to right (reversed along the last axis) and average the \
-             two probabilities",
+            "the graph scores each pair as given and mirrored left to right and averages the \
+             two probabilities, as {} is scored (its config.json's test_views)",
             args.model.display()
         );
     }

@@ -93,7 +93,8 @@ pub struct Args {
     /// patches mirrored left to right, the two scores averaged, as `--scorer mirrored:RUN`
     /// does; on the real data's unseen classes it raised the descriptor network's AUC on
     /// each of six seeds, on its training classes it cost 0.009). Training and validation
-    /// see the pairs as they are [default: plain; mirrored for --model best].
+    /// (the epoch kept, the descriptor network's decision distance) see the pairs as they
+    /// are [default: plain; mirrored for --model best].
     #[arg(long, value_parser = values::test_views())]
     pub test_views: Option<TestViews>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
@@ -166,6 +167,14 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if let (Some(path), FitSpec::Network(n)) = (&args.watch, &mut spec) {
         n.options.watch = Some(std::sync::Arc::new(format::read(path)?));
     }
+    // Validation (the epoch kept, the descriptor's decision distance) sees the pairs as
+    // they are; a run that scores mirrored says so beside the figure.
+    let views = match &spec {
+        FitSpec::Network(n) if n.config.test_views == TestViews::Mirrored => {
+            " (of the pairs as they are; the run scores each pair mirrored as well)"
+        }
+        _ => "",
+    };
     let fit = spec.check()?;
     let mut inputs = vec![&args.train, &args.val];
     inputs.extend(&args.watch);
@@ -189,7 +198,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         ""
     };
     println!(
-        "best epoch {} of {}{stop}: validation AUC {:.4}; weights in {}",
+        "best epoch {} of {}{stop}: validation AUC {:.4}{views}; weights in {}",
         summary.best_epoch,
         summary.history.len(),
         summary.best_val_auc,
