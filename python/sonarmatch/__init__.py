@@ -55,8 +55,9 @@ def load(spec: str) -> Scorer:
     """A scorer: a run directory (a trained network, a learned baseline, a tuned keypoint
     matcher), a built-in keypoint matcher's name such as "sift" or "orb:20", "ensemble:RUN,RUN",
     or any of these after "mirrored:" (each pair also scored mirrored left to right, the
-    two averaged). A run trained with `--model best` or `--test-views mirrored` scores
-    mirrored by itself, and "mirrored:" before it is refused."""
+    two averaged), or after "both-orders:" (each pair also scored swapped, (b, a)). A run
+    trained with `--model best` or `--test-views mirrored` scores mirrored by itself, and
+    "mirrored:" before it is refused."""
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(f"load takes a run directory or a matcher name, not {type(spec).__name__}")
     return _native.load(os.fspath(spec))

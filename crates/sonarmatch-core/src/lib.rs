@@ -39,4 +39,4 @@ pub mod synth;
 pub use error::{Error, Result};
 pub use method::{Family, Method};
 pub use patch::{Patch, PATCH_PIXELS, PATCH_SIZE};
-pub use scorer::{Ensemble, Mirrored, Scorer, TestViews};
+pub use scorer::{BothOrders, Ensemble, Mirrored, Scorer, TestViews};

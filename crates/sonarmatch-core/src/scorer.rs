@@ -132,7 +132,10 @@ pub const MIRRORED_PREFIX: &str = "mirrored:";
 /// crate's.
 pub fn spec_parts(spec: &str) -> Vec<&str> {
     let mut rest = spec;
-    while let Some(inner) = rest.strip_prefix(MIRRORED_PREFIX) {
+    while let Some(inner) = rest
+        .strip_prefix(MIRRORED_PREFIX)
+        .or_else(|| rest.strip_prefix(BOTH_ORDERS_PREFIX))
+    {
         rest = inner;
     }
     match rest.strip_prefix(ENSEMBLE_PREFIX) {
@@ -196,29 +199,81 @@ impl<S: Scorer> Scorer for Mirrored<S> {
 
     /// The mean of the scores of the pairs and of their mirrored copies.
     fn score_batch(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
-        let plain = self.inner.score_batch(pairs)?;
         let mirrored: Vec<(Patch, Patch)> = pairs
             .iter()
             .map(|(a, b)| (a.mirrored(), b.mirrored()))
             .collect();
         let refs: Vec<(&Patch, &Patch)> = mirrored.iter().map(|(a, b)| (a, b)).collect();
-        let flipped = self.inner.score_batch(&refs)?;
-        if plain.len() != pairs.len() || flipped.len() != pairs.len() {
-            return Err(crate::Error::Scorer {
-                scorer: self.inner.name(),
-                message: format!(
-                    "{} and {} scores for {} pairs",
-                    plain.len(),
-                    flipped.len(),
-                    pairs.len()
-                ),
-            });
-        }
-        Ok(plain
-            .iter()
-            .zip(&flipped)
-            .map(|(&p, &f)| ((f64::from(p) + f64::from(f)) / 2.0) as f32)
-            .collect())
+        mean_of_two_views(&self.inner, pairs, &refs)
+    }
+
+    fn threshold(&self) -> f32 {
+        self.inner.threshold()
+    }
+
+    fn unit_scale(&self) -> bool {
+        self.inner.unit_scale()
+    }
+}
+
+/// The mean of `inner`'s scores of `pairs` and of `other`, the same pairs seen another
+/// way (mirrored, swapped), pair by pair.
+fn mean_of_two_views<S: Scorer>(
+    inner: &S,
+    pairs: &[(&Patch, &Patch)],
+    other: &[(&Patch, &Patch)],
+) -> Result<Vec<f32>> {
+    let first = inner.score_batch(pairs)?;
+    let second = inner.score_batch(other)?;
+    if first.len() != pairs.len() || second.len() != pairs.len() {
+        return Err(crate::Error::Scorer {
+            scorer: inner.name(),
+            message: format!(
+                "{} and {} scores for {} pairs",
+                first.len(),
+                second.len(),
+                pairs.len()
+            ),
+        });
+    }
+    Ok(first
+        .iter()
+        .zip(&second)
+        .map(|(&p, &f)| ((f64::from(p) + f64::from(f)) / 2.0) as f32)
+        .collect())
+}
+
+/// What starts a both-orders scorer's spec: `both-orders:SPEC`.
+pub const BOTH_ORDERS_PREFIX: &str = "both-orders:";
+
+/// A scorer averaged over each pair in both orders, `(a, b)` and `(b, a)`: for the
+/// order-sensitive networks (two-channel, siamese classifiers), whose score of a pair
+/// depends on which patch comes first although a match does not. For a symmetric scorer
+/// (the descriptor network's distance, keypoint matching) it changes nothing but the work.
+pub struct BothOrders<S> {
+    inner: S,
+}
+
+impl<S: Scorer> BothOrders<S> {
+    pub fn new(inner: S) -> BothOrders<S> {
+        BothOrders { inner }
+    }
+}
+
+impl<S: Scorer> Scorer for BothOrders<S> {
+    /// `both-orders(NAME)` of the scorer averaged.
+    fn name(&self) -> String {
+        format!("both-orders({})", self.inner.name())
+    }
+
+    fn score(&self, a: &Patch, b: &Patch) -> Result<f32> {
+        score_one_by_batch(self, a, b)
+    }
+
+    /// The mean of the scores of the pairs and of the pairs swapped.
+    fn score_batch(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
+        let swapped: Vec<(&Patch, &Patch)> = pairs.iter().map(|&(a, b)| (b, a)).collect();
+        mean_of_two_views(&self.inner, pairs, &swapped)
     }
 
     fn threshold(&self) -> f32 {
@@ -357,10 +412,30 @@ mod tests {
     }
 
     #[test]
+    fn both_orders_averages_each_pair_with_its_swapped_pair() {
+        let s = BothOrders::new(Ends);
+        let (a, b) = (ends(10, 20), ends(3, 7));
+        // (a, b): 10 + 10 * 7 = 80; (b, a): 3 + 10 * 20 = 203; the mean 141.5, over 1000.
+        let score = s.score(&a, &b).unwrap();
+        assert!((score - 0.1415).abs() < 1e-6, "{score}");
+        // Either order of a pair gets the same score.
+        let batch = s.score_batch(&[(&a, &b), (&b, &a)]).unwrap();
+        assert_eq!(batch.len(), 2);
+        assert!((batch[0] - batch[1]).abs() < 1e-7, "{batch:?}");
+        assert_eq!(s.name(), "both-orders(ends)");
+        assert!(s.unit_scale());
+    }
+
+    #[test]
     fn a_specs_parts_are_its_runs_and_names() {
         assert_eq!(spec_parts("runs/a"), ["runs/a"]);
         assert_eq!(spec_parts("mirrored:runs/a"), ["runs/a"]);
         assert_eq!(spec_parts("mirrored:ensemble:r1,r2"), ["r1", "r2"]);
+        assert_eq!(spec_parts("both-orders:mirrored:runs/a"), ["runs/a"]);
+        assert_eq!(
+            spec_parts("mirrored:both-orders:ensemble:r1,r2"),
+            ["r1", "r2"]
+        );
         assert_eq!(spec_parts("ensemble:r1,r2,r3"), ["r1", "r2", "r3"]);
         assert_eq!(spec_parts("sift:0.01"), ["sift:0.01"]);
     }

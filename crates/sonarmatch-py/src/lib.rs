@@ -182,7 +182,8 @@ impl Scorer {
 /// Loads a scorer: a run directory (`sonarmatch train` or `baseline train` wrote it), a
 /// built-in keypoint matcher's name (`sift`, `orb:20`), `ensemble:RUN,RUN,...`, or any of
 /// these after `mirrored:` (each pair's score averaged with that of the pair mirrored; a
-/// run trained with `--model best` or `--test-views mirrored` does so by itself).
+/// run trained with `--model best` or `--test-views mirrored` does so by itself) or after
+/// `both-orders:` (averaged with that of the pair swapped).
 #[pyfunction]
 fn load(py: Python<'_>, spec: &str) -> PyResult<Scorer> {
     let owned = spec.to_string();

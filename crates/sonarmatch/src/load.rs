@@ -76,7 +76,7 @@ pub(crate) fn network_describer(net: Matcher) -> Option<Box<dyn Describer>> {
 /// Refuses `mirrored:` before a run directory that already scores mirrored (the `best`
 /// preset's): the same scores at twice the work, and a sign of a recipe misread.
 fn refuse_mirrored_twice(spec: &str, inner: &str) -> Result<()> {
-    let dir = Path::new(inner);
+    let dir = Path::new(inner.strip_prefix(BOTH_ORDERS_PREFIX).unwrap_or(inner));
     if !dir.is_dir() || !matches!(family_of(dir), Ok(Family::Network)) {
         return Ok(());
     }
@@ -94,29 +94,45 @@ fn refuse_mirrored_twice(spec: &str, inner: &str) -> Result<()> {
     Ok(())
 }
 
-pub use sonarmatch_core::scorer::{ENSEMBLE_PREFIX, MIRRORED_PREFIX};
+pub use sonarmatch_core::scorer::{BOTH_ORDERS_PREFIX, ENSEMBLE_PREFIX, MIRRORED_PREFIX};
 
-/// What follows `mirrored:` in `spec` (`None` without it), which must be one `what` (named
-/// with where it goes, e.g. "scorer spec after it (...)"):
-/// mirroring twice would score or describe each patch four times for the same mean.
-fn mirrored_inner<'a>(spec: &'a str, what: &str) -> Result<Option<&'a str>> {
-    let Some(inner) = spec.strip_prefix(MIRRORED_PREFIX) else {
+/// What follows `prefix` (`mirrored:`, `both-orders:`) in `spec` (`None` without it), which
+/// must be one `what` (named with where it goes, e.g. "scorer spec after it (...)"): the
+/// same view twice would score each pair four times for the same mean.
+fn prefixed_inner<'a>(spec: &'a str, prefix: &str, what: &str) -> Result<Option<&'a str>> {
+    let Some(inner) = spec.strip_prefix(prefix) else {
         return Ok(None);
     };
-    if inner.is_empty() || inner.starts_with(MIRRORED_PREFIX) {
-        return Err(Error::Core(sonarmatch_core::Error::Config(format!(
-            "{spec:?}: `{MIRRORED_PREFIX}` takes one {what}, once"
-        ))));
+    // The view may come back further in, after the other one (`mirrored:both-orders:mirrored:`).
+    let mut rest = inner;
+    loop {
+        if rest.is_empty() || rest.starts_with(prefix) {
+            return Err(Error::Core(sonarmatch_core::Error::Config(format!(
+                "{spec:?}: `{prefix}` takes one {what}, once"
+            ))));
+        }
+        match rest
+            .strip_prefix(MIRRORED_PREFIX)
+            .or_else(|| rest.strip_prefix(BOTH_ORDERS_PREFIX))
+        {
+            Some(further) => rest = further,
+            None => break,
+        }
     }
     Ok(Some(inner))
+}
+
+fn mirrored_inner<'a>(spec: &'a str, what: &str) -> Result<Option<&'a str>> {
+    prefixed_inner(spec, MIRRORED_PREFIX, what)
 }
 
 /// The scorer `spec` names: a built-in keypoint matcher (`sift`, `akaze:0.0001` with its
 /// detector threshold, `opencv-orb`), a run directory, or `ensemble:RUN,RUN,...`, the
 /// mean score of several networks' and learned baselines' run directories (so a run
-/// directory whose path contains a comma, or starts with `ensemble:` or `mirrored:`,
-/// cannot be named here; rename it); any of these after `mirrored:` is averaged with its
-/// score of the mirrored pair ([`sonarmatch_core::Mirrored`]).
+/// directory whose path contains a comma, or starts with `ensemble:`, `mirrored:` or
+/// `both-orders:`, cannot be named here; rename it); any of these after `mirrored:` is
+/// averaged with its score of the mirrored pair ([`sonarmatch_core::Mirrored`]), after
+/// `both-orders:` with its score of the pair swapped ([`sonarmatch_core::BothOrders`]).
 pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
     if let Some(inner) = mirrored_inner(
         spec,
@@ -124,6 +140,13 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
     )? {
         refuse_mirrored_twice(spec, inner)?;
         return Ok(Box::new(sonarmatch_core::Mirrored::new(scorer(inner)?)));
+    }
+    if let Some(inner) = prefixed_inner(
+        spec,
+        BOTH_ORDERS_PREFIX,
+        "scorer spec after it (a run directory, an ensemble, or mirrored:...)",
+    )? {
+        return Ok(Box::new(sonarmatch_core::BothOrders::new(scorer(inner)?)));
     }
     if let Some(list) = spec.strip_prefix(ENSEMBLE_PREFIX) {
         let dirs: Vec<String> = list.split(',').map(str::to_string).collect();
@@ -185,6 +208,12 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
 /// For a two-channel network or a learned baseline (neither describes one patch), and
 /// everything [`scorer`] refuses.
 pub fn describer(spec: &str) -> Result<Box<dyn Describer>> {
+    if spec.starts_with(BOTH_ORDERS_PREFIX) {
+        return Err(Error::Core(sonarmatch_core::Error::Config(format!(
+            "{spec:?}: `{BOTH_ORDERS_PREFIX}` averages a pair scorer over the pair's two \
+             orders; a descriptor describes one patch and has no order"
+        ))));
+    }
     if let Some(inner) = mirrored_inner(
         spec,
         "descriptor model after it (a run directory or NAME-mean)",

@@ -199,7 +199,7 @@ fn an_unknown_scorer_and_a_missing_pair_file_are_named() {
 }
 
 #[test]
-fn a_mirrored_scorer_scores_beside_its_plain_one_and_names_a_bad_inner_spec() {
+fn view_scorers_score_beside_their_plain_one_and_name_a_bad_inner_spec() {
     let dir = tempfile::tempdir().unwrap();
     let pairs = dir.path().join("test.pairs");
     write_pairs(&pairs);
@@ -211,6 +211,8 @@ fn a_mirrored_scorer_scores_beside_its_plain_one_and_names_a_bad_inner_spec() {
             "orb",
             "--scorer",
             "mirrored:orb",
+            "--scorer",
+            "both-orders:mirrored:orb",
             "--pairs",
         ])
         .arg(&pairs)
@@ -218,7 +220,8 @@ fn a_mirrored_scorer_scores_beside_its_plain_one_and_names_a_bad_inner_spec() {
         .arg(&csv)
         .assert()
         .success()
-        .stdout(contains("mirrored(orb)"));
+        .stdout(contains("mirrored(orb)"))
+        .stdout(contains("both-orders(mirrored(orb))"));
     let scores = std::fs::read_to_string(&csv).unwrap();
     // Every pair once for each scorer.
     assert_eq!(scores.lines().filter(|l| l.starts_with("orb,")).count(), 12);
@@ -229,6 +232,25 @@ fn a_mirrored_scorer_scores_beside_its_plain_one_and_names_a_bad_inner_spec() {
             .count(),
         12
     );
+    assert_eq!(
+        scores
+            .lines()
+            .filter(|l| l.starts_with("both-orders(mirrored(orb)),"))
+            .count(),
+        12
+    );
+    // A view twice, even with the other between, is refused.
+    sonarmatch()
+        .args([
+            "evaluate",
+            "--scorer",
+            "mirrored:both-orders:mirrored:orb",
+            "--pairs",
+        ])
+        .arg(&pairs)
+        .assert()
+        .failure()
+        .stderr(contains("`mirrored:` takes one scorer spec"));
     sonarmatch()
         .args(["evaluate", "--scorer", "mirrored:no-such-scorer", "--pairs"])
         .arg(&pairs)
