@@ -31,7 +31,8 @@ pub struct Args {
     /// Network (the paper's section III-B), or `best`: the best recipe measured on the real
     /// data's unseen classes (siamese-descriptor, --epochs 1, --weight-average 0.998,
     /// --test-views mirrored; 0.886 ± 0.032 AUC over six seeds, docs/results/ablations.md).
-    /// Options given with a preset change its settings.
+    /// Options given with a preset change its settings (the preset without the weight
+    /// average is --model siamese-descriptor --epochs 1 --test-views mirrored).
     #[arg(long, value_parser = values::train_models())]
     pub model: ModelChoice,
     /// Training pairs (a `.pairs` file from `sonarmatch pairs`).
