@@ -121,8 +121,9 @@ pub fn scorer_help() -> String {
          best` or `--test-views mirrored` does so by itself, and `mirrored:` before it is \
          refused (as an ensemble's member it is averaged over its mirror again: the same \
          scores at twice the work). `both-orders:` before a spec averages each pair's score \
-         with that of the pair swapped, (b, a), for the networks whose score depends on \
-         the order (two-channel, siamese classifiers); the two prefixes combine"
+         with that of the pair swapped, (b, a), for the scorers whose score depends on the \
+         order (the two-channel networks, the siamese classifiers, the keypoint matchers' \
+         one-way ratio test); the two prefixes combine"
     )
 }
 

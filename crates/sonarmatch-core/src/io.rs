@@ -317,7 +317,7 @@ pub fn refuse_output_over_input<P: AsRef<Path>>(out: &Path, inputs: &[P]) -> Res
 const RUN_DIR_INPUTS: &[&str] = &["config.json", "model.bpk", "model.postcard"];
 
 /// The inputs of a command that reads `files` and scores with `specs` (a run directory, a
-/// matcher name such as `sift`, an ensemble of runs, any of them mirrored): the files, and
+/// matcher name such as `sift`, an ensemble of runs, any of them mirrored or in both orders): the files, and
 /// for each run directory a spec names, the folder and the files a scorer loads from it.
 pub fn inputs_with_scorers<P: AsRef<Path>, S: AsRef<str>>(
     files: &[P],

@@ -126,7 +126,8 @@ pub const ENSEMBLE_PREFIX: &str = "ensemble:";
 /// What starts a mirrored scorer's spec: `mirrored:SPEC`, any other spec.
 pub const MIRRORED_PREFIX: &str = "mirrored:";
 
-/// The run directories and matcher names a scorer spec is made of: `mirrored:` taken off,
+/// The run directories and matcher names a scorer spec is made of: `mirrored:` and
+/// `both-orders:` taken off,
 /// an ensemble's list split at its commas. For the checks that an output never replaces
 /// an input ([`crate::io::inputs_with_scorers`]); the parsing itself is the `sonarmatch`
 /// crate's.
@@ -247,9 +248,12 @@ fn mean_of_two_views<S: Scorer>(
 pub const BOTH_ORDERS_PREFIX: &str = "both-orders:";
 
 /// A scorer averaged over each pair in both orders, `(a, b)` and `(b, a)`: for the
-/// order-sensitive networks (two-channel, siamese classifiers), whose score of a pair
-/// depends on which patch comes first although a match does not. For a symmetric scorer
-/// (the descriptor network's distance, keypoint matching) it changes nothing but the work.
+/// order-sensitive scorers, whose score of a pair depends on which patch comes first
+/// although a match does not: the two-channel networks, the siamese classifiers, and the
+/// keypoint matchers (Lowe's ratio test matches a's keypoints in b, so the count differs
+/// with the order; their mean of two counts calls a pair a match from one good match in
+/// each order, or two in one). For the descriptor network, whose distance is symmetric, it
+/// changes nothing but the work.
 pub struct BothOrders<S> {
     inner: S,
 }

@@ -98,7 +98,12 @@ impl Graph {
     /// siamese branch, the mirrored view's pass) reuses the first one's tensor, which holds
     /// the same weights.
     fn initializer(&mut self, name: String, dims: Vec<i64>, values: Vec<f32>) -> String {
-        if !self.initializers.iter().any(|t| t.name == name) {
+        let stored = self.initializers.iter().find(|t| t.name == name);
+        debug_assert!(
+            stored.is_none_or(|t| t.dims == dims && t.values == values),
+            "two different tensors named {name}"
+        );
+        if stored.is_none() {
             self.initializers.push(Initializer {
                 name: name.clone(),
                 dims,

@@ -85,9 +85,9 @@ fn refuse_mirrored_twice(spec: &str, inner: &str) -> Result<()> {
         return Err(Error::run_dir(
             dir,
             format!(
-                "already scores and describes mirrored (its config.json records \
-                 \"test_views\": \"mirrored\"); {spec:?} would mirror it twice: name the \
-                 run without `{MIRRORED_PREFIX}`"
+                "already scores (and a siamese run describes) mirrored: its config.json \
+                 records \"test_views\": \"mirrored\"; {spec:?} would mirror it twice: name \
+                 the run without `{MIRRORED_PREFIX}`"
             ),
         ));
     }
@@ -144,7 +144,7 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
     if let Some(inner) = prefixed_inner(
         spec,
         BOTH_ORDERS_PREFIX,
-        "scorer spec after it (a run directory, an ensemble, or mirrored:...)",
+        "scorer spec after it (a run directory, a matcher name, an ensemble, or mirrored:...)",
     )? {
         return Ok(Box::new(sonarmatch_core::BothOrders::new(scorer(inner)?)));
     }

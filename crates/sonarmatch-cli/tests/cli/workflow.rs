@@ -167,7 +167,7 @@ fn the_best_preset_trains_its_recipe_and_its_run_scores_mirrored() {
         .assert()
         .failure()
         .stderr(predicate::str::contains(
-            "already scores and describes mirrored",
+            "already scores (and a siamese run describes) mirrored",
         ));
     // A test_views that names no view is an error naming config.json.
     edited["test_views"] = "sideways".into();
