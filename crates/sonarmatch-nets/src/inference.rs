@@ -50,14 +50,7 @@ impl Matcher {
         let dir = dir.as_ref();
         let config = run_dir::read_config_json(dir)?;
         let architecture = run_dir::architecture_of(&config, dir)?;
-        let model_config: ModelConfig = config
-            .get("model")
-            .cloned()
-            .map(serde_json::from_value)
-            .transpose()
-            .map_err(|e| {
-                Error::run_dir(dir.join(CONFIG_FILE), format!("malformed \"model\": {e}"))
-            })?
+        let model_config: ModelConfig = run_dir::saved_field(&config, "model", dir)?
             .unwrap_or_else(|| ModelConfig::new(architecture));
         // burn's dropout panics on a probability outside [0, 1) when the model is built:
         // an edited config must fail here, by name, instead (found by tests/fuzz.rs).
@@ -67,18 +60,7 @@ impl Matcher {
                 format!("model.dropout {} is not in [0, 1)", model_config.dropout),
             ));
         }
-        let test_views: TestViews = config
-            .get("test_views")
-            .cloned()
-            .map(serde_json::from_value)
-            .transpose()
-            .map_err(|e| {
-                Error::run_dir(
-                    dir.join(CONFIG_FILE),
-                    format!("malformed \"test_views\": {e}"),
-                )
-            })?
-            .unwrap_or_default();
+        let test_views = run_dir::test_views_of(&config, dir)?;
         let device: Device = device.device()?;
         let weights = dir.join(WEIGHTS_FILE);
         // One read: the id names exactly the weights that were loaded.

@@ -460,6 +460,30 @@ pub fn write_state(dir: &Path, state: &CheckpointState) -> Result<()> {
     Ok(())
 }
 
+/// The field `key` of a run's `config.json` as a `T`; `None` where the run has none (saved
+/// before the field existed).
+///
+/// # Errors
+/// When the field is there but is no `T`, naming `config.json` and the field.
+pub fn saved_field<T: serde::de::DeserializeOwned>(
+    config: &serde_json::Value,
+    key: &str,
+    dir: &Path,
+) -> Result<Option<T>> {
+    config
+        .get(key)
+        .cloned()
+        .map(serde_json::from_value)
+        .transpose()
+        .map_err(|e| Error::run_dir(dir.join(CONFIG_FILE), format!("malformed \"{key}\": {e}")))
+}
+
+/// The views a run's `config.json` asks to be scored; plain for runs saved before the
+/// setting existed.
+pub fn test_views_of(config: &serde_json::Value, dir: &Path) -> Result<sonarmatch_core::TestViews> {
+    Ok(saved_field(config, "test_views", dir)?.unwrap_or_default())
+}
+
 /// The architecture named by a run's `config.json`.
 pub fn architecture_of(config: &serde_json::Value, dir: &Path) -> Result<Architecture> {
     let name = config

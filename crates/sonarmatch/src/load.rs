@@ -81,7 +81,7 @@ fn refuse_mirrored_twice(spec: &str, inner: &str) -> Result<()> {
         return Ok(());
     }
     let config = sonarmatch_nets::run_dir::read_config_json(dir)?;
-    if config.get("test_views").and_then(|v| v.as_str()) == Some(TestViews::Mirrored.name()) {
+    if sonarmatch_nets::run_dir::test_views_of(&config, dir)? == TestViews::Mirrored {
         return Err(Error::run_dir(
             dir,
             format!(
