@@ -6,7 +6,9 @@
 //! those that pass the ratio test. The score of a pair is the number of good matches;
 //! the decision is "at least one" (threshold 0.5).
 //!
-//! - SIFT and ORB come from `kornia-imgproc` (pure Rust, OpenCV-faithful).
+//! - [`sift`] is OpenCV's SIFT, written here for small patches (bit for bit the keypoints
+//!   and descriptors of `kornia-imgproc`'s OpenCV-faithful SIFT, at a third of its time).
+//! - ORB comes from `kornia-imgproc` (pure Rust, OpenCV-faithful).
 //! - AKAZE comes from the `akaze` crate (rust-cv).
 //! - SURF has no maintained crate and no Debian OpenCV build (it lives in
 //!   xfeatures2d), so [`surf`] implements Bay et al. 2006 here.

@@ -1,0 +1,188 @@
+//! This SIFT against kornia-imgproc's, the implementation it replaces (itself checked
+//! against OpenCV's keypoint counts and AUC on the real pairs): the same keypoints and
+//! descriptors, bit for bit, on sonar-like patches at the two thresholds the reports
+//! use.
+
+use kornia_imgproc::features::{sift_detect_and_compute, FirstOctave, SiftConfig, SiftWorkspace};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use super::*;
+
+/// A sonar-like patch: dark background with multiplicative speckle, a few bright
+/// elongated echoes with shadows beside them, and a gain falling with range (rows).
+fn sonar_patch(seed: u64) -> Vec<f32> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let n = PATCH_SIZE;
+    let mut v = vec![18.0f32; n * n];
+    for _ in 0..rng.random_range(1..5) {
+        let (cx, cy) = (
+            rng.random_range(10.0..86.0f32),
+            rng.random_range(10.0..86.0f32),
+        );
+        let (sx, sy) = (
+            rng.random_range(2.0..14.0f32),
+            rng.random_range(1.5..6.0f32),
+        );
+        let amplitude = rng.random_range(60.0..200.0f32);
+        for (i, p) in v.iter_mut().enumerate() {
+            let (x, y) = ((i % n) as f32 - cx, (i / n) as f32 - cy);
+            *p += amplitude * (-(x * x) / (2.0 * sx * sx) - (y * y) / (2.0 * sy * sy)).exp();
+            // The acoustic shadow behind the echo, further in range.
+            if y > sy && x.abs() < sx {
+                *p *= 0.6;
+            }
+        }
+    }
+    v.iter()
+        .enumerate()
+        .map(|(i, p)| {
+            let speckle = -rng.random_range(1e-3..1.0f32).ln();
+            let gain = 1.0 - 0.3 * (i / n) as f32 / n as f32;
+            (p * speckle * gain).clamp(0.0, 255.0).round()
+        })
+        .collect()
+}
+
+fn kornia(pixels: &[f32], contrast: f64) -> (Vec<Keypoint>, Vec<f32>) {
+    let config = SiftConfig {
+        contrast_threshold: contrast,
+        ..SiftConfig::default()
+    };
+    let f = sift_detect_and_compute(
+        &mut SiftWorkspace::new(),
+        pixels,
+        PATCH_SIZE,
+        PATCH_SIZE,
+        &config,
+        FirstOctave::Double,
+        usize::MAX,
+        false,
+    )
+    .unwrap();
+    let kps = f
+        .keypoints
+        .iter()
+        .map(|k| Keypoint {
+            x: k.x,
+            y: k.y,
+            size: k.size,
+            angle: k.angle,
+            response: k.response,
+            octave: k.octave,
+        })
+        .collect();
+    (kps, f.descriptors)
+}
+
+fn ours(pixels: &[f32], contrast: f64) -> (Vec<Keypoint>, Vec<f32>) {
+    detect_and_describe(
+        &mut Workspace::default(),
+        pixels,
+        PATCH_SIZE,
+        PATCH_SIZE,
+        &Config::with_contrast(contrast),
+    )
+}
+
+#[test]
+fn keypoints_and_descriptors_are_kornias_bit_for_bit() {
+    let mut total = 0;
+    // One workspace across patches and thresholds, as a thread reuses it.
+    let mut ws = Workspace::default();
+    for seed in 0..24 {
+        let pixels = sonar_patch(seed);
+        for contrast in [DEFAULT_CONTRAST_THRESHOLD, 0.0035] {
+            let want = kornia(&pixels, contrast);
+            let got = detect_and_describe(
+                &mut ws,
+                &pixels,
+                PATCH_SIZE,
+                PATCH_SIZE,
+                &Config::with_contrast(contrast),
+            );
+            assert_eq!(
+                got.0.len(),
+                want.0.len(),
+                "seed {seed}, contrast {contrast}"
+            );
+            for (a, b) in got.0.iter().zip(&want.0) {
+                assert_eq!(
+                    (
+                        a.x.to_bits(),
+                        a.y.to_bits(),
+                        a.size.to_bits(),
+                        a.angle.to_bits()
+                    ),
+                    (
+                        b.x.to_bits(),
+                        b.y.to_bits(),
+                        b.size.to_bits(),
+                        b.angle.to_bits()
+                    ),
+                    "seed {seed}, contrast {contrast}: {a:?} against {b:?}"
+                );
+                assert_eq!(a.response.to_bits(), b.response.to_bits());
+                assert_eq!(a.octave, b.octave);
+            }
+            assert_eq!(
+                got.1, want.1,
+                "seed {seed}, contrast {contrast}: descriptors"
+            );
+            total += got.0.len();
+        }
+    }
+    // The comparison compared something: sonar patches have keypoints at both thresholds.
+    assert!(
+        total > 24 * 20,
+        "only {total} keypoints on 48 patch-thresholds"
+    );
+}
+
+#[test]
+fn a_flat_patch_has_no_keypoint() {
+    let (kps, desc) = ours(&vec![77.0; PATCH_SIZE * PATCH_SIZE], 0.0035);
+    assert!(kps.is_empty() && desc.is_empty());
+}
+
+#[test]
+fn the_upsampled_patch_gives_seven_octaves_of_which_four_are_searched() {
+    // 192: round(log2 192 - 2) + 1 = round(5.58) + 1 = 7; 192, 96, 48, 24 are >= 16.
+    assert_eq!(octave_count(2 * PATCH_SIZE), 7);
+    let (kps, _) = ours(&sonar_patch(3), 0.0035);
+    let octaves: std::collections::BTreeSet<i32> =
+        kps.iter().map(|k| (k.octave & 255) as i8 as i32).collect();
+    assert!(octaves.iter().all(|o| (-1..=2).contains(o)), "{octaves:?}");
+}
+
+#[test]
+fn layer_sigmas_compose_to_the_next_octave() {
+    // Blurring layer 0 (sigma 1.6) by each increment in turn gives 1.6 * 2^(i/3).
+    let s = layer_sigmas(1.6);
+    let mut total = 1.6f64;
+    for (i, inc) in s.iter().enumerate().skip(1) {
+        total = (total * total + inc * inc).sqrt();
+        assert!((total - 1.6 * 2f64.powf(i as f64 / 3.0)).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn duplicates_are_dropped_and_the_order_is_opencvs() {
+    let k = |x: f32, y: f32, size: f32, response: f32| Keypoint {
+        x,
+        y,
+        size,
+        angle: 10.0,
+        response,
+        octave: 0,
+    };
+    let kps = [
+        k(2.0, 1.0, 3.0, 0.1),
+        k(1.0, 5.0, 3.0, 0.1),
+        k(2.0, 1.0, 3.0, 0.2),
+        k(1.0, 5.0, 4.0, 0.1),
+    ];
+    // x ascending; at x = 1 the larger size first; at (2, 1) the two equal in position,
+    // size and angle are one, the higher response kept.
+    assert_eq!(sorted_unique(&kps), vec![3, 1, 2]);
+}
