@@ -23,6 +23,7 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
+use rayon::prelude::*;
 use serde_json::json;
 use sonarmatch_core::baselines::keypoints::{
     roc_auc, score_pair_set, tune_threshold_by_auc, KeypointBackend, KeypointMatcher,
@@ -72,6 +73,16 @@ fn evaluate(
     pool: &rayon::ThreadPool,
 ) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
     let matcher = KeypointMatcher::with_backend(method, params, backend)?;
+    // Describing alone first (every patch once), timed apart: what the detector and
+    // descriptor cost without the matching.
+    let cpu_start = process_cpu_seconds();
+    pool.install(|| {
+        set.patches
+            .par_iter()
+            .map(|p| matcher.describe(p))
+            .collect::<Result<Vec<_>, _>>()
+    })?;
+    let describe_cpu_seconds = process_cpu_seconds() - cpu_start;
     let cpu_start = process_cpu_seconds();
     let start = Instant::now();
     let scored = pool.install(|| score_pair_set(&matcher, set))?;
@@ -87,6 +98,7 @@ fn evaluate(
         "pairs_with_a_match": scored.scores.iter().filter(|&&s| s > DECISION).count(),
         "us_per_pair": seconds * 1e6 / set.len().max(1) as f64,
         "cpu_us_per_pair": cpu_seconds * 1e6 / set.len().max(1) as f64,
+        "describe_cpu_us_per_patch": describe_cpu_seconds * 1e6 / set.patches.len().max(1) as f64,
     }))
 }
 

@@ -75,6 +75,7 @@ def evaluate(method, threshold, ratio, patches, pairs, labels):
     start = time.perf_counter()
     cpu_start = time.process_time()
     described = [detector.detectAndCompute(p, None) for p in patches]
+    describe_cpu_seconds = time.process_time() - cpu_start
     scores = [
         good_matches(matcher, described[a][1], described[b][1], ratio) for a, b in pairs
     ]
@@ -89,12 +90,24 @@ def evaluate(method, threshold, ratio, patches, pairs, labels):
         "pairs_with_a_match": int((scores > DECISION).sum()),
         "us_per_pair": seconds * 1e6 / len(pairs),
         "cpu_us_per_pair": cpu_seconds * 1e6 / len(pairs),
+        "describe_cpu_us_per_patch": describe_cpu_seconds * 1e6 / len(patches),
     }
 
 
 def cpu(figures):
     """CPU microseconds per pair; older result files of ours only have wall time."""
     return figures.get("cpu_us_per_pair", figures["us_per_pair"])
+
+
+def describe(figures):
+    """CPU microseconds of describing one patch, where the run measured it apart."""
+    v = figures.get("describe_cpu_us_per_patch")
+    return "n/a" if v is None else f"{v:.0f}"
+
+
+def describe_ratio(mine, cv):
+    a, b = mine.get("describe_cpu_us_per_patch"), cv.get("describe_cpu_us_per_patch")
+    return "n/a" if a is None or b is None else f"{b / a:.2f}"
 
 
 def digest(path):
@@ -122,8 +135,9 @@ def main():
     report = {"opencv": cv2.__version__, "test": ours["test"], "ours_threads": ours["threads"], "methods": {}}
     print(f"OpenCV {cv2.__version__}, {len(pairs)} test pairs, {len(patches)} patches")
     print("| method | thresholds | threshold | AUC ours | AUC OpenCV | kp/patch ours | kp/patch OpenCV "
-          "| CPU us/pair ours | CPU us/pair OpenCV | OpenCV time / ours |")
-    print("|---|---|---|---|---|---|---|---|---|---|")
+          "| CPU us/pair ours | CPU us/pair OpenCV | OpenCV time / ours "
+          "| describe CPU us/patch ours | OpenCV | OpenCV / ours |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for method, entry in ours["methods"].items():
         if method == "surf":
             continue
@@ -135,7 +149,8 @@ def main():
             print(f"| {method} | {which} | {mine['detector_threshold']:.4g} | {mine['auc']:.3f} | {cv['auc']:.3f} "
                   f"| {mine['keypoints_per_patch']:.1f} | {cv['keypoints_per_patch']:.1f} "
                   f"| {cpu(mine):.0f} | {cpu(cv):.0f} "
-                  f"| {cpu(cv) / cpu(mine):.2f} |")
+                  f"| {cpu(cv) / cpu(mine):.2f} "
+                  f"| {describe(mine)} | {describe(cv)} | {describe_ratio(mine, cv)} |")
     with open(out_path + ".tmp", "w") as f:
         json.dump(report, f, indent=2)
     import os

@@ -186,3 +186,56 @@ fn duplicates_are_dropped_and_the_order_is_opencvs() {
     // size and angle are one, the higher response kept.
     assert_eq!(sorted_unique(&kps), vec![3, 1, 2]);
 }
+
+/// The same comparison on real sonar: 96 x 96 windows on a grid over 10 water-tank
+/// frames (fan edges, objects, background and the black outside of the fan).
+#[test]
+fn watertank_windows_are_kornias_bit_for_bit() {
+    let Ok(root) = std::env::var("SONARMATCH_WATERTANK") else {
+        println!("SONARMATCH_WATERTANK unset: skipping the real-frame SIFT comparison");
+        return;
+    };
+    let dir = std::path::Path::new(&root).join("Images");
+    let mut frames: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|e| e == "png"))
+        .collect();
+    frames.sort();
+    let mut ws = Workspace::default();
+    let (mut windows, mut total) = (0, 0);
+    for path in frames.iter().step_by(frames.len() / 10).take(10) {
+        let frame = image::open(path).unwrap().to_luma8();
+        let (fw, fh) = (frame.width() as usize, frame.height() as usize);
+        for y0 in (0..fh - PATCH_SIZE).step_by(70) {
+            for x0 in (0..fw - PATCH_SIZE).step_by(70) {
+                let pixels: Vec<f32> = (0..PATCH_SIZE * PATCH_SIZE)
+                    .map(|i| {
+                        let (x, y) = (x0 + i % PATCH_SIZE, y0 + i / PATCH_SIZE);
+                        f32::from(frame.get_pixel(x as u32, y as u32)[0])
+                    })
+                    .collect();
+                for contrast in [DEFAULT_CONTRAST_THRESHOLD, 0.0035] {
+                    let want = kornia(&pixels, contrast);
+                    let got = detect_and_describe(
+                        &mut ws,
+                        &pixels,
+                        PATCH_SIZE,
+                        PATCH_SIZE,
+                        &Config::with_contrast(contrast),
+                    );
+                    assert_eq!(
+                        got,
+                        want,
+                        "{} at ({x0}, {y0}), contrast {contrast}",
+                        path.display()
+                    );
+                    total += got.0.len();
+                }
+                windows += 1;
+            }
+        }
+    }
+    println!("{windows} windows, {total} keypoints, all identical");
+    assert!(windows >= 200 && total > 5_000);
+}
