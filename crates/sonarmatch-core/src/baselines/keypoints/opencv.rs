@@ -98,8 +98,8 @@ pub(crate) fn describe(
 fn to_descriptors(method: KeypointMethod, m: &Mat) -> Result<Descriptors> {
     let binary = method != KeypointMethod::Sift;
     let (width, depth) = match method {
-        // SIFT and ORB descriptors are the same size in OpenCV as in kornia.
-        KeypointMethod::Sift => (kornia_imgproc::features::DESCR_LEN, CV_32F),
+        // SIFT and ORB descriptors are the same size in OpenCV as here.
+        KeypointMethod::Sift => (super::sift::DESCRIPTOR_LEN, CV_32F),
         KeypointMethod::Orb => (super::orb::ORB_DESCRIPTOR_BYTES, CV_8U),
         _ => (OPENCV_AKAZE_DESCRIPTOR_BYTES, CV_8U),
     };

@@ -248,7 +248,7 @@ mod opencv_backend {
         }
     }
 
-    /// kornia's SIFT follows OpenCV's step by step: on the same patches the keypoint
+    /// Our SIFT follows OpenCV's step by step: on the same patches the keypoint
     /// counts agree within a few percent (float summation order differs, so a keypoint
     /// right at the contrast threshold can go either way).
     #[test]

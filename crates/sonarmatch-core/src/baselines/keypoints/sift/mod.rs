@@ -33,6 +33,9 @@ use scale_space::BlurScratch;
 /// OpenCV's default contrast threshold (`contrastThreshold = 0.04`).
 pub const DEFAULT_CONTRAST_THRESHOLD: f64 = 0.04;
 
+/// Values in one descriptor: a 4 x 4 grid of 8-bin histograms.
+pub const DESCRIPTOR_LEN: usize = descriptor::LEN;
+
 /// Layers an octave (`nOctaveLayers`).
 const LAYERS: usize = 3;
 /// Gaussian layers an octave: two more than the layers searched, and one more for the
@@ -113,7 +116,7 @@ pub(crate) fn describe(patch: &Patch, contrast_threshold: f64) -> Result<Descrip
         )
     });
     Ok(Descriptors::Float {
-        dim: descriptor::LEN,
+        dim: DESCRIPTOR_LEN,
         data,
     })
 }
