@@ -15,7 +15,9 @@
 //!
 //! Time per pair is the time of describing every patch of the test set once and matching
 //! every pair, divided by the number of pairs, on one thread (tuning uses all cores): the
-//! protocol `bench/keypoints_opencv.py` follows for OpenCV on the same pairs. Both wall
+//! protocol `bench/keypoints_opencv.py` follows for OpenCV on the same pairs. Before it,
+//! every patch is described once untimed and once more timed alone (describing time a
+//! patch). Both wall
 //! and CPU time of the process are recorded; on a shared machine only CPU time compares.
 //! Built with `--features opencv`, the same run also times OpenCV's SIFT, ORB and AKAZE
 //! (the system OpenCV, one thread) on the same pairs and thresholds, and prints the ratios.
@@ -73,15 +75,20 @@ fn evaluate(
     pool: &rayon::ThreadPool,
 ) -> Result<serde_json::Value, Box<dyn std::error::Error>> {
     let matcher = KeypointMatcher::with_backend(method, params, backend)?;
-    // Describing alone first (every patch once), timed apart: what the detector and
-    // descriptor cost without the matching.
+    // Describing alone (every patch once), timed apart: what the detector and descriptor
+    // cost without the matching; after one untimed pass (buffers, caches), as
+    // bench/keypoints_opencv.py does for OpenCV.
+    let describe_all = || {
+        pool.install(|| {
+            set.patches
+                .par_iter()
+                .map(|p| matcher.describe(p))
+                .collect::<Result<Vec<_>, _>>()
+        })
+    };
+    describe_all()?;
     let cpu_start = process_cpu_seconds();
-    pool.install(|| {
-        set.patches
-            .par_iter()
-            .map(|p| matcher.describe(p))
-            .collect::<Result<Vec<_>, _>>()
-    })?;
+    describe_all()?;
     let describe_cpu_seconds = process_cpu_seconds() - cpu_start;
     let cpu_start = process_cpu_seconds();
     let start = Instant::now();

@@ -14,7 +14,9 @@ every pair (descriptors of A against B, two nearest neighbours by brute force, L
 SIFT and Hamming for ORB and AKAZE, Lowe's ratio test); a pair's score is its number of
 good matches. Time per pair = CPU time of the process for both steps / pairs, one
 thread (cv2.setNumThreads(1); keypoints_bench times ours on a one-thread pool); wall
-time is recorded too, but on a shared machine only CPU time compares.
+time is recorded too, but on a shared machine only CPU time compares. Before that, the
+patches are described twice more, once untimed and once timed alone (describing CPU
+time / patches), as keypoints_bench does on our side.
 SURF is not in OpenCV's main modules (xfeatures2d, non-free), so it has no counterpart.
 """
 
@@ -72,10 +74,14 @@ def roc_auc(scores, labels):
 def evaluate(method, threshold, ratio, patches, pairs, labels):
     detector, norm = make(method, threshold)
     matcher = cv2.BFMatcher(norm)
+    # Describing alone, timed apart, after one untimed pass (as keypoints_bench does).
+    [detector.detectAndCompute(p, None) for p in patches]
+    cpu_start = time.process_time()
+    [detector.detectAndCompute(p, None) for p in patches]
+    describe_cpu_seconds = time.process_time() - cpu_start
     start = time.perf_counter()
     cpu_start = time.process_time()
     described = [detector.detectAndCompute(p, None) for p in patches]
-    describe_cpu_seconds = time.process_time() - cpu_start
     scores = [
         good_matches(matcher, described[a][1], described[b][1], ratio) for a, b in pairs
     ]

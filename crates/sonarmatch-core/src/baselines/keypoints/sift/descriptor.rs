@@ -7,8 +7,7 @@
 //! in one pass each (these loops vectorise); the histogram is then summed in OpenCV's
 //! sample order, on which its float sums depend.
 
-use super::fastmath::{exp_in_place, magnitude_and_angle};
-use super::scale_space::gradients;
+use super::samples::Samples;
 
 /// Cells per side of the grid (`SIFT_DESCR_WIDTH`).
 const WIDTH: usize = 4;
@@ -32,11 +31,7 @@ pub(super) struct DescriptorScratch {
     runs: Vec<(i32, i32, i32, usize)>,
     row_bin: Vec<f32>,
     col_bin: Vec<f32>,
-    dx: Vec<f32>,
-    dy: Vec<f32>,
-    weight: Vec<f32>,
-    mag: Vec<f32>,
-    ang: Vec<f32>,
+    samples: Samples,
     /// Index of the sample's lowest bin in the padded histogram.
     first_bin: Vec<u32>,
     /// Its shares of the eight bins around, ordered (row, column, angle) 000 to 111.
@@ -136,30 +131,14 @@ pub(super) fn describe(
             n += (j1 - j0 + 1) as usize;
         }
     }
-    for v in [
-        &mut s.row_bin,
-        &mut s.col_bin,
-        &mut s.dx,
-        &mut s.dy,
-        &mut s.weight,
-        &mut s.mag,
-        &mut s.ang,
-    ] {
-        v.resize(n, 0.0);
-    }
+    s.row_bin.resize(n, 0.0);
+    s.col_bin.resize(n, 0.0);
+    s.samples.resize(n);
     for &(i, j0, j1, start) in &s.runs {
         let len = (j1 - j0 + 1) as usize;
-        let r = (py + i) as usize;
-        let c0 = (px + j0) as usize;
-        let at = |row: usize| &img[row * w + c0 - 1..row * w + c0 + len + 1];
+        s.samples
+            .gradients(img, w, (py + i) as usize, (px + j0) as usize, start, len);
         let range = start..start + len;
-        gradients(
-            at(r),
-            at(r - 1),
-            at(r + 1),
-            &mut s.dx[range.clone()],
-            &mut s.dy[range.clone()],
-        );
         bin_coordinates(
             i,
             j0,
@@ -168,11 +147,10 @@ pub(super) fn describe(
             exp_scale,
             &mut s.row_bin[range.clone()],
             &mut s.col_bin[range.clone()],
-            &mut s.weight[range],
+            &mut s.samples.weight[range],
         );
     }
-    exp_in_place(&mut s.weight);
-    magnitude_and_angle(&s.dx, &s.dy, &mut s.mag, &mut s.ang);
+    s.samples.finish();
     // Each sample's share of its 2 x 2 x 2 nearest bins (row, column, angle), for all
     // samples in one pass (it vectorises), then added to the histogram in sample order.
     s.first_bin.resize(n, 0);
@@ -182,9 +160,9 @@ pub(super) fn describe(
     bin_shares(
         &s.row_bin,
         &s.col_bin,
-        &s.ang,
-        &s.mag,
-        &s.weight,
+        &s.samples.ang,
+        &s.samples.mag,
+        &s.samples.weight,
         angle,
         &mut s.first_bin,
         &mut s.shares,
@@ -232,7 +210,9 @@ pub(super) fn describe(
 }
 
 /// The sample's rotated offsets (column, row) and its bin coordinates (row, column): a
-/// sample is kept when both bin coordinates are in (-1, 4).
+/// sample is kept when both bin coordinates are in (-1, 4). The coordinate is
+/// `(offset + 2) - 0.5`, two roundings, as OpenCV writes it (`+ d/2 - 0.5`): adding 1.5
+/// at once would change last bits.
 #[inline(always)]
 fn rotated(i: i32, j: i32, cos_t: f32, sin_t: f32) -> (f32, f32, f32, f32) {
     const D: f32 = WIDTH as f32;
@@ -254,6 +234,7 @@ fn bin_coordinates(
     col_bin: &mut [f32],
     weight: &mut [f32],
 ) {
+    debug_assert!(row_bin.len() == col_bin.len() && weight.len() == row_bin.len());
     let n = row_bin.len().min(col_bin.len()).min(weight.len());
     for t in 0..n {
         let (c_rot, r_rot, rbin, cbin) = rotated(i, j0 + t as i32, cos_t, sin_t);
@@ -329,7 +310,9 @@ fn bin_shares(
         s100[k] = rc10 - s101[k];
         s111[k] = rc11 * ob;
         s110[k] = rc11 - s111[k];
-        // r0 and c0 are in [-1, 3], o0 in [0, 7]: the index is in the padded histogram.
+        // r0 and c0 are in [-1, 3], o0 in [0, 7]: the index and the 71 cells after it
+        // are in the padded histogram (at most 287 + 71 < 360).
+        debug_assert!((-1..=3).contains(&r0) && (-1..=3).contains(&c0) && (0..8).contains(&o0));
         first_bin[k] = ((r0 + 1) * ROW + (c0 + 1) * COL + o0) as u32;
     }
 }

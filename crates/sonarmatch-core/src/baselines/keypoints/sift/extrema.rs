@@ -41,9 +41,9 @@ fn dot3(p0: f32, p1: f32, q0: f32, q1: f32, r0: f32, r1: f32) -> f32 {
     r0.mul_add(r1, p0.mul_add(p1, -(q0 * q1)))
 }
 
-/// The contrast threshold on the difference of Gaussians in grey levels, floored to an
-/// integer as OpenCV does: `floor(0.5 * contrast / layers * 255)`.
-pub(super) fn prefilter_threshold(contrast: f64) -> f32 {
+/// The least |DoG| in grey levels a candidate extremum needs (before the refined contrast
+/// test), floored to an integer as OpenCV does: `floor(0.5 * contrast / layers * 255)`.
+pub(super) fn extremum_threshold(contrast: f64) -> f32 {
     (0.5 * contrast / LAYERS as f64 * 255.0).floor() as f32
 }
 
@@ -57,12 +57,14 @@ pub(super) struct ExtremaScratch {
     min: Vec<f32>,
     /// Whether each pixel of the row passes the extremum test.
     flags: Vec<bool>,
-    /// Extrema of layers 2 and 3 until layer 1's are complete.
-    later: [Vec<Extremum>; LAYERS - 1],
 }
 
-/// Appends the refined extrema of one octave's DoG layers 1 to 3 to `out`: layer by
-/// layer, each in row-major order. `dog` holds the octave's five planes of `w * h`.
+/// Appends the refined extrema of one octave's DoG layers 1 to 3 to `out`, row by row.
+/// `dog` holds the octave's five planes of `w * h`, of finite values (8-bit grey levels
+/// blurred: `f32::max` would skip a NaN where OpenCV's comparisons reject it).
+///
+/// The order differs from OpenCV's (layer by layer), which changes nothing: the
+/// keypoints are sorted in the end by every field a descriptor depends on.
 pub(super) fn find(
     dog: &[f32],
     w: usize,
@@ -76,7 +78,7 @@ pub(super) fn find(
         return;
     }
     let plane = w * h;
-    let threshold = prefilter_threshold(config.contrast);
+    let threshold = extremum_threshold(config.contrast);
     let planes = LAYERS + 2;
     let (c0, c1) = (IMG_BORDER, w - IMG_BORDER);
     let n = c1 - c0;
@@ -86,9 +88,6 @@ pub(super) fn find(
     s.max.resize(planes * n, 0.0);
     s.min.resize(planes * n, 0.0);
     s.flags.resize(n, false);
-    for later in s.later.iter_mut() {
-        later.clear();
-    }
     for r in IMG_BORDER..h - IMG_BORDER {
         // A pixel is an extremum when it is at least (at most) each of its 26 neighbours,
         // that is, at least the maximum of the 3 x 3 neighbourhoods around it in its plane
@@ -139,18 +138,9 @@ pub(super) fn find(
                         || (v < 0.0 && v <= n0[x].min(n1[x]).min(n2[x])));
             }
             for (x, _) in flags.iter().enumerate().filter(|(_, &f)| f) {
-                if let Some(e) = refine(dog, w, h, layer, r, c0 + x, octave, config) {
-                    if layer == 1 {
-                        out.push(e);
-                    } else {
-                        s.later[layer - 2].push(e);
-                    }
-                }
+                out.extend(refine(dog, w, h, layer, r, c0 + x, octave, config));
             }
         }
-    }
-    for later in &s.later {
-        out.extend_from_slice(later);
     }
 }
 
@@ -304,11 +294,11 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_prefilter_threshold_is_floored_grey_levels() {
+    fn the_extremum_threshold_is_floored_grey_levels() {
         // 0.5 * 0.04 / 3 * 255 = 1.7 -> 1; 0.5 * 0.0035 / 3 * 255 = 0.149 -> 0.
-        assert_eq!(prefilter_threshold(0.04), 1.0);
-        assert_eq!(prefilter_threshold(0.0035), 0.0);
-        assert_eq!(prefilter_threshold(0.2), 8.0);
+        assert_eq!(extremum_threshold(0.04), 1.0);
+        assert_eq!(extremum_threshold(0.0035), 0.0);
+        assert_eq!(extremum_threshold(0.2), 8.0);
     }
 
     #[test]

@@ -1,8 +1,9 @@
-//! OpenCV's approximations of the exponential, the angle and the magnitude of a gradient
-//! (`cv::hal::exp32f`, `fastAtan2`, `magnitude`), which SIFT's orientation histograms
-//! and descriptors use. They are reproduced, not replaced by `f32::exp` and `atan2`:
-//! which histogram bin a sample falls in, and so every descriptor, depends on their
-//! last bits. Each batch function is a plain loop over slices so that the compiler can
+//! OpenCV's approximations of the exponential and the angle of a gradient
+//! (`cv::hal::exp32f`, `fastAtan2`), which SIFT's orientation histograms and descriptors
+//! use, with the magnitude as a square root; all three as kornia computes them on x86
+//! (kornia's ARM build composes OpenCV's reciprocal estimates instead, which this does
+//! not). They are not replaced by `f32::exp` and `atan2`: which histogram bin a sample
+//! falls in, and so every descriptor, depends on their last bits. Each batch function is a plain loop over slices so that the compiler can
 //! vectorise it (the lane-wise arithmetic is the scalar one).
 
 use std::sync::LazyLock;
@@ -123,6 +124,7 @@ pub(super) fn exp(x: f32) -> f32 {
 /// gradient; `mag` and `ang` are overwritten and must be as long as `dx` and `dy`.
 pub(super) fn magnitude_and_angle(dx: &[f32], dy: &[f32], mag: &mut [f32], ang: &mut [f32]) {
     let c = &*ATAN;
+    debug_assert!(dx.len() == dy.len() && mag.len() == dx.len() && ang.len() == dx.len());
     let n = dx.len().min(dy.len()).min(mag.len()).min(ang.len());
     let (dx, dy, mag, ang) = (&dx[..n], &dy[..n], &mut mag[..n], &mut ang[..n]);
     for i in 0..n {

@@ -1,13 +1,15 @@
 //! SIFT (Lowe 2004) as OpenCV's `cv::SIFT` computes it (its defaults: three layers an
 //! octave, sigma 1.6, edge threshold 10, the first octave upsampled 2x), written here
-//! for 96 x 96 patches: one thread a patch, every buffer reused between patches, and the
-//! blurs, extremum search and transcendental functions as loops the compiler
-//! vectorises.
+//! for 96 x 96 patches: one thread a patch, the pyramid and every scratch buffer kept
+//! per thread between patches, and the blurs, extremum search and transcendental
+//! functions as loops the compiler vectorises.
 //!
-//! Every value is computed with OpenCV's arithmetic, so the keypoints and descriptors
-//! are bit for bit those of kornia-imgproc's OpenCV-faithful SIFT, which this crate used
-//! before and which the tests keep as the reference (and which matches OpenCV's keypoint
-//! counts and AUC on the water-tank pairs, BENCHMARKS.md).
+//! Every value is computed as kornia-imgproc's OpenCV-faithful SIFT computes it on x86
+//! (which this crate used before), operation for operation in the same order, so the
+//! keypoints and descriptors are bit for bit kornia's: the tests compare the two on
+//! synthetic and real patches. kornia's, and so this, are not bit for bit OpenCV's (the
+//! magnitude is a square root here, OpenCV composes estimates), but give OpenCV's
+//! keypoint counts and AUC on the water-tank pairs to the third digit (BENCHMARKS.md).
 //!
 //! - [`scale_space`]: upsample, Gaussian layers, differences of Gaussians;
 //! - [`extrema`]: the 26-neighbour extremum search and its quadratic refinement;
@@ -19,6 +21,7 @@ mod descriptor;
 mod extrema;
 mod fastmath;
 mod orientation;
+mod samples;
 mod scale_space;
 
 use std::cell::RefCell;
@@ -27,7 +30,8 @@ use super::matching::Descriptors;
 use crate::{Patch, Result, PATCH_SIZE};
 use descriptor::DescriptorScratch;
 use extrema::{ExtremaScratch, Extremum};
-use orientation::{OrientationScratch, Oriented};
+use orientation::Oriented;
+use samples::Samples;
 use scale_space::BlurScratch;
 
 /// OpenCV's default contrast threshold (`contrastThreshold = 0.04`).
@@ -84,6 +88,8 @@ struct Keypoint {
 /// Every buffer of one patch's pass, kept per thread between patches.
 #[derive(Default)]
 struct Workspace {
+    /// The patch as grey values 0..255 (OpenCV's scale, not 0..1).
+    pixels: Vec<f32>,
     upsampled: Vec<f32>,
     rows: Vec<f32>,
     tmp: Vec<f32>,
@@ -93,7 +99,7 @@ struct Workspace {
     dog: Vec<f32>,
     blur: BlurScratch,
     extrema: ExtremaScratch,
-    orientation: OrientationScratch,
+    orientation: Samples,
     descriptor: DescriptorScratch,
 }
 
@@ -101,19 +107,17 @@ thread_local! {
     static WORKSPACE: RefCell<Workspace> = RefCell::new(Workspace::default());
 }
 
-/// Keypoints and 128-d descriptors of one patch, with the given contrast threshold.
+/// The 128-d descriptors of one patch's keypoints, with the given contrast threshold.
 pub(crate) fn describe(patch: &Patch, contrast_threshold: f64) -> Result<Descriptors> {
-    // OpenCV works on grey values in 0..255, not 0..1.
-    let pixels: Vec<f32> = patch.pixels().iter().map(|&p| f32::from(p)).collect();
     let config = Config::with_contrast(contrast_threshold);
-    let (_, data) = WORKSPACE.with(|ws| {
-        detect_and_describe(
-            &mut ws.borrow_mut(),
-            &pixels,
-            PATCH_SIZE,
-            PATCH_SIZE,
-            &config,
-        )
+    let data = WORKSPACE.with(|ws| {
+        let ws = &mut *ws.borrow_mut();
+        let mut pixels = std::mem::take(&mut ws.pixels);
+        pixels.clear();
+        pixels.extend(patch.pixels().iter().map(|&p| f32::from(p)));
+        let (_, data) = detect_and_describe(ws, &pixels, PATCH_SIZE, PATCH_SIZE, &config);
+        ws.pixels = pixels;
+        data
     });
     Ok(Descriptors::Float {
         dim: DESCRIPTOR_LEN,
@@ -140,7 +144,8 @@ fn layer_sigmas(sigma: f64) -> [f64; GAUSSIANS] {
 }
 
 /// Detects, orients and describes the keypoints of a `w x h` image of grey values
-/// 0..255: the keypoints in OpenCV's final order and their descriptors, row-major.
+/// 0..255 (each side at least 8, so that the 2x base is an octave): the keypoints in
+/// OpenCV's final order (the tests compare them) and their descriptors, row-major.
 fn detect_and_describe(
     ws: &mut Workspace,
     src: &[f32],
@@ -150,7 +155,14 @@ fn detect_and_describe(
 ) -> (Vec<Keypoint>, Vec<f32>) {
     let (mut cw, mut ch) = (2 * w, 2 * h);
     let plane = cw * ch;
-    let octaves = octave_count(cw.min(ch));
+    // OpenCV's octave count, of which those at least MIN_OCTAVE_SIDE wide and high are
+    // built and searched.
+    let octaves = (0..octave_count(cw.min(ch)))
+        .take_while(|&o| (cw >> o) >= MIN_OCTAVE_SIDE && (ch >> o) >= MIN_OCTAVE_SIDE)
+        .count();
+    if octaves == 0 {
+        return (Vec::new(), Vec::new());
+    }
     ws.upsampled.resize(plane, 0.0);
     ws.rows.resize(cw * h, 0.0);
     ws.tmp.resize(plane, 0.0);
@@ -202,9 +214,6 @@ fn detect_and_describe(
     let mut extrema: Vec<Extremum> = Vec::new();
     let mut oriented: Vec<Oriented> = Vec::new();
     for octave in 0..octaves {
-        if cw < MIN_OCTAVE_SIDE || ch < MIN_OCTAVE_SIDE {
-            break;
-        }
         let p = cw * ch;
         dims.push((cw, ch));
         let layers = &mut ws.pyramid[octave];
@@ -239,23 +248,14 @@ fn detect_and_describe(
             &mut ws.extrema,
             &mut extrema,
         );
-        // Layer by layer of the refined extrema (a refinement can move one to another
-        // layer), in the order found: OpenCV's order.
-        for (layer, gaussian) in layers.iter().enumerate().take(LAYERS + 1).skip(1) {
-            for e in extrema.iter().filter(|e| e.layer == layer) {
-                orientation::assign(
-                    &gaussian[..p],
-                    cw,
-                    ch,
-                    e,
-                    &mut ws.orientation,
-                    &mut oriented,
-                );
-                found.extend(oriented.drain(..).map(|o| (o, octave)));
-            }
+        for e in &extrema {
+            // In the Gaussian layer the refinement ended in (it can move to a neighbour).
+            let gaussian = &layers[e.layer][..p];
+            orientation::assign(gaussian, cw, ch, e, &mut ws.orientation, &mut oriented);
+            found.extend(oriented.drain(..).map(|o| (o, octave)));
         }
         let (nw, nh) = (cw / 2, ch / 2);
-        if nw == 0 || nh == 0 || octave + 1 >= octaves {
+        if octave + 1 >= octaves {
             break;
         }
         let (current, next) = ws.pyramid.split_at_mut(octave + 1);
@@ -286,10 +286,7 @@ fn detect_and_describe(
         let (gw, gh) = dims[octave];
         let to_octave = 1.0 / (1u32 << octave) as f32;
         // The descriptor's rotation is clockwise.
-        let mut angle = 360.0 - o.angle;
-        if (angle - 360.0).abs() < f32::EPSILON {
-            angle = 0.0;
-        }
+        let angle = orientation::snap_full_turn(360.0 - o.angle);
         descriptor::describe(
             &ws.pyramid[octave][o.extremum.layer][..gw * gh],
             gw,

@@ -7,8 +7,7 @@
 //! multiply-add, as OpenCV's vectorised loop and its tail do: float sums depend on both.
 
 use super::extrema::Extremum;
-use super::fastmath::{exp_in_place, magnitude_and_angle};
-use super::scale_space::gradients;
+use super::samples::Samples;
 
 const BINS: usize = 36;
 /// Window radius in units of the keypoint's scale (`SIFT_ORI_RADIUS`).
@@ -25,14 +24,14 @@ pub(super) struct Oriented {
     pub angle: f32,
 }
 
-/// Scratch: the window's gradients and weights.
-#[derive(Default)]
-pub(super) struct OrientationScratch {
-    dx: Vec<f32>,
-    dy: Vec<f32>,
-    weight: Vec<f32>,
-    mag: Vec<f32>,
-    ang: Vec<f32>,
+/// An angle of a full turn to within rounding is 0 (OpenCV's `if (abs(angle - 360) <
+/// FLT_EPSILON) angle = 0`).
+pub(super) fn snap_full_turn(angle: f32) -> f32 {
+    if (angle - 360.0).abs() < f32::EPSILON {
+        0.0
+    } else {
+        angle
+    }
 }
 
 /// Appends one [`Oriented`] per orientation peak of `e`, found in `img` (`w x h`), the
@@ -42,7 +41,7 @@ pub(super) fn assign(
     w: usize,
     h: usize,
     e: &Extremum,
-    scratch: &mut OrientationScratch,
+    samples: &mut Samples,
     out: &mut Vec<Oriented>,
 ) {
     let octave = e.packed & 255;
@@ -54,29 +53,18 @@ pub(super) fn assign(
     let (y0, y1) = ((e.row - radius).max(1), (e.row + radius).min(h_i - 2));
     let (x0, x1) = ((e.col - radius).max(1), (e.col + radius).min(w_i - 2));
 
-    let s = scratch;
+    let s = samples;
     let (nx, ny) = ((x1 - x0 + 1).max(0) as usize, (y1 - y0 + 1).max(0) as usize);
     let n = nx * ny;
-    for v in [&mut s.dx, &mut s.dy, &mut s.weight, &mut s.mag, &mut s.ang] {
-        v.resize(n, 0.0);
-    }
+    s.resize(n);
     for (t, y) in (y0..=y1).enumerate() {
         let i = y - e.row;
-        let at = |row: i32| &img[row as usize * w + x0 as usize - 1..][..nx + 2];
-        let range = t * nx..(t + 1) * nx;
-        gradients(
-            at(y),
-            at(y - 1),
-            at(y + 1),
-            &mut s.dx[range.clone()],
-            &mut s.dy[range.clone()],
-        );
-        for (weight, j) in s.weight[range].iter_mut().zip(x0 - e.col..) {
+        s.gradients(img, w, y as usize, x0 as usize, t * nx, nx);
+        for (weight, j) in s.weight[t * nx..(t + 1) * nx].iter_mut().zip(x0 - e.col..) {
             *weight = (i * i + j * j) as f32 * exp_scale;
         }
     }
-    exp_in_place(&mut s.weight);
-    magnitude_and_angle(&s.dx, &s.dy, &mut s.mag, &mut s.ang);
+    s.finish();
 
     let mut raw = [0.0f32; BINS];
     let rounded = n & !3;
@@ -119,13 +107,9 @@ pub(super) fn assign(
             } else if bin >= BINS as f32 {
                 bin -= BINS as f32;
             }
-            let mut angle = (-(360.0 / BINS as f32)).mul_add(bin, 360.0);
-            if (angle - 360.0).abs() < f32::EPSILON {
-                angle = 0.0;
-            }
             out.push(Oriented {
                 extremum: *e,
-                angle,
+                angle: snap_full_turn((-(360.0 / BINS as f32)).mul_add(bin, 360.0)),
             });
         }
     }
@@ -151,14 +135,14 @@ mod tests {
             row: 15,
         };
         let mut out = Vec::new();
-        assign(&img, w, h, &e, &mut OrientationScratch::default(), &mut out);
+        assign(&img, w, h, &e, &mut Samples::default(), &mut out);
         assert_eq!(out.len(), 1);
         assert!(out[0].angle.abs() < 1e-3, "angle {}", out[0].angle);
         // Rising upwards (towards row 0): gradient (0, +) in OpenCV's y-up sense, 90 degrees;
         // the keypoint's angle is 360 - 90 = 270, counted the other way round.
         let img: Vec<f32> = (0..w * h).map(|i| 4.0 * (h - i / w) as f32).collect();
         let mut out = Vec::new();
-        assign(&img, w, h, &e, &mut OrientationScratch::default(), &mut out);
+        assign(&img, w, h, &e, &mut Samples::default(), &mut out);
         assert_eq!(out.len(), 1);
         assert!(
             (out[0].angle - 270.0).abs() < 1e-3,

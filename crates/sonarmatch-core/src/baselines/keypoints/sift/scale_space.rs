@@ -11,7 +11,7 @@
 
 /// `cv::BORDER_REFLECT_101`: index `i` of a line of `n` reflected about its end pixels
 /// (`-1 -> 1`, `n -> n - 2`), as often as needed.
-pub(super) fn reflect_101(mut i: i64, n: usize) -> usize {
+fn reflect_101(mut i: i64, n: usize) -> usize {
     let n = n as i64;
     if n == 1 {
         return 0;
@@ -228,21 +228,10 @@ pub(super) fn blur_columns(
 /// `diff = upper - lower`, element by element (a function of its own so that the
 /// compiler knows the three do not overlap, and vectorises).
 fn subtract(upper: &[f32], lower: &[f32], diff: &mut [f32]) {
+    debug_assert!(upper.len() == diff.len() && lower.len() == diff.len());
     let n = diff.len().min(upper.len()).min(lower.len());
     for x in 0..n {
         diff[x] = upper[x] - lower[x];
-    }
-}
-
-/// Central differences `(x + 1) - (x - 1)` and `(y - 1) - (y + 1)` (OpenCV's signs: y
-/// up) along one run of pixels: `row`, `up` and `down` start one pixel before the run
-/// and end one after it.
-pub(super) fn gradients(row: &[f32], up: &[f32], down: &[f32], dx: &mut [f32], dy: &mut [f32]) {
-    let n = dx.len().min(dy.len());
-    let (row, up, down) = (&row[..n + 2], &up[..n + 2], &down[..n + 2]);
-    for t in 0..n {
-        dx[t] = row[t + 2] - row[t];
-        dy[t] = up[t + 1] - down[t + 1];
     }
 }
 

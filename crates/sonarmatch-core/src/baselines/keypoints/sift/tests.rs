@@ -44,7 +44,31 @@ fn sonar_patch(seed: u64) -> Vec<f32> {
         .collect()
 }
 
+/// Every field of every keypoint and every descriptor value as bit patterns, so that
+/// comparing two results compares bits (not `==` on floats, for which -0 is 0).
+fn bits(result: &(Vec<Keypoint>, Vec<f32>)) -> (Vec<[u32; 6]>, Vec<u32>) {
+    let kps = result
+        .0
+        .iter()
+        .map(|k| {
+            [
+                k.x.to_bits(),
+                k.y.to_bits(),
+                k.size.to_bits(),
+                k.angle.to_bits(),
+                k.response.to_bits(),
+                k.octave as u32,
+            ]
+        })
+        .collect();
+    (kps, result.1.iter().map(|v| v.to_bits()).collect())
+}
+
 fn kornia(pixels: &[f32], contrast: f64) -> (Vec<Keypoint>, Vec<f32>) {
+    kornia_sized(pixels, PATCH_SIZE, PATCH_SIZE, contrast)
+}
+
+fn kornia_sized(pixels: &[f32], w: usize, h: usize, contrast: f64) -> (Vec<Keypoint>, Vec<f32>) {
     let config = SiftConfig {
         contrast_threshold: contrast,
         ..SiftConfig::default()
@@ -52,8 +76,8 @@ fn kornia(pixels: &[f32], contrast: f64) -> (Vec<Keypoint>, Vec<f32>) {
     let f = sift_detect_and_compute(
         &mut SiftWorkspace::new(),
         pixels,
-        PATCH_SIZE,
-        PATCH_SIZE,
+        w,
+        h,
         &config,
         FirstOctave::Double,
         usize::MAX,
@@ -106,29 +130,7 @@ fn keypoints_and_descriptors_are_kornias_bit_for_bit() {
                 want.0.len(),
                 "seed {seed}, contrast {contrast}"
             );
-            for (a, b) in got.0.iter().zip(&want.0) {
-                assert_eq!(
-                    (
-                        a.x.to_bits(),
-                        a.y.to_bits(),
-                        a.size.to_bits(),
-                        a.angle.to_bits()
-                    ),
-                    (
-                        b.x.to_bits(),
-                        b.y.to_bits(),
-                        b.size.to_bits(),
-                        b.angle.to_bits()
-                    ),
-                    "seed {seed}, contrast {contrast}: {a:?} against {b:?}"
-                );
-                assert_eq!(a.response.to_bits(), b.response.to_bits());
-                assert_eq!(a.octave, b.octave);
-            }
-            assert_eq!(
-                got.1, want.1,
-                "seed {seed}, contrast {contrast}: descriptors"
-            );
+            assert_eq!(bits(&got), bits(&want), "seed {seed}, contrast {contrast}");
             total += got.0.len();
         }
     }
@@ -137,6 +139,23 @@ fn keypoints_and_descriptors_are_kornias_bit_for_bit() {
         total > 24 * 20,
         "only {total} keypoints on 48 patch-thresholds"
     );
+}
+
+/// Other sizes than the patches': odd, not square, a narrow last octave.
+#[test]
+fn odd_sizes_are_kornias_bit_for_bit() {
+    let patch = sonar_patch(5);
+    let mut ws = Workspace::default();
+    for (w, h) in [(61usize, 47usize), (33, 90), (8, 8), (12, 40)] {
+        let pixels: Vec<f32> = (0..w * h)
+            .map(|i| patch[(i / w) * PATCH_SIZE + i % w])
+            .collect();
+        for contrast in [DEFAULT_CONTRAST_THRESHOLD, 0.0035] {
+            let want = kornia_sized(&pixels, w, h, contrast);
+            let got = detect_and_describe(&mut ws, &pixels, w, h, &Config::with_contrast(contrast));
+            assert_eq!(bits(&got), bits(&want), "{w} x {h}, contrast {contrast}");
+        }
+    }
 }
 
 #[test]
@@ -204,7 +223,7 @@ fn watertank_windows_are_kornias_bit_for_bit() {
     frames.sort();
     let mut ws = Workspace::default();
     let (mut windows, mut total) = (0, 0);
-    for path in frames.iter().step_by(frames.len() / 10).take(10) {
+    for path in frames.iter().step_by((frames.len() / 10).max(1)).take(10) {
         let frame = image::open(path).unwrap().to_luma8();
         let (fw, fh) = (frame.width() as usize, frame.height() as usize);
         for y0 in (0..fh - PATCH_SIZE).step_by(70) {
@@ -225,8 +244,8 @@ fn watertank_windows_are_kornias_bit_for_bit() {
                         &Config::with_contrast(contrast),
                     );
                     assert_eq!(
-                        got,
-                        want,
+                        bits(&got),
+                        bits(&want),
                         "{} at ({x0}, {y0}), contrast {contrast}",
                         path.display()
                     );
