@@ -7,7 +7,7 @@
 //! the decision is "at least one" (threshold 0.5).
 //!
 //! - [`sift`] is OpenCV's SIFT, written here for small patches (bit for bit the keypoints
-//!   and descriptors of `kornia-imgproc`'s OpenCV-faithful SIFT, in a third of its time).
+//!   and descriptors of `kornia-imgproc`'s OpenCV-faithful SIFT, in 0.3-0.45 of its time on x86).
 //! - ORB comes from `kornia-imgproc` (pure Rust, OpenCV-faithful).
 //! - AKAZE comes from the `akaze` crate (rust-cv).
 //! - SURF has no maintained crate and no Debian OpenCV build (it lives in
