@@ -64,11 +64,7 @@ fn bits(result: &(Vec<Keypoint>, Vec<f32>)) -> (Vec<[u32; 6]>, Vec<u32>) {
     (kps, result.1.iter().map(|v| v.to_bits()).collect())
 }
 
-fn kornia(pixels: &[f32], contrast: f64) -> (Vec<Keypoint>, Vec<f32>) {
-    kornia_sized(pixels, PATCH_SIZE, PATCH_SIZE, contrast)
-}
-
-fn kornia_sized(pixels: &[f32], w: usize, h: usize, contrast: f64) -> (Vec<Keypoint>, Vec<f32>) {
+fn kornia(pixels: &[f32], w: usize, h: usize, contrast: f64) -> (Vec<Keypoint>, Vec<f32>) {
     let config = SiftConfig {
         contrast_threshold: contrast,
         ..SiftConfig::default()
@@ -109,30 +105,28 @@ fn ours(pixels: &[f32], contrast: f64) -> (Vec<Keypoint>, Vec<f32>) {
     )
 }
 
+/// Asserts that ours and kornia's give the same bits on a `w x h` image at both report
+/// thresholds, naming `what` if not; returns the keypoints found.
+fn assert_as_kornia(ws: &mut Workspace, pixels: &[f32], w: usize, h: usize, what: &str) -> usize {
+    let mut found = 0;
+    for contrast in [DEFAULT_CONTRAST_THRESHOLD, 0.0035] {
+        let want = kornia(pixels, w, h, contrast);
+        let got = detect_and_describe(ws, pixels, w, h, &Config::with_contrast(contrast));
+        assert_eq!(got.0.len(), want.0.len(), "{what}, contrast {contrast}");
+        assert_eq!(bits(&got), bits(&want), "{what}, contrast {contrast}");
+        found += got.0.len();
+    }
+    found
+}
+
 #[test]
 fn keypoints_and_descriptors_are_kornias_bit_for_bit() {
     let mut total = 0;
     // One workspace across patches and thresholds, as a thread reuses it.
     let mut ws = Workspace::default();
     for seed in 0..24 {
-        let pixels = sonar_patch(seed);
-        for contrast in [DEFAULT_CONTRAST_THRESHOLD, 0.0035] {
-            let want = kornia(&pixels, contrast);
-            let got = detect_and_describe(
-                &mut ws,
-                &pixels,
-                PATCH_SIZE,
-                PATCH_SIZE,
-                &Config::with_contrast(contrast),
-            );
-            assert_eq!(
-                got.0.len(),
-                want.0.len(),
-                "seed {seed}, contrast {contrast}"
-            );
-            assert_eq!(bits(&got), bits(&want), "seed {seed}, contrast {contrast}");
-            total += got.0.len();
-        }
+        let what = format!("seed {seed}");
+        total += assert_as_kornia(&mut ws, &sonar_patch(seed), PATCH_SIZE, PATCH_SIZE, &what);
     }
     // The comparison compared something: sonar patches have keypoints at both thresholds.
     assert!(
@@ -150,11 +144,7 @@ fn odd_sizes_are_kornias_bit_for_bit() {
         let pixels: Vec<f32> = (0..w * h)
             .map(|i| patch[(i / w) * PATCH_SIZE + i % w])
             .collect();
-        for contrast in [DEFAULT_CONTRAST_THRESHOLD, 0.0035] {
-            let want = kornia_sized(&pixels, w, h, contrast);
-            let got = detect_and_describe(&mut ws, &pixels, w, h, &Config::with_contrast(contrast));
-            assert_eq!(bits(&got), bits(&want), "{w} x {h}, contrast {contrast}");
-        }
+        assert_as_kornia(&mut ws, &pixels, w, h, &format!("{w} x {h}"));
     }
 }
 
@@ -234,23 +224,8 @@ fn watertank_windows_are_kornias_bit_for_bit() {
                         f32::from(frame.get_pixel(x as u32, y as u32)[0])
                     })
                     .collect();
-                for contrast in [DEFAULT_CONTRAST_THRESHOLD, 0.0035] {
-                    let want = kornia(&pixels, contrast);
-                    let got = detect_and_describe(
-                        &mut ws,
-                        &pixels,
-                        PATCH_SIZE,
-                        PATCH_SIZE,
-                        &Config::with_contrast(contrast),
-                    );
-                    assert_eq!(
-                        bits(&got),
-                        bits(&want),
-                        "{} at ({x0}, {y0}), contrast {contrast}",
-                        path.display()
-                    );
-                    total += got.0.len();
-                }
+                let what = format!("{} at ({x0}, {y0})", path.display());
+                total += assert_as_kornia(&mut ws, &pixels, PATCH_SIZE, PATCH_SIZE, &what);
                 windows += 1;
             }
         }
