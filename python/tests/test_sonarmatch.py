@@ -183,10 +183,14 @@ def test_errors_name_the_file(tmp_path: Path) -> None:
     assert issubclass(sm.SonarmatchError, ValueError)
 
 
+# Runs recorded in four views (mirrored, each in both orders): their graphs average four passes.
+FOUR_VIEWS = {f"{m}-four-views": m for m in ["two-chan-class", "siamese-class"]}
+
+
 @pytest.mark.parametrize(
     # best: the preset, whose run scores each pair mirrored as well, and so does its graph.
     "model", ["two-chan-class", "two-chan-score", "siamese-class", "siamese-score", "siamese-descriptor",
-              "best"]
+              "best", *FOUR_VIEWS]
 )
 def test_onnx_runtime_runs_the_export_to_the_same_scores(
     pairs_dir: Path, net_dir: Path, model: str
@@ -196,8 +200,9 @@ def test_onnx_runtime_runs_the_export_to_the_same_scores(
     run_dir = net_dir
     if model != "two-chan-score":
         run_dir = pairs_dir / model
-        run("train", "--model", model, "--train", str(d / "val.pairs"), "--val", str(d / "val.pairs"),
-            "--out", str(run_dir), "--epochs", "1", "--batch", "32")
+        views = ["--test-views", "mirrored-both-orders"] if model in FOUR_VIEWS else []
+        run("train", "--model", FOUR_VIEWS.get(model, model), *views, "--train", str(d / "val.pairs"),
+            "--val", str(d / "val.pairs"), "--out", str(run_dir), "--epochs", "1", "--batch", "32")
     onnx = pairs_dir / f"{model}.onnx"
     run("export", "--model", str(run_dir), "--out", str(onnx), "--force")
     test = sm.read_pairs(d / "test.pairs")

@@ -157,18 +157,39 @@ pub enum TestViews {
     /// Each pair as it is and mirrored left to right, the scores averaged ([`Mirrored`]);
     /// for descriptors, each patch's and its mirror image's summed to unit length.
     Mirrored,
+    /// Four views: each pair and its mirror, each in both orders ([`Mirrored`] of
+    /// [`BothOrders`]), for the order-sensitive networks (two-chan-class gained on 5 of 6
+    /// seeds over mirrored alone, docs/results/ablations.md). The descriptor network is
+    /// symmetric, so training refuses it there; a patch's descriptor has no order, so a
+    /// siamese classifier's describes as [`TestViews::Mirrored`].
+    MirroredBothOrders,
 }
 
 impl TestViews {
     /// Every choice, in `--help` order.
-    pub const ALL: [TestViews; 2] = [TestViews::Plain, TestViews::Mirrored];
+    pub const ALL: [TestViews; 3] = [
+        TestViews::Plain,
+        TestViews::Mirrored,
+        TestViews::MirroredBothOrders,
+    ];
 
     /// The command-line and config.json name.
     pub fn name(self) -> &'static str {
         match self {
             TestViews::Plain => "plain",
             TestViews::Mirrored => "mirrored",
+            TestViews::MirroredBothOrders => "mirrored-both-orders",
         }
+    }
+
+    /// Whether each pair is scored mirrored as well.
+    pub fn mirrors(self) -> bool {
+        self != TestViews::Plain
+    }
+
+    /// Whether each pair is scored in both orders as well.
+    pub fn both_orders(self) -> bool {
+        self == TestViews::MirroredBothOrders
     }
 }
 

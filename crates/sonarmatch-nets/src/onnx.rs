@@ -351,16 +351,28 @@ pub fn export(
     views: TestViews,
 ) -> Result<Vec<u8>> {
     let mut g = Graph::default();
-    let plain = probability(&mut g, net, decision, (INPUT_A, INPUT_B))?;
-    match views {
-        TestViews::Plain => {}
-        TestViews::Mirrored => {
-            let (a, b) = (mirrored(&mut g, INPUT_A), mirrored(&mut g, INPUT_B));
-            let flipped = probability(&mut g, net, decision, (&a, &b))?;
-            let sum = g.node("Add", vec![plain, flipped], vec![]);
-            let half = g.initializer("one_half".into(), vec![1], vec![0.5]);
-            g.node("Mul", vec![sum, half], vec![]);
+    // The mean of two probabilities, as `sonarmatch_core`'s two-view scorers take it.
+    let mean = |g: &mut Graph, p: String, q: String| {
+        let sum = g.node("Add", vec![p, q], vec![]);
+        let half = g.initializer("one_half".into(), vec![1], vec![0.5]);
+        g.node("Mul", vec![sum, half], vec![])
+    };
+    // The pair in the order given, or in both orders (`BothOrders`: the mean of (a, b)'s
+    // and (b, a)'s).
+    let both_orders = views.both_orders();
+    let ordered = |g: &mut Graph, a: &str, b: &str| -> Result<String> {
+        let given = probability(g, net, decision, (a, b))?;
+        if !both_orders {
+            return Ok(given);
         }
+        let swapped = probability(g, net, decision, (b, a))?;
+        Ok(mean(g, given, swapped))
+    };
+    let plain = ordered(&mut g, INPUT_A, INPUT_B)?;
+    if views.mirrors() {
+        let (a, b) = (mirrored(&mut g, INPUT_A), mirrored(&mut g, INPUT_B));
+        let flipped = ordered(&mut g, &a, &b)?;
+        mean(&mut g, plain, flipped);
     }
     // The last node (the sigmoid, or the mean of the two views) writes the graph's output
     // under its documented name.
@@ -522,6 +534,31 @@ fn encode_model(g: &Graph, architecture: Architecture) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_four_view_export_adds_passes_not_weights() {
+        let device = burn::tensor::Device::flex();
+        let net = crate::model::ModelConfig::new(Architecture::TwoChanClass).init(&device);
+        let size = |views| {
+            export(&net, Architecture::TwoChanClass, 0.5, views)
+                .unwrap()
+                .len()
+        };
+        let (plain, mirrored, four) = (
+            size(TestViews::Plain),
+            size(TestViews::Mirrored),
+            size(TestViews::MirroredBothOrders),
+        );
+        // The weights are most of the bytes and stored once: each view adds nodes (and
+        // the mirror its exchange matrix, 96 x 96 floats), not another copy of them.
+        assert!(plain < mirrored && mirrored < four);
+        let exchange = 96 * 96 * 4;
+        assert!(
+            mirrored - plain < exchange + plain / 10,
+            "{plain} {mirrored}"
+        );
+        assert!(four - mirrored < plain / 5, "{mirrored} {four}");
+    }
 
     #[test]
     fn a_mirrored_export_stores_the_weights_once_and_averages_two_passes() {

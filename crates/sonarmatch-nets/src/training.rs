@@ -237,8 +237,9 @@ pub struct TrainingConfig {
     pub weight_average: Option<f64>,
     /// The views of each pair the trained network scores wherever it is loaded
     /// ([`Matcher::load`](crate::Matcher::load) reports it, `sonarmatch::load` applies it):
-    /// plain, or mirrored as well (the `best` preset). Training and validation always see
-    /// the pairs as they are.
+    /// plain, mirrored as well (the `best` preset), or mirrored and in both orders (not for
+    /// the descriptor network, symmetric already). Training and validation always see the
+    /// pairs as they are.
     #[config(default = "TestViews::Plain")]
     pub test_views: TestViews,
 }
@@ -292,6 +293,15 @@ impl TrainingConfig {
             return Err(Error::Config(format!(
                 "dropout must be in [0, 1), got {}",
                 self.model.dropout
+            )));
+        }
+        if self.test_views.both_orders() && self.model.architecture.head() == Head::Distance {
+            return Err(Error::Config(format!(
+                "test views {}: the {} network's distance is the same in both orders (it \
+                 would score every pair twice for nothing); use {}",
+                self.test_views.name(),
+                self.model.architecture.name(),
+                TestViews::Mirrored.name()
             )));
         }
         Ok(())

@@ -54,11 +54,15 @@ pub fn load_on(run_dir: &Path, device: DeviceKind) -> Result<Box<dyn Scorer>> {
 }
 
 /// A network as the scorer its run directory asks for: mirrored as well where its
-/// `config.json` records `"test_views": "mirrored"`.
+/// `config.json` records `"test_views": "mirrored"`, and in both orders too where it
+/// records `"mirrored-both-orders"`.
 fn network_scorer(net: Matcher) -> Box<dyn Scorer> {
     match net.test_views() {
         TestViews::Plain => Box::new(net),
         TestViews::Mirrored => Box::new(sonarmatch_core::Mirrored::new(net)),
+        TestViews::MirroredBothOrders => Box::new(sonarmatch_core::Mirrored::new(
+            sonarmatch_core::BothOrders::new(net),
+        )),
     }
 }
 
@@ -67,27 +71,42 @@ fn network_scorer(net: Matcher) -> Box<dyn Scorer> {
 /// which has no descriptor of one patch.
 pub(crate) fn network_describer(net: Matcher) -> Option<Box<dyn Describer>> {
     net.descriptor_dim()?;
-    Some(match net.test_views() {
-        TestViews::Plain => Box::new(net),
-        TestViews::Mirrored => Box::new(MirroredDescriber::new(net)),
+    // One patch has no order: a run scored in both orders describes mirrored.
+    Some(if net.test_views().mirrors() {
+        Box::new(MirroredDescriber::new(net))
+    } else {
+        Box::new(net)
     })
 }
 
-/// Refuses `mirrored:` before a run directory that already scores mirrored (the `best`
-/// preset's): the same scores at twice the work, and a sign of a recipe misread.
-fn refuse_mirrored_twice(spec: &str, inner: &str) -> Result<()> {
-    let dir = Path::new(inner.strip_prefix(BOTH_ORDERS_PREFIX).unwrap_or(inner));
+/// Refuses `mirrored:` (or, with `both_orders`, `both-orders:`) before a run directory
+/// that already scores so (the `best` preset's, a `--test-views` run's): the same scores
+/// at twice the work, and a sign of a recipe misread.
+fn refuse_views_twice(spec: &str, inner: &str, both_orders: bool) -> Result<()> {
+    let dir = Path::new(
+        inner
+            .strip_prefix(BOTH_ORDERS_PREFIX)
+            .or_else(|| inner.strip_prefix(MIRRORED_PREFIX))
+            .unwrap_or(inner),
+    );
     if !dir.is_dir() || !matches!(family_of(dir), Ok(Family::Network)) {
         return Ok(());
     }
     let config = sonarmatch_nets::run_dir::read_config_json(dir)?;
-    if sonarmatch_nets::run_dir::test_views_of(&config, dir)? == TestViews::Mirrored {
+    let views = sonarmatch_nets::run_dir::test_views_of(&config, dir)?;
+    let (twice, prefix, what) = if both_orders {
+        (views.both_orders(), BOTH_ORDERS_PREFIX, "in both orders")
+    } else {
+        (views.mirrors(), MIRRORED_PREFIX, "mirrored")
+    };
+    if twice {
         return Err(Error::run_dir(
             dir,
             format!(
-                "already scores (and a siamese run describes) mirrored: its config.json \
-                 records \"test_views\": \"mirrored\"; {spec:?} would mirror it twice: name \
-                 the run without `{MIRRORED_PREFIX}`"
+                "already scores (and a siamese run describes) {what}: its config.json \
+                 records \"test_views\": \"{}\"; {spec:?} would do it twice: name the run \
+                 without `{prefix}`",
+                views.name()
             ),
         ));
     }
@@ -138,7 +157,7 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
         spec,
         "scorer spec after it (a run directory, a matcher name or an ensemble)",
     )? {
-        refuse_mirrored_twice(spec, inner)?;
+        refuse_views_twice(spec, inner, false)?;
         return Ok(Box::new(sonarmatch_core::Mirrored::new(scorer(inner)?)));
     }
     if let Some(inner) = prefixed_inner(
@@ -146,6 +165,7 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
         BOTH_ORDERS_PREFIX,
         "scorer spec after it (a run directory, a matcher name, an ensemble, or mirrored:...)",
     )? {
+        refuse_views_twice(spec, inner, true)?;
         return Ok(Box::new(sonarmatch_core::BothOrders::new(scorer(inner)?)));
     }
     if let Some(list) = spec.strip_prefix(ENSEMBLE_PREFIX) {
@@ -218,7 +238,7 @@ pub fn describer(spec: &str) -> Result<Box<dyn Describer>> {
         spec,
         "descriptor model after it (a run directory or NAME-mean)",
     )? {
-        refuse_mirrored_twice(spec, inner)?;
+        refuse_views_twice(spec, inner, false)?;
         return Ok(Box::new(MirroredDescriber::new(describer(inner)?)));
     }
     let (name, threshold) = match spec.split_once(':') {

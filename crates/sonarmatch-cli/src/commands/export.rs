@@ -79,10 +79,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         onnx::INPUT_B,
         onnx::OUTPUT
     );
-    if matcher.test_views() == sonarmatch::core::TestViews::Mirrored {
+    let views = match matcher.test_views() {
+        sonarmatch::core::TestViews::Plain => None,
+        sonarmatch::core::TestViews::Mirrored => {
+            Some("as given and mirrored left to right and averages the two probabilities")
+        }
+        sonarmatch::core::TestViews::MirroredBothOrders => Some(
+            "as given and mirrored left to right, each in both orders, and averages the four \
+             probabilities",
+        ),
+    };
+    if let Some(views) = views {
         eprintln!(
-            "the graph scores each pair as given and mirrored left to right and averages the \
-             two probabilities, as {} is scored (its config.json's test_views)",
+            "the graph scores each pair {views}, as {} is scored (its config.json's \
+             test_views)",
             args.model.display()
         );
     }

@@ -90,12 +90,15 @@ pub struct Args {
     #[arg(long, value_name = "DECAY")]
     pub weight_average: Option<f64>,
     /// The views of each pair the trained network scores wherever the run is loaded
-    /// (`score`, `evaluate`, ensembles, `embed`, Python): plain, or mirrored (also both
-    /// patches mirrored left to right, the two scores averaged, as `--scorer mirrored:RUN`
-    /// does; on the real data's unseen classes it raised the descriptor network's AUC on
-    /// each of six seeds, on its training classes it cost 0.009). Training and validation
-    /// (the epoch kept, the descriptor network's decision distance) see the pairs as they
-    /// are [default: plain; mirrored for --model best].
+    /// (`score`, `evaluate`, ensembles, `embed`, `export`, Python): plain; mirrored (also
+    /// both patches mirrored left to right, the two scores averaged, as `--scorer
+    /// mirrored:RUN` does; on the real data's unseen classes it raised the descriptor
+    /// network's AUC on each of six seeds, on its training classes it cost 0.009); or
+    /// mirrored-both-orders (each of those in both orders too, four scores, as `--scorer
+    /// mirrored:both-orders:RUN`: for the order-sensitive networks; two-chan-class 0.900
+    /// against 0.893 mirrored over six seeds; refused for siamese-descriptor, symmetric
+    /// already). Training and validation (the epoch kept, the descriptor network's decision
+    /// distance) see the pairs as they are [default: plain; mirrored for --model best].
     #[arg(long, value_parser = values::test_views())]
     pub test_views: Option<TestViews>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
@@ -171,9 +174,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Validation (the epoch kept, the descriptor's decision distance) sees the pairs as
     // they are; a run that scores mirrored says so beside the figure.
     let views = match &spec {
-        FitSpec::Network(n) if n.config.test_views == TestViews::Mirrored => {
-            " (of the pairs as they are; the run scores each pair mirrored as well)"
-        }
+        FitSpec::Network(n) => match n.config.test_views {
+            TestViews::Plain => "",
+            TestViews::Mirrored => {
+                " (of the pairs as they are; the run scores each pair mirrored as well)"
+            }
+            TestViews::MirroredBothOrders => {
+                " (of the pairs as they are; the run scores each pair mirrored and in both \
+                 orders as well)"
+            }
+        },
         _ => "",
     };
     let fit = spec.check()?;

@@ -184,6 +184,69 @@ fn the_best_preset_trains_its_recipe_and_its_run_scores_mirrored() {
 }
 
 #[test]
+fn a_run_recorded_in_four_views_scores_as_the_spec_does_and_refuses_them_twice() {
+    let fx = Fixture::new(40);
+    let run = fx.path("four");
+    let train = |model: &str, out: &std::path::Path| {
+        let mut cmd = sonarmatch();
+        cmd.args(["train", "--model", model, "--epochs", "1", "--batch", "64"])
+            .args(["--test-views", "mirrored-both-orders", "--train"])
+            .arg(fx.side("train"))
+            .arg("--val")
+            .arg(fx.side("val"))
+            .arg("--out")
+            .arg(out);
+        cmd.assert()
+    };
+    train("two-chan-class", &run)
+        .success()
+        .stdout(predicate::str::contains(
+            "mirrored and in both orders as well",
+        ));
+    let config = json(&run.join("config.json"));
+    assert_eq!(config["test_views"], "mirrored-both-orders");
+
+    // The same weights recorded as plain, named with the two prefixes, score alike.
+    let plain = fx.path("plain");
+    copy_run(&run, &plain);
+    let mut edited = config.clone();
+    edited.as_object_mut().unwrap().remove("test_views");
+    std::fs::write(plain.join("config.json"), edited.to_string()).unwrap();
+    let four = test_scores(&fx, run.as_os_str());
+    let mut spec = std::ffi::OsString::from("mirrored:both-orders:");
+    spec.push(&plain);
+    assert_eq!(four, test_scores(&fx, &spec));
+    let mut mirrored_only = std::ffi::OsString::from("mirrored:");
+    mirrored_only.push(&plain);
+    assert_ne!(
+        four,
+        test_scores(&fx, &mirrored_only),
+        "both orders changed no score"
+    );
+
+    // Either view once more is refused, naming the recorded views.
+    for prefix in ["mirrored:", "both-orders:"] {
+        let mut twice = std::ffi::OsString::from(prefix);
+        twice.push(&run);
+        sonarmatch()
+            .args(["evaluate", "--scorer"])
+            .arg(&twice)
+            .arg("--pairs")
+            .arg(fx.side("test"))
+            .assert()
+            .failure()
+            .stderr(predicate::str::contains(
+                "\"test_views\": \"mirrored-both-orders\"",
+            ));
+    }
+    // The descriptor network is the same in both orders: refused before training.
+    train("siamese-descriptor", &fx.path("desc"))
+        .failure()
+        .stderr(predicate::str::contains("same in both orders"));
+    assert!(!fx.path("desc").exists());
+}
+
+#[test]
 fn baseline_train_fits_a_forest_and_tunes_a_keypoint_matcher() {
     let fx = Fixture::new(40);
     for (method, extra) in [("rf-class", vec!["--trees", "3"]), ("orb", vec![])] {
