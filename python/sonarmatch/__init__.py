@@ -57,7 +57,8 @@ def load(spec: str) -> Scorer:
     or any of these after "mirrored:" (each pair also scored mirrored left to right, the
     two averaged), or after "both-orders:" (each pair also scored swapped, (b, a)). A run
     trained with `--model best` or `--test-views mirrored` scores mirrored by itself, and
-    "mirrored:" before it is refused."""
+    "mirrored:" before it is refused; one trained with `--test-views mirrored-both-orders`
+    scores both ways by itself, and either prefix before it is refused."""
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(f"load takes a run directory or a matcher name, not {type(spec).__name__}")
     return _native.load(os.fspath(spec))
@@ -68,7 +69,7 @@ def load_describer(spec: str) -> Describer:
     network's run directory (siamese-class, siamese-score, siamese-descriptor), a tuned keypoint
     run, or a keypoint mean descriptor's name such as "sift-mean" or "orb-mean:20"; any of
     these after "mirrored:" describes each patch with its mirror image (as a run trained with
-    `--model best` or `--test-views mirrored` does by itself)."""
+    `--model best`, `--test-views mirrored` or `mirrored-both-orders` does by itself)."""
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(
             f"load_describer takes a run directory or a descriptor name, not {type(spec).__name__}"

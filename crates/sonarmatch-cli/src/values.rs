@@ -123,7 +123,9 @@ pub fn scorer_help() -> String {
          scores at twice the work). `both-orders:` before a spec averages each pair's score \
          with that of the pair swapped, (b, a), for the scorers whose score depends on the \
          order (the two-channel networks, the siamese classifiers, the keypoint matchers' \
-         one-way ratio test); the two prefixes combine"
+         one-way ratio test); the two prefixes combine, and a run trained with \
+         `--test-views mirrored-both-orders` does both by itself (either prefix before it \
+         is refused; as an ensemble's member, the same holds as for `mirrored:`)"
     )
 }
 

@@ -85,8 +85,8 @@ impl Matcher {
 
     /// The views of each pair its run directory asks to be scored (`config.json`'s
     /// `"test_views"`; plain for runs saved before the setting). This matcher itself always
-    /// scores pairs as they are: `sonarmatch::load` adds the mirrored view where asked, and
-    /// [`Matcher::to_onnx`] exports it.
+    /// scores pairs as they are: `sonarmatch::load` adds the mirrored view (and both orders)
+    /// where asked, and [`Matcher::to_onnx`] exports them.
     pub fn test_views(&self) -> TestViews {
         self.test_views
     }

@@ -20,7 +20,10 @@
 //! A run that scores mirrored as well ([`TestViews::Mirrored`], the `best` preset) is
 //! exported as it scores: the network once on `(a, b)` and once on both mirrored left to
 //! right (a MatMul with the 96x96 exchange matrix, exact in float), the two probabilities
-//! averaged (Add, Mul by 0.5); the weights are stored once.
+//! averaged (Add, Mul by 0.5); the weights are stored once. A run recorded in four views
+//! ([`TestViews::MirroredBothOrders`]) also runs each of those with `a` and `b` swapped:
+//! the mean of (a, b)'s and (b, a)'s probabilities for each view, then of the two views,
+//! as `Mirrored(BothOrders(net))` scores.
 //!
 //! The ONNX protobuf is written by the small encoder below (ONNX's `onnx.proto`, the
 //! fields this graph needs), so the export needs no protobuf dependency.
@@ -350,6 +353,11 @@ pub fn export(
     decision: f32,
     views: TestViews,
 ) -> Result<Vec<u8>> {
+    Ok(encode_model(&graph(net, decision, views)?, architecture))
+}
+
+/// The graph [`export`] encodes.
+fn graph(net: &MatchNet, decision: f32, views: TestViews) -> Result<Graph> {
     let mut g = Graph::default();
     // The mean of two probabilities, as `sonarmatch_core`'s two-view scorers take it.
     let mean = |g: &mut Graph, p: String, q: String| {
@@ -379,7 +387,7 @@ pub fn export(
     if let Some(last) = g.nodes.last_mut() {
         last.output = OUTPUT.to_string();
     }
-    Ok(encode_model(&g, architecture))
+    Ok(g)
 }
 
 // ---- protobuf encoding (field numbers from onnx.proto) ----
@@ -558,6 +566,33 @@ mod tests {
             "{plain} {mirrored}"
         );
         assert!(four - mirrored < plain / 5, "{mirrored} {four}");
+        // Four passes: each a sigmoid, after the concatenation of its two inputs in the
+        // order of its view; the two mirrors; and three means (Mul by one half).
+        let g = graph(&net, 0.5, TestViews::MirroredBothOrders).unwrap();
+        let ops = |op: &str| g.nodes.iter().filter(|n| n.op == op).collect::<Vec<_>>();
+        assert_eq!(ops("Sigmoid").len(), 4);
+        let mirrors: Vec<String> = ops("MatMul").iter().map(|n| n.output.clone()).collect();
+        assert_eq!(mirrors.len(), 2);
+        let halves = ops("Mul");
+        assert_eq!(halves.len(), 3);
+        assert!(halves.iter().all(|n| n.inputs[1] == "one_half"));
+        let concats: Vec<Vec<String>> = ops("Concat").iter().map(|n| n.inputs.clone()).collect();
+        let (a, b, ma, mb) = (
+            INPUT_A.to_string(),
+            INPUT_B.to_string(),
+            &mirrors[0],
+            &mirrors[1],
+        );
+        assert_eq!(
+            concats,
+            [
+                vec![a.clone(), b.clone()],
+                vec![b, a],
+                vec![ma.clone(), mb.clone()],
+                vec![mb.clone(), ma.clone()]
+            ]
+        );
+        assert_eq!(g.nodes.last().map(|n| n.output.as_str()), Some(OUTPUT));
     }
 
     #[test]

@@ -183,7 +183,8 @@ impl Scorer {
 /// built-in keypoint matcher's name (`sift`, `orb:20`), `ensemble:RUN,RUN,...`, or any of
 /// these after `mirrored:` (each pair's score averaged with that of the pair mirrored; a
 /// run trained with `--model best` or `--test-views mirrored` does so by itself) or after
-/// `both-orders:` (averaged with that of the pair swapped).
+/// `both-orders:` (averaged with that of the pair swapped; a run trained with
+/// `--test-views mirrored-both-orders` does both by itself).
 #[pyfunction]
 fn load(py: Python<'_>, spec: &str) -> PyResult<Scorer> {
     let owned = spec.to_string();
@@ -254,7 +255,7 @@ impl Describer {
 /// Loads a descriptor model: a siamese network's run directory, a tuned keypoint run, or
 /// a keypoint mean descriptor's name (`sift-mean`, `orb-mean:20`); any of these after
 /// `mirrored:` describes each patch with its mirror image (a run trained with `--model best`
-/// or `--test-views mirrored` does so by itself).
+/// or `--test-views mirrored` or `mirrored-both-orders` does so by itself).
 #[pyfunction]
 fn load_describer(py: Python<'_>, spec: &str) -> PyResult<Describer> {
     let owned = spec.to_string();

@@ -94,18 +94,32 @@ fn refuse_views_twice(spec: &str, inner: &str, both_orders: bool) -> Result<()> 
     }
     let config = sonarmatch_nets::run_dir::read_config_json(dir)?;
     let views = sonarmatch_nets::run_dir::test_views_of(&config, dir)?;
+    // One patch has no order: a siamese run describes mirrored, never in both orders.
     let (twice, prefix, what) = if both_orders {
-        (views.both_orders(), BOTH_ORDERS_PREFIX, "in both orders")
+        (
+            views.both_orders(),
+            BOTH_ORDERS_PREFIX,
+            "scores in both orders",
+        )
     } else {
-        (views.mirrors(), MIRRORED_PREFIX, "mirrored")
+        (
+            views.mirrors(),
+            MIRRORED_PREFIX,
+            "scores (and a siamese run describes) mirrored",
+        )
     };
     if twice {
+        // Without the prefix refused, another the run records may still be before it.
+        let advice = if views.both_orders() {
+            "name the run alone".to_string()
+        } else {
+            format!("name the run without `{prefix}`")
+        };
         return Err(Error::run_dir(
             dir,
             format!(
-                "already scores (and a siamese run describes) {what}: its config.json \
-                 records \"test_views\": \"{}\"; {spec:?} would do it twice: name the run \
-                 without `{prefix}`",
+                "already {what}: its config.json records \"test_views\": \"{}\"; \
+                 {spec:?} would do it twice: {advice}",
                 views.name()
             ),
         ));

@@ -11,7 +11,8 @@ use sonarmatch::nets::{onnx, Matcher};
 /// The graph uses only Conv, Relu, MaxPool, Flatten, Gemm, Concat and Sigmoid (opset 13;
 /// the descriptor network adds its normalisation and distance, a run trained with
 /// `--test-views mirrored` or `--model best` a MatMul that mirrors the patches and the mean
-/// of both views' probabilities).
+/// of both views' probabilities, one trained with `--test-views mirrored-both-orders` the
+/// mean of four: each view also with `a` and `b` swapped).
 /// Inputs `a` and `b`: float32 [N, 1, 96, 96] holding grey values 0 to 255 (the scaling to
 /// 0-1 is inside the graph); N, the batch size, is dynamic. Output `match_probability`:
 /// float32 [N, 1], the same probability `sonarmatch score` gives.

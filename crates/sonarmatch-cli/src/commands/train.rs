@@ -95,9 +95,10 @@ pub struct Args {
     /// mirrored:RUN` does; on the real data's unseen classes it raised the descriptor
     /// network's AUC on each of six seeds, on its training classes it cost 0.009); or
     /// mirrored-both-orders (each of those in both orders too, four scores, as `--scorer
-    /// mirrored:both-orders:RUN`: for the order-sensitive networks; two-chan-class 0.900
-    /// against 0.893 mirrored over six seeds; refused for siamese-descriptor, symmetric
-    /// already). Training and validation (the epoch kept, the descriptor network's decision
+    /// mirrored:both-orders:RUN`: for the order-sensitive networks; on the unseen classes
+    /// two-chan-class 0.900 against 0.893 mirrored and 0.862 plain over six seeds, on its
+    /// training classes 0.945 against 0.951 plain; refused for siamese-descriptor,
+    /// symmetric already). Training and validation (the epoch kept, the descriptor network's decision
     /// distance) see the pairs as they are [default: plain; mirrored for --model best].
     #[arg(long, value_parser = values::test_views())]
     pub test_views: Option<TestViews>,

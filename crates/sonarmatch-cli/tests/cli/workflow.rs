@@ -224,8 +224,14 @@ fn a_run_recorded_in_four_views_scores_as_the_spec_does_and_refuses_them_twice()
         "both orders changed no score"
     );
 
-    // Either view once more is refused, naming the recorded views.
-    for prefix in ["mirrored:", "both-orders:"] {
+    // Either view once more is refused, naming the recorded views and what it repeats.
+    for (prefix, what) in [
+        (
+            "mirrored:",
+            "already scores (and a siamese run describes) mirrored",
+        ),
+        ("both-orders:", "already scores in both orders"),
+    ] {
         let mut twice = std::ffi::OsString::from(prefix);
         twice.push(&run);
         sonarmatch()
@@ -235,9 +241,23 @@ fn a_run_recorded_in_four_views_scores_as_the_spec_does_and_refuses_them_twice()
             .arg(fx.side("test"))
             .assert()
             .failure()
+            .stderr(predicate::str::contains(what))
             .stderr(predicate::str::contains(
                 "\"test_views\": \"mirrored-both-orders\"",
             ));
+    }
+    // Both orders before a run recorded as mirrored only is allowed and gives the same four
+    // views, averaged in the other order (so to rounding).
+    let mirrored = fx.path("mirrored");
+    copy_run(&run, &mirrored);
+    edited["test_views"] = "mirrored".into();
+    std::fs::write(mirrored.join("config.json"), edited.to_string()).unwrap();
+    let mut spec = std::ffi::OsString::from("both-orders:");
+    spec.push(&mirrored);
+    let other_order = test_scores(&fx, &spec);
+    assert_eq!(four.len(), other_order.len());
+    for (x, y) in four.iter().zip(&other_order) {
+        assert!((x - y).abs() < 1e-6, "{x} against {y}");
     }
     // The descriptor network is the same in both orders: refused before training.
     train("siamese-descriptor", &fx.path("desc"))
