@@ -15,7 +15,8 @@
 //! - [`extrema`]: the 26-neighbour extremum search and its quadratic refinement;
 //! - [`orientation`]: one keypoint per dominant gradient direction;
 //! - [`descriptor`]: the 4 x 4 x 8 histogram;
-//! - [`fastmath`]: OpenCV's exponential, angle and magnitude.
+//! - [`samples`]: the gradient samples of a window, which those two take;
+//! - [`fastmath`]: OpenCV's exponential and angle, and the magnitude.
 
 mod descriptor;
 mod extrema;
