@@ -29,6 +29,22 @@ fn test_scores(fx: &Fixture, model: &std::ffi::OsStr) -> Vec<f64> {
         .collect()
 }
 
+/// `sonarmatch evaluate --scorer PREFIX RUN` on the fixture's test pairs.
+fn evaluate_with_prefix(
+    fx: &Fixture,
+    prefix: &str,
+    run: &std::path::Path,
+) -> assert_cmd::assert::Assert {
+    let mut spec = std::ffi::OsString::from(prefix);
+    spec.push(run);
+    sonarmatch()
+        .args(["evaluate", "--scorer"])
+        .arg(&spec)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .assert()
+}
+
 #[test]
 fn train_score_and_evaluate_a_network() {
     let fx = Fixture::new(40);
@@ -157,14 +173,7 @@ fn the_best_preset_trains_its_recipe_and_its_run_scores_mirrored() {
     );
 
     // Mirroring the preset's run once more is refused, by name.
-    let mut twice = std::ffi::OsString::from("mirrored:");
-    twice.push(&run);
-    sonarmatch()
-        .args(["evaluate", "--scorer"])
-        .arg(&twice)
-        .arg("--pairs")
-        .arg(fx.side("test"))
-        .assert()
+    evaluate_with_prefix(&fx, "mirrored:", &run)
         .failure()
         .stderr(predicate::str::contains(
             "already scores (and a siamese run describes) mirrored",
@@ -232,14 +241,7 @@ fn a_run_recorded_in_four_views_scores_as_the_spec_does_and_refuses_them_twice()
         ),
         ("both-orders:", "already scores in both orders"),
     ] {
-        let mut twice = std::ffi::OsString::from(prefix);
-        twice.push(&run);
-        sonarmatch()
-            .args(["evaluate", "--scorer"])
-            .arg(&twice)
-            .arg("--pairs")
-            .arg(fx.side("test"))
-            .assert()
+        evaluate_with_prefix(&fx, prefix, &run)
             .failure()
             .stderr(predicate::str::contains(what))
             .stderr(predicate::str::contains(
