@@ -154,12 +154,14 @@ fn detect_and_describe(
     h: usize,
     config: &Config,
 ) -> (Vec<Keypoint>, Vec<f32>) {
-    let (mut cw, mut ch) = (2 * w, 2 * h);
+    // Octave o's sides: the 2x base halved o times (each halving rounds down).
+    let side = |octave: usize| ((2 * w) >> octave, (2 * h) >> octave);
+    let (cw, ch) = side(0);
     let plane = cw * ch;
     // OpenCV's octave count, of which those at least MIN_OCTAVE_SIDE wide and high are
     // built and searched.
     let octaves = (0..octave_count(cw.min(ch)))
-        .take_while(|&o| (cw >> o) >= MIN_OCTAVE_SIDE && (ch >> o) >= MIN_OCTAVE_SIDE)
+        .take_while(|&o| side(o).0 >= MIN_OCTAVE_SIDE && side(o).1 >= MIN_OCTAVE_SIDE)
         .count();
     if octaves == 0 {
         return (Vec::new(), Vec::new());
@@ -170,9 +172,10 @@ fn detect_and_describe(
     ws.dog.resize(DOGS * plane, 0.0);
     ws.pyramid.resize_with(octaves, Vec::new);
     for (o, layers) in ws.pyramid.iter_mut().enumerate() {
+        let (ow, oh) = side(o);
         layers.resize_with(GAUSSIANS, Vec::new);
         for l in layers.iter_mut() {
-            l.resize(plane >> (2 * o), 0.0);
+            l.resize(ow * oh, 0.0);
         }
     }
 
@@ -211,12 +214,11 @@ fn detect_and_describe(
     );
 
     let mut found: Vec<(Oriented, usize)> = Vec::new();
-    let mut dims = Vec::with_capacity(octaves);
     let mut extrema: Vec<Extremum> = Vec::new();
     let mut oriented: Vec<Oriented> = Vec::new();
     for octave in 0..octaves {
+        let (cw, ch) = side(octave);
         let p = cw * ch;
-        dims.push((cw, ch));
         let layers = &mut ws.pyramid[octave];
         for (i, kernel) in kernels.iter().enumerate().map(|(i, k)| (i + 1, k)) {
             scale_space::blur_rows(
@@ -255,14 +257,10 @@ fn detect_and_describe(
             orientation::assign(gaussian, cw, ch, e, &mut ws.orientation, &mut oriented);
             found.extend(oriented.drain(..).map(|o| (o, octave)));
         }
-        let (nw, nh) = (cw / 2, ch / 2);
-        if octave + 1 >= octaves {
-            break;
+        if octave + 1 < octaves {
+            let (current, next) = ws.pyramid.split_at_mut(octave + 1);
+            scale_space::halve(&current[octave][LAYERS][..p], cw, ch, &mut next[0][0]);
         }
-        let (current, next) = ws.pyramid.split_at_mut(octave + 1);
-        scale_space::halve(&current[octave][LAYERS][..p], cw, ch, &mut next[0][0]);
-        cw = nw;
-        ch = nh;
     }
 
     // Back to the patch's pixels (octave -1 was upsampled 2x).
@@ -284,7 +282,7 @@ fn detect_and_describe(
     let mut descriptors = vec![0.0f32; order.len() * descriptor::LEN];
     for (out, &i) in descriptors.chunks_exact_mut(descriptor::LEN).zip(&order) {
         let (o, octave) = found[i];
-        let (gw, gh) = dims[octave];
+        let (gw, gh) = side(octave);
         let to_octave = 1.0 / (1u32 << octave) as f32;
         // The descriptor's rotation is clockwise.
         let angle = orientation::snap_full_turn(360.0 - o.angle);
