@@ -20,6 +20,8 @@
 
 pub mod akaze;
 pub mod fit;
+#[cfg(test)]
+mod fixtures;
 pub mod matching;
 #[cfg(feature = "opencv")]
 pub mod opencv;

@@ -4,45 +4,9 @@
 //! use.
 
 use kornia_imgproc::features::{sift_detect_and_compute, FirstOctave, SiftConfig, SiftWorkspace};
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
 
 use super::*;
-
-/// A sonar-like patch: dark background with multiplicative speckle, a few bright
-/// elongated echoes with shadows beside them, and a gain falling with range (rows).
-fn sonar_patch(seed: u64) -> Vec<f32> {
-    let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let n = PATCH_SIZE;
-    let mut v = vec![18.0f32; n * n];
-    for _ in 0..rng.random_range(1..5) {
-        let (cx, cy) = (
-            rng.random_range(10.0..86.0f32),
-            rng.random_range(10.0..86.0f32),
-        );
-        let (sx, sy) = (
-            rng.random_range(2.0..14.0f32),
-            rng.random_range(1.5..6.0f32),
-        );
-        let amplitude = rng.random_range(60.0..200.0f32);
-        for (i, p) in v.iter_mut().enumerate() {
-            let (x, y) = ((i % n) as f32 - cx, (i / n) as f32 - cy);
-            *p += amplitude * (-(x * x) / (2.0 * sx * sx) - (y * y) / (2.0 * sy * sy)).exp();
-            // The acoustic shadow behind the echo, further in range.
-            if y > sy && x.abs() < sx {
-                *p *= 0.6;
-            }
-        }
-    }
-    v.iter()
-        .enumerate()
-        .map(|(i, p)| {
-            let speckle = -rng.random_range(1e-3..1.0f32).ln();
-            let gain = 1.0 - 0.3 * (i / n) as f32 / n as f32;
-            (p * speckle * gain).clamp(0.0, 255.0).round()
-        })
-        .collect()
-}
+use crate::baselines::keypoints::fixtures::{sonar_patch, watertank_windows};
 
 /// Every field of every keypoint and every descriptor value as bit patterns, so that
 /// comparing two results compares bits (not `==` on floats, for which -0 is 0).
@@ -204,31 +168,12 @@ fn watertank_windows_are_kornias_bit_for_bit() {
         println!("SONARMATCH_WATERTANK unset: skipping the real-frame SIFT comparison");
         return;
     };
-    let dir = std::path::Path::new(&root).join("Images");
-    let mut frames: Vec<_> = std::fs::read_dir(&dir)
-        .unwrap()
-        .map(|e| e.unwrap().path())
-        .filter(|p| p.extension().is_some_and(|e| e == "png"))
-        .collect();
-    frames.sort();
     let mut ws = Workspace::default();
     let (mut windows, mut total) = (0, 0);
-    for path in frames.iter().step_by((frames.len() / 10).max(1)).take(10) {
-        let frame = image::open(path).unwrap().to_luma8();
-        let (fw, fh) = (frame.width() as usize, frame.height() as usize);
-        for y0 in (0..fh - PATCH_SIZE).step_by(70) {
-            for x0 in (0..fw - PATCH_SIZE).step_by(70) {
-                let pixels: Vec<f32> = (0..PATCH_SIZE * PATCH_SIZE)
-                    .map(|i| {
-                        let (x, y) = (x0 + i % PATCH_SIZE, y0 + i / PATCH_SIZE);
-                        f32::from(frame.get_pixel(x as u32, y as u32)[0])
-                    })
-                    .collect();
-                let what = format!("{} at ({x0}, {y0})", path.display());
-                total += assert_as_kornia(&mut ws, &pixels, PATCH_SIZE, PATCH_SIZE, &what);
-                windows += 1;
-            }
-        }
+    for (what, window) in watertank_windows(std::path::Path::new(&root)) {
+        let pixels: Vec<f32> = window.iter().map(|&p| f32::from(p)).collect();
+        total += assert_as_kornia(&mut ws, &pixels, PATCH_SIZE, PATCH_SIZE, &what);
+        windows += 1;
     }
     println!("{windows} windows, {total} keypoints, all identical");
     assert!(windows >= 200 && total > 5_000);
