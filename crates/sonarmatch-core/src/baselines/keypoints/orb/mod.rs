@@ -159,7 +159,9 @@ fn describe_level(
     // kornia scales each position to full resolution and back to the level, rounding.
     let scale = std::hint::black_box(SCALE_FACTOR).powi(octave as i32);
     let inv_scale = 1.0 / scale;
+    // Made for the first keypoint of the level that is described, if one is.
     let mut blurred: Option<Image<u8, 1>> = None;
+    let mut sums: Option<RowSums> = None;
     for candidate in &kept {
         let full = (candidate.row as f32 * scale, candidate.col as f32 * scale);
         let local = (
@@ -172,7 +174,8 @@ fn describe_level(
         if !(inside(local.0, height) && inside(local.1, width)) {
             continue;
         }
-        let angle = centroid_angle(level.as_slice(), width, candidate.row, candidate.col);
+        let sums = sums.get_or_insert_with(|| RowSums::new(level.as_slice(), width));
+        let angle = centroid_angle(sums, candidate.row, candidate.col);
         let blurred = match &mut blurred {
             Some(image) => &*image,
             None => {
@@ -221,37 +224,64 @@ fn level_size(base: ImageSize, octave: usize) -> ImageSize {
     }
 }
 
+/// Each row's running sums of `I` and of `x * I` (integer, exact), from which any run of
+/// a row gives its sum and its first moment in two subtractions: the intensity centroid
+/// then costs 31 rows, not 700 pixels.
+struct RowSums {
+    width: usize,
+    /// `(width + 1)` entries a row: the sums over the row's first `x` pixels.
+    sums: Vec<i32>,
+    moments: Vec<i32>,
+}
+
+impl RowSums {
+    fn new(pixels: &[u8], width: usize) -> RowSums {
+        let rows = pixels.len() / width;
+        let mut sums = vec![0i32; rows * (width + 1)];
+        let mut moments = vec![0i32; rows * (width + 1)];
+        let runs = sums
+            .chunks_exact_mut(width + 1)
+            .zip(moments.chunks_exact_mut(width + 1));
+        for (row, (sums, moments)) in pixels.chunks_exact(width).zip(runs) {
+            let (mut sum, mut moment) = (0i32, 0i32);
+            let outputs = sums[1..].iter_mut().zip(&mut moments[1..]);
+            for (x, (&p, (s, m))) in row.iter().zip(outputs).enumerate() {
+                sum += i32::from(p);
+                moment += x as i32 * i32::from(p);
+                *s = sum;
+                *m = moment;
+            }
+        }
+        RowSums {
+            width,
+            sums,
+            moments,
+        }
+    }
+
+    /// `(sum I, sum (x - col) I)` over columns `col - half ..= col + half` of `row`.
+    fn span(&self, row: usize, col: usize, half: usize) -> (i32, i32) {
+        let base = row * (self.width + 1);
+        let (from, to) = (base + col - half, base + col + half + 1);
+        let sum = self.sums[to] - self.sums[from];
+        let moment = self.moments[to] - self.moments[from];
+        (sum, moment - col as i32 * sum)
+    }
+}
+
 /// The angle of the intensity centroid of the disk around `(row, col)`: `atan2(m01,
-/// m10)` with `m10 = sum u * I` and `m01 = sum v * I` over the disk (integer moments,
-/// so the summation order cannot change them). The caller keeps the disk inside the image.
-fn centroid_angle(pixels: &[u8], width: usize, row: usize, col: usize) -> f32 {
-    let radius = CENTROID_RADIUS as usize;
-    // The disk's row at offset v, columns col - half ..= col + half.
-    let span = |v: isize, half: usize| -> &[u8] {
-        let start = (row as isize + v) as usize * width + col - half;
-        &pixels[start..=start + 2 * half]
-    };
-    let weighted = |values: &[u8], half: usize| -> i32 {
-        values
-            .iter()
-            .enumerate()
-            .map(|(i, &p)| (i as i32 - half as i32) * i32::from(p))
-            .sum()
-    };
-    let mut m10 = weighted(span(0, radius), radius);
+/// m10)` with `m10 = sum u * I` and `m01 = sum v * I` over the disk, `u` along the row
+/// and `v` down the columns (integer moments, so the order of the sums cannot change
+/// them). The caller keeps the disk inside the image.
+fn centroid_angle(sums: &RowSums, row: usize, col: usize) -> f32 {
+    let (_, mut m10) = sums.span(row, col, CENTROID_RADIUS as usize);
     let mut m01 = 0i32;
     for (v, &half) in DISK_HALF_WIDTH.iter().enumerate().skip(1) {
         let half = half as usize;
-        let (below, above) = (span(v as isize, half), span(-(v as isize), half));
-        let mut difference = 0i32;
-        let mut moment = 0i32;
-        for (i, (&b, &a)) in below.iter().zip(above).enumerate() {
-            let (b, a) = (i32::from(b), i32::from(a));
-            difference += b - a;
-            moment += (i as i32 - half as i32) * (b + a);
-        }
-        m10 += moment;
-        m01 += v as i32 * difference;
+        let (below, below_moment) = sums.span(row + v, col, half);
+        let (above, above_moment) = sums.span(row - v, col, half);
+        m10 += below_moment + above_moment;
+        m01 += v as i32 * (below - above);
     }
     (m01 as f32).atan2(m10 as f32)
 }
@@ -319,12 +349,24 @@ fn round_ties_even_small(v: f32) -> i32 {
 fn brief(blurred: &[u8], width: usize, centre: isize, angle: f32) -> [u8; 32] {
     let (first, second) = offsets(angle, width);
     let at = |offset: i32| blurred[(centre + offset as isize) as usize];
+    // Gathered first, then compared and packed in loops that vectorise.
+    let (a, b) = (first.map(at), second.map(at));
+    let mut darker = [0u8; 256];
+    for ((d, &a), &b) in darker.iter_mut().zip(&a).zip(&b) {
+        *d = u8::from(a < b);
+    }
     let mut descriptor = [0u8; 32];
-    for (k, byte) in descriptor.iter_mut().enumerate() {
-        for bit in 0..8 {
-            let j = 8 * k + bit;
-            *byte |= u8::from(at(first[j]) < at(second[j])) << bit;
-        }
+    for (byte, bits) in descriptor.iter_mut().zip(darker.chunks_exact(8)) {
+        *byte = pack_bits(bits);
     }
     descriptor
+}
+
+/// Eight 0/1 bytes as the bits of one byte, the first the lowest: each byte's bit moves
+/// to bit 56 + i of the product, no two of them overlapping or carrying into another.
+#[inline(always)]
+fn pack_bits(bits: &[u8]) -> u8 {
+    let mut word = [0u8; 8];
+    word.copy_from_slice(bits);
+    (u64::from_le_bytes(word).wrapping_mul(0x0102_0408_1020_4080) >> 56) as u8
 }

@@ -38,16 +38,38 @@ pub(super) fn reduce(
             (left, u64::from(w), u64::from(ONE - w))
         })
         .collect();
+    // The horizontal pass of a source row, `p[x] (1 - w) + p[x + 1] w` in Q14 (at most
+    // 255 * 2^14: 22 bits), is shared by the output rows that read it; the vertical pass
+    // then combines two of them in u64 as kornia's one expression does.
+    let across = |row: usize, out: &mut Vec<u64>| {
+        let source = &pixels[row * from.width..(row + 1) * from.width];
+        out.clear();
+        out.extend(
+            columns
+                .iter()
+                .map(|&(x, w, w1)| u64::from(source[x]) * w1 + u64::from(source[x + 1]) * w),
+        );
+    };
+    let (mut upper, mut lower) = (Vec::new(), Vec::new());
+    let mut loaded = None;
     let mut out = vec![0u8; to.width * to.height];
     for (y, row) in out.chunks_exact_mut(to.width).enumerate() {
         let (top, wy) = tap(y, scale_y, from.height);
         let (wy, wy1) = (u64::from(wy), u64::from(ONE - wy));
-        let above = &pixels[top * from.width..(top + 1) * from.width];
-        let below = &pixels[(top + 1) * from.width..(top + 2) * from.width];
-        for (o, &(x, wx, wx1)) in row.iter_mut().zip(&columns) {
-            let upper = u64::from(above[x]) * wx1 + u64::from(above[x + 1]) * wx;
-            let lower = u64::from(below[x]) * wx1 + u64::from(below[x + 1]) * wx;
-            *o = ((upper * wy1 + lower * wy + (1 << 27)) >> 28) as u8;
+        match loaded {
+            Some(t) if t == top => {}
+            Some(t) if t + 1 == top => {
+                std::mem::swap(&mut upper, &mut lower);
+                across(top + 1, &mut lower);
+            }
+            _ => {
+                across(top, &mut upper);
+                across(top + 1, &mut lower);
+            }
+        }
+        loaded = Some(top);
+        for ((o, &u), &l) in row.iter_mut().zip(&upper).zip(&lower) {
+            *o = ((u * wy1 + l * wy + (1 << 27)) >> 28) as u8;
         }
     }
     out

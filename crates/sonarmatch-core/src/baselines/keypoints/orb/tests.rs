@@ -176,16 +176,31 @@ fn the_shift_rounds_half_to_even_as_round_ties_even() {
 }
 
 #[test]
+fn packing_puts_the_first_flag_in_the_lowest_bit() {
+    for value in 0..=255u8 {
+        let bits: Vec<u8> = (0..8).map(|i| value >> i & 1).collect();
+        assert_eq!(pack_bits(&bits), value);
+    }
+}
+
+#[test]
 fn the_centroid_of_a_bright_right_half_points_along_the_columns() {
     let w = 40;
     let right: Vec<u8> = (0..w * w)
         .map(|i| if i % w > 20 { 200 } else { 10 })
         .collect();
-    assert_eq!(centroid_angle(&right, w, 20, 20), 0.0);
+    assert_eq!(centroid_angle(&RowSums::new(&right, w), 20, 20), 0.0);
     let below: Vec<u8> = (0..w * w)
         .map(|i| if i / w > 20 { 200 } else { 10 })
         .collect();
-    assert!((centroid_angle(&below, w, 20, 20) - std::f32::consts::FRAC_PI_2).abs() < 1e-6);
+    let angle = centroid_angle(&RowSums::new(&below, w), 20, 20);
+    assert!((angle - std::f32::consts::FRAC_PI_2).abs() < 1e-6);
+    // A single bright pixel 3 right and 4 down of the centre: m10 = 3 * 250 + the
+    // background's 0, m01 = 4 * 250, so the angle is atan2(4, 3).
+    let mut dot = vec![0u8; w * w];
+    dot[24 * w + 23] = 250;
+    let angle = centroid_angle(&RowSums::new(&dot, w), 20, 20);
+    assert_eq!(angle, 1000f32.atan2(750.0));
 }
 
 /// The same comparison on real sonar, with `SONARMATCH_WATERTANK`.
