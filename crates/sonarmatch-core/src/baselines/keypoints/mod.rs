@@ -8,7 +8,9 @@
 //!
 //! - [`sift`] is OpenCV's SIFT, written here for small patches (bit for bit the keypoints
 //!   and descriptors of `kornia-imgproc`'s OpenCV-faithful SIFT, in 0.3-0.45 of its time on x86).
-//! - ORB comes from `kornia-imgproc` (pure Rust, OpenCV-faithful).
+//! - [`orb`] is kornia-imgproc's ORB (ORB-SLAM3's flavour: octree spreading, a 19-pixel
+//!   border) written here for small patches, bit for bit its keypoints and descriptors;
+//!   kornia's FAST detector, ranking and blur are called as they are.
 //! - AKAZE comes from the `akaze` crate (rust-cv).
 //! - SURF has no maintained crate and no Debian OpenCV build (it lives in
 //!   xfeatures2d), so [`surf`] implements Bay et al. 2006 here.
