@@ -12,7 +12,9 @@
 //! orientation, the descriptor) is computed here as kornia computes it, so that
 //! keypoints and descriptors are bit for bit kornia's (`tests.rs` compares them).
 
+mod brief;
 mod octree;
+mod orientation;
 mod pattern;
 mod pyramid;
 #[cfg(test)]
@@ -24,8 +26,9 @@ use kornia_imgproc::filter::gaussian_blur_u8;
 
 use super::matching::Descriptors;
 use crate::{Error, Patch, Result, PATCH_SIZE};
+use brief::brief;
 use octree::Candidate;
-use pattern::PATTERN;
+use orientation::{centroid_angle, RowSums};
 
 /// OpenCV's default FAST threshold (`fastThreshold = 20` grey levels).
 pub const DEFAULT_FAST_THRESHOLD: f64 = 20.0;
@@ -48,11 +51,6 @@ const EDGE: usize = 19;
 /// A descriptor needs this much room: kornia keeps a keypoint `k` with
 /// `DESCRIBE_BORDER - 1 < k < side - DESCRIBE_BORDER + 1` (the rotated pattern reaches 18).
 const DESCRIBE_BORDER: i32 = 20;
-/// The intensity centroid is taken over a disk of this radius.
-const CENTROID_RADIUS: i32 = 15;
-/// The disk's half-width at each row offset 0..=15 (ORB's `umax`, made symmetric about
-/// the diagonals).
-const DISK_HALF_WIDTH: [i32; 16] = [15, 15, 15, 15, 14, 14, 14, 13, 13, 12, 11, 10, 9, 8, 6, 3];
 /// The 7 x 7 Gaussian (sigma 2) that smooths a level before BRIEF compares its pixels.
 const BRIEF_BLUR: ((usize, usize), (f32, f32)) = ((7, 7), (2.0, 2.0));
 
@@ -102,6 +100,15 @@ pub(crate) fn detect_and_describe(
             let target = level_size(base, octave);
             if target == level.size() || target.width == 0 || target.height == 0 {
                 break;
+            }
+            // kornia's bilinear resize refuses a source one pixel wide or high.
+            if level.width() < 2 || level.height() < 2 {
+                return Err(ImageError::InvalidImageSize(
+                    level.width(),
+                    level.height(),
+                    2,
+                    2,
+                ));
             }
             // No keypoint of a level this small could be described, so kornia reports
             // none from it or from the smaller ones after it (on a 96-pixel patch, the
@@ -222,151 +229,4 @@ fn level_size(base: ImageSize, octave: usize) -> ImageSize {
         width: (base.width as f64 * inv_scale).round_ties_even() as usize,
         height: (base.height as f64 * inv_scale).round_ties_even() as usize,
     }
-}
-
-/// Each row's running sums of `I` and of `x * I` (integer, exact), from which any run of
-/// a row gives its sum and its first moment in two subtractions: the intensity centroid
-/// then costs 31 rows, not 700 pixels.
-struct RowSums {
-    width: usize,
-    /// `(width + 1)` entries a row: the sums over the row's first `x` pixels.
-    sums: Vec<i32>,
-    moments: Vec<i32>,
-}
-
-impl RowSums {
-    fn new(pixels: &[u8], width: usize) -> RowSums {
-        let rows = pixels.len() / width;
-        let mut sums = vec![0i32; rows * (width + 1)];
-        let mut moments = vec![0i32; rows * (width + 1)];
-        let runs = sums
-            .chunks_exact_mut(width + 1)
-            .zip(moments.chunks_exact_mut(width + 1));
-        for (row, (sums, moments)) in pixels.chunks_exact(width).zip(runs) {
-            let (mut sum, mut moment) = (0i32, 0i32);
-            let outputs = sums[1..].iter_mut().zip(&mut moments[1..]);
-            for (x, (&p, (s, m))) in row.iter().zip(outputs).enumerate() {
-                sum += i32::from(p);
-                moment += x as i32 * i32::from(p);
-                *s = sum;
-                *m = moment;
-            }
-        }
-        RowSums {
-            width,
-            sums,
-            moments,
-        }
-    }
-
-    /// `(sum I, sum (x - col) I)` over columns `col - half ..= col + half` of `row`.
-    fn span(&self, row: usize, col: usize, half: usize) -> (i32, i32) {
-        let base = row * (self.width + 1);
-        let (from, to) = (base + col - half, base + col + half + 1);
-        let sum = self.sums[to] - self.sums[from];
-        let moment = self.moments[to] - self.moments[from];
-        (sum, moment - col as i32 * sum)
-    }
-}
-
-/// The angle of the intensity centroid of the disk around `(row, col)`: `atan2(m01,
-/// m10)` with `m10 = sum u * I` and `m01 = sum v * I` over the disk, `u` along the row
-/// and `v` down the columns (integer moments, so the order of the sums cannot change
-/// them). The caller keeps the disk inside the image.
-fn centroid_angle(sums: &RowSums, row: usize, col: usize) -> f32 {
-    let (_, mut m10) = sums.span(row, col, CENTROID_RADIUS as usize);
-    let mut m01 = 0i32;
-    for (v, &half) in DISK_HALF_WIDTH.iter().enumerate().skip(1) {
-        let half = half as usize;
-        let (below, below_moment) = sums.span(row + v, col, half);
-        let (above, above_moment) = sums.span(row - v, col, half);
-        m10 += below_moment + above_moment;
-        m01 += v as i32 * (below - above);
-    }
-    (m01 as f32).atan2(m10 as f32)
-}
-
-/// The pattern's coordinates apart (x0, y0, x1, y1 of every pair), as f32 for
-/// [`offsets`]'s vectorised loop.
-struct Columns {
-    x0: [f32; 256],
-    y0: [f32; 256],
-    x1: [f32; 256],
-    y1: [f32; 256],
-}
-
-const COLUMNS: Columns = {
-    let mut c = Columns {
-        x0: [0.0; 256],
-        y0: [0.0; 256],
-        x1: [0.0; 256],
-        y1: [0.0; 256],
-    };
-    let mut j = 0;
-    while j < 256 {
-        c.x0[j] = PATTERN[j][0] as f32;
-        c.y0[j] = PATTERN[j][1] as f32;
-        c.x1[j] = PATTERN[j][2] as f32;
-        c.y1[j] = PATTERN[j][3] as f32;
-        j += 1;
-    }
-    c
-};
-
-/// The pattern rotated by `angle`, as offsets in a row-major image `width` wide: each
-/// point `(x, y)` becomes the row offset `round(sin x + cos y)` and the column offset
-/// `round(cos x - sin y)`, rounded half to even, with kornia's f32 operations in kornia's
-/// order. The rotated points stay within 19 pixels, so the conversions are exact.
-fn offsets(angle: f32, width: usize) -> ([i32; 256], [i32; 256]) {
-    let (sin, cos) = (angle.sin(), angle.cos());
-    let width = width as i32;
-    let mut first = [0i32; 256];
-    let mut second = [0i32; 256];
-    let rotate = |x: &[f32; 256], y: &[f32; 256], out: &mut [i32; 256]| {
-        for ((o, &x), &y) in out.iter_mut().zip(x).zip(y) {
-            let row = round_ties_even_small(sin * x + cos * y);
-            let col = round_ties_even_small(cos * x - sin * y);
-            *o = row * width + col;
-        }
-    };
-    rotate(&COLUMNS.x0, &COLUMNS.y0, &mut first);
-    rotate(&COLUMNS.x1, &COLUMNS.y1, &mut second);
-    (first, second)
-}
-
-/// `v.round_ties_even() as i32` for `|v| < 2^22`, in a form that vectorises (LLVM leaves
-/// the saturating float-to-int conversion scalar): adding 1.5 * 2^23 puts `v` where the
-/// spacing of f32 is 1, so the addition itself rounds it half to even, and the integer
-/// sits in the low bits of the sum.
-#[inline(always)]
-fn round_ties_even_small(v: f32) -> i32 {
-    const SHIFT: f32 = 12_582_912.0;
-    (v + SHIFT).to_bits() as i32 - SHIFT.to_bits() as i32
-}
-
-/// Rotated BRIEF at the pixel `centre` of a blurred level: bit `i` of byte `k` is set when
-/// the first point of pair `8k + i` is darker than its second.
-fn brief(blurred: &[u8], width: usize, centre: isize, angle: f32) -> [u8; 32] {
-    let (first, second) = offsets(angle, width);
-    let at = |offset: i32| blurred[(centre + offset as isize) as usize];
-    // Gathered first, then compared and packed in loops that vectorise.
-    let (a, b) = (first.map(at), second.map(at));
-    let mut darker = [0u8; 256];
-    for ((d, &a), &b) in darker.iter_mut().zip(&a).zip(&b) {
-        *d = u8::from(a < b);
-    }
-    let mut descriptor = [0u8; 32];
-    for (byte, bits) in descriptor.iter_mut().zip(darker.chunks_exact(8)) {
-        *byte = pack_bits(bits);
-    }
-    descriptor
-}
-
-/// Eight 0/1 bytes as the bits of one byte, the first the lowest: each byte's bit moves
-/// to bit 56 + i of the product, no two of them overlapping or carrying into another.
-#[inline(always)]
-fn pack_bits(bits: &[u8]) -> u8 {
-    let mut word = [0u8; 8];
-    word.copy_from_slice(bits);
-    (u64::from_le_bytes(word).wrapping_mul(0x0102_0408_1020_4080) >> 56) as u8
 }

@@ -93,8 +93,9 @@ fn split(
     expandable.into_iter().map(|offset| base + offset).collect()
 }
 
-/// At most about `wanted` corners spread over `[x0, x1) x [y0, y1)`: the strongest of
-/// each octree cell, the first of equals.
+/// About `wanted` corners spread over `[x0, x1) x [y0, y1)`: the strongest of each octree
+/// cell, the first of equals (one pass that splits every cell can overshoot `wanted`, as
+/// in ORB-SLAM).
 pub(super) fn distribute(
     candidates: &[Candidate],
     x: [i32; 2],

@@ -56,6 +56,8 @@ pub(super) fn reduce(
     for (y, row) in out.chunks_exact_mut(to.width).enumerate() {
         let (top, wy) = tap(y, scale_y, from.height);
         let (wy, wy1) = (u64::from(wy), u64::from(ONE - wy));
+        // Downscaling moves `top` on by one or two rows; the same row again only happens
+        // when upscaling, which the pyramid never does but this function allows.
         match loaded {
             Some(t) if t == top => {}
             Some(t) if t + 1 == top => {

@@ -5,6 +5,9 @@
 use kornia_image::{Image, ImageSize};
 use kornia_imgproc::features::OrbDetector;
 
+use super::brief::{brief, pack_bits, round_ties_even_small};
+use super::orientation::{centroid_angle, RowSums};
+use super::pattern::PATTERN;
 use super::*;
 use crate::baselines::keypoints::fixtures::{sonar_patch, watertank_windows};
 
@@ -90,20 +93,42 @@ fn other_sizes_are_kornias_bit_for_bit() {
     // Wider than high, odd sides, 48 (whose second level, 40, is the smallest with room
     // for a descriptor), 40 and 39 at that limit, and too small for a corner.
     let patch = as_grey(&sonar_patch(7));
-    for (w, h) in [
-        (96, 61),
-        (61, 96),
-        (90, 47),
-        (48, 48),
-        (40, 40),
-        (39, 60),
-        (33, 33),
-        (12, 40),
-    ] {
+    let mut found = 0;
+    for (w, h) in [(96, 61), (61, 96), (90, 47), (48, 48), (40, 40)] {
         let cut: Vec<u8> = (0..w * h)
             .map(|i| patch[(i / w) * PATCH_SIZE + i % w])
             .collect();
-        assert_as_kornia(&cut, w, h, &format!("{w}x{h}"));
+        found += assert_as_kornia(&cut, w, h, &format!("{w}x{h}"));
+    }
+    assert!(found > 300, "only {found} keypoints over the odd sizes");
+    for (w, h) in [(39, 60), (33, 33), (12, 40), (1, 1), (2, 3)] {
+        let cut: Vec<u8> = (0..w * h)
+            .map(|i| patch[(i / w) * PATCH_SIZE + i % w])
+            .collect();
+        assert_eq!(assert_as_kornia(&cut, w, h, &format!("{w}x{h}")), 0);
+    }
+    // One pixel wide or high: kornia's pyramid fails at its first reduction, and so does ours.
+    for (w, h) in [(1, 100), (100, 1)] {
+        let thin = vec![50u8; w * h];
+        let fraction = (10.0 / GREY_MAX) as f32;
+        let detector = OrbDetector {
+            ini_fast_threshold: fraction,
+            min_fast_threshold: fraction,
+            ..OrbDetector::default()
+        };
+        let size = ImageSize {
+            width: w,
+            height: h,
+        };
+        let image = Image::<u8, 1>::new(size, thin.clone()).unwrap();
+        assert!(
+            detector.detect_and_extract_u8(&image).is_err(),
+            "kornia {w}x{h}"
+        );
+        assert!(
+            detect_and_describe(&thin, w, h, 10.0).is_err(),
+            "ours {w}x{h}"
+        );
     }
     // Twice a patch side by side: 192 x 96 starts with two columns of cells.
     let wide: Vec<u8> = (0..192 * PATCH_SIZE)
