@@ -1,5 +1,5 @@
-//! Direct 'valid' convolution, forward only, on AVX-512: the products read the image itself,
-//! with no im2col matrix and no packing of it.
+//! Direct 'valid' convolution, forward only, on AVX-512 or AVX2 with FMA: the products read
+//! the image itself, with no im2col matrix and no packing of it.
 //!
 //! Why: with im2col, every input value is copied `k * k` times into a matrix (2.8 MB per image
 //! for two-chan's second stage, larger than L2), which `gemm` then reads and packs once more
@@ -15,6 +15,11 @@
 //! consecutive pixels, across row ends. The `k - 1` last positions of each row are not outputs
 //! of the valid convolution (they wrap into the next row) and are never read afterwards; they
 //! cost `k - 1` of every `w` products (4% on the first stage, 10% on the second).
+//!
+//! On AVX2 (16 registers of 8 lanes) the same tile is computed as six sub-tiles of 4 filters
+//! by 16 positions. Every output is the same sum either way, in the same order (its bias,
+//! then one fused multiply-add a tap, taps in order), so the two instruction sets give the
+//! same values.
 //!
 //! Layouts: image `[c, h, w]`, weights `[o, c, k, k]` (repacked by [`pack_weights`]), output
 //! per block of filters `[FILTER_BLOCK][filter_stride]` with row stride `w`.
@@ -32,26 +37,49 @@ const VECTORS: usize = 3;
 pub const TILE: usize = LANES * VECTORS;
 
 /// The environment variable that forces the portable path (im2col and a matrix product,
-/// what a CPU without AVX-512 runs) everywhere, so that path is tested on any machine.
+/// what a CPU without AVX2 runs) everywhere, so that path is tested on any machine.
 pub const PORTABLE_ENV: &str = "SONARMATCH_PORTABLE";
 
-/// Whether this CPU runs the direct kernel: AVX-512F, checked at run time (the build
-/// targets x86-64-v3, which does not have it), and [`PORTABLE_ENV`] not set.
-pub fn available() -> bool {
-    static AVAILABLE: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *AVAILABLE.get_or_init(|| {
+/// The instruction set the direct kernel runs on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// AVX-512F: the tile in 24 of 32 registers.
+    Avx512,
+    /// AVX2 and FMA: the tile as six sub-tiles.
+    Avx2,
+}
+
+/// The instruction set this CPU runs the direct kernel on, checked at run time (AVX-512F
+/// first; the build targets x86-64-v3, which has AVX2 and FMA but not AVX-512), or `None`
+/// without either or with [`PORTABLE_ENV`] set.
+pub fn isa() -> Option<Isa> {
+    static ISA: std::sync::OnceLock<Option<Isa>> = std::sync::OnceLock::new();
+    *ISA.get_or_init(|| {
         if std::env::var_os(PORTABLE_ENV).is_some_and(|v| !v.is_empty() && v != "0") {
-            return false;
+            return None;
         }
         #[cfg(target_arch = "x86_64")]
         {
-            std::arch::is_x86_feature_detected!("avx512f")
+            if std::arch::is_x86_feature_detected!("avx512f") {
+                Some(Isa::Avx512)
+            } else if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                Some(Isa::Avx2)
+            } else {
+                None
+            }
         }
         #[cfg(not(target_arch = "x86_64"))]
         {
-            false
+            None
         }
     })
+}
+
+/// Whether this CPU runs the direct kernel ([`isa`] is not `None`).
+pub fn available() -> bool {
+    isa().is_some()
 }
 
 /// Whether a convolution of shape `s` can take the direct kernel on this CPU.
@@ -161,7 +189,7 @@ pub fn pack_weights(weight: &[f32], s: &ConvShape) -> Vec<f32> {
 /// [`pack_weights`], `bias` the block's biases and `out` [`Plan::block_len`] elements.
 ///
 /// # Panics
-/// When a slice is shorter than stated above, or the CPU lacks AVX-512F.
+/// When a slice is shorter than stated above, or the CPU has neither instruction set.
 pub fn conv_block(image: &[f32], packed: &[f32], bias: &[f32], plan: &Plan, out: &mut [f32]) {
     assert!(
         image.len() >= plan.read_len
@@ -170,24 +198,33 @@ pub fn conv_block(image: &[f32], packed: &[f32], bias: &[f32], plan: &Plan, out:
             && out.len() >= plan.block_len(),
         "direct conv: buffers too short for the plan"
     );
-    assert!(available(), "direct conv: the CPU has no AVX-512F");
+    let isa = isa();
+    assert!(
+        isa.is_some(),
+        "direct conv: the CPU has neither AVX-512F nor AVX2 with FMA"
+    );
     #[cfg(target_arch = "x86_64")]
     for t in 0..plan.tiles {
         let p = t * TILE;
-        // SAFETY: AVX-512F is present (asserted). The tile reads image[offset + p ..
-        // offset + p + TILE] for each tap offset, all below read_len (Plan::new's bound) and so
-        // within `image`; it reads packed[..taps * FILTER_BLOCK] and bias[..FILTER_BLOCK]
-        // (asserted), and writes out[f * filter_stride + p .. + TILE] for f < FILTER_BLOCK,
-        // below block_len (asserted).
+        let (src, dst) = (
+            image.as_ptr().wrapping_add(p),
+            out.as_mut_ptr().wrapping_add(p),
+        );
+        let (w, b) = (packed.as_ptr(), bias.as_ptr());
+        // SAFETY: the tile's instruction set is present (`isa`, asserted). The tile reads
+        // image[offset + p .. offset + p + TILE] for each tap offset, all below read_len
+        // (Plan::new's bound) and so within `image` (asserted); it reads
+        // packed[..taps * FILTER_BLOCK] and bias[..FILTER_BLOCK] (asserted), and writes
+        // out[f * filter_stride + p .. + TILE] for f < FILTER_BLOCK, below block_len
+        // (asserted).
         unsafe {
-            avx512::tile(
-                image.as_ptr().add(p),
-                &plan.offsets,
-                packed.as_ptr(),
-                bias.as_ptr(),
-                out.as_mut_ptr().add(p),
-                plan.filter_stride,
-            );
+            match isa {
+                Some(Isa::Avx512) => {
+                    avx512::tile(src, &plan.offsets, w, b, dst, plan.filter_stride)
+                }
+                Some(Isa::Avx2) => avx2::tile(src, &plan.offsets, w, b, dst, plan.filter_stride),
+                None => {}
+            }
         }
     }
 }
@@ -248,6 +285,76 @@ mod avx512 {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{FILTER_BLOCK, TILE};
+    use std::arch::x86_64::{
+        __m256, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_storeu_ps,
+    };
+
+    /// Lanes of an AVX2 single-precision vector.
+    const LANES: usize = 8;
+    /// Filters and vectors of a sub-tile: 4 x 3 = 12 of the 16 registers hold sums, with
+    /// three image vectors and a broadcast beside them.
+    const FILTERS: usize = 4;
+    const VECTORS: usize = 3;
+    /// Output positions of a sub-tile.
+    const SPAN: usize = LANES * VECTORS;
+
+    /// As `avx512::tile`: `dst[f * stride + i] = bias[f] + sum_t w[t][f] * src[offsets[t] +
+    /// i]` for `f < FILTER_BLOCK`, `i < TILE`, a sub-tile of [`FILTERS`] filters by [`SPAN`]
+    /// positions at a time, each sum in the same order.
+    ///
+    /// # Safety
+    /// The CPU has AVX2 and FMA; otherwise as `avx512::tile`.
+    #[target_feature(enable = "avx2,fma")]
+    pub(super) unsafe fn tile(
+        src: *const f32,
+        offsets: &[usize],
+        w: *const f32,
+        bias: *const f32,
+        dst: *mut f32,
+        stride: usize,
+    ) {
+        for f0 in (0..FILTER_BLOCK).step_by(FILTERS) {
+            for p0 in (0..TILE).step_by(SPAN) {
+                let mut acc: [[__m256; VECTORS]; FILTERS] = std::array::from_fn(|f| {
+                    // SAFETY: f0 + f < FILTER_BLOCK values in `bias` (the contract).
+                    [_mm256_set1_ps(unsafe { *bias.add(f0 + f) }); VECTORS]
+                });
+                for (t, &offset) in offsets.iter().enumerate() {
+                    // SAFETY: `src + offset .. + TILE` is readable (the contract), and the
+                    // loads cover p0 + j * LANES .. + LANES for j < VECTORS, below p0 + SPAN
+                    // <= TILE; `w + t * FILTER_BLOCK + f0 + f` for f < FILTERS is below
+                    // (t + 1) * FILTER_BLOCK, inside `w`.
+                    let (v, wt) = unsafe {
+                        let p = src.add(offset + p0);
+                        let v: [__m256; VECTORS] =
+                            std::array::from_fn(|j| _mm256_loadu_ps(p.add(j * LANES)));
+                        (v, w.add(t * FILTER_BLOCK + f0))
+                    };
+                    for (f, row) in acc.iter_mut().enumerate() {
+                        // SAFETY: f < FILTERS values from `wt`, inside `w` (see above).
+                        let weight = _mm256_set1_ps(unsafe { *wt.add(f) });
+                        for (sum, &x) in row.iter_mut().zip(&v) {
+                            *sum = _mm256_fmadd_ps(weight, x, *sum);
+                        }
+                    }
+                }
+                for (f, row) in acc.iter().enumerate() {
+                    for (j, &sum) in row.iter().enumerate() {
+                        // SAFETY: `dst + (f0 + f) * stride .. + TILE` is writable (the
+                        // contract), and p0 + j * LANES + LANES <= TILE.
+                        unsafe {
+                            _mm256_storeu_ps(dst.add((f0 + f) * stride + p0 + j * LANES), sum)
+                        };
+                    }
+                }
+            }
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -292,9 +399,59 @@ mod tests {
     }
 
     #[test]
+    fn each_output_is_the_bias_then_one_fused_multiply_add_a_tap_in_order() {
+        // What makes the AVX-512 and AVX2 tiles give the same values: both compute this
+        // sum exactly, so each equals f32::mul_add applied tap by tap, to the bit.
+        if !available() {
+            eprintln!("skipped: this CPU has neither AVX-512F nor AVX2 (im2col is used instead)");
+            return;
+        }
+        let s = ConvShape {
+            batch: 1,
+            channels: 3,
+            height: 14,
+            width: 11,
+            filters: 16,
+            kernel: 3,
+        };
+        let plan = Plan::new(&s);
+        let mut image = pseudo_random(s.image_len(), 4);
+        let w = pseudo_random(s.weight_len(), 5);
+        let bias = pseudo_random(s.filters, 6);
+        image.resize(plan.read_len().max(s.image_len()), 0.0);
+        let packed = pack_weights(&w, &s);
+        let (taps, k) = (s.taps(), s.kernel);
+        for b in 0..s.filters / FILTER_BLOCK {
+            let mut out = vec![0.0f32; plan.block_len()];
+            conv_block(
+                &image,
+                &packed[b * taps * FILTER_BLOCK..(b + 1) * taps * FILTER_BLOCK],
+                &bias[b * FILTER_BLOCK..(b + 1) * FILTER_BLOCK],
+                &plan,
+                &mut out,
+            );
+            for j in 0..FILTER_BLOCK {
+                let f = b * FILTER_BLOCK + j;
+                for y in 0..s.out_height() {
+                    for x in 0..s.out_width() {
+                        let mut sum = bias[f];
+                        for t in 0..taps {
+                            let (c, ki, kj) = (t / (k * k), t / k % k, t % k);
+                            let v = image[c * s.height * s.width + (y + ki) * s.width + x + kj];
+                            sum = w[f * taps + t].mul_add(v, sum);
+                        }
+                        let got = out[j * plan.filter_stride() + y * plan.row_stride() + x];
+                        assert_eq!(got.to_bits(), sum.to_bits(), "f{f} ({y},{x})");
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
     fn agrees_with_the_definition_on_every_valid_position() {
         if !available() {
-            eprintln!("skipped: this CPU has no AVX-512F (the im2col path is used instead)");
+            eprintln!("skipped: this CPU has neither AVX-512F nor AVX2 (im2col is used instead)");
             return;
         }
         for (channels, side, filters) in [(2, 13, 8), (3, 21, 16), (1, 96, 8)] {

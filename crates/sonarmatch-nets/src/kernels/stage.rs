@@ -110,7 +110,7 @@ fn pool(
 /// How a stage's convolution is computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ConvPath {
-    /// [`direct`]: AVX-512 micro-tiles reading the image, filters in blocks of eight.
+    /// [`direct`]: AVX-512 or AVX2 micro-tiles reading the image, filters in blocks of eight.
     Direct,
     /// im2col plus one `gemm` product per image: any CPU, any filter count.
     Im2col,
@@ -336,7 +336,9 @@ mod tests {
                 kernel: 5,
             };
             if !direct::applies(&s) {
-                eprintln!("skipped: this CPU has no AVX-512F (the im2col path is used instead)");
+                eprintln!(
+                    "skipped: this CPU has neither AVX-512F nor AVX2 (im2col is used instead)"
+                );
                 return;
             }
             let x = pseudo_random(s.input_len(), 11);
