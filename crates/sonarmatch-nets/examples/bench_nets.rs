@@ -218,6 +218,8 @@ fn bench(architecture: Architecture, kind: DeviceKind, peak_gflops: f64) -> serd
         "infer_gflop_s": infer_gflops,
         "matmul_peak_gflop_s": peak_gflops,
         "infer_peak_fraction": peak_fraction,
+        // Which forward convolution ran: the direct tile's instruction set, or im2col.
+        "direct_conv": format!("{:?}", sonarmatch_nets::kernels::direct::isa()),
         "backend": if sonarmatch_nets::kernels::is_fast(&kind.device().expect("device")) {
             format!("{} + sonarmatch kernels", kind.name())
         } else {

@@ -16,8 +16,8 @@
 //! of the valid convolution (they wrap into the next row) and are never read afterwards; they
 //! cost `k - 1` of every `w` products (4% on the first stage, 10% on the second).
 //!
-//! On AVX2 (16 registers of 8 lanes) the same tile is computed as six sub-tiles of 4 filters
-//! by 16 positions. Every output is the same sum either way, in the same order (its bias,
+//! On AVX2 (16 registers of 8 lanes) the same tile is computed as four sub-tiles of 4 filters
+//! by 24 positions. Every output is the same sum either way, in the same order (its bias,
 //! then one fused multiply-add a tap, taps in order), so the two instruction sets give the
 //! same values.
 //!
@@ -45,7 +45,7 @@ pub const PORTABLE_ENV: &str = "SONARMATCH_PORTABLE";
 pub enum Isa {
     /// AVX-512F: the tile in 24 of 32 registers.
     Avx512,
-    /// AVX2 and FMA: the tile as six sub-tiles.
+    /// AVX2 and FMA: the tile as four sub-tiles.
     Avx2,
 }
 
@@ -80,6 +80,25 @@ pub fn isa() -> Option<Isa> {
 /// Whether this CPU runs the direct kernel ([`isa`] is not `None`).
 pub fn available() -> bool {
     isa().is_some()
+}
+
+/// Whether this CPU has `isa` (whatever [`isa`] chose), for tests of every tile it can run.
+fn supports(isa: Isa) -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        match isa {
+            Isa::Avx512 => std::arch::is_x86_feature_detected!("avx512f"),
+            Isa::Avx2 => {
+                std::arch::is_x86_feature_detected!("avx2")
+                    && std::arch::is_x86_feature_detected!("fma")
+            }
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let _ = isa;
+        false
+    }
 }
 
 /// Whether a convolution of shape `s` can take the direct kernel on this CPU.
@@ -191,6 +210,28 @@ pub fn pack_weights(weight: &[f32], s: &ConvShape) -> Vec<f32> {
 /// # Panics
 /// When a slice is shorter than stated above, or the CPU has neither instruction set.
 pub fn conv_block(image: &[f32], packed: &[f32], bias: &[f32], plan: &Plan, out: &mut [f32]) {
+    let isa = isa();
+    assert!(
+        isa.is_some(),
+        "direct conv: the CPU has neither AVX-512F nor AVX2 with FMA"
+    );
+    if let Some(isa) = isa {
+        conv_block_on(isa, image, packed, bias, plan, out);
+    }
+}
+
+/// [`conv_block`] on a given instruction set.
+///
+/// # Panics
+/// As [`conv_block`], and when the CPU lacks `isa`.
+fn conv_block_on(
+    isa: Isa,
+    image: &[f32],
+    packed: &[f32],
+    bias: &[f32],
+    plan: &Plan,
+    out: &mut [f32],
+) {
     assert!(
         image.len() >= plan.read_len
             && packed.len() == plan.offsets.len() * FILTER_BLOCK
@@ -198,11 +239,7 @@ pub fn conv_block(image: &[f32], packed: &[f32], bias: &[f32], plan: &Plan, out:
             && out.len() >= plan.block_len(),
         "direct conv: buffers too short for the plan"
     );
-    let isa = isa();
-    assert!(
-        isa.is_some(),
-        "direct conv: the CPU has neither AVX-512F nor AVX2 with FMA"
-    );
+    assert!(supports(isa), "direct conv: the CPU lacks {isa:?}");
     #[cfg(target_arch = "x86_64")]
     for t in 0..plan.tiles {
         let p = t * TILE;
@@ -211,7 +248,7 @@ pub fn conv_block(image: &[f32], packed: &[f32], bias: &[f32], plan: &Plan, out:
             out.as_mut_ptr().wrapping_add(p),
         );
         let (w, b) = (packed.as_ptr(), bias.as_ptr());
-        // SAFETY: the tile's instruction set is present (`isa`, asserted). The tile reads
+        // SAFETY: the tile's instruction set is present (asserted). The tile reads
         // image[offset + p .. offset + p + TILE] for each tap offset, all below read_len
         // (Plan::new's bound) and so within `image` (asserted); it reads
         // packed[..taps * FILTER_BLOCK] and bias[..FILTER_BLOCK] (asserted), and writes
@@ -219,11 +256,8 @@ pub fn conv_block(image: &[f32], packed: &[f32], bias: &[f32], plan: &Plan, out:
         // (asserted).
         unsafe {
             match isa {
-                Some(Isa::Avx512) => {
-                    avx512::tile(src, &plan.offsets, w, b, dst, plan.filter_stride)
-                }
-                Some(Isa::Avx2) => avx2::tile(src, &plan.offsets, w, b, dst, plan.filter_stride),
-                None => {}
+                Isa::Avx512 => avx512::tile(src, &plan.offsets, w, b, dst, plan.filter_stride),
+                Isa::Avx2 => avx2::tile(src, &plan.offsets, w, b, dst, plan.filter_stride),
             }
         }
     }
@@ -300,6 +334,8 @@ mod avx2 {
     const VECTORS: usize = 3;
     /// Output positions of a sub-tile.
     const SPAN: usize = LANES * VECTORS;
+    // The sub-tiles cover the tile exactly, which the loads' and stores' bounds rely on.
+    const _: () = assert!(TILE % SPAN == 0 && FILTER_BLOCK % FILTERS == 0);
 
     /// As `avx512::tile`: `dst[f * stride + i] = bias[f] + sum_t w[t][f] * src[offsets[t] +
     /// i]` for `f < FILTER_BLOCK`, `i < TILE`, a sub-tile of [`FILTERS`] filters by [`SPAN`]
@@ -400,9 +436,14 @@ mod tests {
 
     #[test]
     fn each_output_is_the_bias_then_one_fused_multiply_add_a_tap_in_order() {
-        // What makes the AVX-512 and AVX2 tiles give the same values: both compute this
-        // sum exactly, so each equals f32::mul_add applied tap by tap, to the bit.
-        if !available() {
+        // What makes the AVX-512 and AVX2 tiles give the same values: each computes this
+        // sum exactly, so each equals f32::mul_add applied tap by tap, to the bit. Every
+        // tile this CPU can run is checked (both on an AVX-512 CPU), whatever `isa` picks.
+        let isas: Vec<Isa> = [Isa::Avx512, Isa::Avx2]
+            .into_iter()
+            .filter(|&i| supports(i))
+            .collect();
+        if isas.is_empty() {
             eprintln!("skipped: this CPU has neither AVX-512F nor AVX2 (im2col is used instead)");
             return;
         }
@@ -421,27 +462,30 @@ mod tests {
         image.resize(plan.read_len().max(s.image_len()), 0.0);
         let packed = pack_weights(&w, &s);
         let (taps, k) = (s.taps(), s.kernel);
-        for b in 0..s.filters / FILTER_BLOCK {
-            let mut out = vec![0.0f32; plan.block_len()];
-            conv_block(
-                &image,
-                &packed[b * taps * FILTER_BLOCK..(b + 1) * taps * FILTER_BLOCK],
-                &bias[b * FILTER_BLOCK..(b + 1) * FILTER_BLOCK],
-                &plan,
-                &mut out,
-            );
-            for j in 0..FILTER_BLOCK {
-                let f = b * FILTER_BLOCK + j;
-                for y in 0..s.out_height() {
-                    for x in 0..s.out_width() {
-                        let mut sum = bias[f];
-                        for t in 0..taps {
-                            let (c, ki, kj) = (t / (k * k), t / k % k, t % k);
-                            let v = image[c * s.height * s.width + (y + ki) * s.width + x + kj];
-                            sum = w[f * taps + t].mul_add(v, sum);
+        for isa in isas {
+            for b in 0..s.filters / FILTER_BLOCK {
+                let mut out = vec![0.0f32; plan.block_len()];
+                conv_block_on(
+                    isa,
+                    &image,
+                    &packed[b * taps * FILTER_BLOCK..(b + 1) * taps * FILTER_BLOCK],
+                    &bias[b * FILTER_BLOCK..(b + 1) * FILTER_BLOCK],
+                    &plan,
+                    &mut out,
+                );
+                for j in 0..FILTER_BLOCK {
+                    let f = b * FILTER_BLOCK + j;
+                    for y in 0..s.out_height() {
+                        for x in 0..s.out_width() {
+                            let mut sum = bias[f];
+                            for t in 0..taps {
+                                let (c, ki, kj) = (t / (k * k), t / k % k, t % k);
+                                let v = image[c * s.height * s.width + (y + ki) * s.width + x + kj];
+                                sum = w[f * taps + t].mul_add(v, sum);
+                            }
+                            let got = out[j * plan.filter_stride() + y * plan.row_stride() + x];
+                            assert_eq!(got.to_bits(), sum.to_bits(), "{isa:?} f{f} ({y},{x})");
                         }
-                        let got = out[j * plan.filter_stride() + y * plan.row_stride() + x];
-                        assert_eq!(got.to_bits(), sum.to_bits(), "f{f} ({y},{x})");
                     }
                 }
             }
