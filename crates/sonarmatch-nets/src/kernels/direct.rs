@@ -335,7 +335,7 @@ mod avx2 {
     /// Output positions of a sub-tile.
     const SPAN: usize = LANES * VECTORS;
     // The sub-tiles cover the tile exactly, which the loads' and stores' bounds rely on.
-    const _: () = assert!(TILE % SPAN == 0 && FILTER_BLOCK % FILTERS == 0);
+    const _: () = assert!(TILE.is_multiple_of(SPAN) && FILTER_BLOCK.is_multiple_of(FILTERS));
 
     /// As `avx512::tile`: `dst[f * stride + i] = bias[f] + sum_t w[t][f] * src[offsets[t] +
     /// i]` for `f < FILTER_BLOCK`, `i < TILE`, a sub-tile of [`FILTERS`] filters by [`SPAN`]
