@@ -396,6 +396,25 @@ mod tests {
     use super::*;
     use crate::kernels::test_data::{naive_forward, pseudo_random};
 
+    /// Every filter block of `s` over `image` on `isa`: `out[b]` is block `b`'s output.
+    fn blocks(isa: Isa, image: &[f32], w: &[f32], bias: &[f32], s: &ConvShape) -> Vec<Vec<f32>> {
+        let (plan, packed, taps) = (Plan::new(s), pack_weights(w, s), s.taps());
+        (0..s.filters / FILTER_BLOCK)
+            .map(|b| {
+                let mut out = vec![0.0f32; plan.block_len()];
+                conv_block_on(
+                    isa,
+                    image,
+                    &packed[b * taps * FILTER_BLOCK..(b + 1) * taps * FILTER_BLOCK],
+                    &bias[b * FILTER_BLOCK..(b + 1) * FILTER_BLOCK],
+                    &plan,
+                    &mut out,
+                );
+                out
+            })
+            .collect()
+    }
+
     #[test]
     fn packs_a_taps_weights_side_by_side() {
         // 8 filters, 1 channel, 1x1 kernel: taps = 1, so the block is the 8 weights in order;
@@ -460,19 +479,9 @@ mod tests {
         let w = pseudo_random(s.weight_len(), 5);
         let bias = pseudo_random(s.filters, 6);
         image.resize(plan.read_len().max(s.image_len()), 0.0);
-        let packed = pack_weights(&w, &s);
         let (taps, k) = (s.taps(), s.kernel);
         for isa in isas {
-            for b in 0..s.filters / FILTER_BLOCK {
-                let mut out = vec![0.0f32; plan.block_len()];
-                conv_block_on(
-                    isa,
-                    &image,
-                    &packed[b * taps * FILTER_BLOCK..(b + 1) * taps * FILTER_BLOCK],
-                    &bias[b * FILTER_BLOCK..(b + 1) * FILTER_BLOCK],
-                    &plan,
-                    &mut out,
-                );
+            for (b, out) in blocks(isa, &image, &w, &bias, &s).iter().enumerate() {
                 for j in 0..FILTER_BLOCK {
                     let f = b * FILTER_BLOCK + j;
                     for y in 0..s.out_height() {
@@ -513,19 +522,10 @@ mod tests {
             let bias = pseudo_random(s.filters, 3);
             let mut image = x.clone();
             image.resize(plan.read_len().max(x.len()), f32::NAN);
-            let packed = pack_weights(&w, &s);
             let expected = naive_forward(&x, &w, &bias, &s);
-            let taps = s.taps();
             let (oh, ow) = (s.out_height(), s.out_width());
-            for b in 0..filters / FILTER_BLOCK {
-                let mut out = vec![0.0f32; plan.block_len()];
-                conv_block(
-                    &image,
-                    &packed[b * taps * FILTER_BLOCK..(b + 1) * taps * FILTER_BLOCK],
-                    &bias[b * FILTER_BLOCK..(b + 1) * FILTER_BLOCK],
-                    &plan,
-                    &mut out,
-                );
+            let isa = isa().expect("available");
+            for (b, out) in blocks(isa, &image, &w, &bias, &s).iter().enumerate() {
                 for j in 0..FILTER_BLOCK {
                     let f = b * FILTER_BLOCK + j;
                     for y in 0..oh {

@@ -2,7 +2,7 @@
 //! replaces: the same keypoints (positions, angles, levels) and descriptors, bit for bit,
 //! in the same order, on sonar-like patches, other image sizes and real frames.
 
-use kornia_image::{Image, ImageSize};
+use kornia_image::{Image, ImageError, ImageSize};
 use kornia_imgproc::features::OrbDetector;
 
 use super::brief::{brief, pack_bits, round_ties_even_small};
@@ -16,7 +16,13 @@ const THRESHOLDS: [f64; 3] = [DEFAULT_FAST_THRESHOLD, 10.0, 4.0];
 
 type Bits = (Vec<[u32; 4]>, Vec<[u8; 32]>);
 
-fn kornia(pixels: &[u8], w: usize, h: usize, threshold: f64) -> Bits {
+/// kornia's ORB with one FAST threshold for both of its tiers, as ours has.
+fn kornia_orb(
+    pixels: &[u8],
+    w: usize,
+    h: usize,
+    threshold: f64,
+) -> std::result::Result<kornia_imgproc::features::OrbFeatures, ImageError> {
     let fraction = (threshold / GREY_MAX) as f32;
     let detector = OrbDetector {
         ini_fast_threshold: fraction,
@@ -27,8 +33,11 @@ fn kornia(pixels: &[u8], w: usize, h: usize, threshold: f64) -> Bits {
         width: w,
         height: h,
     };
-    let image = Image::<u8, 1>::new(size, pixels.to_vec()).unwrap();
-    let f = detector.detect_and_extract_u8(&image).unwrap();
+    detector.detect_and_extract_u8(&Image::<u8, 1>::new(size, pixels.to_vec())?)
+}
+
+fn kornia(pixels: &[u8], w: usize, h: usize, threshold: f64) -> Bits {
+    let f = kornia_orb(pixels, w, h, threshold).unwrap();
     let kps = (0..f.len())
         .map(|i| {
             [
@@ -110,21 +119,7 @@ fn other_sizes_are_kornias_bit_for_bit() {
     // One pixel wide or high: kornia's pyramid fails at its first reduction, and so does ours.
     for (w, h) in [(1, 100), (100, 1)] {
         let thin = vec![50u8; w * h];
-        let fraction = (10.0 / GREY_MAX) as f32;
-        let detector = OrbDetector {
-            ini_fast_threshold: fraction,
-            min_fast_threshold: fraction,
-            ..OrbDetector::default()
-        };
-        let size = ImageSize {
-            width: w,
-            height: h,
-        };
-        let image = Image::<u8, 1>::new(size, thin.clone()).unwrap();
-        assert!(
-            detector.detect_and_extract_u8(&image).is_err(),
-            "kornia {w}x{h}"
-        );
+        assert!(kornia_orb(&thin, w, h, 10.0).is_err(), "kornia {w}x{h}");
         assert!(
             detect_and_describe(&thin, w, h, 10.0).is_err(),
             "ours {w}x{h}"
