@@ -58,22 +58,9 @@ pub fn isa() -> Option<Isa> {
         if std::env::var_os(PORTABLE_ENV).is_some_and(|v| !v.is_empty() && v != "0") {
             return None;
         }
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx512f") {
-                Some(Isa::Avx512)
-            } else if std::arch::is_x86_feature_detected!("avx2")
-                && std::arch::is_x86_feature_detected!("fma")
-            {
-                Some(Isa::Avx2)
-            } else {
-                None
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            None
-        }
+        [Isa::Avx512, Isa::Avx2]
+            .into_iter()
+            .find(|&isa| supports(isa))
     })
 }
 
@@ -82,7 +69,7 @@ pub fn available() -> bool {
     isa().is_some()
 }
 
-/// Whether this CPU has `isa` (whatever [`isa`] chose), for tests of every tile it can run.
+/// Whether this CPU has `isa`, whatever [`isa`] chose (the tests run every tile it can).
 fn supports(isa: Isa) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -210,13 +197,9 @@ pub fn pack_weights(weight: &[f32], s: &ConvShape) -> Vec<f32> {
 /// # Panics
 /// When a slice is shorter than stated above, or the CPU has neither instruction set.
 pub fn conv_block(image: &[f32], packed: &[f32], bias: &[f32], plan: &Plan, out: &mut [f32]) {
-    let isa = isa();
-    assert!(
-        isa.is_some(),
-        "direct conv: the CPU has neither AVX-512F nor AVX2 with FMA"
-    );
-    if let Some(isa) = isa {
-        conv_block_on(isa, image, packed, bias, plan, out);
+    match isa() {
+        Some(isa) => conv_block_on(isa, image, packed, bias, plan, out),
+        None => panic!("direct conv: the CPU has neither AVX-512F nor AVX2 with FMA"),
     }
 }
 

@@ -163,34 +163,32 @@ fn describe_level(
         budget,
     );
 
-    // kornia scales each position to full resolution and back to the level, rounding.
+    // kornia scales each position to full resolution and back to the level, rounding, and
+    // describes those whose level position leaves the pattern room.
     let scale = std::hint::black_box(SCALE_FACTOR).powi(octave as i32);
     let inv_scale = 1.0 / scale;
-    // Made for the first keypoint of the level that is described, if one is.
-    let mut blurred: Option<Image<u8, 1>> = None;
-    let mut sums: Option<RowSums> = None;
-    for candidate in &kept {
-        let full = (candidate.row as f32 * scale, candidate.col as f32 * scale);
-        let local = (
-            (full.0 * inv_scale).round() as i32,
-            (full.1 * inv_scale).round() as i32,
-        );
-        let inside = |k: i32, side: usize| {
-            DESCRIBE_BORDER - 1 < k && (k as isize) < side as isize - DESCRIBE_BORDER as isize + 1
-        };
-        if !(inside(local.0, height) && inside(local.1, width)) {
-            continue;
-        }
-        let sums = sums.get_or_insert_with(|| RowSums::new(level.as_slice(), width));
-        let angle = centroid_angle(sums, candidate.row, candidate.col);
-        let blurred = match &mut blurred {
-            Some(image) => &*image,
-            None => {
-                let mut image = Image::from_size_val(level.size(), 0u8)?;
-                gaussian_blur_u8(level, &mut image, BRIEF_BLUR.0, BRIEF_BLUR.1)?;
-                &*blurred.insert(image)
-            }
-        };
+    let inside = |k: i32, side: usize| {
+        DESCRIBE_BORDER - 1 < k && (k as isize) < side as isize - DESCRIBE_BORDER as isize + 1
+    };
+    let described: Vec<_> = kept
+        .iter()
+        .filter_map(|candidate| {
+            let full = (candidate.row as f32 * scale, candidate.col as f32 * scale);
+            let local = (
+                (full.0 * inv_scale).round() as i32,
+                (full.1 * inv_scale).round() as i32,
+            );
+            (inside(local.0, height) && inside(local.1, width)).then_some((candidate, full, local))
+        })
+        .collect();
+    if described.is_empty() {
+        return Ok(());
+    }
+    let sums = RowSums::new(level.as_slice(), width);
+    let mut blurred = Image::from_size_val(level.size(), 0u8)?;
+    gaussian_blur_u8(level, &mut blurred, BRIEF_BLUR.0, BRIEF_BLUR.1)?;
+    for (candidate, full, local) in described {
+        let angle = centroid_angle(&sums, candidate.row, candidate.col);
         let centre = local.0 as isize * width as isize + local.1 as isize;
         descriptors.push(brief(blurred.as_slice(), width, centre, angle));
         keypoints.push(Keypoint {
