@@ -70,7 +70,7 @@ pub fn available() -> bool {
 }
 
 /// Whether this CPU has `isa`, whatever [`isa`] chose (the tests run every tile it can).
-fn supports(isa: Isa) -> bool {
+pub(crate) fn supports(isa: Isa) -> bool {
     #[cfg(target_arch = "x86_64")]
     {
         match isa {

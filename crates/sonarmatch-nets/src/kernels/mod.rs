@@ -3,8 +3,10 @@
 //! The networks' time goes almost all into their conv stages (5x5 valid convolution, ReLU,
 //! 2x2 max-pooling): 73.9 MFLOP of two-chan-class's forward pass, the FC layers well under 1%.
 //! [`stage`] computes a whole stage in one pass, forward and backward: the forward pass with
-//! [`direct`]'s AVX-512 or AVX2 micro-tiles that read the image itself (im2col plus a matrix
-//! product, [`conv`], on CPUs with neither), the backward pass as im2col plus matrix products.
+//! [`direct`]'s AVX-512 or AVX2 micro-tiles that read the image itself, the backward pass
+//! with [`winners`]' AVX2 walk over the pooling's winners (a quarter of the conv outputs at
+//! most have a gradient); CPUs without AVX2 take im2col plus matrix products ([`conv`]) both
+//! ways.
 //! [`StageKernels`] plugs that into burn for the flex backend, with a backward pass of its
 //! own under autodiff, so a model's `forward` and burn's optimisers see one ordinary
 //! differentiable operation.
@@ -17,6 +19,7 @@ pub mod direct;
 pub mod stage;
 #[cfg(test)]
 mod test_data;
+pub mod winners;
 
 use std::sync::Arc;
 

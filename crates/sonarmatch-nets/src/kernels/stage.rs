@@ -14,13 +14,14 @@ use rayon::prelude::*;
 
 use super::conv::{check_lengths, forward_image, gradients, ConvGrads, ConvShape};
 use super::direct;
+use super::winners;
 
 /// Side of the pooling window (and its stride).
 pub const POOL: usize = 2;
 // `pool` spells out the window's four positions.
 const _: () = assert!(POOL == 2, "pool reads 2x2 windows");
 /// Window positions.
-const WINDOW: u8 = (POOL * POOL) as u8;
+pub(crate) const WINDOW: u8 = (POOL * POOL) as u8;
 /// The argmax entry of a pooled value whose maximum was not positive: ReLU cut it off, so no
 /// gradient flows back through it.
 const INACTIVE: u8 = WINDOW;
@@ -46,7 +47,7 @@ fn pooled_image_len(s: &ConvShape) -> usize {
 
 /// Offset in one filter's conv output of window position `d` of pooled value `(py, px)`,
 /// for conv output rows `row_stride` elements apart.
-fn window_offset(row_stride: usize, py: usize, px: usize, d: usize) -> usize {
+pub(crate) fn window_offset(row_stride: usize, py: usize, px: usize, d: usize) -> usize {
     (POOL * py + d / POOL) * row_stride + POOL * px + d % POOL
 }
 
@@ -107,19 +108,30 @@ fn pool(
     }
 }
 
-/// How a stage's convolution is computed.
+/// How a stage's convolution, or its gradients, are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ConvPath {
-    /// [`direct`]: AVX-512 or AVX2 micro-tiles reading the image, filters in blocks of eight.
+    /// Kernels that read the image itself: forward, [`direct`]'s AVX-512 or AVX2 micro-tiles
+    /// (filters in blocks of eight); backward, [`winners`]' AVX2 walk over the pooling's
+    /// winners.
     Direct,
-    /// im2col plus one `gemm` product per image: any CPU, any filter count.
+    /// im2col plus `gemm` products per image: any CPU, any filter count.
     Im2col,
 }
 
 impl ConvPath {
-    /// The direct kernel where the CPU and the shape allow it, im2col otherwise.
+    /// The direct forward kernel where the CPU and the shape allow it, im2col otherwise.
     pub fn best(s: &ConvShape) -> ConvPath {
         if direct::applies(s) {
+            ConvPath::Direct
+        } else {
+            ConvPath::Im2col
+        }
+    }
+
+    /// The winners' backward pass where the CPU and the shape allow it, im2col otherwise.
+    pub fn best_backward(s: &ConvShape) -> ConvPath {
+        if winners::applies(s) {
             ConvPath::Direct
         } else {
             ConvPath::Im2col
@@ -279,6 +291,27 @@ pub fn backward(
     s: &ConvShape,
     input_grad: bool,
 ) -> ConvGrads {
+    let path = ConvPath::best_backward(s);
+    backward_with(x, weight, argmax, dy, s, input_grad, path)
+}
+
+/// [`backward`] on a chosen path.
+///
+/// # Panics
+/// As [`backward`], and when `path` is [`ConvPath::Direct`] but [`winners::applies`] does
+/// not.
+pub fn backward_with(
+    x: &[f32],
+    weight: &[f32],
+    argmax: &Argmax,
+    dy: &[f32],
+    s: &ConvShape,
+    input_grad: bool,
+    path: ConvPath,
+) -> ConvGrads {
+    if path == ConvPath::Direct {
+        return winners::backward(x, weight, argmax, dy, s, input_grad);
+    }
     let pooled = pooled_image_len(s);
     assert_eq!(
         dy.len(),
