@@ -220,6 +220,8 @@ fn bench(architecture: Architecture, kind: DeviceKind, peak_gflops: f64) -> serd
         "infer_peak_fraction": peak_fraction,
         // Which forward convolution ran: the direct tile's instruction set, or im2col.
         "direct_conv": format!("{:?}", sonarmatch_nets::kernels::direct::isa()),
+        // Which backward pass ran: the winners' (AVX2) or im2col's matrix products.
+        "conv_backward": if sonarmatch_nets::kernels::winners::available() { "winners" } else { "im2col" },
         "backend": if sonarmatch_nets::kernels::is_fast(&kind.device().expect("device")) {
             format!("{} + sonarmatch kernels", kind.name())
         } else {

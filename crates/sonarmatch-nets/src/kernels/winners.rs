@@ -47,8 +47,12 @@ pub fn applies(s: &ConvShape) -> bool {
         && s.kernel <= ROW
         && s.out_height() >= POOL
         && s.out_width() >= POOL
-        && direct::available()
-        && direct::supports(direct::Isa::Avx2)
+        && available()
+}
+
+/// Whether this CPU runs this path: AVX2 with FMA, and the portable path not forced.
+pub fn available() -> bool {
+    direct::available() && direct::supports(direct::Isa::Avx2)
 }
 
 /// One active window of one filter: where its winner's patch starts in a channel's plane
