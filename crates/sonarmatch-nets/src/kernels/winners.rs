@@ -3,9 +3,10 @@
 //! Why: after 2x2 max-pooling at most one of every four conv outputs has a gradient (the
 //! window's winner), and none where ReLU cut the window off. im2col plus matrix products
 //! multiply the whole output gradient, zeros included, so at least three quarters of their
-//! work is multiplying by zero; they were about 70% of a training step. Here each filter's
-//! active windows become a list of `(where the winner's patch starts, its gradient)`, and the
-//! two gradients visit only those:
+//! work is multiplying by zero; and they were most of a training step (two-chan-class on a
+//! Zen 3: a 276 ms step of which the forward pass was 70 ms). Here each filter's active
+//! windows become a list of `(where the winner's patch starts, its gradient)`, and the two
+//! gradients visit only those:
 //!
 //! - weight gradient: `dW[o][c][ki][kj] += g * x[c][y + ki][x + kj]`. A kernel row `ki` of up
 //!   to [`ROW`] taps is one vector, so a filter's rows of one channel stay in `k` registers
