@@ -68,9 +68,13 @@ impl ConvShape {
     pub fn output_len(&self) -> usize {
         self.batch * self.out_image_len()
     }
-    /// Whether the kernel fits the input (a valid convolution has at least one output).
+    /// Whether the input has a channel and the kernel fits it (a valid convolution has at
+    /// least one output).
     pub fn is_valid(&self) -> bool {
-        self.kernel >= 1 && self.kernel <= self.height && self.kernel <= self.width
+        self.channels >= 1
+            && self.kernel >= 1
+            && self.kernel <= self.height
+            && self.kernel <= self.width
     }
 }
 

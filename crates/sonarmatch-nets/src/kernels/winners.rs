@@ -10,15 +10,20 @@
 //!
 //! - weight gradient: `dW[o][c][ki][kj] += g * x[c][y + ki][x + kj]`. A kernel row `ki` of up
 //!   to [`ROW`] taps is one vector, so a filter's rows of one channel stay in `k` registers
-//!   while its list runs past, each entry `k` loads straight from the image and `k` fused
+//!   while its list runs past, each entry `k` loads from (a copy of) the image and `k` fused
 //!   multiply-adds. The lanes past `k` add neighbouring pixels and are dropped at the end.
 //! - input gradient: `dx[c][y + ki][x + kj] += g * W[o][c][ki][kj]`, the same walk with the
-//!   weights' rows in registers (lanes past `k` zero, so the neighbours they touch gain
-//!   nothing) and a load, fused multiply-add and store of `dx` a row.
+//!   weights' rows in registers and a load, fused multiply-add, blend and store of `dx` a
+//!   row: the blend keeps the lanes past `k` as they were, so the neighbours a row vector
+//!   covers are stored back unchanged (even when `g` is infinite or NaN).
 //!
 //! A list runs over the windows of a row `STRIDE` apart first (every `STRIDE`-th window, then
-//! the next offset), so two consecutive entries' vectors never overlap: a load that overlaps
-//! a store still in flight cannot take its value from the store and waits for it.
+//! the next offset), so that within such a pass two consecutive entries on the same conv row
+//! start at least `ROW + 1` columns apart and their vectors are disjoint: a load that
+//! overlaps a store still in flight cannot take its value from the store and waits for it.
+//! (Vectors that run past a row's end, the change from one pass to the next, rows of fewer
+//! than `STRIDE` windows and images narrower than `ROW` still overlap at times; that costs
+//! time, never correctness, since every load and store happens in program order.)
 //!
 //! Every sum runs in a fixed order (a thread's images in order, its windows in list order,
 //! threads' partial sums in thread order), so a run repeats exactly on the same thread count,
@@ -127,8 +132,8 @@ fn padded_weights(weight: &[f32], s: &ConvShape) -> Vec<f32> {
 }
 
 /// Gradients of the stage from the gradient of its pooled output `dy` (`[n, o, ph, pw]`)
-/// and the forward pass's winners; the same values as [`super::stage::backward`]'s im2col
-/// path, within rounding.
+/// and the forward pass's winners; the same values as the im2col path
+/// ([`super::stage::backward_with`] with [`super::stage::ConvPath::Im2col`]), within rounding.
 ///
 /// # Panics
 /// When a slice's length disagrees with `s`, or [`applies`] does not hold for `s`.
@@ -203,18 +208,18 @@ pub fn backward(
     } else {
         chunks.map(|(c, xs)| work(c, xs, None)).collect()
     };
-    let mut weight_grad = vec![0.0f32; s.weight_len()];
-    let mut bias_grad = vec![0.0f32; s.filters];
+    let mut dw_total = vec![0.0f32; s.weight_len()];
+    let mut db_total = vec![0.0f32; s.filters];
     for (dw, db) in partials {
-        for (out, row) in weight_grad.chunks_exact_mut(k).zip(dw.chunks_exact(ROW)) {
+        for (out, row) in dw_total.chunks_exact_mut(k).zip(dw.chunks_exact(ROW)) {
             out.iter_mut().zip(row).for_each(|(a, b)| *a += b);
         }
-        bias_grad.iter_mut().zip(&db).for_each(|(a, b)| *a += b);
+        db_total.iter_mut().zip(&db).for_each(|(a, b)| *a += b);
     }
     ConvGrads {
         input: input_grad.then_some(dx),
-        weight: weight_grad,
-        bias: bias_grad,
+        weight: dw_total,
+        bias: db_total,
     }
 }
 
@@ -288,7 +293,8 @@ fn input_grad_into(scratch: &mut Scratch, wp: &[f32], s: &ConvShape, reach: usiz
 mod avx2 {
     use super::{Entry, ROW};
     use std::arch::x86_64::{
-        __m256, _mm256_fmadd_ps, _mm256_loadu_ps, _mm256_set1_ps, _mm256_storeu_ps,
+        __m256, _mm256_blendv_ps, _mm256_castsi256_ps, _mm256_fmadd_ps, _mm256_loadu_ps,
+        _mm256_set1_ps, _mm256_setr_epi32, _mm256_storeu_ps,
     };
 
     /// `acc[ki][..] += sum over entries of grad * base[offset + ki * w ..][..ROW]`.
@@ -335,6 +341,18 @@ mod avx2 {
         // SAFETY: `rows .. + K * ROW` is readable (the contract).
         let weights: [__m256; K] =
             std::array::from_fn(|ki| unsafe { _mm256_loadu_ps(rows.add(ki * ROW)) });
+        // Lanes below K set (sign bit): the sum is taken there, the old value elsewhere.
+        let lane = |l: i32| if l < K as i32 { -1 } else { 0 };
+        let taps = _mm256_castsi256_ps(_mm256_setr_epi32(
+            lane(0),
+            lane(1),
+            lane(2),
+            lane(3),
+            lane(4),
+            lane(5),
+            lane(6),
+            lane(7),
+        ));
         for e in entries {
             let g = _mm256_set1_ps(e.grad);
             let p = base.wrapping_add(e.offset as usize);
@@ -342,7 +360,9 @@ mod avx2 {
                 // SAFETY: `p + ki * w .. + ROW` is readable and writable (the contract).
                 unsafe {
                     let q = p.add(ki * w);
-                    _mm256_storeu_ps(q, _mm256_fmadd_ps(g, row, _mm256_loadu_ps(q)));
+                    let old = _mm256_loadu_ps(q);
+                    let new = _mm256_blendv_ps(old, _mm256_fmadd_ps(g, row, old), taps);
+                    _mm256_storeu_ps(q, new);
                 }
             }
         }
@@ -419,33 +439,43 @@ mod tests {
     /// batch that splits unevenly over the threads, with and without the input gradient.
     #[test]
     fn agrees_with_the_im2col_gradients() {
+        // (batch, channels, height, width, filters, kernel): widths under ROW make an
+        // entry's own row vectors overlap.
         let shapes = [
-            (3, 2, 24, 16, 5),
-            (5, 16, 21, 32, 5),
-            (2, 1, 13, 3, 3),
-            (1, 4, 12, 8, 8),
-            (4, 3, 9, 5, 1),
+            (3, 2, 24, 25, 16, 5),
+            (5, 16, 21, 22, 32, 5),
+            (2, 1, 13, 14, 3, 3),
+            (1, 4, 12, 13, 8, 8),
+            (4, 3, 9, 10, 5, 1),
+            (3, 2, 5, 4, 4, 3),
+            (2, 1, 6, 3, 2, 1),
+            (2, 3, 11, 7, 4, 2),
+            (3, 2, 10, 9, 5, 4),
+            (2, 2, 12, 11, 3, 6),
+            (2, 1, 9, 9, 2, 7),
         ];
-        for (batch, channels, side, filters, kernel) in shapes {
+        let (mut active, mut inactive) = (0, 0);
+        for (batch, channels, height, width, filters, kernel) in shapes {
             let s = ConvShape {
                 batch,
                 channels,
-                height: side,
-                width: side + 1,
+                height,
+                width,
                 filters,
                 kernel,
             };
-            if !applies(&s) {
+            if !available() {
                 eprintln!("skipped: this CPU has no AVX2 with FMA (im2col is used instead)");
                 return;
             }
+            assert!(applies(&s), "{s:?}");
             let x = pseudo_random(s.input_len(), 21);
             let w = pseudo_random(s.weight_len(), 22);
             let b = pseudo_random(s.filters, 23);
             let (_, argmax) = forward_with(&x, &w, &b, &s, ConvPath::Im2col, true);
             let argmax = argmax.expect("argmax");
-            // Some windows inactive, some not: both kinds are exercised.
-            assert!(argmax.0.contains(&WINDOW) && argmax.0.iter().any(|&a| a < WINDOW));
+            inactive += argmax.0.iter().filter(|&&a| a == WINDOW).count();
+            active += argmax.0.iter().filter(|&&a| a < WINDOW).count();
             let dy = pseudo_random(argmax.0.len(), 24);
             for input_grad in [true, false] {
                 let ours = backward_with(&x, &w, &argmax, &dy, &s, input_grad, ConvPath::Direct);
@@ -465,6 +495,44 @@ mod tests {
                 if let (Some(a), Some(b)) = (&ours.input, &theirs.input) {
                     close(a, b, "dx");
                 }
+            }
+        }
+        // Both kinds of window were exercised.
+        assert!(
+            active > 0 && inactive > 0,
+            "{active} active, {inactive} inactive"
+        );
+    }
+
+    /// An infinite pooled gradient reaches only its own patch's pixels: the row vectors'
+    /// lanes past the kernel are stored back unchanged, not as `inf * 0 = NaN`.
+    #[test]
+    fn a_non_finite_gradient_stays_in_its_patch() {
+        let s = ConvShape {
+            batch: 1,
+            channels: 1,
+            height: 6,
+            width: 6,
+            filters: 1,
+            kernel: 3,
+        };
+        if !applies(&s) {
+            eprintln!("skipped: this CPU has no AVX2 with FMA");
+            return;
+        }
+        // Four pooled windows; only the first active, its winner at position 0 (conv
+        // output (0, 0)), so its patch is rows 0-2, columns 0-2 of the image.
+        let argmax = Argmax(vec![0, WINDOW, WINDOW, WINDOW]);
+        let dy = [f32::INFINITY, 1.0, 1.0, 1.0];
+        let (x, w) = (vec![1.0f32; 36], vec![1.0f32; 9]);
+        let g = backward(&x, &w, &argmax, &dy, &s, true);
+        let dx = g.input.expect("asked for the input gradient");
+        for (i, v) in dx.iter().enumerate() {
+            let (y, x) = (i / 6, i % 6);
+            if y < 3 && x < 3 {
+                assert_eq!(*v, f32::INFINITY, "pixel ({y}, {x})");
+            } else {
+                assert_eq!(*v, 0.0, "pixel ({y}, {x})");
             }
         }
     }
