@@ -44,7 +44,7 @@ pub struct Args {
     #[arg(long)]
     pub out: PathBuf,
     /// A small budget: 2 epochs of batch 32 on 2,500 training pairs (6,000 for
-    /// siamese-descriptor), 1,000 test pairs,
+    /// siamese-descriptor, which also scores each test pair mirrored), 1,000 test pairs,
     /// the siamese classifiers' swaps batched together. Minutes, not hours.
     #[arg(long)]
     pub quick: bool,

@@ -17,7 +17,7 @@ use sonarmatch_core::pairs::make::{make_from_frames, PairParams};
 use sonarmatch_core::pairs::split::SplitKind;
 use sonarmatch_core::pairs::{format, PairSet};
 use sonarmatch_core::progress::Reporter;
-use sonarmatch_core::{Ensemble, Family, Method, Scorer};
+use sonarmatch_core::{Ensemble, Family, Method, Scorer, TestViews};
 use sonarmatch_nets::augment::AugmentConfig;
 use sonarmatch_nets::model::Init;
 use sonarmatch_nets::{DeviceKind, SwapBatching};
@@ -123,6 +123,14 @@ pub struct Budget {
     /// (the pairs step's holds the plan's).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub descriptor_train_pairs: Option<usize>,
+    /// How the networks score a test pair (`train --test-views`); left out of the record
+    /// when plain, so that records made before this field existed stay current.
+    #[serde(default, skip_serializing_if = "is_plain")]
+    pub test_views: TestViews,
+    /// The descriptor network's own test views where they differ from `test_views`;
+    /// [`Budget::for_method`] resolves them, as `descriptor_train_pairs`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub descriptor_test_views: Option<TestViews>,
     /// Validation pairs used for early stopping and tuning, all when `None`.
     pub max_val_pairs: Option<usize>,
     /// Test pairs evaluated, all when `None`.
@@ -149,6 +157,10 @@ pub struct Budget {
     pub weight_average: Option<f64>,
 }
 
+fn is_plain(views: &TestViews) -> bool {
+    *views == TestViews::Plain
+}
+
 fn is_apart(batching: &SwapBatching) -> bool {
     *batching == SwapBatching::Apart
 }
@@ -171,6 +183,8 @@ impl Budget {
             patience: None,
             max_train_pairs: None,
             descriptor_train_pairs: None,
+            test_views: TestViews::Plain,
+            descriptor_test_views: None,
             max_val_pairs: None,
             max_test_pairs: None,
             keypoint_tuning_pairs: KEYPOINT_TUNING_PAIRS,
@@ -187,6 +201,9 @@ impl Budget {
     /// the siamese classifiers' swapped pairs batched together halve their branch work.
     /// The descriptor network sees 6,000 training pairs: with 2,500 it lost to SIFT on one
     /// demo seed of three, with 6,000 it beat SIFT on all three (BENCHMARKS.md, "The demo").
+    /// It scores each test pair mirrored as well: on three demo seeds' whole test files
+    /// that raised its AUC on every seed (by 0.004-0.012), as on the real data's unseen
+    /// classes (BENCHMARKS.md, "The demo"; docs/results/ablations.md).
     pub fn quick() -> Budget {
         Budget {
             epochs: 2,
@@ -194,6 +211,7 @@ impl Budget {
             swap_batching: SwapBatching::SiameseTogether,
             max_train_pairs: Some(2500),
             descriptor_train_pairs: Some(QUICK_DESCRIPTOR_TRAIN_PAIRS),
+            descriptor_test_views: Some(TestViews::Mirrored),
             max_val_pairs: Some(400),
             max_test_pairs: Some(1000),
             keypoint_tuning_pairs: QUICK_KEYPOINT_TUNING_PAIRS,
@@ -206,10 +224,16 @@ impl Budget {
     /// take), so that every other method's record is the same as before that share existed.
     pub fn for_method(&self, method: Method) -> Budget {
         let mut b = self.clone();
-        if let (Method::SiameseDescriptor, Some(n)) = (method, b.descriptor_train_pairs) {
-            b.max_train_pairs = Some(n);
+        if method == Method::SiameseDescriptor {
+            if let Some(n) = b.descriptor_train_pairs {
+                b.max_train_pairs = Some(n);
+            }
+            if let Some(views) = b.descriptor_test_views {
+                b.test_views = views;
+            }
         }
         b.descriptor_train_pairs = None;
+        b.descriptor_test_views = None;
         b
     }
 }
@@ -689,6 +713,7 @@ fn fit_spec(plan: &Plan, method: Method, seed: u64, dir: &Path) -> FitSpec {
         n.config.data.swap_batching = b.swap_batching;
         n.config.data.augment = b.augment.clone();
         n.config.weight_average = b.weight_average;
+        n.config.test_views = b.test_views;
         // A run killed mid-training left a checkpoint: continue it.
         n.options.resume = dir.join("config.json").is_file();
     }
@@ -870,12 +895,17 @@ mod tests {
         let descriptor = quick.for_method(Method::SiameseDescriptor);
         assert_eq!(descriptor.max_train_pairs, Some(6000));
         assert_eq!(descriptor.descriptor_train_pairs, None);
+        assert_eq!(descriptor.test_views, TestViews::Mirrored);
+        assert_eq!(descriptor.descriptor_test_views, None);
         let other = quick.for_method(Method::TwoChanClass);
         assert_eq!(other.max_train_pairs, Some(2500));
+        assert_eq!(other.test_views, TestViews::Plain);
         // What a step of another method records is what it recorded before the share
         // existed: the field is left out.
         let json = serde_json::to_value(&other).unwrap();
         assert!(json.get("descriptor_train_pairs").is_none(), "{json}");
+        assert!(json.get("test_views").is_none(), "{json}");
+        assert!(json.get("descriptor_test_views").is_none(), "{json}");
         assert!(serde_json::to_value(&quick)
             .unwrap()
             .get("descriptor_train_pairs")
