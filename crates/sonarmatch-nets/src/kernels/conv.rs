@@ -249,6 +249,34 @@ pub(crate) fn check_lengths(x: &[f32], weight: &[f32], s: &ConvShape) {
     );
 }
 
+/// Images in each thread's run when a batch of `batch` is split into one contiguous run per
+/// thread: each thread then keeps one weight-gradient accumulator, and the sum over threads
+/// is a handful of small additions (in a fixed order, so a run repeats exactly on the same
+/// thread count).
+pub(crate) fn images_per_thread(batch: usize) -> usize {
+    batch.div_ceil(rayon::current_num_threads().max(1)).max(1)
+}
+
+/// `work(run, images, input_gradients)` on each run of `per_thread` images of `x` (images of
+/// `image_len` values) in parallel, with the matching run of `dx` when given; the results in
+/// run order.
+pub(crate) fn over_image_runs<T: Send>(
+    x: &[f32],
+    dx: Option<&mut [f32]>,
+    image_len: usize,
+    per_thread: usize,
+    work: impl Fn(usize, &[f32], Option<&mut [f32]>) -> T + Sync,
+) -> Vec<T> {
+    let runs = x.par_chunks(per_thread * image_len).enumerate();
+    match dx {
+        Some(dx) => runs
+            .zip(dx.par_chunks_mut(per_thread * image_len))
+            .map(|((r, xs), dxs)| work(r, xs, Some(dxs)))
+            .collect(),
+        None => runs.map(|(r, xs)| work(r, xs, None)).collect(),
+    }
+}
+
 /// The gradients of a convolution given, per image `i`, its output gradient, which
 /// `output_grad(i, dz)` writes into `dz` (`[o][p]`): plain convolution copies it, a fused
 /// stage routes it back through pooling and ReLU first.
@@ -262,10 +290,7 @@ pub(crate) fn gradients(
     check_lengths(x, weight, s);
     let (p, taps) = (s.positions(), s.taps());
     let threads = product_threads(s.batch);
-    // One contiguous run of images per thread, so each thread keeps one weight-gradient
-    // accumulator and the sum over threads is a handful of small additions (in a fixed
-    // order, so a run repeats exactly on the same thread count).
-    let per_thread = s.batch.div_ceil(rayon::current_num_threads().max(1)).max(1);
+    let per_thread = images_per_thread(s.batch);
     let mut dx = if input_grad {
         vec![0.0f32; s.input_len()]
     } else {
@@ -310,15 +335,13 @@ pub(crate) fn gradients(
         }
         (dw, db)
     };
-    let chunks = x.par_chunks(per_thread * s.image_len()).enumerate();
-    let partials: Vec<(Vec<f32>, Vec<f32>)> = if input_grad {
-        chunks
-            .zip(dx.par_chunks_mut(per_thread * s.image_len()))
-            .map(|((c, xs), dxs)| work(c, xs, Some(dxs)))
-            .collect()
-    } else {
-        chunks.map(|(c, xs)| work(c, xs, None)).collect()
-    };
+    let partials = over_image_runs(
+        x,
+        input_grad.then_some(&mut dx[..]),
+        s.image_len(),
+        per_thread,
+        work,
+    );
     let mut weight_grad = vec![0.0f32; s.weight_len()];
     let mut bias_grad = vec![0.0f32; s.filters];
     for (dw, db) in partials {

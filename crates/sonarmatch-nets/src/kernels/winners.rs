@@ -32,9 +32,7 @@
 //! Layouts: images `[n, c, h, w]`, weights `[o, c, k, k]`, output gradient and argmax
 //! `[n, o, ph, pw]`.
 
-use rayon::prelude::*;
-
-use super::conv::{check_lengths, ConvGrads, ConvShape};
+use super::conv::{check_lengths, images_per_thread, over_image_runs, ConvGrads, ConvShape};
 use super::direct;
 use super::stage::{pooled_height, pooled_width, window_offset, Argmax, POOL, WINDOW};
 
@@ -163,7 +161,7 @@ pub fn backward(
     );
     let (k, image_len) = (s.kernel, s.image_len());
     let wp = padded_weights(weight, s);
-    let per_thread = s.batch.div_ceil(rayon::current_num_threads().max(1)).max(1);
+    let per_thread = images_per_thread(s.batch);
     let mut dx = if input_grad {
         vec![0.0f32; s.input_len()]
     } else {
@@ -199,15 +197,13 @@ pub fn backward(
         }
         (scratch.dw, scratch.db)
     };
-    let chunks = x.par_chunks(per_thread * image_len).enumerate();
-    let partials: Vec<(Vec<f32>, Vec<f32>)> = if input_grad {
-        chunks
-            .zip(dx.par_chunks_mut(per_thread * image_len))
-            .map(|((c, xs), dxs)| work(c, xs, Some(dxs)))
-            .collect()
-    } else {
-        chunks.map(|(c, xs)| work(c, xs, None)).collect()
-    };
+    let partials = over_image_runs(
+        x,
+        input_grad.then_some(&mut dx[..]),
+        image_len,
+        per_thread,
+        work,
+    );
     let mut dw_total = vec![0.0f32; s.weight_len()];
     let mut db_total = vec![0.0f32; s.filters];
     for (dw, db) in partials {
