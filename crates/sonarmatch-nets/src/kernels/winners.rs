@@ -431,8 +431,8 @@ mod tests {
     }
 
     /// The winners path against im2col on the same stages: odd sizes (a trailing row and
-    /// column dropped by the pooling), one channel and many, kernels of 1, 3, 5 and 8, a
-    /// batch that splits unevenly over the threads, with and without the input gradient.
+    /// column dropped by the pooling), one channel and many, every kernel 1-8, widths under
+    /// 8, a batch that splits unevenly over the threads, with and without the input gradient.
     #[test]
     fn agrees_with_the_im2col_gradients() {
         // (batch, channels, height, width, filters, kernel): widths under ROW make an

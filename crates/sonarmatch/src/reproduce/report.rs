@@ -56,6 +56,19 @@ pub fn relative_to(target: &Path, base: &Path) -> PathBuf {
     rel
 }
 
+/// How the networks score test pairs, where not each pair as it is: a table that sets a
+/// mirrored network beside plain methods says so.
+fn test_views_note(b: &super::steps::Budget) -> String {
+    let views = |v: sonarmatch_core::TestViews| v != sonarmatch_core::TestViews::Plain;
+    match (b.test_views, b.descriptor_test_views) {
+        (all, _) if views(all) => format!("; the networks score test pairs {}", all.name()),
+        (_, Some(d)) if views(d) => {
+            format!("; siamese-descriptor scores test pairs {}", d.name())
+        }
+        _ => String::new(),
+    }
+}
+
 /// The machine, in a line: CPU model and the cores the process may use.
 fn machine() -> String {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
@@ -366,7 +379,7 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
         md,
         "- Budget of the last run (each step's own is in the table below and its record): \
          {} epochs, batch {}, Adam learning rate {}, train pairs {}, validation pairs {}, \
-         test pairs {}; device {}; initial weights {}; swapped pairs batched {}{}.",
+         test pairs {}; device {}; initial weights {}; swapped pairs batched {}{}{}.",
         b.epochs,
         b.batch_size,
         b.learning_rate,
@@ -384,7 +397,8 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
         b.init.name(),
         b.swap_batching.name(),
         b.weight_average
-            .map_or(String::new(), |d| format!("; weights averaged, decay {d}"))
+            .map_or(String::new(), |d| format!("; weights averaged, decay {d}")),
+        test_views_note(b)
     );
     let _ = writeln!(md, "- Machine: {}\n", machine());
     md += "| step | time | notes |\n|---|---:|---|\n";
@@ -446,6 +460,23 @@ fn step_note(r: &StepRecord) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_budget_line_says_which_networks_score_mirrored() {
+        use super::super::steps::Budget;
+        use sonarmatch_core::TestViews;
+        assert_eq!(test_views_note(&Budget::full()), "");
+        assert_eq!(
+            test_views_note(&Budget::quick()),
+            "; siamese-descriptor scores test pairs mirrored"
+        );
+        let mut all = Budget::full();
+        all.test_views = TestViews::Mirrored;
+        assert_eq!(
+            test_views_note(&all),
+            "; the networks score test pairs mirrored"
+        );
+    }
 
     fn record(step: &str, details: serde_json::Value) -> StepRecord {
         StepRecord {

@@ -200,10 +200,11 @@ impl Budget {
     /// Batches of 32 give the networks four times the updates of 128 on so few pairs;
     /// the siamese classifiers' swapped pairs batched together halve their branch work.
     /// The descriptor network sees 6,000 training pairs: with 2,500 it lost to SIFT on one
-    /// demo seed of three, with 6,000 it beat SIFT on all three (BENCHMARKS.md, "The demo").
-    /// It scores each test pair mirrored as well: on three demo seeds' whole test files
-    /// that raised its AUC on every seed (by 0.004-0.012), as on the real data's unseen
-    /// classes (BENCHMARKS.md, "The demo"; docs/results/ablations.md).
+    /// demo seed of three, with 6,000 it beat SIFT on all three on an AMD EPYC Zen 5
+    /// (BENCHMARKS.md, "The demo"; on a Zen 3's five seeds, on three). It scores each test
+    /// pair mirrored as well: on three demo seeds' whole test files that raised its AUC on
+    /// every seed (by 0.005-0.012), as on the real data's unseen classes (BENCHMARKS.md,
+    /// "The demo"; docs/results/ablations.md).
     pub fn quick() -> Budget {
         Budget {
             epochs: 2,
@@ -220,8 +221,8 @@ impl Budget {
     }
 
     /// The budget `method`'s step runs under: this one, with the descriptor network's
-    /// own share of training pairs in `max_train_pairs` (and no share left for a method to
-    /// take), so that every other method's record is the same as before that share existed.
+    /// own share of training pairs in `max_train_pairs` and its own test views in
+    /// `test_views` (and no share left for a method to take), so that every other method's record is the same as before that share existed.
     pub fn for_method(&self, method: Method) -> Budget {
         let mut b = self.clone();
         if method == Method::SiameseDescriptor {
@@ -629,8 +630,8 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
     }))
 }
 
-/// Removes `dir` when it holds a network run made under other epochs, patience or swap
-/// batching than `spec`'s, or fed other data than `fingerprint` (the
+/// Removes `dir` when it holds a network run made under other epochs, patience, swap
+/// batching or test views than `spec`'s, or fed other data than `fingerprint` (the
 /// [`sonarmatch_nets::training::data_fingerprint`] of the pairs it would be fed now,
 /// another training-pair cap's sample for one): a run left by a killed step of another
 /// budget, which resuming would count as this budget's or refuse. A resume checks the
@@ -654,7 +655,12 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         == Some(n.config.epochs as u64)
         && saved.get("patience").and_then(serde_json::Value::as_u64)
             == n.config.patience.map(|p| p as u64)
-        && saved_together == Some(n.config.data.swap_batching.together_for(architecture));
+        && saved_together == Some(n.config.data.swap_batching.together_for(architecture))
+        // Runs written before the setting existed scored plain; an unknown value is another
+        // budget's too.
+        && saved.get("test_views").map_or(Some(TestViews::Plain), |v| {
+            serde_json::from_value::<TestViews>(v.clone()).ok()
+        }) == Some(n.config.test_views);
     // Runs written before the fingerprint existed have none to compare.
     let saved_print = saved
         .pointer("/data/fingerprint")
@@ -951,6 +957,37 @@ mod tests {
         std::fs::write(run.join("config.json"), "not json").unwrap();
         let e = remove_other_budget_run(&run, &network(5, None), None).unwrap_err();
         assert!(e.to_string().contains("config.json"), "{e}");
+    }
+
+    #[test]
+    fn a_run_scored_with_other_test_views_is_redone() {
+        // A descriptor run left by a killed step that scored plain, before the quick budget
+        // mirrored it: resuming it would be refused for its test views, so it is redone.
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let write = |views: Option<&str>| {
+            std::fs::create_dir_all(&run).unwrap();
+            let mut config = serde_json::json!({"epochs": 5, "patience": null, "data": {}});
+            if let Some(v) = views {
+                config["test_views"] = v.into();
+            }
+            std::fs::write(run.join("config.json"), config.to_string()).unwrap();
+        };
+        let mut mirrored = network(5, None);
+        if let FitSpec::Network(n) = &mut mirrored {
+            n.config.test_views = TestViews::Mirrored;
+        }
+        write(Some("mirrored"));
+        remove_other_budget_run(&run, &mirrored, None).unwrap();
+        assert!(run.is_dir(), "the same views: kept, to be resumed");
+        write(None);
+        remove_other_budget_run(&run, &network(5, None), None).unwrap();
+        assert!(run.is_dir(), "no views recorded: plain, as the spec");
+        remove_other_budget_run(&run, &mirrored, None).unwrap();
+        assert!(!run.exists(), "plain run, mirrored spec: redone");
+        write(Some("sideways"));
+        remove_other_budget_run(&run, &network(5, None), None).unwrap();
+        assert!(!run.exists(), "unknown views: redone");
     }
 
     #[test]
