@@ -249,31 +249,32 @@ pub(crate) fn check_lengths(x: &[f32], weight: &[f32], s: &ConvShape) {
     );
 }
 
-/// Images in each thread's run when a batch of `batch` is split into one contiguous run per
-/// thread: each thread then keeps one weight-gradient accumulator, and the sum over threads
-/// is a handful of small additions (in a fixed order, so a run repeats exactly on the same
-/// thread count).
-pub(crate) fn images_per_thread(batch: usize) -> usize {
-    batch.div_ceil(rayon::current_num_threads().max(1)).max(1)
-}
-
-/// `work(run, images, input_gradients)` on each run of `per_thread` images of `x` (images of
-/// `image_len` values) in parallel, with the matching run of `dx` when given; the results in
-/// run order.
+/// `work(first, images, input_gradients)` on one contiguous run of the images of `x`
+/// (`image_len` values each) per thread, in parallel: `first` is the run's first image's
+/// index in the batch, and `input_gradients` the run's part of the input gradient, which is
+/// allocated (zeroed) and returned when `input_grad`. The results come in run order. One run
+/// a thread means one weight-gradient accumulator a thread, and a sum over threads of a
+/// handful of small additions, in a fixed order, so a run repeats exactly on the same
+/// thread count.
 pub(crate) fn over_image_runs<T: Send>(
     x: &[f32],
-    dx: Option<&mut [f32]>,
     image_len: usize,
-    per_thread: usize,
+    input_grad: bool,
     work: impl Fn(usize, &[f32], Option<&mut [f32]>) -> T + Sync,
-) -> Vec<T> {
+) -> (Vec<T>, Option<Vec<f32>>) {
+    let batch = x.len() / image_len.max(1);
+    let per_thread = batch.div_ceil(rayon::current_num_threads().max(1)).max(1);
     let runs = x.par_chunks(per_thread * image_len).enumerate();
-    match dx {
-        Some(dx) => runs
+    if input_grad {
+        let mut dx = vec![0.0f32; x.len()];
+        let results = runs
             .zip(dx.par_chunks_mut(per_thread * image_len))
-            .map(|((r, xs), dxs)| work(r, xs, Some(dxs)))
-            .collect(),
-        None => runs.map(|(r, xs)| work(r, xs, None)).collect(),
+            .map(|((r, xs), dxs)| work(r * per_thread, xs, Some(dxs)))
+            .collect();
+        (results, Some(dx))
+    } else {
+        let results = runs.map(|(r, xs)| work(r * per_thread, xs, None)).collect();
+        (results, None)
     }
 }
 
@@ -290,19 +291,13 @@ pub(crate) fn gradients(
     check_lengths(x, weight, s);
     let (p, taps) = (s.positions(), s.taps());
     let threads = product_threads(s.batch);
-    let per_thread = images_per_thread(s.batch);
-    let mut dx = if input_grad {
-        vec![0.0f32; s.input_len()]
-    } else {
-        Vec::new()
-    };
-    let work = |chunk: usize, xs: &[f32], mut dxs: Option<&mut [f32]>| {
+    let work = |first: usize, xs: &[f32], mut dxs: Option<&mut [f32]>| {
         let mut dw = vec![0.0f32; s.weight_len()];
         let mut db = vec![0.0f32; s.filters];
         let mut cols = vec![0.0f32; taps * p];
         let mut dz = vec![0.0f32; s.out_image_len()];
         for (i, img) in xs.chunks(s.image_len()).enumerate() {
-            output_grad(chunk * per_thread + i, &mut dz);
+            output_grad(first + i, &mut dz);
             im2col(img, s, &mut cols);
             // dW (o x taps) += dZ (o x p) * cols^T (p x taps)
             matmul(
@@ -335,13 +330,7 @@ pub(crate) fn gradients(
         }
         (dw, db)
     };
-    let partials = over_image_runs(
-        x,
-        input_grad.then_some(&mut dx[..]),
-        s.image_len(),
-        per_thread,
-        work,
-    );
+    let (partials, dx) = over_image_runs(x, s.image_len(), input_grad, work);
     let mut weight_grad = vec![0.0f32; s.weight_len()];
     let mut bias_grad = vec![0.0f32; s.filters];
     for (dw, db) in partials {
@@ -349,7 +338,7 @@ pub(crate) fn gradients(
         bias_grad.iter_mut().zip(&db).for_each(|(a, b)| *a += b);
     }
     ConvGrads {
-        input: input_grad.then_some(dx),
+        input: dx,
         weight: weight_grad,
         bias: bias_grad,
     }

@@ -41,7 +41,7 @@ pub fn pooled_width(s: &ConvShape) -> usize {
     s.out_width() / POOL
 }
 
-fn pooled_image_len(s: &ConvShape) -> usize {
+pub(crate) fn pooled_image_len(s: &ConvShape) -> usize {
     s.filters * pooled_height(s) * pooled_width(s)
 }
 
@@ -309,9 +309,6 @@ pub fn backward_with(
     input_grad: bool,
     path: ConvPath,
 ) -> ConvGrads {
-    if path == ConvPath::Direct {
-        return winners::backward(x, weight, argmax, dy, s, input_grad);
-    }
     let pooled = pooled_image_len(s);
     assert_eq!(
         dy.len(),
@@ -319,6 +316,9 @@ pub fn backward_with(
         "stage backward: output-gradient length"
     );
     assert_eq!(argmax.0.len(), dy.len(), "stage backward: argmax length");
+    if path == ConvPath::Direct {
+        return winners::backward(x, weight, argmax, dy, s, input_grad);
+    }
     let p = s.positions();
     let (ph, pw) = (pooled_height(s), pooled_width(s));
     gradients(x, weight, s, input_grad, |i, dz| {

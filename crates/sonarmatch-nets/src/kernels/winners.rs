@@ -32,9 +32,11 @@
 //! Layouts: images `[n, c, h, w]`, weights `[o, c, k, k]`, output gradient and argmax
 //! `[n, o, ph, pw]`.
 
-use super::conv::{check_lengths, images_per_thread, over_image_runs, ConvGrads, ConvShape};
+use super::conv::{check_lengths, over_image_runs, ConvGrads, ConvShape};
 use super::direct;
-use super::stage::{pooled_height, pooled_width, window_offset, Argmax, POOL, WINDOW};
+use super::stage::{
+    pooled_height, pooled_image_len, pooled_width, window_offset, Argmax, POOL, WINDOW,
+};
 
 /// Lanes of one kernel row: a row of up to `ROW` taps is one AVX2 vector.
 pub const ROW: usize = 8;
@@ -134,8 +136,9 @@ fn padded_weights(weight: &[f32], s: &ConvShape) -> Vec<f32> {
 /// ([`super::stage::backward_with`] with [`super::stage::ConvPath::Im2col`]), within rounding.
 ///
 /// # Panics
-/// When a slice's length disagrees with `s`, or [`applies`] does not hold for `s`.
-pub fn backward(
+/// When `x` or `weight` disagrees with `s`, or [`applies`] does not hold for `s`; `dy` and
+/// `argmax` are checked by [`super::stage::backward_with`], the one caller.
+pub(crate) fn backward(
     x: &[f32],
     weight: &[f32],
     argmax: &Argmax,
@@ -145,13 +148,7 @@ pub fn backward(
 ) -> ConvGrads {
     check_lengths(x, weight, s);
     assert!(applies(s), "winners backward: not available for {s:?}");
-    let pooled = s.filters * pooled_height(s) * pooled_width(s);
-    assert_eq!(
-        dy.len(),
-        s.batch * pooled,
-        "winners backward: gradient length"
-    );
-    assert_eq!(argmax.0.len(), dy.len(), "winners backward: argmax length");
+    let pooled = pooled_image_len(s);
     let plane = s.height * s.width;
     assert!(
         u32::try_from(plane).is_ok(),
@@ -161,13 +158,7 @@ pub fn backward(
     );
     let (k, image_len) = (s.kernel, s.image_len());
     let wp = padded_weights(weight, s);
-    let per_thread = images_per_thread(s.batch);
-    let mut dx = if input_grad {
-        vec![0.0f32; s.input_len()]
-    } else {
-        Vec::new()
-    };
-    let work = |chunk: usize, xs: &[f32], mut dxs: Option<&mut [f32]>| {
+    let work = |first: usize, xs: &[f32], mut dxs: Option<&mut [f32]>| {
         let mut scratch = Scratch {
             image: vec![0.0; image_len + ROW],
             dx: if input_grad {
@@ -181,7 +172,7 @@ pub fn backward(
             db: vec![0.0; s.filters],
         };
         for (i, img) in xs.chunks_exact(image_len).enumerate() {
-            let n = chunk * per_thread + i;
+            let n = first + i;
             let reach = collect(
                 &argmax.0[n * pooled..][..pooled],
                 &dy[n * pooled..][..pooled],
@@ -197,13 +188,7 @@ pub fn backward(
         }
         (scratch.dw, scratch.db)
     };
-    let partials = over_image_runs(
-        x,
-        input_grad.then_some(&mut dx[..]),
-        image_len,
-        per_thread,
-        work,
-    );
+    let (partials, dx) = over_image_runs(x, image_len, input_grad, work);
     let mut dw_total = vec![0.0f32; s.weight_len()];
     let mut db_total = vec![0.0f32; s.filters];
     for (dw, db) in partials {
@@ -213,7 +198,7 @@ pub fn backward(
         db_total.iter_mut().zip(&db).for_each(|(a, b)| *a += b);
     }
     ConvGrads {
-        input: input_grad.then_some(dx),
+        input: dx,
         weight: dw_total,
         bias: db_total,
     }
