@@ -474,6 +474,7 @@ fn build_targets() -> Vec<Target> {
         history: vec![record(1), record(2)],
         average_file: String::new(),
         average_updates: 0,
+        restarts: 0,
     };
     let state_seed = serde_json::to_vec_pretty(&state).unwrap();
 

@@ -18,6 +18,19 @@ pub fn accuracy(probabilities: &[f32], labels: &[bool]) -> f64 {
     sonarmatch_core::eval::metrics::accuracy(probabilities, labels, 0.5)
 }
 
+/// Two standard errors of the AUC of a ranking that knows nothing, on `labels`: an AUC
+/// below 0.5 plus this is within chance. Under that null the Mann-Whitney U gives a standard
+/// error of sqrt((n+ + n- + 1) / (12 n+ n-)) (Hanley and McNeil 1982). `None` when one
+/// class is missing.
+pub fn chance_auc_margin(labels: &[bool]) -> Option<f64> {
+    let positives = labels.iter().filter(|&&l| l).count() as f64;
+    let negatives = labels.len() as f64 - positives;
+    if positives == 0.0 || negatives == 0.0 {
+        return None;
+    }
+    Some(2.0 * ((positives + negatives + 1.0) / (12.0 * positives * negatives)).sqrt())
+}
+
 /// Mean binary cross-entropy of match probabilities. For the class networks this equals
 /// their two-way softmax cross-entropy, since p(no match) = 1 - p(match).
 pub fn log_loss(probabilities: &[f32], labels: &[bool]) -> f64 {
@@ -53,6 +66,19 @@ mod tests {
         let tied = super::auc(&[0.7, 0.3, 0.3], &[true, true, false]).unwrap();
         assert!((tied - 0.75).abs() < 1e-12);
         assert!(super::auc(&[0.1, 0.2], &[true, true]).is_none());
+    }
+
+    #[test]
+    fn the_chance_margin_by_hand() {
+        // 200 and 200: 2 sqrt(401 / (12 * 200 * 200)) = 2 sqrt(0.000835417) = 0.057807.
+        let labels: Vec<bool> = (0..400).map(|i| i % 2 == 0).collect();
+        let margin = chance_auc_margin(&labels).unwrap();
+        assert!((margin - 0.057807).abs() < 1e-6, "{margin}");
+        // 1 and 3: 2 sqrt(5 / 36) = 0.745356.
+        let margin = chance_auc_margin(&[true, false, false, false]).unwrap();
+        assert!((margin - 0.745356).abs() < 1e-6, "{margin}");
+        assert!(chance_auc_margin(&[true, true]).is_none());
+        assert!(chance_auc_margin(&[]).is_none());
     }
 
     #[test]

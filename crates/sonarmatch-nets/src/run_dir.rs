@@ -176,6 +176,11 @@ pub struct CheckpointState {
     /// Steps folded into that average (its decay warms up over the first ones).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub average_updates: u64,
+    /// Fresh starts after a collapsed first epoch: the run's shuffles and dropout go on from
+    /// [`restart_seed`](crate::training::restart_seed) of this many; 0 in states written before
+    /// restarts existed.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub restarts: u32,
 }
 
 /// Prefixes of the checkpoint files (`PREFIX-NNN.bpk`), in the order of
@@ -195,8 +200,8 @@ impl CheckpointState {
     }
 }
 
-fn is_zero(n: &u64) -> bool {
-    *n == 0
+fn is_zero<T: Default + PartialEq>(n: &T) -> bool {
+    *n == T::default()
 }
 
 /// The fields of `config.json` that say what wrote it, read before anything else so that a
@@ -556,6 +561,7 @@ mod tests {
                 .collect(),
             average_file: String::new(),
             average_updates: 0,
+            restarts: 0,
         }
     }
 

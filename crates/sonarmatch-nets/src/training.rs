@@ -242,6 +242,14 @@ pub struct TrainingConfig {
     /// pairs as they are.
     #[config(default = "TestViews::Plain")]
     pub test_views: TestViews,
+    /// Fresh starts allowed when the first epoch ends collapsed: every validation pair at
+    /// one score, or a validation AUC within two standard errors of chance
+    /// ([`metrics::chance_auc_margin`]); such a network seldom recovers. Each restart draws new
+    /// weights, shuffles and dropout from a seed derived from `seed` and the restart's number
+    /// ([`restart_seed`]), so a run stays a function of its config. 0 (the paper's, and runs
+    /// saved before this option existed) keeps a collapsed run and warns.
+    #[config(default = 0)]
+    pub collapse_restarts: u32,
 }
 
 impl TrainingConfig {
@@ -333,6 +341,10 @@ pub struct TrainingSummary {
     pub stopped_early: bool,
     /// The first epoch this call trained (1-based; > 1 after a resume).
     pub first_epoch: usize,
+    /// Fresh starts after a collapsed first epoch (`collapse_restarts`), this call's and a
+    /// resumed run's together.
+    #[serde(default)]
+    pub restarts: u32,
     /// The descriptor network's decision distance, written to `decision.json` once the run
     /// has ended; `None` for the other networks and for a run stopped before its end.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -397,6 +409,15 @@ fn epoch_seed(seed: u64, epoch: usize) -> u64 {
     // A large odd constant (2^64 / golden ratio) spreads consecutive epochs apart.
     const SPREAD: u64 = 0x9E37_79B9_7F4A_7C15;
     seed.wrapping_add(SPREAD.wrapping_mul(epoch as u64 + 1))
+}
+
+/// The seed a run trains from after `restarts` fresh starts: `seed` itself before any, so
+/// that runs without a restart are what they were before restarts existed.
+pub fn restart_seed(seed: u64, restarts: u32) -> u64 {
+    // Another large odd constant than `epoch_seed`'s, so that no restart's seed is an epoch's
+    // and neighbouring training seeds (`reproduce --seeds`) do not meet either.
+    const SPREAD: u64 = 0xD1B5_4A32_D192_ED03;
+    seed.wrapping_add(SPREAD.wrapping_mul(u64::from(restarts)))
 }
 
 /// The one score every pair got, when at least two pairs all got the same (to within a
@@ -789,7 +810,10 @@ pub fn train(
 
     let device = config.device.training_device()?;
     let plain_device = config.device.device()?;
-    device.seed(config.seed);
+    // A resumed run's weights come from its checkpoint; its shuffles and dropout go on from
+    // the seed its restarts came to.
+    let mut seed = restart_seed(config.seed, existing.as_ref().map_or(0, |s| s.restarts));
+    device.seed(seed);
     let model = config.model.init(&device);
     let optim = config.optimizer.init();
     let Resumed {
@@ -811,6 +835,7 @@ pub fn train(
                 history: Vec::new(),
                 average_file: String::new(),
                 average_updates: 0,
+                restarts: 0,
             },
         },
     };
@@ -855,7 +880,8 @@ pub fn train(
     let batcher = PairBatcher::new(device.clone());
     let first_epoch = state.epoch + 1;
     let mut stopped_early = false;
-    for (trained_now, epoch) in (state.epoch..config.epochs).enumerate() {
+    let (mut epoch, mut trained_now) = (state.epoch, 0usize);
+    while epoch < config.epochs {
         if options.stop_after.is_some_and(|n| trained_now >= n) {
             break;
         }
@@ -866,13 +892,13 @@ pub fn train(
             }
         }
         let started = Instant::now();
-        device.seed(epoch_seed(config.seed, epoch));
+        device.seed(epoch_seed(seed, epoch));
         let batches = epoch_batches(
             train_set.len(),
             config.data.swap_pairs,
             together,
             config.batch_size,
-            config.seed,
+            seed,
             epoch,
         );
         let bar = reporter.progress(
@@ -882,8 +908,7 @@ pub fn train(
         let (mut loss_sum, mut right, mut seen) = (0.0f64, 0usize, 0usize);
         // One augmentation stream an epoch, apart from the shuffle's and the dropout's.
         let augment = &config.data.augment;
-        let mut augment_rng =
-            ChaCha8Rng::seed_from_u64(epoch_seed(config.seed, epoch) ^ AUGMENT_STREAM);
+        let mut augment_rng = ChaCha8Rng::seed_from_u64(epoch_seed(seed, epoch) ^ AUGMENT_STREAM);
         for batch_items in &batches {
             // Together, the batch's second half is its first half swapped, which
             // `forward_both_orders` computes from the first half alone.
@@ -977,7 +1002,40 @@ pub fn train(
         let val_probs = predict(&inference, val_set, config.batch_size, &plain_device);
         let val_labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
         let val_auc = metrics::auc(&val_probs, &val_labels).unwrap_or(0.5);
-        if let Some(score) = constant_score(&val_probs) {
+        let constant = constant_score(&val_probs);
+        // A first epoch that ends no better than chance has collapsed too, if less visibly:
+        // on the demo, a two-channel network's probabilities all within a hair of 0.5
+        // (validation AUC 0.51 after an epoch, 0.500 on the test pairs).
+        let margin = metrics::chance_auc_margin(&val_labels);
+        let collapsed = match (constant, margin) {
+            (Some(score), _) => Some(format!(
+                "all {} validation pairs score {score:.4} (validation AUC {val_auc:.4})",
+                val_probs.len()
+            )),
+            (None, Some(margin)) if val_auc < 0.5 + margin => Some(format!(
+                "validation AUC {val_auc:.4} is within two standard errors ({margin:.4}) of \
+                 chance"
+            )),
+            _ => None,
+        };
+        // Only a first epoch restarts: later, the epochs kept so far would be lost.
+        if let Some(why) = collapsed.filter(|_| epoch == 0) {
+            if state.restarts < config.collapse_restarts {
+                state.restarts += 1;
+                seed = restart_seed(config.seed, state.restarts);
+                reporter.warn(&format!(
+                    "epoch 1: {why}: the network has collapsed; restarting from new weights \
+                     (restart {} of at most {}, seed {seed})",
+                    state.restarts, config.collapse_restarts
+                ));
+                device.seed(seed);
+                model = config.model.init(&device);
+                optim = config.optimizer.init();
+                average = config.weight_average.map(WeightAverage::new).transpose()?;
+                continue;
+            }
+        }
+        if let Some(score) = constant {
             reporter.warn(&format!(
                 "epoch {}: all {} validation pairs score {score:.4} (validation AUC \
                  {val_auc:.4}): the network has collapsed to a constant and ranks nothing; \
@@ -1058,6 +1116,8 @@ pub fn train(
         }
         write_log(&state.history, &out.join(run_dir::LOG_FILE))?;
         plot::write(&state.history, &out.join(run_dir::PLOT_FILE))?;
+        epoch += 1;
+        trained_now += 1;
     }
     // The descriptor network's decision distance, from the weights kept, once the run has
     // ended (a stopped run decides at half the margin until it is resumed to its end).
@@ -1097,6 +1157,7 @@ pub fn train(
         best_val_auc: state.best_val_auc,
         stopped_early,
         first_epoch,
+        restarts: state.restarts,
         decision,
     })
 }
@@ -1275,6 +1336,25 @@ mod tests {
             (t - 0.2).abs() < 1e-6 && (acc - 2.0 / 3.0).abs() < 1e-12,
             "{t} {acc}"
         );
+    }
+
+    #[test]
+    fn a_run_keeps_its_seed_until_it_restarts_and_restarts_draw_apart() {
+        assert_eq!(restart_seed(7, 0), 7);
+        assert_eq!(restart_seed(7, 1), 7u64.wrapping_add(0xD1B5_4A32_D192_ED03));
+        // 2 * 0xD1B5... wraps past 2^64: 0x1A36A9465A325DA06 - 2^64 = 0xA36A9465A325DA06.
+        assert_eq!(restart_seed(7, 2), 7 + 0xA36A_9465_A325_DA06);
+        let restarted = [restart_seed(7, 1), restart_seed(7, 2)];
+        for other in [
+            6,
+            8,
+            9,
+            epoch_seed(7, 0),
+            epoch_seed(7, 1),
+            epoch_seed(8, 0),
+        ] {
+            assert!(!restarted.contains(&other), "{other}");
+        }
     }
 
     #[test]

@@ -596,3 +596,95 @@ fn a_descriptor_run_decides_at_its_validation_distance_once_it_ends() {
     let ended = train(&more, &train_set, &val_set, dir, &resume, &Silent).unwrap();
     assert!(ended.decision.is_some() && dir.join("decision.json").is_file());
 }
+
+#[test]
+fn a_collapsed_first_epoch_restarts_from_new_seeds_and_resumes_on_the_last() {
+    use sonarmatch_core::progress::{Level, Recorder};
+    let _serial = one_training_at_a_time();
+    let (train_set, val_set, config) = two_epoch_task();
+    // A step this large kills every ReLU in the first batches: each attempt ends its first
+    // epoch with every validation pair at one score.
+    let config = config.with_learning_rate(50.0).with_collapse_restarts(2);
+
+    let recorder = Recorder::default();
+    let whole = temp_dir("collapse-whole");
+    let uninterrupted = train(
+        &config,
+        &train_set,
+        &val_set,
+        whole.path(),
+        &TrainOptions::default(),
+        &recorder,
+    )
+    .unwrap();
+    assert_eq!(uninterrupted.restarts, 2);
+    assert_eq!(
+        uninterrupted.history.len(),
+        2,
+        "the restarts leave no epochs"
+    );
+    let warnings: Vec<String> = recorder
+        .messages()
+        .into_iter()
+        .filter(|(level, _)| *level == Level::Warning)
+        .map(|(_, text)| text)
+        .collect();
+    let restarting: Vec<&String> = warnings
+        .iter()
+        .filter(|w| w.contains("restarting"))
+        .collect();
+    assert_eq!(restarting.len(), 2, "{warnings:?}");
+    assert!(
+        restarting[1].contains("restart 2 of at most 2"),
+        "{warnings:?}"
+    );
+    // The third attempt is kept, collapsed, with the warning a run without restarts gets.
+    assert!(
+        warnings.iter().any(|w| w.contains("seldom recovers")),
+        "{warnings:?}"
+    );
+    let state: serde_json::Value = serde_json::from_slice(
+        &std::fs::read(whole.path().join("checkpoint").join("state.json")).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(state["restarts"], 2);
+
+    // Killed after epoch 1, resumed: epoch 2 shuffles from the last restart's seed, as the
+    // uninterrupted run did, and trains the same (the losses depend on the batches' order:
+    // the dead network's output bias still learns).
+    let cut = temp_dir("collapse-cut");
+    let first = TrainOptions {
+        stop_after: Some(1),
+        ..TrainOptions::default()
+    };
+    train(&config, &train_set, &val_set, cut.path(), &first, &Silent).unwrap();
+    let resume = TrainOptions {
+        resume: true,
+        ..TrainOptions::default()
+    };
+    let resumed = train(&config, &train_set, &val_set, cut.path(), &resume, &Silent).unwrap();
+    assert_eq!(resumed.first_epoch, 2);
+    assert_eq!(resumed.restarts, 2);
+    let losses = |s: &sonarmatch_nets::training::TrainingSummary| -> Vec<(f64, f64, f64)> {
+        s.history
+            .iter()
+            .map(|r| (r.train_loss, r.train_accuracy, r.val_loss))
+            .collect()
+    };
+    assert_eq!(losses(&resumed), losses(&uninterrupted));
+
+    // Without restarts the same run keeps its first attempt, which trains otherwise.
+    let kept = temp_dir("collapse-kept");
+    let plain = config.clone().with_collapse_restarts(0);
+    let summary = train(
+        &plain,
+        &train_set,
+        &val_set,
+        kept.path(),
+        &TrainOptions::default(),
+        &Silent,
+    )
+    .unwrap();
+    assert_eq!(summary.restarts, 0);
+    assert_ne!(losses(&summary), losses(&uninterrupted));
+}

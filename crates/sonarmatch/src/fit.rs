@@ -16,6 +16,9 @@ use sonarmatch_nets::{Architecture, ModelConfig, NetworkFit, NetworkSpec};
 use crate::{Error, Result};
 
 /// What to fit, unchecked: one variant a family, each holding that family's parameters.
+// A spec is made once a run and moved a few times: the network's larger variant costs
+// nothing worth a box.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum FitSpec {
     Keypoint(KeypointSpec),
@@ -109,6 +112,8 @@ impl Preset {
 }
 
 /// A [`FitSpec`] whose parameters are in range.
+// As `FitSpec`: one a run.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum CheckedFit {
     Keypoint(KeypointFit),

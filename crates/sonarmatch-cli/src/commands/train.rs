@@ -102,6 +102,14 @@ pub struct Args {
     /// distance) see the pairs as they are [default: plain; mirrored for --model best].
     #[arg(long, value_parser = values::test_views())]
     pub test_views: Option<TestViews>,
+    /// Start again from new weights (a seed derived from --seed) when the first epoch ends
+    /// collapsed: every validation pair at one score, or a validation AUC within two standard
+    /// errors of chance (0.058 on 400 pairs); such a network seldom recovers. At most this many times; the last start is kept, with a warning, if it
+    /// collapses too. The restarts are in checkpoint/state.json and a resumed run keeps them.
+    /// 0 by default, as in the paper (2 in the demo and `reproduce --quick`, where one seed
+    /// of five had two networks collapse).
+    #[arg(long, value_name = "N")]
+    pub collapse_restarts: Option<u32>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
     /// and on the terminal), e.g. the test pairs, to study how well the validation pairs
     /// pick the epoch. Never used to choose the epoch kept or to stop.
@@ -160,6 +168,9 @@ pub fn spec(args: &Args) -> FitSpec {
         }
         if let Some(views) = args.test_views {
             n.config.test_views = views;
+        }
+        if let Some(restarts) = args.collapse_restarts {
+            n.config.collapse_restarts = restarts;
         }
         n.config.device = args.device;
         n.options.resume = args.resume;

@@ -379,7 +379,7 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
         md,
         "- Budget of the last run (each step's own is in the table below and its record): \
          {} epochs, batch {}, Adam learning rate {}, train pairs {}, validation pairs {}, \
-         test pairs {}; device {}; initial weights {}; swapped pairs batched {}{}{}.",
+         test pairs {}; device {}; initial weights {}; swapped pairs batched {}{}{}{}.",
         b.epochs,
         b.batch_size,
         b.learning_rate,
@@ -398,7 +398,15 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
         b.swap_batching.name(),
         b.weight_average
             .map_or(String::new(), |d| format!("; weights averaged, decay {d}")),
-        test_views_note(b)
+        test_views_note(b),
+        match b.collapse_restarts {
+            0 => String::new(),
+            n => format!(
+                "; a network whose first epoch ends collapsed (one score for every validation \
+                 pair, or a validation AUC within chance) starts again from new weights, at \
+                 most {n} times"
+            ),
+        }
     );
     let _ = writeln!(md, "- Machine: {}\n", machine());
     md += "| step | time | notes |\n|---|---:|---|\n";
@@ -426,8 +434,14 @@ fn step_note(r: &StepRecord) -> String {
             .pointer("/summary/best_val_auc")
             .and_then(|v| v.as_f64())
             .unwrap_or(f64::NAN);
+        let restarts = match d.pointer("/summary/restarts").and_then(|v| v.as_u64()) {
+            None | Some(0) => String::new(),
+            Some(1) => "; restarted once after a collapsed first epoch".to_string(),
+            Some(n) => format!("; restarted {n} times after collapsed first epochs"),
+        };
         return format!(
-            "{} epochs, batch {}, {} training pairs; best epoch {best} (validation AUC {auc:.3})",
+            "{} epochs, batch {}, {} training pairs; best epoch {best} (validation AUC \
+             {auc:.3}){restarts}",
             r.budget.epochs,
             r.budget.batch_size,
             r.budget

@@ -155,6 +155,14 @@ pub struct Budget {
     /// out of the record when none.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weight_average: Option<f64>,
+    /// Fresh starts a network may take after a collapsed first epoch (`train
+    /// --collapse-restarts`); left out of the record when none (the paper's).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub collapse_restarts: u32,
+}
+
+fn is_zero(n: &u32) -> bool {
+    *n == 0
 }
 
 fn is_plain(views: &TestViews) -> bool {
@@ -193,6 +201,7 @@ impl Budget {
             swap_batching: SwapBatching::Apart,
             augment: AugmentConfig::none(),
             weight_average: None,
+            collapse_restarts: 0,
         }
     }
 
@@ -204,7 +213,10 @@ impl Budget {
     /// (BENCHMARKS.md, "The demo"; on a Zen 3's five seeds, on three). It scores each test
     /// pair mirrored as well: on three demo seeds' whole test files that raised its AUC on
     /// every seed (by 0.005-0.012), as on the real data's unseen classes (BENCHMARKS.md,
-    /// "The demo"; docs/results/ablations.md).
+    /// "The demo"; docs/results/ablations.md). A network whose first epoch ends collapsed
+    /// (one score for every validation pair, or a validation AUC within chance) starts again
+    /// from new weights, up to twice: on one demo seed of five, two networks had collapsed at
+    /// this budget and kept an AUC of 0.5 (BENCHMARKS.md, "The demo").
     pub fn quick() -> Budget {
         Budget {
             epochs: 2,
@@ -216,6 +228,7 @@ impl Budget {
             max_val_pairs: Some(400),
             max_test_pairs: Some(1000),
             keypoint_tuning_pairs: QUICK_KEYPOINT_TUNING_PAIRS,
+            collapse_restarts: 2,
             ..Budget::full()
         }
     }
@@ -720,6 +733,7 @@ fn fit_spec(plan: &Plan, method: Method, seed: u64, dir: &Path) -> FitSpec {
         n.config.data.augment = b.augment.clone();
         n.config.weight_average = b.weight_average;
         n.config.test_views = b.test_views;
+        n.config.collapse_restarts = b.collapse_restarts;
         // A run killed mid-training left a checkpoint: continue it.
         n.options.resume = dir.join("config.json").is_file();
     }
