@@ -21,7 +21,8 @@ use crate::values;
 /// Makes the pairs of splits D and S, runs the four keypoint matchers (thresholds tuned on
 /// validation), trains the four learned baselines, the four networks and the descriptor
 /// network (siamese-descriptor, not in the paper), evaluates all on test split D and the
-/// networks also on S (the siamese ones and SIFT's mean descriptor also for retrieval), and
+/// networks also on S (the siamese ones and SIFT's mean descriptor also for retrieval), then
+/// the ensemble of the five networks (network-ensemble: their mean match probability), and
 /// writes REPORT/README.md, results.json and
 /// the figures. Each step's result goes to REPORT/steps/<step>.json as soon as it finishes
 /// with the inputs it was made from (a fingerprint of the data or of the pair files, the
@@ -200,6 +201,9 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
         let (record, kept) = reproduce::run_step(plan, step, &Terminal)?;
         let result = match (&record.d, step) {
             (Some(d), Step::Seeds(_)) => format!("ensemble of the seeds: AUC {:.3} on D", d.auc),
+            (Some(d), Step::Ensemble) => {
+                format!("ensemble of the networks: AUC {:.3} on D", d.auc)
+            }
             (Some(d), _) => format!("AUC {:.3} on D", d.auc),
             (None, _) => "pairs written".into(),
         };

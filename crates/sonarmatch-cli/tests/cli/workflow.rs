@@ -439,6 +439,18 @@ fn demo_runs_end_to_end_on_a_tiny_budget() {
     for m in ["sift", "rf-class", "two-chan-class", "siamese-score"] {
         assert!(results["d"][m]["auc"].is_number(), "{m}");
     }
+    // The networks' ensemble is a row of both splits, and its record names all five runs.
+    for split in ["d", "s"] {
+        assert!(
+            results[split]["network-ensemble"]["auc"].is_number(),
+            "{split}"
+        );
+    }
+    let ensemble = json(&out.join("report/steps/network-ensemble.json"));
+    assert_eq!(ensemble["details"]["members"].as_array().unwrap().len(), 5);
+    // A first epoch that collapses starts again, at most twice, and the report says so.
+    let step = json(&out.join("report/steps/two-chan-class.json"));
+    assert_eq!(step["budget"]["collapse_restarts"], 2);
     // The demo trains with He weights in the siamese classifiers (BENCHMARKS.md), and its
     // report says so.
     let step = json(&out.join("report/steps/siamese-class.json"));
@@ -447,6 +459,10 @@ fn demo_runs_end_to_end_on_a_tiny_budget() {
     assert_eq!(step["budget"]["swap_batching"], "siamese-together");
     let report = std::fs::read_to_string(out.join("report/README.md")).unwrap();
     assert!(report.contains("initial weights siamese-he"), "{report}");
+    assert!(
+        report.contains("starts again from new weights, at most 2 times"),
+        "{report}"
+    );
     assert!(
         report.contains("swapped pairs batched siamese-together"),
         "{report}"

@@ -27,6 +27,10 @@ const KINDS: [PairKind; 3] = [PairKind::ObjObjPos, PairKind::ObjObjNeg, PairKind
 const KIND_HEADERS: [&str; 3] = ["Obj-Obj+", "Obj-Obj-", "Obj-Bg-"];
 /// What a cell shows when there is no figure.
 const NONE: &str = "—";
+/// The results' key of the networks' ensemble (the mean match probability of every
+/// network's run: `reproduce`'s step of that name), which [`takeaway`] weighs as one more
+/// network.
+pub const NETWORK_ENSEMBLE: &str = "network-ensemble";
 const NOT_RUN: &str = "not run";
 
 /// How the paper's figures stand beside ours.
@@ -372,7 +376,21 @@ pub fn takeaway(d: &Results) -> Option<String> {
             })
             .max_by(|a, b| a.1.auc.total_cmp(&b.1.auc))
     };
-    let (net, net_eval) = best(Family::Network)?;
+    // The networks' ensemble is learned matching too: the best of it and the single networks
+    // speaks for them.
+    let single = best(Family::Network);
+    let ensemble = d.get(NETWORK_ENSEMBLE);
+    let (net, net_eval) = match (single, ensemble) {
+        (Some((m, e)), Some(en)) if e.auc >= en.auc => {
+            (format!("the best network, {}", m.label()), e)
+        }
+        (_, Some(en)) => (
+            "the networks' ensemble, the mean of their match probabilities".to_string(),
+            en,
+        ),
+        (Some((m, e)), None) => (format!("the best network, {}", m.label()), e),
+        (None, None) => return None,
+    };
     let net_auc = net_eval.auc;
     let others: Vec<(&str, Method, &Evaluation)> = [
         ("keypoint matcher", Family::Keypoint),
@@ -415,7 +433,7 @@ pub fn takeaway(d: &Results) -> Option<String> {
             many => format!("those of {}", many.join(" and ")),
         };
         format!(
-            "the best network is ahead, but its 95% interval overlaps {whose} (each \
+            "learned matching is ahead, but its 95% interval overlaps {whose} (each \
              method's own bootstrap interval, not one of the difference), so this run alone \
              does not show clearly that learned matching beats the classic methods on unseen \
              objects, as the paper found"
@@ -426,9 +444,8 @@ pub fn takeaway(d: &Results) -> Option<String> {
             .to_string()
     };
     Some(format!(
-        "On objects of classes never seen in training (test split D), the best network, {} \
-         (AUC {:.3}), is {}: {verdict}.",
-        net.label(),
+        "On objects of classes never seen in training (test split D), {net} (AUC {:.3}), is \
+         {}: {verdict}.",
         rounded(net_auc, 3),
         compared.join(", and ")
     ))
@@ -965,6 +982,29 @@ mod tests {
         assert!(t.contains("0.015 above the best keypoint matcher"), "{t}");
         assert!(
             t.contains("overlaps that of SIFT") && t.contains("does not show clearly"),
+            "{t}"
+        );
+        // The networks' ensemble speaks for the networks where it is ahead of the best one.
+        let d: Results = [
+            with_auc("two-chan-class", 0.80),
+            with_auc(NETWORK_ENSEMBLE, 0.86),
+            with_auc("sift", 0.81),
+        ]
+        .into();
+        let t = takeaway(&d).unwrap();
+        assert!(
+            t.contains("the networks' ensemble, the mean of their match probabilities (AUC 0.860), is 0.050 above the best keypoint matcher, SIFT (0.810)"),
+            "{t}"
+        );
+        let d: Results = [
+            with_auc("two-chan-class", 0.90),
+            with_auc(NETWORK_ENSEMBLE, 0.86),
+            with_auc("sift", 0.81),
+        ]
+        .into();
+        let t = takeaway(&d).unwrap();
+        assert!(
+            t.contains("the best network, 2-Chan CNN Class (AUC 0.900), is 0.090 above"),
             "{t}"
         );
         // Nothing to compare: no sentence.

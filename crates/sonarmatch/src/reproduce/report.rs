@@ -112,8 +112,9 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
                     None => None,
                 }
             }
-            // Each seeds step's inputs name its network's own weights.
-            Step::Seeds(_) => plan.inputs(step)?,
+            // Each seeds step's inputs name its network's own weights, the ensemble's every
+            // network's.
+            Step::Seeds(_) | Step::Ensemble => plan.inputs(step)?,
         };
         match record_state(record.as_ref(), now.as_ref()) {
             RecordState::Current => records.extend(record),
@@ -447,6 +448,15 @@ fn step_note(r: &StepRecord) -> String {
             r.budget
                 .max_train_pairs
                 .map_or("all".to_string(), |n| format!("at most {n}"))
+        );
+    }
+    if r.step == Step::Ensemble.label() {
+        let members = d
+            .get("members")
+            .and_then(|v| v.as_array())
+            .map_or(0, Vec::len);
+        return format!(
+            "the mean match probability of the {members} networks' own runs; trains nothing"
         );
     }
     if let Some(rows) = d.pointer("/train/fitted_rows").and_then(|v| v.as_u64()) {

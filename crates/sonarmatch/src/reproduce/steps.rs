@@ -9,7 +9,7 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 use sonarmatch_core::baselines::keypoints;
 use sonarmatch_core::data::Dataset;
-use sonarmatch_core::eval::report::PaperColumns;
+use sonarmatch_core::eval::report::{PaperColumns, NETWORK_ENSEMBLE};
 use sonarmatch_core::eval::{self, EvalOptions, Evaluation, RocCurve};
 use sonarmatch_core::fit::{Fit, FitData, ParamGuard};
 use sonarmatch_core::io;
@@ -59,16 +59,21 @@ pub enum Step {
     /// ensemble of all the network's seeds (the mean of their match probabilities). Runs
     /// after the network's own step when the plan has more than one seed.
     Seeds(Method),
+    /// The ensemble of the networks: the mean match probability of every network's own
+    /// run, evaluated on D and S (issue 13's ensemble of architectures). It trains
+    /// nothing; its record names the runs it averaged.
+    Ensemble,
 }
 
 impl Step {
     /// Every step, in the order a full run takes them (cheap before long): the pairs, the
-    /// keypoint matchers, the learned baselines, the networks.
+    /// keypoint matchers, the learned baselines, the networks, their ensemble.
     pub fn all() -> Vec<Step> {
         let mut steps = vec![Step::Pairs];
         for family in [Family::Keypoint, Family::Learned, Family::Network] {
             steps.extend(Method::of_family(family).map(Step::Method));
         }
+        steps.push(Step::Ensemble);
         steps
     }
 
@@ -77,6 +82,7 @@ impl Step {
         match self {
             Step::Pairs => PAIRS_STEP,
             Step::Method(m) | Step::Seeds(m) => m.name(),
+            Step::Ensemble => NETWORK_ENSEMBLE,
         }
     }
 
@@ -410,6 +416,28 @@ impl Plan {
                     settings: self.method_settings(*m)?,
                 }
             }
+            Step::Ensemble => {
+                // A retrained member makes the ensemble stale.
+                let mut files = self.pair_files();
+                files.extend(
+                    Method::of_family(Family::Network)
+                        .map(|m| self.run_dir(m).join(sonarmatch_nets::run_dir::WEIGHTS_FILE)),
+                );
+                let Some(fingerprint) = fingerprint_present(&files)? else {
+                    return Ok(None);
+                };
+                let members: Vec<&str> = Method::of_family(Family::Network)
+                    .map(Method::name)
+                    .collect();
+                StepInputs {
+                    fingerprint,
+                    seed: self.seed,
+                    settings: serde_json::json!({
+                        "budget": to_json(&self.budget)?,
+                        "members": members,
+                    }),
+                }
+            }
             Step::Seeds(m) => {
                 // The ensemble includes the network's own run: a retrained one makes it stale.
                 let mut files = self.pair_files();
@@ -560,7 +588,7 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
                         remove_dir(&plan.seed_run_dir(*m, seed))?;
                     }
                 }
-                Step::Pairs => {}
+                Step::Pairs | Step::Ensemble => {}
             }
         }
         RecordState::Missing => {}
@@ -571,6 +599,15 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
                 "{}: the pair files or {m}'s own run are missing; run the pairs and {m} steps \
                  first",
                 step.label()
+            ),
+            Step::Ensemble => format!(
+                "{}: the pair files or a network's run are missing; run the pairs step and \
+                 every network's ({}) first",
+                step.label(),
+                Method::of_family(Family::Network)
+                    .map(Method::name)
+                    .collect::<Vec<_>>()
+                    .join(", ")
             ),
             _ => format!(
                 "{}: the pair files are missing; run the pairs step first",
@@ -583,6 +620,7 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
         Step::Pairs => (None, None, make_pairs(plan, reporter)?),
         Step::Method(method) => method_step(plan, *method, reporter)?,
         Step::Seeds(method) => seeds_step(plan, *method, reporter)?,
+        Step::Ensemble => ensemble_step(plan, reporter)?,
     };
     let record = StepRecord {
         step: step.label(),
@@ -590,7 +628,7 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
         seconds: started.elapsed().as_secs_f64(),
         budget: match step {
             Step::Method(m) | Step::Seeds(m) => plan.budget.for_method(*m),
-            Step::Pairs => plan.budget.clone(),
+            Step::Pairs | Step::Ensemble => plan.budget.clone(),
         },
         d,
         s,
@@ -852,6 +890,32 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
         Some(d),
         Some(s),
         serde_json::json!({ "seeds": per_seed, "members": labels }),
+    ))
+}
+
+/// The networks' ensemble; see [`Step::Ensemble`]. Each member scores the test pairs as its
+/// run says (the descriptor network mirrored under the quick budget), on the same capped
+/// samples as its own step.
+fn ensemble_step(plan: &Plan, reporter: &dyn Reporter) -> Result<StepOutput> {
+    let mut members = Vec::new();
+    let mut labels = Vec::new();
+    for method in Method::of_family(Family::Network) {
+        let dir = plan.run_dir(method);
+        members.push(crate::load::load_on(&dir, plan.budget.device)?);
+        labels.push(relative_label(plan, &dir));
+    }
+    let ensemble = Ensemble::new(members, &labels)?;
+    let d_test = plan.read_pairs("d", "test", plan.budget.max_test_pairs)?;
+    let s_test = plan.read_pairs("s", "test", plan.budget.max_test_pairs)?;
+    let (mut d, d_by_class) = evaluate(&ensemble, &d_test, plan, reporter)?;
+    let (mut s, _) = evaluate(&ensemble, &s_test, plan, reporter)?;
+    // The members are in the record; tables and the terminal name the row as the step.
+    d.scorer = NETWORK_ENSEMBLE.to_string();
+    s.scorer = NETWORK_ENSEMBLE.to_string();
+    Ok((
+        Some(d),
+        Some(s),
+        serde_json::json!({ "members": labels, "by_class_d": to_json(&d_by_class)? }),
     ))
 }
 
@@ -1139,5 +1203,50 @@ mod tests {
             "two-chan-class.seeds"
         );
         assert_eq!(Step::Seeds(Method::TwoChanClass).name(), "two-chan-class");
+        // The networks' ensemble comes last, after every network's seeds, and is selected
+        // by its own name.
+        let all = plan(3).expand(&Step::all());
+        assert_eq!(all.last(), Some(&Step::Ensemble));
+        assert_eq!(all[all.len() - 2], Step::Seeds(Method::SiameseDescriptor));
+        assert_eq!(Step::parse("network-ensemble").unwrap(), Step::Ensemble);
+        assert_eq!(Step::Ensemble.label(), "network-ensemble");
+    }
+
+    #[test]
+    fn the_ensemble_waits_for_every_network_and_goes_stale_with_any() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = Plan {
+            data: dir.path().join("data"),
+            out: dir.path().join("out"),
+            seed: 7,
+            budget: Budget::quick(),
+            pairs: PairParams::watertank(SplitKind::D, 7),
+            paper_columns: PaperColumns::Reference,
+            seeds: 1,
+        };
+        for file in plan.pair_files() {
+            std::fs::create_dir_all(file.parent().unwrap()).unwrap();
+            std::fs::write(&file, "pairs").unwrap();
+        }
+        let weights = |m: Method| plan.run_dir(m).join(sonarmatch_nets::run_dir::WEIGHTS_FILE);
+        let networks: Vec<Method> = Method::of_family(Family::Network).collect();
+        for m in &networks[..networks.len() - 1] {
+            std::fs::create_dir_all(plan.run_dir(*m)).unwrap();
+            std::fs::write(weights(*m), "weights").unwrap();
+        }
+        // One network short: nothing to ensemble yet.
+        assert!(plan.inputs(&Step::Ensemble).unwrap().is_none());
+        let last = networks[networks.len() - 1];
+        std::fs::create_dir_all(plan.run_dir(last)).unwrap();
+        std::fs::write(weights(last), "weights").unwrap();
+        let then = plan.inputs(&Step::Ensemble).unwrap().unwrap();
+        assert_eq!(
+            then.settings["members"].as_array().unwrap().len(),
+            networks.len()
+        );
+        // A retrained member changes the inputs.
+        std::fs::write(weights(networks[0]), "other weights").unwrap();
+        let now = plan.inputs(&Step::Ensemble).unwrap().unwrap();
+        assert_ne!(then.fingerprint, now.fingerprint);
     }
 }
