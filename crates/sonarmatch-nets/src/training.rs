@@ -246,7 +246,8 @@ pub struct TrainingConfig {
     /// one score, or a validation AUC within two standard errors of chance
     /// ([`metrics::chance_auc_margin`]); such a network seldom recovers. Each restart draws new
     /// weights, shuffles and dropout from a seed derived from `seed` and the restart's number
-    /// ([`restart_seed`]), so a run stays a function of its config. 0 (the paper's, and runs
+    /// ([`restart_seed`]), so a run stays a function of its config; the last start is kept,
+    /// with a warning, even where an earlier one validated better. 0 (the paper's, and runs
     /// saved before this option existed) keeps a collapsed run and warns.
     #[config(default = 0)]
     pub collapse_restarts: u32,
@@ -434,6 +435,22 @@ fn constant_score(scores: &[f32]) -> Option<f32> {
     (hi - lo <= 1e-6).then_some(first)
 }
 
+/// Why validation scores `scores` (AUC `auc` against `labels`) say a network has collapsed:
+/// every pair at one score, or an AUC within two standard errors of chance
+/// ([`metrics::chance_auc_margin`]). `None` for a network that ranks the pairs.
+fn collapse_reason(scores: &[f32], labels: &[bool], auc: f64) -> Option<String> {
+    if let Some(score) = constant_score(scores) {
+        return Some(format!(
+            "all {} validation pairs score {score:.4} (validation AUC {auc:.4})",
+            scores.len()
+        ));
+    }
+    let margin = metrics::chance_auc_margin(labels)?;
+    (auc < 0.5 + margin).then(|| {
+        format!("validation AUC {auc:.4} is within two standard errors ({margin:.4}) of chance")
+    })
+}
+
 /// Match probabilities of every pair of `set` under `model` (inference mode), in batches.
 pub fn predict(model: &MatchNet, set: &PairSet, batch_size: usize, device: &Device) -> Vec<f32> {
     over_batches(set, batch_size, device, |batcher, items| {
@@ -590,6 +607,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         .map_err(|e| Error::Config(format!("cannot serialise the config: {e}")))?;
     let none = serde_json::to_value(AugmentConfig::none()).ok();
     let plain = serde_json::to_value(TestViews::Plain).ok();
+    let no_restarts = serde_json::Value::from(0);
     for key in [
         "/model",
         "/optimizer",
@@ -601,13 +619,15 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/data/augment",
         "/weight_average",
         "/test_views",
+        "/collapse_restarts",
     ] {
-        // Runs written before augmentation, the weight average or the test views existed
-        // had none (and scored pairs as they are).
+        // Runs written before augmentation, the weight average, the test views or the
+        // restarts existed had none (and scored pairs as they are).
         let saved_value = match (saved.pointer(key), key) {
             (None, "/data/augment") => none.as_ref(),
             (None, "/weight_average") => Some(&serde_json::Value::Null),
             (None, "/test_views") => plain.as_ref(),
+            (None, "/collapse_restarts") => Some(&no_restarts),
             (v, _) => v,
         };
         if saved_value != now.pointer(key) {
@@ -1006,20 +1026,9 @@ pub fn train(
         // A first epoch that ends no better than chance has collapsed too, if less visibly:
         // on the demo, a two-channel network's probabilities all within a hair of 0.5
         // (validation AUC 0.51 after an epoch, 0.500 on the test pairs).
-        let margin = metrics::chance_auc_margin(&val_labels);
-        let collapsed = match (constant, margin) {
-            (Some(score), _) => Some(format!(
-                "all {} validation pairs score {score:.4} (validation AUC {val_auc:.4})",
-                val_probs.len()
-            )),
-            (None, Some(margin)) if val_auc < 0.5 + margin => Some(format!(
-                "validation AUC {val_auc:.4} is within two standard errors ({margin:.4}) of \
-                 chance"
-            )),
-            _ => None,
-        };
+        let collapsed = collapse_reason(&val_probs, &val_labels, val_auc);
         // Only a first epoch restarts: later, the epochs kept so far would be lost.
-        if let Some(why) = collapsed.filter(|_| epoch == 0) {
+        if let Some(why) = collapsed.as_ref().filter(|_| epoch == 0) {
             if state.restarts < config.collapse_restarts {
                 state.restarts += 1;
                 seed = restart_seed(config.seed, state.restarts);
@@ -1033,6 +1042,17 @@ pub fn train(
                 optim = config.optimizer.init();
                 average = config.weight_average.map(WeightAverage::new).transpose()?;
                 continue;
+            }
+            if constant.is_none() {
+                // The constant case has its own warning below.
+                reporter.warn(&format!(
+                    "epoch 1: {why}: the network has collapsed and is kept{}; it seldom \
+                     recovers, another training seed usually trains",
+                    match config.collapse_restarts {
+                        0 => String::new(),
+                        n => format!(" (no restart left of {n})"),
+                    }
+                ));
             }
         }
         if let Some(score) = constant {
@@ -1336,6 +1356,26 @@ mod tests {
             (t - 0.2).abs() < 1e-6 && (acc - 2.0 / 3.0).abs() < 1e-12,
             "{t} {acc}"
         );
+    }
+
+    #[test]
+    fn a_collapse_is_one_score_or_an_auc_within_chance() {
+        let labels: Vec<bool> = (0..400).map(|i| i % 2 == 0).collect();
+        // One score for all: collapsed whatever the AUC says (ties give 0.5).
+        let why = collapse_reason(&[0.98; 400], &labels, 0.5).unwrap();
+        assert!(
+            why.contains("all 400 validation pairs score 0.9800"),
+            "{why}"
+        );
+        // 200 and 200 pairs: chance reaches 0.5 + 0.0578 (metrics' hand-computed margin).
+        let varied: Vec<f32> = (0..400).map(|i| i as f32 / 400.0).collect();
+        let why = collapse_reason(&varied, &labels, 0.557).unwrap();
+        assert!(why.contains("within two standard errors (0.0578)"), "{why}");
+        assert!(collapse_reason(&varied, &labels, 0.559).is_none());
+        // An AUC far below chance ranks the pairs backwards: collapsed too.
+        assert!(collapse_reason(&varied, &labels, 0.2).is_some());
+        // One class only: no chance level to compare with.
+        assert!(collapse_reason(&varied, &[true; 400], 0.5).is_none());
     }
 
     #[test]

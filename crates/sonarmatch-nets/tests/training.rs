@@ -672,6 +672,10 @@ fn a_collapsed_first_epoch_restarts_from_new_seeds_and_resumes_on_the_last() {
             .collect()
     };
     assert_eq!(losses(&resumed), losses(&uninterrupted));
+    // Resuming under another number of restarts is refused (the run's config would lie).
+    let other = config.clone().with_collapse_restarts(1);
+    let err = train(&other, &train_set, &val_set, cut.path(), &resume, &Silent).unwrap_err();
+    assert!(err.to_string().contains("/collapse_restarts"), "{err}");
 
     // Without restarts the same run keeps its first attempt, which trains otherwise.
     let kept = temp_dir("collapse-kept");

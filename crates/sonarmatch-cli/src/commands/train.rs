@@ -103,11 +103,12 @@ pub struct Args {
     #[arg(long, value_parser = values::test_views())]
     pub test_views: Option<TestViews>,
     /// Start again from new weights (a seed derived from --seed) when the first epoch ends
-    /// collapsed: every validation pair at one score, or a validation AUC within two standard
-    /// errors of chance (0.058 on 400 pairs); such a network seldom recovers. At most this many times; the last start is kept, with a warning, if it
-    /// collapses too. The restarts are in checkpoint/state.json and a resumed run keeps them.
-    /// 0 by default, as in the paper (2 in the demo and `reproduce --quick`, where one seed
-    /// of five had two networks collapse).
+    /// collapsed: every validation pair at one score, or a validation AUC within two
+    /// standard errors of chance (0.058 on 200 matches and 200 non-matches); such a network
+    /// seldom recovers. At most this many times; the last start is kept, with a warning, if
+    /// it collapses too. The restarts are in checkpoint/state.json and a resumed run keeps
+    /// them. 0 by default, as in the paper (2 in the demo and `reproduce --quick`, where one
+    /// seed of five had two networks collapse).
     #[arg(long, value_name = "N")]
     pub collapse_restarts: Option<u32>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv

@@ -363,9 +363,10 @@ fn later_work_markdown() -> String {
     )
 }
 
-/// The one sentence a reader should take away from test split D: how the best network
-/// compares with the best keypoint matcher and the best learned baseline, in figures.
-/// `None` without a network or without either other family to compare it with.
+/// The one sentence a reader should take away from test split D: how learned matching (the
+/// best network, or the networks' ensemble where that is ahead of it) compares with the best
+/// keypoint matcher and the best learned baseline, in figures. `None` without a network or
+/// without either other family to compare it with.
 pub fn takeaway(d: &Results) -> Option<String> {
     let best = |family: Family| {
         d.iter()

@@ -317,8 +317,10 @@ impl Plan {
             return Vec::new();
         }
         let mut out = vec![Step::Pairs];
+        // The ensemble averages what the networks' steps leave: after all of them.
+        let ensemble = steps.contains(&Step::Ensemble);
         for step in steps {
-            if out.contains(step) {
+            if out.contains(step) || *step == Step::Ensemble {
                 continue;
             }
             out.push(*step);
@@ -327,6 +329,9 @@ impl Plan {
                     out.push(Step::Seeds(*m));
                 }
             }
+        }
+        if ensemble {
+            out.push(Step::Ensemble);
         }
         out
     }
@@ -417,18 +422,27 @@ impl Plan {
                 }
             }
             Step::Ensemble => {
-                // A retrained member makes the ensemble stale.
+                // Only networks whose own step is finished and current: a run left by a
+                // killed or stale step is not this plan's.
+                for m in Method::of_family(Family::Network) {
+                    let step = Step::Method(m);
+                    let record = read_record(&self.record_path(&step))?;
+                    let current = self.inputs(&step)?;
+                    if record_state(record.as_ref(), current.as_ref()) != RecordState::Current {
+                        return Ok(None);
+                    }
+                }
+                // A retrained member (weights, and its record: the descriptor network's
+                // decision distance is written after its weights) makes the ensemble stale.
                 let mut files = self.pair_files();
-                files.extend(
-                    Method::of_family(Family::Network)
-                        .map(|m| self.run_dir(m).join(sonarmatch_nets::run_dir::WEIGHTS_FILE)),
-                );
+                for m in Method::of_family(Family::Network) {
+                    files.push(self.run_dir(m).join(sonarmatch_nets::run_dir::WEIGHTS_FILE));
+                    files.push(self.record_path(&Step::Method(m)));
+                }
                 let Some(fingerprint) = fingerprint_present(&files)? else {
                     return Ok(None);
                 };
-                let members: Vec<&str> = Method::of_family(Family::Network)
-                    .map(Method::name)
-                    .collect();
+                let members = network_names();
                 StepInputs {
                     fingerprint,
                     seed: self.seed,
@@ -531,16 +545,23 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
     let Some(record) = record else {
         return RecordState::Missing;
     };
-    let (Some(then), Some(now)) = (&record.inputs, now) else {
-        return RecordState::Stale(
-            "its record names no inputs (an older sonarmatch, or missing pair files)".into(),
-        );
+    let Some(then) = &record.inputs else {
+        return RecordState::Stale("its record names no inputs (an older sonarmatch)".into());
+    };
+    let Some(now) = now else {
+        return RecordState::Stale(if record.step == NETWORK_ENSEMBLE {
+            "the pair files or a network's finished step are missing".into()
+        } else {
+            "the files it was made from are missing".into()
+        });
     };
     let mut changed = Vec::new();
     let seeds = record.step.ends_with(SEEDS_SUFFIX);
     if then.fingerprint != now.fingerprint {
         changed.push(if record.step == PAIRS_STEP {
             "the data set's files"
+        } else if record.step == NETWORK_ENSEMBLE {
+            "the pair files or a network's run"
         } else if seeds {
             "the pair files or the network's own weights"
         } else {
@@ -601,13 +622,10 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
                 step.label()
             ),
             Step::Ensemble => format!(
-                "{}: the pair files or a network's run are missing; run the pairs step and \
-                 every network's ({}) first",
+                "{}: the pair files, or a network's finished step of this budget, are missing; \
+                 run the pairs step and every network's ({}) first",
                 step.label(),
-                Method::of_family(Family::Network)
-                    .map(Method::name)
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                network_names().join(", ")
             ),
             _ => format!(
                 "{}: the pair files are missing; run the pairs step first",
@@ -711,7 +729,12 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         // budget's too.
         && saved.get("test_views").map_or(Some(TestViews::Plain), |v| {
             serde_json::from_value::<TestViews>(v.clone()).ok()
-        }) == Some(n.config.test_views);
+        }) == Some(n.config.test_views)
+        // Runs written before restarts existed allowed none.
+        && saved
+            .get("collapse_restarts")
+            .map_or(Some(0), serde_json::Value::as_u64)
+            == Some(u64::from(n.config.collapse_restarts));
     // Runs written before the fingerprint existed have none to compare.
     let saved_print = saved
         .pointer("/data/fingerprint")
@@ -917,6 +940,13 @@ fn ensemble_step(plan: &Plan, reporter: &dyn Reporter) -> Result<StepOutput> {
         Some(s),
         serde_json::json!({ "members": labels, "by_class_d": to_json(&d_by_class)? }),
     ))
+}
+
+/// The networks' names, in the registry's order: the ensemble's members.
+fn network_names() -> Vec<&'static str> {
+    Method::of_family(Family::Network)
+        .map(Method::name)
+        .collect()
 }
 
 /// `dir` relative to the report folder, as records name run directories.
@@ -1208,6 +1238,11 @@ mod tests {
         let all = plan(3).expand(&Step::all());
         assert_eq!(all.last(), Some(&Step::Ensemble));
         assert_eq!(all[all.len() - 2], Step::Seeds(Method::SiameseDescriptor));
+        // Asked for before a network, it still comes after it.
+        assert_eq!(
+            plan(1).expand(&[Step::Ensemble, asked[1]]),
+            [Step::Pairs, asked[1], Step::Ensemble].to_vec()
+        );
         assert_eq!(Step::parse("network-ensemble").unwrap(), Step::Ensemble);
         assert_eq!(Step::Ensemble.label(), "network-ensemble");
     }
@@ -1229,16 +1264,34 @@ mod tests {
             std::fs::write(&file, "pairs").unwrap();
         }
         let weights = |m: Method| plan.run_dir(m).join(sonarmatch_nets::run_dir::WEIGHTS_FILE);
+        // A network's finished step: its weights and a record of the plan's inputs.
+        let finish = |m: Method| {
+            std::fs::create_dir_all(plan.run_dir(m)).unwrap();
+            std::fs::write(weights(m), "weights").unwrap();
+            let step = Step::Method(m);
+            let record = StepRecord {
+                step: step.label(),
+                inputs: plan.inputs(&step).unwrap(),
+                seconds: 1.0,
+                budget: plan.budget.for_method(m),
+                d: None,
+                s: None,
+                details: serde_json::json!({}),
+            };
+            io::write_json_atomic(&plan.record_path(&step), &record).unwrap();
+        };
         let networks: Vec<Method> = Method::of_family(Family::Network).collect();
         for m in &networks[..networks.len() - 1] {
-            std::fs::create_dir_all(plan.run_dir(*m)).unwrap();
-            std::fs::write(weights(*m), "weights").unwrap();
+            finish(*m);
         }
         // One network short: nothing to ensemble yet.
         assert!(plan.inputs(&Step::Ensemble).unwrap().is_none());
         let last = networks[networks.len() - 1];
+        // Its weights without a record (a step killed after publishing an epoch): not yet.
         std::fs::create_dir_all(plan.run_dir(last)).unwrap();
         std::fs::write(weights(last), "weights").unwrap();
+        assert!(plan.inputs(&Step::Ensemble).unwrap().is_none());
+        finish(last);
         let then = plan.inputs(&Step::Ensemble).unwrap().unwrap();
         assert_eq!(
             then.settings["members"].as_array().unwrap().len(),
@@ -1248,5 +1301,22 @@ mod tests {
         std::fs::write(weights(networks[0]), "other weights").unwrap();
         let now = plan.inputs(&Step::Ensemble).unwrap().unwrap();
         assert_ne!(then.fingerprint, now.fingerprint);
+        let record = StepRecord {
+            step: Step::Ensemble.label(),
+            inputs: Some(then),
+            seconds: 1.0,
+            budget: plan.budget.clone(),
+            d: None,
+            s: None,
+            details: serde_json::json!({}),
+        };
+        assert_eq!(
+            record_state(Some(&record), Some(&now)),
+            RecordState::Stale("the pair files or a network's run changed".into())
+        );
+        // A member whose record is of another budget: the ensemble waits for its redo.
+        let mut other = plan.clone();
+        other.budget.epochs += 1;
+        assert!(other.inputs(&Step::Ensemble).unwrap().is_none());
     }
 }
