@@ -244,10 +244,7 @@ pub struct TrainingConfig {
     pub test_views: TestViews,
     /// Fresh starts allowed when the first epoch ends collapsed: every validation pair at
     /// one score, or a validation AUC within two standard errors of chance
-    /// ([`metrics::chance_auc_margin`]), where a network seldom recovers; or a kind of
-    /// validation pair decided right less than one time in ten (`FAILED_KIND_SHARE`), as a
-    /// classifier that tells objects from background but calls every pair of objects a
-    /// match. Each restart draws new
+    /// ([`metrics::chance_auc_margin`]); such a network seldom recovers. Each restart draws new
     /// weights, shuffles and dropout from a seed derived from `seed` and the restart's number
     /// ([`restart_seed`]), so a run stays a function of its config; the last start is kept,
     /// with a warning, even where an earlier one validated better. 0 (the paper's, and runs
@@ -438,18 +435,10 @@ fn constant_score(scores: &[f32]) -> Option<f32> {
     (hi - lo <= 1e-6).then_some(first)
 }
 
-/// Fewest validation pairs of a kind for its accuracy to say that a network fails the kind.
-const MIN_KIND_PAIRS: usize = 20;
-
-/// Share of a kind's validation pairs decided right below which a network is taken to
-/// fail the kind. What the demo's report calls degenerate is a kind at 0% of its test
-/// pairs; the siamese classifier that got there had decided 5% of the kind's validation
-/// pairs right after its first epoch and 3% after its second (demo seed 3).
-const FAILED_KIND_SHARE: f64 = 0.1;
-
 /// Accuracy at the decision threshold (a match above 0.5) on the pairs of each kind of
 /// the paper's three that `kinds` holds: (kind, pairs decided right, pairs), in
-/// [`PairKind::ALL`]'s order.
+/// [`PairKind::ALL`]'s order. Shown after every epoch: a kind decided wrong almost every
+/// time (a classifier that calls every pair of objects a match) shows there first.
 pub fn kind_accuracies(
     scores: &[f32],
     labels: &[bool],
@@ -472,56 +461,20 @@ pub fn kind_accuracies(
         .collect()
 }
 
-/// Why validation scores `scores` (AUC `auc` against `labels`, pair kinds `kinds`) say a
-/// network has collapsed: every pair at one score, an AUC within two standard errors of
-/// chance ([`metrics::chance_auc_margin`]), or a kind of pair (of at least
-/// [`MIN_KIND_PAIRS`]) decided right less than [`FAILED_KIND_SHARE`] of the time, as a
-/// classifier that has learned object against background and calls every pair of objects a
-/// match. `None` for a network that ranks the pairs and decides every kind.
-fn collapse_reason(
-    scores: &[f32],
-    labels: &[bool],
-    kinds: &[PairKind],
-    auc: f64,
-) -> Option<Collapse> {
+/// Why validation scores `scores` (AUC `auc` against `labels`) say a network has collapsed:
+/// every pair at one score, or an AUC within two standard errors of chance
+/// ([`metrics::chance_auc_margin`]). `None` for a network that ranks the pairs.
+fn collapse_reason(scores: &[f32], labels: &[bool], auc: f64) -> Option<String> {
     if let Some(score) = constant_score(scores) {
-        return Some(Collapse {
-            why: format!(
-                "all {} validation pairs score {score:.4} (validation AUC {auc:.4})",
-                scores.len()
-            ),
-            partial: false,
-        });
+        return Some(format!(
+            "all {} validation pairs score {score:.4} (validation AUC {auc:.4})",
+            scores.len()
+        ));
     }
     let margin = metrics::chance_auc_margin(labels)?;
-    if auc < 0.5 + margin {
-        return Some(Collapse {
-            why: format!(
-                "validation AUC {auc:.4} is within two standard errors ({margin:.4}) of chance"
-            ),
-            partial: false,
-        });
-    }
-    kind_accuracies(scores, labels, kinds)
-        .into_iter()
-        .find(|&(_, right, n)| n >= MIN_KIND_PAIRS && (right as f64) < FAILED_KIND_SHARE * n as f64)
-        .map(|(kind, right, n)| Collapse {
-            why: format!(
-                "only {right} of {n} validation {kind} pairs are decided right at 0.5 \
-                 (validation AUC {auc:.4})"
-            ),
-            partial: true,
-        })
-}
-
-/// What [`collapse_reason`] found.
-#[derive(Debug)]
-struct Collapse {
-    /// The figures that show it, for the warning.
-    why: String,
-    /// Only a kind of pair fails: the network ranks the rest, and later epochs may still
-    /// learn the kind, where a network collapsed as a whole seldom recovers.
-    partial: bool,
+    (auc < 0.5 + margin).then(|| {
+        format!("validation AUC {auc:.4} is within two standard errors ({margin:.4}) of chance")
+    })
 }
 
 /// Match probabilities of every pair of `set` under `model` (inference mode), in batches.
@@ -1100,20 +1053,15 @@ pub fn train(
         // A first epoch that ends no better than chance has collapsed too, if less visibly:
         // on the demo, a two-channel network's probabilities all within a hair of 0.5
         // (validation AUC 0.51 after an epoch, 0.500 on the test pairs).
-        let collapsed = collapse_reason(&val_probs, &val_labels, &val_kinds, val_auc);
+        let collapsed = collapse_reason(&val_probs, &val_labels, val_auc);
         // Only a first epoch restarts: later, the epochs kept so far would be lost.
-        if let Some(Collapse { why, partial }) = collapsed.as_ref().filter(|_| epoch == 0) {
-            let what = if *partial {
-                "the network has learned only part of the task"
-            } else {
-                "the network has collapsed"
-            };
+        if let Some(why) = collapsed.as_ref().filter(|_| epoch == 0) {
             if state.restarts < config.collapse_restarts {
                 state.restarts += 1;
                 seed = restart_seed(config.seed, state.restarts);
                 reporter.warn(&format!(
-                    "epoch 1: {why}: {what}; restarting from new weights (restart {} of at \
-                     most {}, seed {seed})",
+                    "epoch 1: {why}: the network has collapsed; restarting from new weights \
+                     (restart {} of at most {}, seed {seed})",
                     state.restarts, config.collapse_restarts
                 ));
                 device.seed(seed);
@@ -1122,20 +1070,15 @@ pub fn train(
                 average = config.weight_average.map(WeightAverage::new).transpose()?;
                 continue;
             }
-            let left = match config.collapse_restarts {
-                0 => String::new(),
-                n => format!(" (no restart left of {n})"),
-            };
-            if *partial {
-                reporter.warn(&format!(
-                    "epoch 1: {why}: {what} and is kept{left}; later epochs may still learn \
-                     it, another training seed often does"
-                ));
-            } else if constant.is_none() {
+            if constant.is_none() {
                 // The constant case has its own warning below.
                 reporter.warn(&format!(
-                    "epoch 1: {why}: {what} and is kept{left}; it seldom recovers, another \
-                     training seed usually trains"
+                    "epoch 1: {why}: the network has collapsed and is kept{}; it seldom \
+                     recovers, another training seed usually trains",
+                    match config.collapse_restarts {
+                        0 => String::new(),
+                        n => format!(" (no restart left of {n})"),
+                    }
                 ));
             }
         }
@@ -1171,7 +1114,7 @@ pub fn train(
         let watched = record.watch_auc.map_or_else(String::new, |a| {
             format!(" | watched AUC {a:.4} (not used for selection)")
         });
-        // Which kinds of pair the network decides, the first sign of one it fails.
+        // The validation accuracy by kind of pair: which kind a network fails, if any.
         let by_kind: Vec<String> = kind_accuracies(&val_probs, &val_labels, &val_kinds)
             .into_iter()
             .map(|(kind, right, n)| format!("{kind} {:.2}", right as f64 / n as f64))
@@ -1455,78 +1398,46 @@ mod tests {
     #[test]
     fn a_collapse_is_one_score_or_an_auc_within_chance() {
         let labels: Vec<bool> = (0..400).map(|i| i % 2 == 0).collect();
-        let kinds = vec![PairKind::Unknown; 400];
         // One score for all: collapsed whatever the AUC says (ties give 0.5).
-        let collapse = collapse_reason(&[0.98; 400], &labels, &kinds, 0.5).unwrap();
-        assert!(!collapse.partial);
-        let why = collapse.why;
+        let why = collapse_reason(&[0.98; 400], &labels, 0.5).unwrap();
         assert!(
             why.contains("all 400 validation pairs score 0.9800"),
             "{why}"
         );
         // 200 and 200 pairs: chance reaches 0.5 + 0.0578 (metrics' hand-computed margin).
         let varied: Vec<f32> = (0..400).map(|i| i as f32 / 400.0).collect();
-        let why = collapse_reason(&varied, &labels, &kinds, 0.557)
-            .unwrap()
-            .why;
+        let why = collapse_reason(&varied, &labels, 0.557).unwrap();
         assert!(why.contains("within two standard errors (0.0578)"), "{why}");
-        assert!(collapse_reason(&varied, &labels, &kinds, 0.559).is_none());
+        assert!(collapse_reason(&varied, &labels, 0.559).is_none());
         // An AUC far below chance ranks the pairs backwards: collapsed too.
-        assert!(collapse_reason(&varied, &labels, &kinds, 0.2).is_some());
+        assert!(collapse_reason(&varied, &labels, 0.2).is_some());
         // One class only: no chance level to compare with.
-        assert!(collapse_reason(&varied, &[true; 400], &kinds, 0.5).is_none());
+        assert!(collapse_reason(&varied, &[true; 400], 0.5).is_none());
     }
 
     #[test]
-    fn a_kind_decided_wrong_almost_every_time_is_a_collapse_too() {
-        // 40 matches scored 0.9 (all right), 40 object pairs of other classes scored 0.8
-        // (matches: all wrong), 40 object-background pairs scored 0.1 (all right): the
-        // network tells objects from background and nothing else.
-        let mut scores = vec![0.9f32; 40];
-        scores.extend([0.8; 40]);
-        scores.extend([0.1; 40]);
-        let labels: Vec<bool> = (0..120).map(|i| i < 40).collect();
-        let kinds: Vec<PairKind> = (0..120)
-            .map(|i| match i / 40 {
-                0 => PairKind::ObjObjPos,
-                1 => PairKind::ObjObjNeg,
-                _ => PairKind::ObjBgNeg,
-            })
-            .collect();
+    fn accuracy_by_kind_counts_each_kinds_decisions_at_one_half() {
+        // 4 matches (scores 0.9, 0.9, 0.4, 0.5: two above 0.5, and 0.5 itself is no
+        // match), 3 object pairs of other classes (0.8 wrong, 0.2 and 0.1 right), 2
+        // object-background pairs (both right), 1 pair of unknown kind (left out).
+        let scores = [0.9f32, 0.9, 0.4, 0.5, 0.8, 0.2, 0.1, 0.3, 0.0, 0.7];
+        let labels = [
+            true, true, true, true, false, false, false, false, false, true,
+        ];
+        use PairKind::*;
+        let kinds = [
+            ObjObjPos, ObjObjPos, ObjObjPos, ObjObjPos, ObjObjNeg, ObjObjNeg, ObjObjNeg, ObjBgNeg,
+            ObjBgNeg, Unknown,
+        ];
         assert_eq!(
             kind_accuracies(&scores, &labels, &kinds),
-            vec![
-                (PairKind::ObjObjPos, 40, 40),
-                (PairKind::ObjObjNeg, 0, 40),
-                (PairKind::ObjBgNeg, 40, 40),
-            ]
+            vec![(ObjObjPos, 2, 4), (ObjObjNeg, 2, 3), (ObjBgNeg, 2, 2)]
         );
-        // AUC: every match above every background, tied with none, above every object
-        // negative: 1.0, far from chance.
-        let collapse = collapse_reason(&scores, &labels, &kinds, 1.0).unwrap();
-        assert!(collapse.partial);
-        assert!(
-            collapse
-                .why
-                .starts_with("only 0 of 40 validation obj-obj- pairs"),
-            "{}",
-            collapse.why
-        );
-        // Three of the 40 right is 7.5%, under the 10% share: still failed; four are 10%.
-        scores[40..43].fill(0.3);
+        // A kind the set lacks is left out, not reported as 0 of 0.
         assert_eq!(
-            kind_accuracies(&scores, &labels, &kinds)[1],
-            (PairKind::ObjObjNeg, 3, 40)
+            kind_accuracies(&scores[..4], &labels[..4], &kinds[..4]),
+            vec![(ObjObjPos, 2, 4)]
         );
-        assert!(collapse_reason(&scores, &labels, &kinds, 1.0).is_some());
-        scores[43] = 0.3;
-        assert!(collapse_reason(&scores, &labels, &kinds, 1.0).is_none());
-        // A kind with fewer than 20 pairs says nothing: 19 object negatives all wrong.
-        let few = 40 + 19;
-        let (s, l, k) = (&scores[..few], &labels[..few], &kinds[..few]);
-        let mut s = s.to_vec();
-        s[40..44].fill(0.8);
-        assert!(collapse_reason(&s, l, k, 1.0).is_none());
     }
 
     #[test]

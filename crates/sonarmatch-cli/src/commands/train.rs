@@ -104,10 +104,8 @@ pub struct Args {
     pub test_views: Option<TestViews>,
     /// Start again from new weights (a seed derived from --seed) when the first epoch ends
     /// collapsed: every validation pair at one score, or a validation AUC within two
-    /// standard errors of chance (0.058 on 200 matches and 200 non-matches), where a network
-    /// seldom recovers; or a kind of validation pair (obj-obj+, obj-obj-, obj-bg-) decided
-    /// right less than one time in ten, as a classifier that calls every pair of objects a
-    /// match. At most this many times; the last start is kept, with a warning, if
+    /// standard errors of chance (0.058 on 200 matches and 200 non-matches); such a network
+    /// seldom recovers. At most this many times; the last start is kept, with a warning, if
     /// it collapses too. The restarts are in checkpoint/state.json and a resumed run keeps
     /// them. 0 by default, as in the paper (2 in the demo and `reproduce --quick`, where one
     /// seed of five had two networks collapse).

@@ -404,9 +404,8 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
             0 => String::new(),
             n => format!(
                 "; a network whose first epoch ends collapsed (one score for every validation \
-                 pair, a validation AUC within two standard errors of chance, or a kind of \
-                 validation pair decided right less than one time in ten) starts again from \
-                 new weights, at most {}",
+                 pair, or a validation AUC within two standard errors of chance) starts again \
+                 from new weights, at most {}",
                 match n {
                     1 => "once".to_string(),
                     n => format!("{n} times"),

@@ -220,11 +220,9 @@ impl Budget {
     /// pair mirrored as well: on three demo seeds' whole test files that raised its AUC on
     /// every seed (by 0.005-0.012), as on the real data's unseen classes (BENCHMARKS.md,
     /// "The demo"; docs/results/ablations.md). A network whose first epoch ends collapsed
-    /// (one score for every validation pair, a validation AUC within chance, or a kind of
-    /// pair decided right less than one time in ten) starts again from new weights, up to
-    /// twice: on one demo seed of five, two networks had collapsed at this budget and kept
-    /// an AUC of 0.5, and on another a siamese classifier called every test pair of objects
-    /// a match (BENCHMARKS.md, "The demo").
+    /// (one score for every validation pair, or a validation AUC within chance) starts again
+    /// from new weights, up to twice: on one demo seed of five, two networks had collapsed at
+    /// this budget and kept an AUC of 0.5 (BENCHMARKS.md, "The demo").
     pub fn quick() -> Budget {
         Budget {
             epochs: 2,
