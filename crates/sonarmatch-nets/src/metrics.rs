@@ -2,6 +2,8 @@
 //!
 //! [`auc`] is `sonarmatch_core::eval::auc`, with a missing class as `None`.
 
+use sonarmatch_core::pairs::PairKind;
+
 /// Probabilities are clamped this far from 0 and 1 before the logarithm of the loss.
 const PROB_EPS: f64 = 1e-7;
 
@@ -16,6 +18,23 @@ pub fn auc(scores: &[f32], labels: &[bool]) -> Option<f64> {
 /// (`sonarmatch_core::eval::metrics::accuracy` at 0.5).
 pub fn accuracy(probabilities: &[f32], labels: &[bool]) -> f64 {
     sonarmatch_core::eval::metrics::accuracy(probabilities, labels, 0.5)
+}
+
+/// Pairs decided right (`p > 0.5` equals the label) and pairs, for each of the paper's
+/// three kinds that `kinds` holds, in [`PairKind::ALL`]'s order
+/// (`sonarmatch_core::eval::metrics::kind_counts` at 0.5). Shown after every epoch: a kind
+/// decided wrong almost every time (a classifier that calls every pair of objects a match)
+/// shows there first.
+pub fn kind_accuracies(
+    probabilities: &[f32],
+    labels: &[bool],
+    kinds: &[PairKind],
+) -> Vec<(PairKind, usize, usize)> {
+    sonarmatch_core::eval::metrics::kind_counts(probabilities, labels, kinds, 0.5)
+        .into_iter()
+        .filter(|&(kind, _)| kind != PairKind::Unknown)
+        .map(|(kind, (right, n))| (kind, right, n))
+        .collect()
 }
 
 /// Two standard errors of the AUC of a ranking that knows nothing, on `labels`: an AUC
@@ -55,6 +74,31 @@ pub fn log_loss(probabilities: &[f32], labels: &[bool]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn accuracy_by_kind_counts_each_kinds_decisions_at_one_half() {
+        // 4 matches (scores 0.9, 0.9, 0.4, 0.5: two above 0.5, and 0.5 itself is no
+        // match), 3 object pairs of other classes (0.8 wrong, 0.2 and 0.1 right), 2
+        // object-background pairs (both right), 1 pair of unknown kind (left out).
+        let scores = [0.9f32, 0.9, 0.4, 0.5, 0.8, 0.2, 0.1, 0.3, 0.0, 0.7];
+        let labels = [
+            true, true, true, true, false, false, false, false, false, true,
+        ];
+        use PairKind::*;
+        let kinds = [
+            ObjObjPos, ObjObjPos, ObjObjPos, ObjObjPos, ObjObjNeg, ObjObjNeg, ObjObjNeg, ObjBgNeg,
+            ObjBgNeg, Unknown,
+        ];
+        assert_eq!(
+            kind_accuracies(&scores, &labels, &kinds),
+            vec![(ObjObjPos, 2, 4), (ObjObjNeg, 2, 3), (ObjBgNeg, 2, 2)]
+        );
+        // A kind the set lacks is left out, not reported as 0 of 0.
+        assert_eq!(
+            kind_accuracies(&scores[..4], &labels[..4], &kinds[..4]),
+            vec![(ObjObjPos, 2, 4)]
+        );
+    }
 
     #[test]
     fn auc_by_hand() {

@@ -435,32 +435,6 @@ fn constant_score(scores: &[f32]) -> Option<f32> {
     (hi - lo <= 1e-6).then_some(first)
 }
 
-/// Accuracy at the decision threshold (a match above 0.5) on the pairs of each kind of
-/// the paper's three that `kinds` holds: (kind, pairs decided right, pairs), in
-/// [`PairKind::ALL`]'s order. Shown after every epoch: a kind decided wrong almost every
-/// time (a classifier that calls every pair of objects a match) shows there first.
-pub fn kind_accuracies(
-    scores: &[f32],
-    labels: &[bool],
-    kinds: &[PairKind],
-) -> Vec<(PairKind, usize, usize)> {
-    PairKind::ALL
-        .iter()
-        .filter(|&&k| k != PairKind::Unknown)
-        .filter_map(|&kind| {
-            let (right, n) = scores
-                .iter()
-                .zip(labels)
-                .zip(kinds)
-                .filter(|(_, &k)| k == kind)
-                .fold((0, 0), |(right, n), ((&s, &l), _)| {
-                    (right + usize::from((s > 0.5) == l), n + 1)
-                });
-            (n > 0).then_some((kind, right, n))
-        })
-        .collect()
-}
-
 /// Why validation scores `scores` (AUC `auc` against `labels`) say a network has collapsed:
 /// every pair at one score, or an AUC within two standard errors of chance
 /// ([`metrics::chance_auc_margin`]). `None` for a network that ranks the pairs.
@@ -1115,7 +1089,7 @@ pub fn train(
             format!(" | watched AUC {a:.4} (not used for selection)")
         });
         // The validation accuracy by kind of pair: which kind a network fails, if any.
-        let by_kind: Vec<String> = kind_accuracies(&val_probs, &val_labels, &val_kinds)
+        let by_kind: Vec<String> = metrics::kind_accuracies(&val_probs, &val_labels, &val_kinds)
             .into_iter()
             .map(|(kind, right, n)| format!("{kind} {:.2}", right as f64 / n as f64))
             .collect();
@@ -1413,31 +1387,6 @@ mod tests {
         assert!(collapse_reason(&varied, &labels, 0.2).is_some());
         // One class only: no chance level to compare with.
         assert!(collapse_reason(&varied, &[true; 400], 0.5).is_none());
-    }
-
-    #[test]
-    fn accuracy_by_kind_counts_each_kinds_decisions_at_one_half() {
-        // 4 matches (scores 0.9, 0.9, 0.4, 0.5: two above 0.5, and 0.5 itself is no
-        // match), 3 object pairs of other classes (0.8 wrong, 0.2 and 0.1 right), 2
-        // object-background pairs (both right), 1 pair of unknown kind (left out).
-        let scores = [0.9f32, 0.9, 0.4, 0.5, 0.8, 0.2, 0.1, 0.3, 0.0, 0.7];
-        let labels = [
-            true, true, true, true, false, false, false, false, false, true,
-        ];
-        use PairKind::*;
-        let kinds = [
-            ObjObjPos, ObjObjPos, ObjObjPos, ObjObjPos, ObjObjNeg, ObjObjNeg, ObjObjNeg, ObjBgNeg,
-            ObjBgNeg, Unknown,
-        ];
-        assert_eq!(
-            kind_accuracies(&scores, &labels, &kinds),
-            vec![(ObjObjPos, 2, 4), (ObjObjNeg, 2, 3), (ObjBgNeg, 2, 2)]
-        );
-        // A kind the set lacks is left out, not reported as 0 of 0.
-        assert_eq!(
-            kind_accuracies(&scores[..4], &labels[..4], &kinds[..4]),
-            vec![(ObjObjPos, 2, 4)]
-        );
     }
 
     #[test]

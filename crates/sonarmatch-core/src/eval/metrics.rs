@@ -85,6 +85,24 @@ pub fn accuracy(scores: &[f32], labels: &[bool], threshold: f32) -> f64 {
     right as f64 / labels.len() as f64
 }
 
+/// For each kind of pair present, (pairs decided right, pairs): a pair is decided a match
+/// when its score is above `threshold`, as in [`accuracy`]. `scores[i]`, `labels[i]` and
+/// `kinds[i]` describe pair `i`; in the kinds' order.
+pub fn kind_counts(
+    scores: &[f32],
+    labels: &[bool],
+    kinds: &[PairKind],
+    threshold: f32,
+) -> BTreeMap<PairKind, (usize, usize)> {
+    let mut counts = BTreeMap::<PairKind, (usize, usize)>::new();
+    for ((&score, &label), &kind) in scores.iter().zip(labels).zip(kinds) {
+        let (right, n) = counts.entry(kind).or_default();
+        *right += usize::from((score > threshold) == label);
+        *n += 1;
+    }
+    counts
+}
+
 pub fn evaluate_scores(
     name: &str,
     scores: &[f32],
@@ -113,18 +131,12 @@ pub fn evaluate_scores(
     })?;
     let roc = curve_of_groups(&groups);
 
-    let mut right = BTreeMap::<PairKind, usize>::new();
-    let mut count = BTreeMap::<PairKind, usize>::new();
-    for ((&score, &label), &kind) in scores.iter().zip(labels).zip(kinds) {
-        *count.entry(kind).or_default() += 1;
-        if (score > threshold) == label {
-            *right.entry(kind).or_default() += 1;
-        }
-    }
-    let per_kind: BTreeMap<PairKind, f64> = count
+    let counts = kind_counts(scores, labels, kinds, threshold);
+    let per_kind: BTreeMap<PairKind, f64> = counts
         .iter()
-        .map(|(&k, &n)| (k, right.get(&k).copied().unwrap_or(0) as f64 / n as f64))
+        .map(|(&k, &(right, n))| (k, right as f64 / n as f64))
         .collect();
+    let count: BTreeMap<PairKind, usize> = counts.iter().map(|(&k, &(_, n))| (k, n)).collect();
     let paper_kinds: Vec<f64> = per_kind
         .iter()
         .filter(|&(&k, _)| k != PairKind::Unknown)
