@@ -84,6 +84,29 @@ impl Ensemble {
     pub fn is_empty(&self) -> bool {
         self.members.is_empty()
     }
+
+    /// The members, in order.
+    pub fn members(&self) -> &[Box<dyn Scorer>] {
+        &self.members
+    }
+
+    /// The ensemble's scores from its members' own, one list a member in member order:
+    /// each pair's scores summed in member order (in `f64`), then divided by their number,
+    /// which is how [`Scorer::score_batch`] scores. So the members' scores of a pair set,
+    /// kept from scoring it with each of them, give the ensemble's without scoring again.
+    /// A pair that a shorter list lacks gets no score: give lists of one length.
+    pub fn mean_of(member_scores: &[Vec<f32>]) -> Vec<f32> {
+        let len = member_scores.iter().map(Vec::len).min().unwrap_or(0);
+        let n = member_scores.len() as f64;
+        (0..len)
+            .map(|i| {
+                let sum = member_scores
+                    .iter()
+                    .fold(0f64, |sum, s| sum + f64::from(s[i]));
+                (sum / n) as f32
+            })
+            .collect()
+    }
 }
 
 impl Scorer for Ensemble {
@@ -97,9 +120,10 @@ impl Scorer for Ensemble {
         score_one_by_batch(self, a, b)
     }
 
-    /// The members' scores summed in member order, then divided by their number.
+    /// The members' scores summed in member order, then divided by their number
+    /// ([`Ensemble::mean_of`]).
     fn score_batch(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
-        let mut sum = vec![0f64; pairs.len()];
+        let mut all = Vec::with_capacity(self.members.len());
         for m in &self.members {
             let scores = m.score_batch(pairs)?;
             if scores.len() != pairs.len() {
@@ -108,12 +132,9 @@ impl Scorer for Ensemble {
                     message: format!("{} scores for {} pairs", scores.len(), pairs.len()),
                 });
             }
-            for (s, v) in sum.iter_mut().zip(scores) {
-                *s += f64::from(v);
-            }
+            all.push(scores);
         }
-        let n = self.members.len() as f64;
-        Ok(sum.into_iter().map(|s| (s / n) as f32).collect())
+        Ok(Ensemble::mean_of(&all))
     }
 
     fn unit_scale(&self) -> bool {
@@ -376,6 +397,26 @@ mod tests {
         assert!((e.score(&p, &p).unwrap() - 0.5).abs() < 1e-7);
         assert_eq!(e.name(), "ensemble(c0.2+c0.9+c0.4)");
         assert!(e.unit_scale());
+    }
+
+    #[test]
+    fn kept_member_scores_give_the_ensembles_own() {
+        // Pair by pair: (0.2 + 0.4) / 2 = 0.3 and (0.9 + 0.1) / 2 = 0.5.
+        let mean = Ensemble::mean_of(&[vec![0.2, 0.9], vec![0.4, 0.1]]);
+        assert_eq!(mean.len(), 2);
+        assert!((mean[0] - 0.3).abs() < 1e-7 && (mean[1] - 0.5).abs() < 1e-7);
+        // To the bit what the ensemble scores itself, from its members' scores.
+        let values = [0.2f32, 0.9, 0.4];
+        let e = Ensemble::new(values.iter().map(|&v| member(v, true)).collect(), &[]).unwrap();
+        let p = Patch::from_pixels(vec![0; crate::PATCH_PIXELS]).unwrap();
+        let kept: Vec<Vec<f32>> = values.iter().map(|&v| vec![v, v]).collect();
+        assert_eq!(
+            Ensemble::mean_of(&kept),
+            e.score_batch(&[(&p, &p), (&p, &p)]).unwrap()
+        );
+        // A shorter list cuts the scores short rather than inventing any.
+        assert_eq!(Ensemble::mean_of(&[vec![0.2, 0.9], vec![0.4]]).len(), 1);
+        assert!(Ensemble::mean_of(&[]).is_empty());
     }
 
     #[test]

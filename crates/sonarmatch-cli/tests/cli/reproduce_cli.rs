@@ -179,7 +179,12 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
         results["d"]["two-chan-class"]["pairs"],
         json(&check)["pairs"]
     );
-    assert!((ensemble - direct).abs() < 1e-9, "{ensemble} vs {direct}");
+    // The step averaged the scores each run's evaluation kept, without scoring again;
+    // `evaluate` scored every pair with both runs: the same scores, to the bit.
+    assert!(report
+        .join("work/scores/two-chan-class.seed43.json")
+        .is_file());
+    assert_eq!(ensemble, direct);
 
     let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
     assert!(

@@ -118,8 +118,32 @@ pub fn evaluate_by_class(
     opts: &EvalOptions,
     reporter: &dyn Reporter,
 ) -> Result<(Evaluation, by_class::ByClass)> {
-    let (e, scores) = score_and_evaluate(scorer, pairs, opts, reporter)?;
-    let classes = by_class::by_class(pairs, &scores, scorer.threshold())?;
+    let scores = score_pairs(scorer, pairs, opts, reporter)?;
+    evaluate_scored_by_class(&scorer.name(), &scores, pairs, scorer.threshold(), opts)
+}
+
+/// [`evaluate_by_class`] of scores made already ([`score_pairs`] of the scorer named
+/// `name`, whose threshold is `threshold`): the same figures, without scoring again.
+///
+/// # Errors
+/// `scores` not one a pair of `pairs`, and as [`evaluate_scores`].
+pub fn evaluate_scored_by_class(
+    name: &str,
+    scores: &[f32],
+    pairs: &PairSet,
+    threshold: f32,
+    opts: &EvalOptions,
+) -> Result<(Evaluation, by_class::ByClass)> {
+    if scores.len() != pairs.len() {
+        return Err(Error::Scorer {
+            scorer: name.to_string(),
+            message: format!("{} scores for {} pairs", scores.len(), pairs.len()),
+        });
+    }
+    let labels: Vec<bool> = pairs.pairs.iter().map(|p| p.label).collect();
+    let kinds: Vec<PairKind> = pairs.pairs.iter().map(|p| p.kind).collect();
+    let e = evaluate_scores(name, scores, &labels, &kinds, threshold, opts)?;
+    let classes = by_class::by_class(pairs, scores, threshold)?;
     Ok((e, classes))
 }
 
@@ -236,6 +260,24 @@ mod tests {
         assert_eq!(e.kind_accuracy(ObjObjPos), Some(1.0));
         let whole = evaluate(&BrightnessScorer, &set, &EvalOptions::default(), &Silent).unwrap();
         assert_eq!(whole, e);
+
+        // The same scores given rather than scored: the same figures, by class too.
+        let scores = score_pairs(&BrightnessScorer, &set, &opts, &Silent).unwrap();
+        assert_eq!(scores.len(), 5);
+        assert!((scores[3] - 0.2).abs() < 1e-6);
+        let (given, classes) =
+            evaluate_scored_by_class("brightness", &scores, &set, 0.5, &opts).unwrap();
+        assert_eq!(given, e);
+        let (_, scored) = evaluate_by_class(&BrightnessScorer, &set, &opts, &Silent).unwrap();
+        assert_eq!(classes, scored);
+        // One score short: refused, naming the scorer and both counts.
+        let err = evaluate_scored_by_class("brightness", &scores[..4], &set, 0.5, &opts)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("brightness") && err.contains("4 scores for 5 pairs"),
+            "{err}"
+        );
     }
 
     #[test]

@@ -10,6 +10,7 @@
 //! match the plan, and says which are missing or stale.
 
 mod fingerprint;
+mod kept_scores;
 mod report;
 pub mod seeds;
 mod steps;

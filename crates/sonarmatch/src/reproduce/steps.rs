@@ -22,7 +22,7 @@ use sonarmatch_nets::augment::AugmentConfig;
 use sonarmatch_nets::model::Init;
 use sonarmatch_nets::{DeviceKind, SwapBatching};
 
-use super::{fingerprint, STEPS_DIR, WORK_DIR};
+use super::{fingerprint, kept_scores, STEPS_DIR, WORK_DIR};
 use crate::fit::FitSpec;
 use crate::{Error, Result};
 
@@ -61,7 +61,8 @@ pub enum Step {
     Seeds(Method),
     /// The ensemble of the networks: the mean match probability of every network's own
     /// run, evaluated on D and S (issue 13's ensemble of architectures). It trains
-    /// nothing; its record names the runs it averaged.
+    /// nothing, and scores nothing where the networks' steps kept their test scores
+    /// (`work/scores/`, see `kept_scores`); its record names the runs it averaged.
     Ensemble,
 }
 
@@ -518,15 +519,83 @@ fn thin(roc: &RocCurve, max: usize) -> RocCurve {
     }
 }
 
+/// Scores `set` with `scorer` and evaluates the scores, which come back too (for
+/// [`kept_scores`]).
 fn evaluate(
     scorer: &dyn Scorer,
     set: &PairSet,
     plan: &Plan,
     reporter: &dyn Reporter,
+) -> Result<(Evaluation, eval::by_class::ByClass, Vec<f32>)> {
+    let scores = eval::score_pairs(scorer, set, &plan.options(), reporter)?;
+    let (e, by_class) = evaluate_scored(&scorer.name(), &scores, set, scorer.threshold(), plan)?;
+    Ok((e, by_class, scores))
+}
+
+/// The step's evaluation of `scores` (of `set`, by the scorer named `name`): as
+/// [`eval::evaluate_scored_by_class`], with the ROC curve thinned for the record.
+fn evaluate_scored(
+    name: &str,
+    scores: &[f32],
+    set: &PairSet,
+    threshold: f32,
+    plan: &Plan,
 ) -> Result<(Evaluation, eval::by_class::ByClass)> {
-    let (mut e, by_class) = eval::evaluate_by_class(scorer, set, &plan.options(), reporter)?;
+    let (mut e, by_class) =
+        eval::evaluate_scored_by_class(name, scores, set, threshold, &plan.options())?;
     e.roc = thin(&e.roc, MAX_ROC_POINTS);
     Ok((e, by_class))
+}
+
+/// The ensemble of `members` (run directories `dirs`, named `labels` in errors)
+/// evaluated on each of `sets` (split key, pairs). Each member's scores of a set are its
+/// kept ones ([`kept_scores`]) where they are current, and scored now otherwise; the
+/// ensemble's are their mean ([`Ensemble::mean_of`]), as the ensemble would score.
+fn evaluate_ensemble(
+    plan: &Plan,
+    members: Vec<Box<dyn Scorer>>,
+    dirs: &[PathBuf],
+    labels: &[String],
+    sets: &[(&str, &PairSet)],
+    reporter: &dyn Reporter,
+) -> Result<Vec<(Evaluation, eval::by_class::ByClass)>> {
+    if dirs.len() != members.len() {
+        return Err(Error::Reproduce(format!(
+            "an ensemble of {} members given {} run directories",
+            members.len(),
+            dirs.len()
+        )));
+    }
+    // The ensemble first: it refuses members on another scale before anything is scored.
+    let ensemble = Ensemble::new(members, labels)?;
+    let prints: Vec<String> = sets
+        .iter()
+        .map(|(_, set)| kept_scores::of_pairs(set))
+        .collect();
+    let mut per_set: Vec<Vec<Vec<f32>>> = vec![Vec::new(); sets.len()];
+    for (member, dir) in ensemble.members().iter().zip(dirs) {
+        let kept = kept_scores::read(&plan.work(), dir)?;
+        for (k, (key, set)) in sets.iter().enumerate() {
+            let scores = match kept.as_ref().and_then(|t| t.of(key, &prints[k], set.len())) {
+                Some(scores) => scores.to_vec(),
+                None => eval::score_pairs(member.as_ref(), set, &plan.options(), reporter)?,
+            };
+            per_set[k].push(scores);
+        }
+    }
+    let name = ensemble.name();
+    sets.iter()
+        .zip(per_set)
+        .map(|((_, set), scores)| {
+            evaluate_scored(
+                &name,
+                &Ensemble::mean_of(&scores),
+                set,
+                ensemble.threshold(),
+                plan,
+            )
+        })
+        .collect()
 }
 
 /// Whether a step's record can be kept, and if not, why.
@@ -840,7 +909,7 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
             map.insert("keypoints_per_test_patch".into(), per_patch.into());
         }
     }
-    let (d, d_by_class) = evaluate(scorer.as_ref(), &d_test, plan, reporter)?;
+    let (d, d_by_class, d_scores) = evaluate(scorer.as_ref(), &d_test, plan, reporter)?;
     if let Some(map) = details.as_object_mut() {
         // Which test classes and which ordered pairings of them the method fails on.
         map.insert("by_class_d".into(), to_json(&d_by_class)?);
@@ -852,7 +921,16 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
         None
     };
     let s = match &s_test {
-        Some(set) => Some(evaluate(scorer.as_ref(), set, plan, reporter)?.0),
+        Some(set) => {
+            let (s, _, s_scores) = evaluate(scorer.as_ref(), set, plan, reporter)?;
+            // The networks' ensemble averages these scores rather than scoring again.
+            kept_scores::keep(
+                &plan.work(),
+                &dir,
+                &[("d", &d_test, &d_scores), ("s", set, &s_scores)],
+            )?;
+            Some(s)
+        }
         None => None,
     };
     // Retrieval is beyond the paper: a failure there (a test set too small to give any
@@ -888,13 +966,19 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
     let own = plan.run_dir(method);
     let mut members = vec![crate::load::load_on(&own, b.device)?];
     let mut labels = vec![relative_label(plan, &own)];
+    let mut dirs = vec![own];
     let mut per_seed = Vec::new();
     for seed in plan.training_seeds().into_iter().skip(1) {
         let dir = plan.seed_run_dir(method, seed);
         let report = fit(plan, method, seed, &dir, &data, reporter)?;
         let scorer = crate::load::load_on(&dir, b.device)?;
-        let d = eval::evaluate(scorer.as_ref(), &d_test, &plan.options(), reporter)?;
-        let s = eval::evaluate(scorer.as_ref(), &s_test, &plan.options(), reporter)?;
+        let (d, _, d_scores) = evaluate(scorer.as_ref(), &d_test, plan, reporter)?;
+        let (s, _, s_scores) = evaluate(scorer.as_ref(), &s_test, plan, reporter)?;
+        kept_scores::keep(
+            &plan.work(),
+            &dir,
+            &[("d", &d_test, &d_scores), ("s", &s_test, &s_scores)],
+        )?;
         per_seed.push(serde_json::json!({
             "seed": seed,
             "val_auc": report.val_auc,
@@ -905,10 +989,23 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
         }));
         members.push(scorer);
         labels.push(relative_label(plan, &dir));
+        dirs.push(dir);
     }
-    let ensemble = Ensemble::new(members, &labels)?;
-    let (d, _) = evaluate(&ensemble, &d_test, plan, reporter)?;
-    let (s, _) = evaluate(&ensemble, &s_test, plan, reporter)?;
+    let mut both = evaluate_ensemble(
+        plan,
+        members,
+        &dirs,
+        &labels,
+        &[("d", &d_test), ("s", &s_test)],
+        reporter,
+    )?
+    .into_iter()
+    .map(|(e, _)| e);
+    let (Some(d), Some(s)) = (both.next(), both.next()) else {
+        return Err(Error::Reproduce(format!(
+            "{method}: its seeds' ensemble was not evaluated"
+        )));
+    };
     Ok((
         Some(d),
         Some(s),
@@ -916,22 +1013,35 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
     ))
 }
 
-/// The networks' ensemble; see [`Step::Ensemble`]. Each member scores the test pairs as its
-/// run says (the descriptor network mirrored under the quick budget), on the same capped
-/// samples as its own step.
+/// The networks' ensemble; see [`Step::Ensemble`]. Each member's scores of the test pairs
+/// are those its own step kept, or scored now as its run says (the descriptor network
+/// mirrored under the quick budget), on the same capped samples as its own step.
 fn ensemble_step(plan: &Plan, reporter: &dyn Reporter) -> Result<StepOutput> {
     let mut members = Vec::new();
     let mut labels = Vec::new();
+    let mut dirs = Vec::new();
     for method in Method::of_family(Family::Network) {
         let dir = plan.run_dir(method);
         members.push(crate::load::load_on(&dir, plan.budget.device)?);
         labels.push(relative_label(plan, &dir));
+        dirs.push(dir);
     }
-    let ensemble = Ensemble::new(members, &labels)?;
     let d_test = plan.read_pairs("d", "test", plan.budget.max_test_pairs)?;
     let s_test = plan.read_pairs("s", "test", plan.budget.max_test_pairs)?;
-    let (mut d, d_by_class) = evaluate(&ensemble, &d_test, plan, reporter)?;
-    let (mut s, _) = evaluate(&ensemble, &s_test, plan, reporter)?;
+    let mut both = evaluate_ensemble(
+        plan,
+        members,
+        &dirs,
+        &labels,
+        &[("d", &d_test), ("s", &s_test)],
+        reporter,
+    )?
+    .into_iter();
+    let (Some((mut d, d_by_class)), Some((mut s, _))) = (both.next(), both.next()) else {
+        return Err(Error::Reproduce(
+            "the networks' ensemble was not evaluated".into(),
+        ));
+    };
     // The members are in the record; tables and the terminal name the row as the step.
     d.scorer = NETWORK_ENSEMBLE.to_string();
     s.scorer = NETWORK_ENSEMBLE.to_string();
