@@ -92,20 +92,39 @@ impl Ensemble {
 
     /// The ensemble's scores from its members' own, one list a member in member order:
     /// each pair's scores summed in member order (in `f64`), then divided by their number,
-    /// which is how [`Scorer::score_batch`] scores. So the members' scores of a pair set,
-    /// kept from scoring it with each of them, give the ensemble's without scoring again.
-    /// A pair that a shorter list lacks gets no score: give lists of one length.
-    pub fn mean_of(member_scores: &[Vec<f32>]) -> Vec<f32> {
-        let len = member_scores.iter().map(Vec::len).min().unwrap_or(0);
+    /// which is how the ensemble's own `score_batch` scores. So the members' scores of a
+    /// pair set, kept from scoring it with each of them, give the ensemble's without
+    /// scoring again.
+    ///
+    /// # Errors
+    /// No lists, or lists of different lengths (naming both).
+    pub fn mean_of(member_scores: &[Vec<f32>]) -> Result<Vec<f32>> {
+        let Some(first) = member_scores.first() else {
+            return Err(crate::Error::Config(
+                "an ensemble's mean of no members' scores".into(),
+            ));
+        };
+        let len = first.len();
+        if let Some((i, other)) = member_scores
+            .iter()
+            .enumerate()
+            .find(|(_, s)| s.len() != len)
+        {
+            return Err(crate::Error::Config(format!(
+                "member 0 gave {len} scores and member {i} {}: an ensemble averages scores \
+                 of the same pairs",
+                other.len()
+            )));
+        }
         let n = member_scores.len() as f64;
-        (0..len)
+        Ok((0..len)
             .map(|i| {
                 let sum = member_scores
                     .iter()
                     .fold(0f64, |sum, s| sum + f64::from(s[i]));
                 (sum / n) as f32
             })
-            .collect()
+            .collect())
     }
 }
 
@@ -134,7 +153,7 @@ impl Scorer for Ensemble {
             }
             all.push(scores);
         }
-        Ok(Ensemble::mean_of(&all))
+        Ensemble::mean_of(&all)
     }
 
     fn unit_scale(&self) -> bool {
@@ -402,21 +421,34 @@ mod tests {
     #[test]
     fn kept_member_scores_give_the_ensembles_own() {
         // Pair by pair: (0.2 + 0.4) / 2 = 0.3 and (0.9 + 0.1) / 2 = 0.5.
-        let mean = Ensemble::mean_of(&[vec![0.2, 0.9], vec![0.4, 0.1]]);
+        let mean = Ensemble::mean_of(&[vec![0.2, 0.9], vec![0.4, 0.1]]).unwrap();
         assert_eq!(mean.len(), 2);
         assert!((mean[0] - 0.3).abs() < 1e-7 && (mean[1] - 0.5).abs() < 1e-7);
-        // To the bit what the ensemble scores itself, from its members' scores.
-        let values = [0.2f32, 0.9, 0.4];
-        let e = Ensemble::new(values.iter().map(|&v| member(v, true)).collect(), &[]).unwrap();
+        // Summed in f64, in member order, divided once: (1e8 + 4 + 4) / 3 = 33333336,
+        // which a sum in f32 misses (there 1e8 + 4 rounds back to 1e8, whose neighbours
+        // are 8 apart, and the mean comes to 33333334).
+        let kept = [vec![1e8f32], vec![4.0], vec![4.0]];
+        let by_hand = 33_333_336f32;
+        let in_f32 = (1e8f32 + 4.0 + 4.0) / 3.0;
+        assert_eq!(in_f32, 33_333_334f32);
+        assert_eq!(Ensemble::mean_of(&kept).unwrap(), vec![by_hand]);
+        // And what the ensemble scores itself, from its members' scores.
+        let e = Ensemble::new(
+            vec![member(1e8, true), member(4.0, true), member(4.0, true)],
+            &[],
+        )
+        .unwrap();
         let p = Patch::from_pixels(vec![0; crate::PATCH_PIXELS]).unwrap();
-        let kept: Vec<Vec<f32>> = values.iter().map(|&v| vec![v, v]).collect();
-        assert_eq!(
-            Ensemble::mean_of(&kept),
-            e.score_batch(&[(&p, &p), (&p, &p)]).unwrap()
+        assert_eq!(e.score_batch(&[(&p, &p)]).unwrap(), vec![by_hand]);
+        // Lists of other lengths, or none, are refused rather than cut short.
+        let err = Ensemble::mean_of(&[vec![0.2, 0.9], vec![0.4]])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("member 0 gave 2 scores and member 1 1"),
+            "{err}"
         );
-        // A shorter list cuts the scores short rather than inventing any.
-        assert_eq!(Ensemble::mean_of(&[vec![0.2, 0.9], vec![0.4]]).len(), 1);
-        assert!(Ensemble::mean_of(&[]).is_empty());
+        assert!(Ensemble::mean_of(&[]).is_err());
     }
 
     #[test]

@@ -169,6 +169,8 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
         .arg(report.join("work/pairs/d/test.pairs"))
         .arg("--json")
         .arg(&check)
+        // The report's bootstrap is seeded with the plan's seed.
+        .args(["--seed", "42"])
         .assert()
         .success();
     let ensemble = results["d"]["ensemble"]["auc"].as_f64().unwrap();
@@ -185,6 +187,10 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
         .join("work/scores/two-chan-class.seed43.json")
         .is_file());
     assert_eq!(ensemble, direct);
+    // Threshold-dependent figures and the bootstrap interval too, not only the ranking.
+    for field in ["accuracy", "fpr95", "auc_ci"] {
+        assert_eq!(results["d"]["ensemble"][field], json(&check)[field], "{field}");
+    }
 
     let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
     assert!(

@@ -126,7 +126,7 @@ pub fn evaluate_by_class(
 /// `name`, whose threshold is `threshold`): the same figures, without scoring again.
 ///
 /// # Errors
-/// `scores` not one a pair of `pairs`, and as [`evaluate_scores`].
+/// `scores` not one score a pair of `pairs`, and as [`evaluate_scores`].
 pub fn evaluate_scored_by_class(
     name: &str,
     scores: &[f32],

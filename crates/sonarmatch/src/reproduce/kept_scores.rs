@@ -3,10 +3,13 @@
 //! with every member's scores kept, an ensemble step scores no pair again (on the real
 //! data the networks' ensemble re-scored 2 x 5 test sets: 84 s of a reproduction).
 //!
-//! Kept scores are used only while they are provably the ones scoring would give: the run
-//! directory's files and the scored pairs must hash as they did when the scores were made.
+//! Kept scores are used only while their inputs are unchanged: the run directory's files
+//! (hashed before the run was loaded to score) and the scored pairs must hash as they did.
 //! Anything else (no file, another run or pair sample, a file this version cannot read)
-//! means scoring again, never a figure from other inputs.
+//! means scoring again, never a figure from other inputs. Like the steps' records, which
+//! are kept the same way, they are the scores of the build and CPU that made them: a report
+//! resumed elsewhere averages them as they were (another kernel path, AVX-512 or AVX2 or
+//! portable, may round the last bits of a score differently).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -15,6 +18,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 use sonarmatch_core::io;
 use sonarmatch_core::pairs::PairSet;
+use sonarmatch_core::progress::Reporter;
 
 use super::fingerprint;
 use crate::Result;
@@ -63,10 +67,16 @@ pub fn of_pairs(set: &PairSet) -> String {
 }
 
 /// Keeps `splits` (split key, pairs scored, their scores) as the scores of run directory
-/// `run`, replacing any kept before (written whole or not at all).
-pub fn keep(work: &Path, run: &Path, splits: &[(&str, &PairSet, &[f32])]) -> Result<()> {
+/// `run`, whose [`fingerprint::of_tree`] was `run_print` when it was loaded to score them;
+/// replaces any kept before (written whole or not at all).
+pub fn keep(
+    work: &Path,
+    run: &Path,
+    run_print: &str,
+    splits: &[(&str, &PairSet, &[f32])],
+) -> Result<()> {
     let kept = TestScores {
-        run: fingerprint::of_tree(run)?,
+        run: run_print.to_string(),
         splits: splits
             .iter()
             .map(|(key, set, scores)| {
@@ -90,14 +100,22 @@ pub fn keep(work: &Path, run: &Path, splits: &[(&str, &PairSet, &[f32])]) -> Res
 
 /// The scores kept for run directory `run`, if any were kept from the run as it is now;
 /// `None` for none, for scores of another state of the run, and for a file this version
-/// cannot read (scoring again gives the right figures either way).
-pub fn read(work: &Path, run: &Path) -> Result<Option<TestScores>> {
+/// cannot read, which `reporter` is told of (scoring again gives the right figures either
+/// way).
+pub fn read(work: &Path, run: &Path, reporter: &dyn Reporter) -> Result<Option<TestScores>> {
     let path = path(work, run);
     if !path.is_file() {
         return Ok(None);
     }
-    let Ok(kept) = serde_json::from_slice::<TestScores>(&io::read_bytes(&path)?) else {
-        return Ok(None);
+    let kept = match serde_json::from_slice::<TestScores>(&io::read_bytes(&path)?) {
+        Ok(kept) => kept,
+        Err(e) => {
+            reporter.warn(&format!(
+                "{}: not kept test scores ({e}); scoring the test pairs again",
+                path.display()
+            ));
+            return Ok(None);
+        }
     };
     if !run.is_dir() || kept.run != fingerprint::of_tree(run)? {
         return Ok(None);
@@ -120,6 +138,7 @@ impl TestScores {
 mod tests {
     use super::*;
     use sonarmatch_core::pairs::{Pair, PairKind, PatchInfo};
+    use sonarmatch_core::progress::{Level, Recorder, Silent};
     use sonarmatch_core::{Patch, PATCH_PIXELS};
 
     fn set(first_pixel: u8) -> PairSet {
@@ -156,10 +175,11 @@ mod tests {
         std::fs::create_dir_all(&run).unwrap();
         std::fs::write(run.join("model.bpk"), b"weights").unwrap();
         let d = set(1);
-        keep(&work, &run, &[("d", &d, &[0.25])]).unwrap();
+        let print = fingerprint::of_tree(&run).unwrap();
+        keep(&work, &run, &print, &[("d", &d, &[0.25])]).unwrap();
         assert_eq!(path(&work, &run), work.join("scores/two-chan-class.json"));
 
-        let kept = read(&work, &run).unwrap().unwrap();
+        let kept = read(&work, &run, &Silent).unwrap().unwrap();
         assert_eq!(kept.of("d", &of_pairs(&d), 1), Some(&[0.25f32][..]));
         // Another split, another sample of pairs, another length: not these scores.
         assert_eq!(kept.of("s", &of_pairs(&d), 1), None);
@@ -168,18 +188,35 @@ mod tests {
 
         // Retrained (a file of the run changed): nothing kept.
         std::fs::write(run.join("model.bpk"), b"other weights").unwrap();
-        assert_eq!(read(&work, &run).unwrap(), None);
-        // A file this version cannot read is as none.
+        assert_eq!(read(&work, &run, &Silent).unwrap(), None);
+        // A file this version cannot read is as none, and said so, naming it.
         std::fs::write(path(&work, &run), b"{not json").unwrap();
-        assert_eq!(read(&work, &run).unwrap(), None);
+        let told = Recorder::default();
+        assert_eq!(read(&work, &run, &told).unwrap(), None);
+        let warned = told.messages();
+        assert_eq!(warned.len(), 1);
+        assert_eq!(warned[0].0, Level::Warning);
+        assert!(
+            warned[0].1.contains("scores/two-chan-class.json"),
+            "{warned:?}"
+        );
         // No run directory: nothing to serve.
-        assert_eq!(read(&work, &work.join("runs/none")).unwrap(), None);
+        assert_eq!(read(&work, &work.join("runs/none"), &Silent).unwrap(), None);
     }
 
     #[test]
     fn the_pairs_fingerprint_sees_pixels_and_pairs() {
-        assert_eq!(of_pairs(&set(1)), of_pairs(&set(1)));
-        assert_ne!(of_pairs(&set(1)), of_pairs(&set(2)));
-        assert_eq!(of_pairs(&set(1)).len(), 64);
+        let print = of_pairs(&set(1));
+        assert_eq!(print, of_pairs(&set(1)));
+        assert_eq!(print.len(), 64);
+        assert_ne!(print, of_pairs(&set(2)));
+        let mut swapped = set(1);
+        swapped.pairs[0].a = 1;
+        swapped.pairs[0].b = 0;
+        assert_ne!(print, of_pairs(&swapped));
+        let mut relabelled = set(1);
+        relabelled.pairs[0].label = false;
+        relabelled.pairs[0].kind = PairKind::ObjObjNeg;
+        assert_ne!(print, of_pairs(&relabelled));
     }
 }

@@ -574,7 +574,7 @@ fn evaluate_ensemble(
         .collect();
     let mut per_set: Vec<Vec<Vec<f32>>> = vec![Vec::new(); sets.len()];
     for (member, dir) in ensemble.members().iter().zip(dirs) {
-        let kept = kept_scores::read(&plan.work(), dir)?;
+        let kept = kept_scores::read(&plan.work(), dir, reporter)?;
         for (k, (key, set)) in sets.iter().enumerate() {
             let scores = match kept.as_ref().and_then(|t| t.of(key, &prints[k], set.len())) {
                 Some(scores) => scores.to_vec(),
@@ -589,7 +589,7 @@ fn evaluate_ensemble(
         .map(|((_, set), scores)| {
             evaluate_scored(
                 &name,
-                &Ensemble::mean_of(&scores),
+                &Ensemble::mean_of(&scores)?,
                 set,
                 ensemble.threshold(),
                 plan,
@@ -898,6 +898,11 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
     };
     let dir = plan.run_dir(method);
     let report = fit(plan, method, plan.seed, &dir, &data, reporter)?;
+    // The run as it is loaded, for the scores kept below.
+    let print = match method.family() {
+        Family::Network => run_print(&dir, reporter),
+        _ => None,
+    };
     let scorer = crate::load::load_on(&dir, b.device)?;
     let d_test = plan.read_pairs("d", "test", b.max_test_pairs)?;
     let mut details = report.details;
@@ -924,11 +929,13 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
         Some(set) => {
             let (s, _, s_scores) = evaluate(scorer.as_ref(), set, plan, reporter)?;
             // The networks' ensemble averages these scores rather than scoring again.
-            kept_scores::keep(
-                &plan.work(),
+            keep_scores(
+                plan,
                 &dir,
+                print.as_deref(),
                 &[("d", &d_test, &d_scores), ("s", set, &s_scores)],
-            )?;
+                reporter,
+            );
             Some(s)
         }
         None => None,
@@ -971,14 +978,17 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
     for seed in plan.training_seeds().into_iter().skip(1) {
         let dir = plan.seed_run_dir(method, seed);
         let report = fit(plan, method, seed, &dir, &data, reporter)?;
+        let print = run_print(&dir, reporter);
         let scorer = crate::load::load_on(&dir, b.device)?;
         let (d, _, d_scores) = evaluate(scorer.as_ref(), &d_test, plan, reporter)?;
         let (s, _, s_scores) = evaluate(scorer.as_ref(), &s_test, plan, reporter)?;
-        kept_scores::keep(
-            &plan.work(),
+        keep_scores(
+            plan,
             &dir,
+            print.as_deref(),
             &[("d", &d_test, &d_scores), ("s", &s_test, &s_scores)],
-        )?;
+            reporter,
+        );
         per_seed.push(serde_json::json!({
             "seed": seed,
             "val_auc": report.val_auc,
@@ -1011,6 +1021,38 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
         Some(s),
         serde_json::json!({ "seeds": per_seed, "members": labels }),
     ))
+}
+
+/// [`fingerprint::of_tree`] of the run directory `dir` of a network about to be loaded to
+/// score its test pairs, for [`keep_scores`]; `None` (and a warning) where it cannot be
+/// taken, which only means its scores are not kept.
+fn run_print(dir: &Path, reporter: &dyn Reporter) -> Option<String> {
+    match fingerprint::of_tree(dir) {
+        Ok(print) => Some(print),
+        Err(e) => {
+            reporter.warn(&format!("test scores not kept for the ensembles: {e}"));
+            None
+        }
+    }
+}
+
+/// Keeps a network's test scores for the ensembles ([`kept_scores::keep`]). A failure is
+/// a warning: the step's own figures stand, and an ensemble then scores the pairs again.
+fn keep_scores(
+    plan: &Plan,
+    dir: &Path,
+    print: Option<&str>,
+    splits: &[(&str, &PairSet, &[f32])],
+    reporter: &dyn Reporter,
+) {
+    let Some(print) = print else { return };
+    if let Err(e) = kept_scores::keep(&plan.work(), dir, print, splits) {
+        reporter.warn(&format!(
+            "{}: test scores not kept for the ensembles ({e}); an ensemble will score the \
+             test pairs again",
+            kept_scores::path(&plan.work(), dir).display()
+        ));
+    }
 }
 
 /// The networks' ensemble; see [`Step::Ensemble`]. Each member's scores of the test pairs
@@ -1355,6 +1397,110 @@ mod tests {
         );
         assert_eq!(Step::parse("network-ensemble").unwrap(), Step::Ensemble);
         assert_eq!(Step::Ensemble.label(), "network-ensemble");
+    }
+
+    /// Scores every pair `0`, on the 0-1 scale: what a member scores when its kept
+    /// scores are not used.
+    struct Zero;
+
+    impl Scorer for Zero {
+        fn name(&self) -> String {
+            "zero".into()
+        }
+        fn score(
+            &self,
+            _: &sonarmatch_core::Patch,
+            _: &sonarmatch_core::Patch,
+        ) -> sonarmatch_core::Result<f32> {
+            Ok(0.0)
+        }
+        fn unit_scale(&self) -> bool {
+            true
+        }
+    }
+
+    #[test]
+    fn an_ensemble_averages_kept_scores_while_they_are_current_and_scores_again_after() {
+        use sonarmatch_core::pairs::{Pair, PairKind, PatchInfo};
+        use sonarmatch_core::progress::Silent;
+        let dir = tempfile::tempdir().unwrap();
+        let plan = Plan {
+            data: dir.path().join("data"),
+            out: dir.path().join("out"),
+            seed: 7,
+            budget: Budget::quick(),
+            pairs: PairParams::watertank(SplitKind::D, 7),
+            paper_columns: PaperColumns::Reference,
+            seeds: 1,
+        };
+        let patch = |v: u8| {
+            sonarmatch_core::Patch::from_pixels(vec![v; sonarmatch_core::PATCH_PIXELS]).unwrap()
+        };
+        let info = PatchInfo {
+            source: "f.png".into(),
+            class: Some("valve".into()),
+            bbox: None,
+            box_index: None,
+        };
+        let pair = |a, b, label, kind| Pair { a, b, label, kind };
+        // Two matches, then two non-matches.
+        let set = PairSet {
+            patches: vec![patch(1), patch(2), patch(3)],
+            patch_info: vec![info.clone(), info.clone(), info],
+            pairs: vec![
+                pair(0, 1, true, PairKind::ObjObjPos),
+                pair(1, 2, true, PairKind::ObjObjPos),
+                pair(0, 2, false, PairKind::ObjObjNeg),
+                pair(2, 0, false, PairKind::ObjBgNeg),
+            ],
+            meta: serde_json::Value::Null,
+        };
+        let dirs = [
+            plan.run_dir(Method::TwoChanClass),
+            plan.run_dir(Method::TwoChanScore),
+        ];
+        // Kept: member 1 0.9, 0.8, 0.1, 0.2 and member 2 0.7, 0.6, 0.3, 0.4, whose means
+        // 0.8, 0.7, 0.2, 0.3 decide every pair right at 0.5.
+        let kept: [&[f32]; 2] = [&[0.9, 0.8, 0.1, 0.2], &[0.7, 0.6, 0.3, 0.4]];
+        for (d, scores) in dirs.iter().zip(kept) {
+            std::fs::create_dir_all(d).unwrap();
+            std::fs::write(d.join("model.bpk"), "weights").unwrap();
+            let print = fingerprint::of_tree(d).unwrap();
+            kept_scores::keep(&plan.work(), d, &print, &[("d", &set, scores)]).unwrap();
+        }
+        let labels = ["a".to_string(), "b".to_string()];
+        let members = || -> Vec<Box<dyn Scorer>> { vec![Box::new(Zero), Box::new(Zero)] };
+        let run = || {
+            evaluate_ensemble(&plan, members(), &dirs, &labels, &[("d", &set)], &Silent)
+                .unwrap()
+                .remove(0)
+                .0
+        };
+        let e = run();
+        assert_eq!(e.scorer, "ensemble(zero+zero)");
+        assert_eq!((e.auc, e.accuracy), (1.0, 1.0));
+        // Member 1 retrained: its kept scores are another run's, so it scores (0 each):
+        // the means 0.35, 0.3, 0.15, 0.2 call every pair a non-match, half of them right.
+        std::fs::write(dirs[0].join("model.bpk"), "other weights").unwrap();
+        let e = run();
+        assert_eq!(e.accuracy, 0.5);
+        assert_eq!(e.auc, 1.0);
+        // Another split key has no kept scores: both members score, every mean is 0.
+        let s = evaluate_ensemble(&plan, members(), &dirs, &labels, &[("s", &set)], &Silent)
+            .unwrap()
+            .remove(0)
+            .0;
+        assert_eq!((s.auc, s.accuracy), (0.5, 0.5));
+        // A run directory missing for a member is refused before anything is scored.
+        assert!(evaluate_ensemble(
+            &plan,
+            members(),
+            &dirs[..1],
+            &labels,
+            &[("d", &set)],
+            &Silent
+        )
+        .is_err());
     }
 
     #[test]
