@@ -189,7 +189,11 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
     assert_eq!(ensemble, direct);
     // Threshold-dependent figures and the bootstrap interval too, not only the ranking.
     for field in ["accuracy", "fpr95", "auc_ci"] {
-        assert_eq!(results["d"]["ensemble"][field], json(&check)[field], "{field}");
+        assert_eq!(
+            results["d"]["ensemble"][field],
+            json(&check)[field],
+            "{field}"
+        );
     }
 
     let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
