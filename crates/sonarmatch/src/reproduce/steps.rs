@@ -1001,26 +1001,33 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
         labels.push(relative_label(plan, &dir));
         dirs.push(dir);
     }
-    let mut both = evaluate_ensemble(
-        plan,
-        members,
-        &dirs,
-        &labels,
-        &[("d", &d_test), ("s", &s_test)],
-        reporter,
-    )?
-    .into_iter()
-    .map(|(e, _)| e);
-    let (Some(d), Some(s)) = (both.next(), both.next()) else {
-        return Err(Error::Reproduce(format!(
-            "{method}: its seeds' ensemble was not evaluated"
-        )));
-    };
+    let [(d, _), (s, _)] =
+        evaluate_ensemble_on_d_and_s(plan, members, &dirs, &labels, &d_test, &s_test, reporter)?;
     Ok((
         Some(d),
         Some(s),
         serde_json::json!({ "seeds": per_seed, "members": labels }),
     ))
+}
+
+/// [`evaluate_ensemble`] on the test pairs of D and S, in that order.
+fn evaluate_ensemble_on_d_and_s(
+    plan: &Plan,
+    members: Vec<Box<dyn Scorer>>,
+    dirs: &[PathBuf],
+    labels: &[String],
+    d_test: &PairSet,
+    s_test: &PairSet,
+    reporter: &dyn Reporter,
+) -> Result<[(Evaluation, eval::by_class::ByClass); 2]> {
+    let sets = [("d", d_test), ("s", s_test)];
+    let both = evaluate_ensemble(plan, members, dirs, labels, &sets, reporter)?;
+    <[_; 2]>::try_from(both).map_err(|got| {
+        Error::Reproduce(format!(
+            "an ensemble evaluated on {} pair sets of 2",
+            got.len()
+        ))
+    })
 }
 
 /// [`fingerprint::of_tree`] of the run directory `dir` of a network about to be loaded to
@@ -1070,20 +1077,8 @@ fn ensemble_step(plan: &Plan, reporter: &dyn Reporter) -> Result<StepOutput> {
     }
     let d_test = plan.read_pairs("d", "test", plan.budget.max_test_pairs)?;
     let s_test = plan.read_pairs("s", "test", plan.budget.max_test_pairs)?;
-    let mut both = evaluate_ensemble(
-        plan,
-        members,
-        &dirs,
-        &labels,
-        &[("d", &d_test), ("s", &s_test)],
-        reporter,
-    )?
-    .into_iter();
-    let (Some((mut d, d_by_class)), Some((mut s, _))) = (both.next(), both.next()) else {
-        return Err(Error::Reproduce(
-            "the networks' ensemble was not evaluated".into(),
-        ));
-    };
+    let [(mut d, d_by_class), (mut s, _)] =
+        evaluate_ensemble_on_d_and_s(plan, members, &dirs, &labels, &d_test, &s_test, reporter)?;
     // The members are in the record; tables and the terminal name the row as the step.
     d.scorer = NETWORK_ENSEMBLE.to_string();
     s.scorer = NETWORK_ENSEMBLE.to_string();
@@ -1399,6 +1394,19 @@ mod tests {
         assert_eq!(Step::Ensemble.label(), "network-ensemble");
     }
 
+    /// A quick-budget plan of seed 7 over `root/data`, reporting into `root/out`.
+    fn quick_plan(root: &std::path::Path) -> Plan {
+        Plan {
+            data: root.join("data"),
+            out: root.join("out"),
+            seed: 7,
+            budget: Budget::quick(),
+            pairs: PairParams::watertank(SplitKind::D, 7),
+            paper_columns: PaperColumns::Reference,
+            seeds: 1,
+        }
+    }
+
     /// Scores every pair `0`, on the 0-1 scale: what a member scores when its kept
     /// scores are not used.
     struct Zero;
@@ -1424,15 +1432,7 @@ mod tests {
         use sonarmatch_core::pairs::{Pair, PairKind, PatchInfo};
         use sonarmatch_core::progress::Silent;
         let dir = tempfile::tempdir().unwrap();
-        let plan = Plan {
-            data: dir.path().join("data"),
-            out: dir.path().join("out"),
-            seed: 7,
-            budget: Budget::quick(),
-            pairs: PairParams::watertank(SplitKind::D, 7),
-            paper_columns: PaperColumns::Reference,
-            seeds: 1,
-        };
+        let plan = quick_plan(dir.path());
         let patch = |v: u8| {
             sonarmatch_core::Patch::from_pixels(vec![v; sonarmatch_core::PATCH_PIXELS]).unwrap()
         };
@@ -1506,15 +1506,7 @@ mod tests {
     #[test]
     fn the_ensemble_waits_for_every_network_and_goes_stale_with_any() {
         let dir = tempfile::tempdir().unwrap();
-        let plan = Plan {
-            data: dir.path().join("data"),
-            out: dir.path().join("out"),
-            seed: 7,
-            budget: Budget::quick(),
-            pairs: PairParams::watertank(SplitKind::D, 7),
-            paper_columns: PaperColumns::Reference,
-            seeds: 1,
-        };
+        let plan = quick_plan(dir.path());
         for file in plan.pair_files() {
             std::fs::create_dir_all(file.parent().unwrap()).unwrap();
             std::fs::write(&file, "pairs").unwrap();
