@@ -11,6 +11,7 @@ for v in "$@"; do
     lr5) flags=(--init siamese-he --lr 5e-4);;
     lr2) flags=(--init siamese-he --lr 2e-3);;
     b16) flags=(--init siamese-he --batch 16);;
+    apart) flags=(--init siamese-he --swap-batching apart);;
     ep3lr2) flags=(--init siamese-he --lr 2e-3 --epochs 3);;
     ep3) flags=(--init siamese-he --epochs 3);;
     glorot) flags=(--init glorot);;
