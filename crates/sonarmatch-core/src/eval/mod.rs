@@ -105,7 +105,8 @@ pub fn evaluate(
     opts: &EvalOptions,
     reporter: &dyn Reporter,
 ) -> Result<Evaluation> {
-    Ok(score_and_evaluate(scorer, pairs, opts, reporter)?.0)
+    let scores = score_pairs(scorer, pairs, opts, reporter)?;
+    evaluate_scored(&scorer.name(), &scores, pairs, scorer.threshold(), opts)
 }
 
 /// [`evaluate`], and the same scores' figures by class ([`by_class::by_class`]).
@@ -134,6 +135,20 @@ pub fn evaluate_scored_by_class(
     threshold: f32,
     opts: &EvalOptions,
 ) -> Result<(Evaluation, by_class::ByClass)> {
+    let e = evaluate_scored(name, scores, pairs, threshold, opts)?;
+    let classes = by_class::by_class(pairs, scores, threshold)?;
+    Ok((e, classes))
+}
+
+/// The evaluation of `scores`, made by the scorer named `name` (threshold `threshold`) of
+/// `pairs` in pair order: [`evaluate_scores`] with the pairs' labels and kinds.
+fn evaluate_scored(
+    name: &str,
+    scores: &[f32],
+    pairs: &PairSet,
+    threshold: f32,
+    opts: &EvalOptions,
+) -> Result<Evaluation> {
     if scores.len() != pairs.len() {
         return Err(Error::Scorer {
             scorer: name.to_string(),
@@ -142,30 +157,7 @@ pub fn evaluate_scored_by_class(
     }
     let labels: Vec<bool> = pairs.pairs.iter().map(|p| p.label).collect();
     let kinds: Vec<PairKind> = pairs.pairs.iter().map(|p| p.kind).collect();
-    let e = evaluate_scores(name, scores, &labels, &kinds, threshold, opts)?;
-    let classes = by_class::by_class(pairs, scores, threshold)?;
-    Ok((e, classes))
-}
-
-/// The evaluation of `scorer` on `pairs`, and the scores it was made from.
-fn score_and_evaluate(
-    scorer: &dyn Scorer,
-    pairs: &PairSet,
-    opts: &EvalOptions,
-    reporter: &dyn Reporter,
-) -> Result<(Evaluation, Vec<f32>)> {
-    let scores = score_pairs(scorer, pairs, opts, reporter)?;
-    let labels: Vec<bool> = pairs.pairs.iter().map(|p| p.label).collect();
-    let kinds: Vec<PairKind> = pairs.pairs.iter().map(|p| p.kind).collect();
-    let e = evaluate_scores(
-        &scorer.name(),
-        &scores,
-        &labels,
-        &kinds,
-        scorer.threshold(),
-        opts,
-    )?;
-    Ok((e, scores))
+    evaluate_scores(name, scores, &labels, &kinds, threshold, opts)
 }
 
 #[cfg(test)]
