@@ -165,8 +165,13 @@ fn bench(architecture: Architecture, kind: DeviceKind, peak_gflops: f64) -> serd
     let (a, b, labels) = inputs(BATCH, &device);
     let mut step = |model: sonarmatch_nets::MatchNet| {
         let logits = model.forward(a.clone(), b.clone());
-        let loss =
-            sonarmatch_nets::training::loss(architecture.head(), logits, labels.clone(), &device);
+        let loss = sonarmatch_nets::training::loss(
+            architecture.head(),
+            logits,
+            labels.clone(),
+            None,
+            &device,
+        );
         let grads = GradientsParams::from_grads(loss.backward(), &model);
         let model = optim.step(lr, model, grads);
         let _: f32 = loss.into_scalar();

@@ -251,6 +251,14 @@ pub struct TrainingConfig {
     /// saved before this option existed) keeps a collapsed run and warns.
     #[config(default = 0)]
     pub collapse_restarts: u32,
+    /// Weight in the training loss of each `obj-obj-` pair (two objects of different
+    /// classes), the others weighing 1; 1 is the paper's. A network that can tell objects
+    /// from background but not yet one class from another is best off calling every pair of
+    /// two objects a match while such pairs are mostly matches (Algorithm 1 draws two
+    /// `obj-obj+` for each `obj-obj-`); weighing the `obj-obj-` pairs up to the `obj-obj+`
+    /// pairs' total takes that prior away ([`hard_negative_weights`]).
+    #[config(default = 1.0)]
+    pub hard_negative_weight: f64,
 }
 
 impl TrainingConfig {
@@ -297,6 +305,12 @@ impl TrainingConfig {
                     self.batch_size
                 )));
             }
+        }
+        if !(self.hard_negative_weight.is_finite() && self.hard_negative_weight > 0.0) {
+            return Err(Error::Config(format!(
+                "hard-negative weight must be positive, got {}",
+                self.hard_negative_weight
+            )));
         }
         if !(0.0..1.0).contains(&self.model.dropout) {
             return Err(Error::Config(format!(
@@ -558,7 +572,56 @@ pub fn choose_decision_distance(distances: &[f32], labels: &[bool]) -> Option<(f
 /// paper's softmax/sigmoid output followed by its loss, without the overflow; for the
 /// descriptor network the contrastive loss of Hadsell, Chopra and LeCun (2006) on the
 /// distances `d`: the mean of `y d^2 + (1 - y) max(0, m - d)^2` with `m` the margin.
-pub fn loss(head: Head, logits: Tensor<2>, labels: Tensor<1, Int>, device: &Device) -> Tensor<1> {
+///
+/// With `weights` (one a pair, `[B]`), each pair's loss counts by its weight in a weighted
+/// mean, `sum(w l) / sum(w)`; without, the plain mean (burn's own losses, so that unweighted
+/// runs compute what they always did).
+pub fn loss(
+    head: Head,
+    logits: Tensor<2>,
+    labels: Tensor<1, Int>,
+    weights: Option<Tensor<1>>,
+    device: &Device,
+) -> Tensor<1> {
+    let Some(weights) = weights else {
+        return unweighted_loss(head, logits, labels, device);
+    };
+    let per_pair = match head {
+        // -log softmax(logits)[label]
+        Head::Class => burn::tensor::activation::log_softmax(logits, 1)
+            .gather(1, labels.unsqueeze_dim(1))
+            .flatten(0, 1)
+            .neg(),
+        // -(y log s(x) + (1 - y) log(1 - s(x))) = softplus(x) - y x, with softplus(x) =
+        // max(x, 0) + ln(1 + e^-|x|) so that no exponential overflows.
+        Head::Score => {
+            let x = logits.flatten(0, 1);
+            let softplus = x.clone().clamp_min(0.0) + x.clone().abs().neg().exp().log1p();
+            softplus - labels.float() * x
+        }
+        Head::Distance => contrastive_per_pair(logits.flatten(0, 1), labels.float()),
+    };
+    (per_pair * weights.clone()).sum() / weights.sum()
+}
+
+/// The weight of each item of a batch in the loss: `weight` for an `obj-obj-` pair, 1 for
+/// every other (see [`TrainingConfig::hard_negative_weight`]).
+pub fn hard_negative_weights(kinds: &[PairKind], weight: f64) -> Vec<f32> {
+    kinds
+        .iter()
+        .map(|&kind| match kind {
+            PairKind::ObjObjNeg => weight as f32,
+            _ => 1.0,
+        })
+        .collect()
+}
+
+fn unweighted_loss(
+    head: Head,
+    logits: Tensor<2>,
+    labels: Tensor<1, Int>,
+    device: &Device,
+) -> Tensor<1> {
     match head {
         Head::Class => CrossEntropyLoss::new(None, device).forward(logits, labels),
         Head::Score => BinaryCrossEntropyLossConfig::new()
@@ -571,10 +634,15 @@ pub fn loss(head: Head, logits: Tensor<2>, labels: Tensor<1, Int>, device: &Devi
 
 /// `d, y: [B]` -> the mean contrastive loss `[1]` (see [`loss`]).
 fn contrastive_loss(d: Tensor<1>, y: Tensor<1>) -> Tensor<1> {
+    contrastive_per_pair(d, y).mean()
+}
+
+/// `d, y: [B]` -> each pair's contrastive loss `[B]`.
+fn contrastive_per_pair(d: Tensor<1>, y: Tensor<1>) -> Tensor<1> {
     let pull = y.clone() * d.clone() * d.clone();
     let gap = d.neg().add_scalar(CONTRASTIVE_MARGIN).clamp_min(0.0);
     let push = y.neg().add_scalar(1.0) * gap.clone() * gap;
-    (pull + push).mean()
+    pull + push
 }
 
 fn check_sets(train_set: &PairSet, val_set: &PairSet, config: &TrainingConfig) -> Result<()> {
@@ -608,6 +676,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
     let none = serde_json::to_value(AugmentConfig::none()).ok();
     let plain = serde_json::to_value(TestViews::Plain).ok();
     let no_restarts = serde_json::Value::from(0);
+    let unweighted = serde_json::Value::from(1.0);
     for key in [
         "/model",
         "/optimizer",
@@ -620,14 +689,17 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/weight_average",
         "/test_views",
         "/collapse_restarts",
+        "/hard_negative_weight",
     ] {
-        // Runs written before augmentation, the weight average, the test views or the
-        // restarts existed had none (and scored pairs as they are).
+        // Runs written before augmentation, the weight average, the test views, the
+        // restarts or the hard-negative weight existed had none (and scored pairs as they
+        // are, every pair weighing 1).
         let saved_value = match (saved.pointer(key), key) {
             (None, "/data/augment") => none.as_ref(),
             (None, "/weight_average") => Some(&serde_json::Value::Null),
             (None, "/test_views") => plain.as_ref(),
             (None, "/collapse_restarts") => Some(&no_restarts),
+            (None, "/hard_negative_weight") => Some(&unweighted),
             (v, _) => v,
         };
         if saved_value != now.pointer(key) {
@@ -898,6 +970,8 @@ pub fn train(
             .swap_batching
             .together_for(config.model.architecture);
     let batcher = PairBatcher::new(device.clone());
+    // Weight 1 leaves the loss as it always was (the plain mean), bit for bit.
+    let weighted = config.hard_negative_weight != 1.0;
     let first_epoch = state.epoch + 1;
     let mut stopped_early = false;
     let (mut epoch, mut trained_now) = (state.epoch, 0usize);
@@ -978,7 +1052,22 @@ pub fn train(
                 .into_data()
                 .iter::<f32>()
                 .collect();
-            let batch_loss = loss(head, logits, labels, &device);
+            let weights = weighted.then(|| {
+                let kinds: Vec<PairKind> = given
+                    .iter()
+                    .map(|&(i, _)| train_set.pairs[i].kind)
+                    .collect();
+                // Together, the second half is the first's swaps: the same kinds again.
+                let kinds = if together {
+                    [kinds.as_slice(), kinds.as_slice()].concat()
+                } else {
+                    kinds
+                };
+                let w = hard_negative_weights(&kinds, config.hard_negative_weight);
+                let n = w.len();
+                Tensor::<1>::from_data(TensorData::new(w, [n]), &device)
+            });
+            let batch_loss = loss(head, logits, labels, weights, &device);
             let grads = GradientsParams::from_grads(batch_loss.backward(), &model);
             model = optim.step(config.learning_rate, model, grads);
             if let Some(average) = &mut average {
@@ -1196,6 +1285,119 @@ pub fn train(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn tensor2(rows: &[[f32; 2]], device: &Device) -> Tensor<2> {
+        let flat: Vec<f32> = rows.iter().flatten().copied().collect();
+        Tensor::from_data(TensorData::new(flat, [rows.len(), 2]), device)
+    }
+
+    fn column(values: &[f32], device: &Device) -> Tensor<2> {
+        Tensor::from_data(TensorData::new(values.to_vec(), [values.len(), 1]), device)
+    }
+
+    fn ints(values: &[i64], device: &Device) -> Tensor<1, Int> {
+        Tensor::from_data(TensorData::new(values.to_vec(), [values.len()]), device)
+    }
+
+    fn floats(values: &[f32], device: &Device) -> Tensor<1> {
+        Tensor::from_data(TensorData::new(values.to_vec(), [values.len()]), device)
+    }
+
+    fn value(t: Tensor<1>) -> f32 {
+        t.into_scalar()
+    }
+
+    #[test]
+    fn weighted_losses_are_weighted_means_of_each_pairs_loss() {
+        let device = Device::flex();
+        // Class: logits (0, ln 3) are softmax (1/4, 3/4); label 1 costs -ln 3/4 = 0.287682,
+        // label 0 costs ln 4 = 1.386294; weights 1 and 2: (0.287682 + 2 * 1.386294) / 3.
+        let l3 = 3.0f32.ln();
+        let class = loss(
+            Head::Class,
+            tensor2(&[[0.0, l3], [0.0, l3]], &device),
+            ints(&[1, 0], &device),
+            Some(floats(&[1.0, 2.0], &device)),
+            &device,
+        );
+        assert!((value(class) - 1.020_09).abs() < 1e-5);
+        // Score: logit 2 costs ln(1 + e^-2) = 0.126928 for a match, 2.126928 for none;
+        // logits of +-100 cost 100 without overflow. Weights 3, 1, 1, 1.
+        let score = loss(
+            Head::Score,
+            column(&[2.0, 2.0, 100.0, -100.0], &device),
+            ints(&[1, 0, 0, 1], &device),
+            Some(floats(&[3.0, 1.0, 1.0, 1.0], &device)),
+            &device,
+        );
+        let want = (3.0 * 0.126_928 + 2.126_928 + 100.0 + 100.0) / 6.0;
+        assert!((value(score) - want).abs() < 1e-4, "{want}");
+        // Distance (margin 1): d = 0.5 costs 0.25 as a match and (1 - 0.5)^2 = 0.25 as
+        // none, d = 0.2 as none (0.8)^2 = 0.64, d = 1.5 as none 0; weights 1, 1, 2, 4.
+        let distance = loss(
+            Head::Distance,
+            column(&[0.5, 0.5, 0.2, 1.5], &device),
+            ints(&[1, 0, 0, 0], &device),
+            Some(floats(&[1.0, 1.0, 2.0, 4.0], &device)),
+            &device,
+        );
+        assert!((value(distance) - (0.25 + 0.25 + 2.0 * 0.64) / 8.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn unit_weights_give_the_unweighted_loss() {
+        let device = Device::flex();
+        let labels = [1i64, 0, 0, 1, 1];
+        let ones = [1.0f32; 5];
+        let class = [
+            [0.3, -1.2],
+            [2.0, 0.5],
+            [-0.7, 0.1],
+            [4.0, -3.0],
+            [0.0, 0.0],
+        ];
+        let score = [0.4f32, -2.5, 7.0, -0.1, 1.3];
+        let distance = [0.1f32, 0.9, 1.4, 0.3, 0.0];
+        for (head, logits) in [
+            (Head::Class, tensor2(&class, &device)),
+            (Head::Score, column(&score, &device)),
+            (Head::Distance, column(&distance, &device)),
+        ] {
+            let plain = value(loss(
+                head,
+                logits.clone(),
+                ints(&labels, &device),
+                None,
+                &device,
+            ));
+            let weighted = value(loss(
+                head,
+                logits,
+                ints(&labels, &device),
+                Some(floats(&ones, &device)),
+                &device,
+            ));
+            assert!(
+                (plain - weighted).abs() < 1e-6,
+                "{head:?}: {plain} {weighted}"
+            );
+        }
+    }
+
+    #[test]
+    fn only_obj_obj_negatives_are_weighted() {
+        let kinds = [
+            PairKind::ObjObjPos,
+            PairKind::ObjObjNeg,
+            PairKind::ObjBgNeg,
+            PairKind::Unknown,
+            PairKind::ObjObjNeg,
+        ];
+        assert_eq!(
+            hard_negative_weights(&kinds, 2.5),
+            vec![1.0, 2.5, 1.0, 1.0, 2.5]
+        );
+    }
 
     #[test]
     fn a_constant_score_is_found_and_varied_scores_are_not() {

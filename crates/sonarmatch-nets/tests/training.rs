@@ -692,3 +692,76 @@ fn a_collapsed_first_epoch_restarts_from_new_seeds_and_resumes_on_the_last() {
     assert_eq!(summary.restarts, 0);
     assert_ne!(losses(&summary), losses(&uninterrupted));
 }
+
+#[test]
+fn a_hard_negative_weight_changes_training_and_resumes_only_unchanged() {
+    let _serial = one_training_at_a_time();
+    let (mut train_set, val_set, config) = two_epoch_task();
+    // Half the non-matches called obj-obj-: the weight acts on them alone.
+    for pair in train_set.pairs.iter_mut().filter(|p| !p.label).step_by(2) {
+        pair.kind = PairKind::ObjObjNeg;
+    }
+    let losses = |s: &sonarmatch_nets::training::TrainingSummary| -> Vec<f64> {
+        s.history.iter().map(|r| r.train_loss).collect()
+    };
+    let plain = train_and_discard(&config, &train_set, &val_set, "weight-plain");
+    let weighted_config = config.clone().with_hard_negative_weight(3.0);
+    let weighted = train_and_discard(&weighted_config, &train_set, &val_set, "weight-3");
+    assert_ne!(losses(&plain), losses(&weighted));
+    // Weight 1 is the unweighted loss, step for step.
+    let one = config.clone().with_hard_negative_weight(1.0);
+    assert_eq!(
+        losses(&plain),
+        losses(&train_and_discard(&one, &train_set, &val_set, "weight-1"))
+    );
+
+    // A run cut after epoch 1 resumes under its own weight only.
+    let cut = temp_dir("weight-cut");
+    let first = TrainOptions {
+        stop_after: Some(1),
+        ..TrainOptions::default()
+    };
+    train(
+        &weighted_config,
+        &train_set,
+        &val_set,
+        cut.path(),
+        &first,
+        &Silent,
+    )
+    .unwrap();
+    let resume = TrainOptions {
+        resume: true,
+        ..TrainOptions::default()
+    };
+    let err = train(&config, &train_set, &val_set, cut.path(), &resume, &Silent).unwrap_err();
+    assert!(err.to_string().contains("/hard_negative_weight"), "{err}");
+    let resumed = train(
+        &weighted_config,
+        &train_set,
+        &val_set,
+        cut.path(),
+        &resume,
+        &Silent,
+    )
+    .unwrap();
+    assert_eq!(losses(&resumed), losses(&weighted));
+
+    // A weight that is not positive is refused before training.
+    for bad in [0.0, -1.0, f64::NAN] {
+        let err = train(
+            &config.clone().with_hard_negative_weight(bad),
+            &train_set,
+            &val_set,
+            temp_dir("weight-bad").path(),
+            &TrainOptions::default(),
+            &Silent,
+        )
+        .unwrap_err();
+        assert!(
+            err.to_string()
+                .contains("hard-negative weight must be positive"),
+            "{err}"
+        );
+    }
+}

@@ -73,6 +73,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         swap_batching: None,
         augment: Default::default(),
         weight_average: None,
+        hard_negative_weight: None,
+        dropout: None,
         title: "sonarmatch demo: the paper's experiment on synthetic sonar".into(),
     };
     let (plan, steps) = reproduce::plan(&repro)?;

@@ -96,6 +96,14 @@ pub struct Args {
     /// `train --help`); off by default.
     #[arg(long, value_name = "DECAY")]
     pub weight_average: Option<f64>,
+    /// Weight of each obj-obj- training pair in the networks' loss (see `train --help`):
+    /// 1, the paper's, or 1.5 with --quick.
+    #[arg(long, value_name = "W")]
+    pub hard_negative_weight: Option<f64>,
+    /// Dropout probability after the networks' hidden FC layers (see `train --help`):
+    /// the paper's 0.5, or 0 with --quick (two epochs are too few for it to pay).
+    #[arg(long, value_name = "P")]
+    pub dropout: Option<f64>,
     /// Use at most this many training pairs (a stratified seeded sample), in every
     /// method's step, siamese-descriptor's too unless `--descriptor-train-pairs` is given;
     /// `--quick` alone gives 2,500, and 6,000 to siamese-descriptor.
@@ -156,10 +164,25 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     }
     budget.augment = args.augment.config();
     budget.weight_average = args.weight_average;
+    if let Some(weight) = args.hard_negative_weight {
+        budget.hard_negative_weight = weight;
+    }
+    if let Some(p) = args.dropout {
+        budget.dropout = p;
+    }
     // Refused now, not after the pairs and every classic method have run.
     budget.augment.validate()?;
     if let Some(decay) = budget.weight_average {
         sonarmatch::nets::average::check_decay(decay)?;
+    }
+    if !(0.0..1.0).contains(&budget.dropout) {
+        anyhow::bail!("--dropout must be in [0, 1), got {}", budget.dropout);
+    }
+    if !(budget.hard_negative_weight.is_finite() && budget.hard_negative_weight > 0.0) {
+        anyhow::bail!(
+            "--hard-negative-weight must be positive, got {}",
+            budget.hard_negative_weight
+        );
     }
     if budget.swap_batching != SwapBatching::Apart && !SwapBatching::splits_batch(budget.batch_size)
     {

@@ -111,6 +111,18 @@ pub struct Args {
     /// seed of five had two networks collapse).
     #[arg(long, value_name = "N")]
     pub collapse_restarts: Option<u32>,
+    /// Weight of each obj-obj- training pair (two objects of different classes) in the
+    /// loss, every other pair weighing 1. Algorithm 1 draws two obj-obj+ pairs for each
+    /// obj-obj-, so a network that tells objects from background but not yet one class from
+    /// another does best calling every two objects a match; 2 takes that prior away. 1 by
+    /// default, as in the paper.
+    #[arg(long, default_value_t = 1.0, value_name = "W")]
+    pub hard_negative_weight: f64,
+    /// Dropout probability after every hidden FC layer, in [0, 1): the paper's 0.5 by
+    /// default. Dropout slows learning for regularisation's sake; on a short budget (the
+    /// demo's two epochs) it can cost more than it saves.
+    #[arg(long, value_name = "P")]
+    pub dropout: Option<f64>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
     /// and on the terminal), e.g. the test pairs, to study how well the validation pairs
     /// pick the epoch. Never used to choose the epoch kept or to stop.
@@ -172,6 +184,10 @@ pub fn spec(args: &Args) -> FitSpec {
         }
         if let Some(restarts) = args.collapse_restarts {
             n.config.collapse_restarts = restarts;
+        }
+        n.config.hard_negative_weight = args.hard_negative_weight;
+        if let Some(p) = args.dropout {
+            n.config.model.dropout = p;
         }
         n.config.device = args.device;
         n.options.resume = args.resume;

@@ -301,6 +301,36 @@ fn a_weight_average_outside_zero_to_one_is_refused_before_any_step() {
 }
 
 #[test]
+fn a_dropout_or_hard_negative_weight_out_of_range_is_refused_before_any_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    synth(&data, 40, 3);
+    let out = tmp.path().join("report");
+    for (arg, error) in [
+        ("--dropout=1", "--dropout must be in [0, 1), got 1"),
+        ("--dropout=-0.1", "--dropout must be in [0, 1), got -0.1"),
+        (
+            "--hard-negative-weight=0",
+            "--hard-negative-weight must be positive, got 0",
+        ),
+        (
+            "--hard-negative-weight=NaN",
+            "--hard-negative-weight must be positive, got NaN",
+        ),
+    ] {
+        sonarmatch()
+            .args(["reproduce", "--quick", arg, "--data"])
+            .arg(&data)
+            .arg("--out")
+            .arg(&out)
+            .assert()
+            .failure()
+            .stderr(predicate::str::contains(error));
+        assert!(!out.join("steps").exists(), "no step ran for {arg}");
+    }
+}
+
+#[test]
 fn the_descriptor_networks_share_is_recorded_and_reported() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");

@@ -457,6 +457,15 @@ fn demo_runs_end_to_end_on_a_tiny_budget() {
     assert_eq!(step["budget"]["init"], "siamese-he");
     // And it batches the siamese classifiers' swapped pairs with their pairs.
     assert_eq!(step["budget"]["swap_batching"], "siamese-together");
+    // Without dropout, and with the obj-obj- pairs weighing 1.5, in every network.
+    for network in ["siamese-class", "two-chan-class"] {
+        let step = json(&out.join(format!("report/steps/{network}.json")));
+        assert_eq!(step["budget"]["dropout"], 0.0, "{network}");
+        assert_eq!(step["budget"]["hard_negative_weight"], 1.5, "{network}");
+        let config = json(&out.join(format!("report/work/runs/{network}/config.json")));
+        assert_eq!(config["model"]["dropout"], 0.0, "{network}");
+        assert_eq!(config["hard_negative_weight"], 1.5, "{network}");
+    }
     let report = std::fs::read_to_string(out.join("report/README.md")).unwrap();
     assert!(report.contains("initial weights siamese-he"), "{report}");
     assert!(
@@ -465,6 +474,10 @@ fn demo_runs_end_to_end_on_a_tiny_budget() {
     );
     assert!(
         report.contains("swapped pairs batched siamese-together"),
+        "{report}"
+    );
+    assert!(
+        report.contains("each obj-obj- training pair weighs 1.5 in the networks' loss; dropout 0 (the paper's 0.5)"),
         "{report}"
     );
 }

@@ -380,7 +380,7 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
         md,
         "- Budget of the last run (each step's own is in the table below and its record): \
          {} epochs, batch {}, Adam learning rate {}, train pairs {}, validation pairs {}, \
-         test pairs {}; device {}; initial weights {}; swapped pairs batched {}{}{}{}.",
+         test pairs {}; device {}; initial weights {}; swapped pairs batched {}{}{}{}{}{}.",
         b.epochs,
         b.batch_size,
         b.learning_rate,
@@ -411,6 +411,19 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
                     n => format!("{n} times"),
                 }
             ),
+        },
+        if b.hard_negative_weight == 1.0 {
+            String::new()
+        } else {
+            format!(
+                "; each obj-obj- training pair weighs {} in the networks' loss",
+                b.hard_negative_weight
+            )
+        },
+        if b.dropout == sonarmatch_nets::model::DROPOUT {
+            String::new()
+        } else {
+            format!("; dropout {} (the paper's 0.5)", b.dropout)
         }
     );
     let _ = writeln!(md, "- Machine: {}\n", machine());

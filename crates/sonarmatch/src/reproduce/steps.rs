@@ -38,6 +38,10 @@ const KEYPOINT_TUNING_PAIRS: usize = 600;
 const QUICK_KEYPOINT_TUNING_PAIRS: usize = 200;
 /// The quick budget's training pairs of the descriptor network (the others get 2,500).
 const QUICK_DESCRIPTOR_TRAIN_PAIRS: usize = 6000;
+/// The quick budget's weight of an `obj-obj-` training pair: Algorithm 1 draws two
+/// `obj-obj+` pairs for each, and 2 (their whole prior) swung the siamese classifiers to
+/// calling no pair of two objects a match; 1.5 met the two halfway (BENCHMARKS.md).
+const QUICK_HARD_NEGATIVE_WEIGHT: f64 = 1.5;
 
 fn default_keypoint_tuning_pairs() -> usize {
     KEYPOINT_TUNING_PAIRS
@@ -166,6 +170,30 @@ pub struct Budget {
     /// --collapse-restarts`); left out of the record when none (the paper's).
     #[serde(default, skip_serializing_if = "is_zero")]
     pub collapse_restarts: u32,
+    /// Weight of each `obj-obj-` training pair in the networks' loss (`train
+    /// --hard-negative-weight`); left out of the record when 1 (the paper's).
+    #[serde(default = "unweighted", skip_serializing_if = "is_unweighted")]
+    pub hard_negative_weight: f64,
+    /// Dropout probability after the networks' hidden FC layers; left out of the record
+    /// when the paper's 0.5.
+    #[serde(default = "paper_dropout", skip_serializing_if = "is_paper_dropout")]
+    pub dropout: f64,
+}
+
+fn paper_dropout() -> f64 {
+    sonarmatch_nets::model::DROPOUT
+}
+
+fn is_paper_dropout(p: &f64) -> bool {
+    *p == sonarmatch_nets::model::DROPOUT
+}
+
+fn unweighted() -> f64 {
+    1.0
+}
+
+fn is_unweighted(weight: &f64) -> bool {
+    *weight == 1.0
 }
 
 fn is_zero(n: &u32) -> bool {
@@ -209,6 +237,8 @@ impl Budget {
             augment: AugmentConfig::none(),
             weight_average: None,
             collapse_restarts: 0,
+            hard_negative_weight: 1.0,
+            dropout: sonarmatch_nets::model::DROPOUT,
         }
     }
 
@@ -223,7 +253,12 @@ impl Budget {
     /// "The demo"; docs/results/ablations.md). A network whose first epoch ends collapsed
     /// (one score for every validation pair, or a validation AUC within chance) starts again
     /// from new weights, up to twice: on one demo seed of five, two networks had collapsed at
-    /// this budget and kept an AUC of 0.5 (BENCHMARKS.md, "The demo").
+    /// this budget and kept an AUC of 0.5 (BENCHMARKS.md, "The demo"). No dropout, and
+    /// each `obj-obj-` training pair weighing 1.5 in the loss: with the paper's dropout
+    /// and unweighted pairs, the siamese classifiers sat on the "two objects, so a match"
+    /// plateau after their two epochs and, on seeds of five, called every object-object
+    /// pair of the unseen classes a match (BENCHMARKS.md, "The siamese classifiers at the
+    /// demo's budget").
     pub fn quick() -> Budget {
         Budget {
             epochs: 2,
@@ -236,6 +271,8 @@ impl Budget {
             max_test_pairs: Some(1000),
             keypoint_tuning_pairs: QUICK_KEYPOINT_TUNING_PAIRS,
             collapse_restarts: 2,
+            dropout: 0.0,
+            hard_negative_weight: QUICK_HARD_NEGATIVE_WEIGHT,
             ..Budget::full()
         }
     }
@@ -803,7 +840,18 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         && saved
             .get("collapse_restarts")
             .map_or(Some(0), serde_json::Value::as_u64)
-            == Some(u64::from(n.config.collapse_restarts));
+            == Some(u64::from(n.config.collapse_restarts))
+        // Runs written before the weight existed weighed every pair 1.
+        && saved
+            .get("hard_negative_weight")
+            .map_or(Some(1.0), serde_json::Value::as_f64)
+            == Some(n.config.hard_negative_weight)
+        // (Every run's model records its dropout; a record without one is read as the
+        // paper's, as a run's config is.)
+        && saved
+            .pointer("/model/dropout")
+            .map_or(Some(sonarmatch_nets::model::DROPOUT), serde_json::Value::as_f64)
+            == Some(n.config.model.dropout);
     // Runs written before the fingerprint existed have none to compare.
     let saved_print = saved
         .pointer("/data/fingerprint")
@@ -864,6 +912,8 @@ fn fit_spec(plan: &Plan, method: Method, seed: u64, dir: &Path) -> FitSpec {
         n.config.weight_average = b.weight_average;
         n.config.test_views = b.test_views;
         n.config.collapse_restarts = b.collapse_restarts;
+        n.config.hard_negative_weight = b.hard_negative_weight;
+        n.config.model.dropout = b.dropout;
         // A run killed mid-training left a checkpoint: continue it.
         n.options.resume = dir.join("config.json").is_file();
     }
@@ -1184,6 +1234,37 @@ mod tests {
             n.config.patience = patience;
         }
         spec
+    }
+
+    #[test]
+    fn a_run_of_other_dropout_or_hard_negative_weight_is_removed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let write = |config: serde_json::Value| {
+            std::fs::create_dir_all(&run).unwrap();
+            std::fs::write(run.join("config.json"), config.to_string()).unwrap();
+        };
+        let spec = |dropout: f64, weight: f64| {
+            let mut spec = network(5, None);
+            if let FitSpec::Network(n) = &mut spec {
+                n.config.model.dropout = dropout;
+                n.config.hard_negative_weight = weight;
+            }
+            spec
+        };
+        // A run written before the weight existed weighed every pair 1, at dropout 0.5.
+        write(serde_json::json!({"epochs": 5, "model": {"dropout": 0.5}}));
+        remove_other_budget_run(&run, &spec(0.5, 1.0), None).unwrap();
+        assert!(run.is_dir(), "the same recipe is kept, to be resumed");
+        remove_other_budget_run(&run, &spec(0.5, 1.5), None).unwrap();
+        assert!(!run.exists(), "another weight: redone");
+        write(
+            serde_json::json!({"epochs": 5, "model": {"dropout": 0.0}, "hard_negative_weight": 1.5}),
+        );
+        remove_other_budget_run(&run, &spec(0.0, 1.5), None).unwrap();
+        assert!(run.is_dir(), "the same recipe is kept");
+        remove_other_budget_run(&run, &spec(0.5, 1.5), None).unwrap();
+        assert!(!run.exists(), "another dropout: redone");
     }
 
     #[test]
