@@ -46,7 +46,8 @@ pub struct Args {
     pub out: PathBuf,
     /// A small budget: 2 epochs of batch 32 on 2,500 training pairs (6,000 for
     /// siamese-descriptor, which also scores each test pair mirrored), 1,000 test pairs,
-    /// the siamese classifiers' swaps batched together. Minutes, not hours.
+    /// the siamese classifiers' swaps batched together, no dropout, obj-obj- training pairs
+    /// weighing 1.5. Minutes, not hours.
     #[arg(long)]
     pub quick: bool,
     /// Seed for pairs, splits, training and the bootstrap.
