@@ -37,6 +37,26 @@ use crate::{plot, Error, Result};
 /// (burn's own default is 1e-5).
 pub const ADAM_EPSILON: f32 = 1e-8;
 
+/// The paper's weight of every training pair in the loss, `obj-obj-` ones included
+/// ([`TrainingConfig::hard_negative_weight`]).
+pub const PAPER_HARD_NEGATIVE_WEIGHT: f64 = 1.0;
+
+/// Checks a weight for [`TrainingConfig::hard_negative_weight`]: positive and finite as
+/// the f32 the loss computes in (1e39 would be infinite there, 1e-46 zero).
+///
+/// # Errors
+/// Naming the value.
+pub fn check_hard_negative_weight(weight: f64) -> Result<()> {
+    let as_f32 = weight as f32;
+    if as_f32.is_finite() && as_f32 > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::Config(format!(
+            "hard-negative weight must be positive and finite (as an f32), got {weight}"
+        )))
+    }
+}
+
 /// Where the data came from and how it was fed, recorded in `config.json`.
 #[derive(Config, Debug, PartialEq)]
 pub struct DataConfig {
@@ -256,8 +276,10 @@ pub struct TrainingConfig {
     /// from background but not yet one class from another is best off calling every pair of
     /// two objects a match while such pairs are mostly matches (Algorithm 1 draws two
     /// `obj-obj+` for each `obj-obj-`); weighing the `obj-obj-` pairs up to the `obj-obj+`
-    /// pairs' total takes that prior away ([`hard_negative_weights`]).
-    #[config(default = 1.0)]
+    /// pairs' total takes that prior away ([`hard_negative_weights`]); in the demo it
+    /// overshot (no pair of two objects called a match) and 1.5 met the two halfway. Where
+    /// it is not 1, log.csv's train_loss is the weighted mean, val_loss stays unweighted.
+    #[config(default = "PAPER_HARD_NEGATIVE_WEIGHT")]
     pub hard_negative_weight: f64,
 }
 
@@ -306,12 +328,7 @@ impl TrainingConfig {
                 )));
             }
         }
-        if !(self.hard_negative_weight.is_finite() && self.hard_negative_weight > 0.0) {
-            return Err(Error::Config(format!(
-                "hard-negative weight must be positive, got {}",
-                self.hard_negative_weight
-            )));
-        }
+        check_hard_negative_weight(self.hard_negative_weight)?;
         if !(0.0..1.0).contains(&self.model.dropout) {
             return Err(Error::Config(format!(
                 "dropout must be in [0, 1), got {}",
@@ -611,7 +628,7 @@ pub fn hard_negative_weights(kinds: &[PairKind], weight: f64) -> Vec<f32> {
         .iter()
         .map(|&kind| match kind {
             PairKind::ObjObjNeg => weight as f32,
-            _ => 1.0,
+            PairKind::ObjObjPos | PairKind::ObjBgNeg | PairKind::Unknown => 1.0,
         })
         .collect()
 }
@@ -676,7 +693,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
     let none = serde_json::to_value(AugmentConfig::none()).ok();
     let plain = serde_json::to_value(TestViews::Plain).ok();
     let no_restarts = serde_json::Value::from(0);
-    let unweighted = serde_json::Value::from(1.0);
+    let unweighted = serde_json::Value::from(PAPER_HARD_NEGATIVE_WEIGHT);
     for key in [
         "/model",
         "/optimizer",
@@ -971,7 +988,19 @@ pub fn train(
             .together_for(config.model.architecture);
     let batcher = PairBatcher::new(device.clone());
     // Weight 1 leaves the loss as it always was (the plain mean), bit for bit.
-    let weighted = config.hard_negative_weight != 1.0;
+    let weighted = config.hard_negative_weight != PAPER_HARD_NEGATIVE_WEIGHT;
+    if weighted
+        && !train_set
+            .pairs
+            .iter()
+            .any(|p| p.kind == PairKind::ObjObjNeg)
+    {
+        reporter.warn(&format!(
+            "hard-negative weight {}: the training pairs hold no obj-obj- pair (pairs \
+             imported without their kind are unknown), so it changes nothing",
+            config.hard_negative_weight
+        ));
+    }
     let first_epoch = state.epoch + 1;
     let mut stopped_early = false;
     let (mut epoch, mut trained_now) = (state.epoch, 0usize);

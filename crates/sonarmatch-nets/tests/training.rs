@@ -748,7 +748,7 @@ fn a_hard_negative_weight_changes_training_and_resumes_only_unchanged() {
     assert_eq!(losses(&resumed), losses(&weighted));
 
     // A weight that is not positive is refused before training.
-    for bad in [0.0, -1.0, f64::NAN] {
+    for bad in [0.0, -1.0, f64::NAN, 1e39, 1e-46] {
         let err = train(
             &config.clone().with_hard_negative_weight(bad),
             &train_set,

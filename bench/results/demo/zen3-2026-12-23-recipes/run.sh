@@ -1,13 +1,13 @@
 #!/usr/bin/env bash
 # The networks on the demo's pairs under other recipes, their steps only, as run on
-# 2026-12-23 night (BENCHMARKS.md, "No dropout and the obj-obj- pairs weighing 1.5").
+# 2026-12-23 night (BENCHMARKS.md, "The recipe search").
 # /work/dmf-S/data is `sonarmatch demo --seed S`'s synthetic data (DIR/data); BIN a
 # release build of this commit's parent or later. `reproduce --quick --seed S` on it draws
 # the demo's pairs. The runs were made with a scratch build that set the dropout from an
 # environment variable (the `--dropout` option came after them, to the same field);
 # do0hn15 seed 42 was run again with the option and gave the same figures.
 # "base" is in ../zen3-2026-12-23-siamese (the paper's dropout 0.5, every pair weighing 1).
-# Since commit (this one) `--quick` itself is do0hn15's recipe, so the old recipes need
+# Since commit 3120d4d `--quick` itself is do0hn15's recipe, so the old recipes need
 # `--dropout 0.5 --hard-negative-weight 1` with it.
 BIN=${BIN:-target/release/sonarmatch}
 export SONARMATCH_NO_PROGRESS=1

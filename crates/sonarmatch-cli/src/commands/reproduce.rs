@@ -1,8 +1,9 @@
 //! `sonarmatch reproduce`: the paper's tables and figures on a labelled data set.
 
 use std::path::PathBuf;
-
 use std::time::Instant;
+
+use anyhow::Context;
 
 use sonarmatch::core::eval::report::PaperColumns;
 use sonarmatch::core::pairs::make::PairParams;
@@ -179,12 +180,8 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     if !(0.0..1.0).contains(&budget.dropout) {
         anyhow::bail!("--dropout must be in [0, 1), got {}", budget.dropout);
     }
-    if !(budget.hard_negative_weight.is_finite() && budget.hard_negative_weight > 0.0) {
-        anyhow::bail!(
-            "--hard-negative-weight must be positive, got {}",
-            budget.hard_negative_weight
-        );
-    }
+    sonarmatch::nets::training::check_hard_negative_weight(budget.hard_negative_weight)
+        .context("--hard-negative-weight")?;
     if budget.swap_batching != SwapBatching::Apart && !SwapBatching::splits_batch(budget.batch_size)
     {
         anyhow::bail!(

@@ -114,10 +114,11 @@ pub struct Args {
     /// Weight of each obj-obj- training pair (two objects of different classes) in the
     /// loss, every other pair weighing 1. Algorithm 1 draws two obj-obj+ pairs for each
     /// obj-obj-, so a network that tells objects from background but not yet one class from
-    /// another does best calling every two objects a match; 2 takes that prior away. 1 by
-    /// default, as in the paper.
-    #[arg(long, default_value_t = 1.0, value_name = "W")]
-    pub hard_negative_weight: f64,
+    /// another does best calling every two objects a match; 2 takes that prior away, and
+    /// in the demo overshot (no pair of two objects called a match): 1.5 is the demo's.
+    /// 1 by default, as in the paper.
+    #[arg(long, value_name = "W")]
+    pub hard_negative_weight: Option<f64>,
     /// Dropout probability after every hidden FC layer, in [0, 1): the paper's 0.5 by
     /// default. Dropout slows learning for regularisation's sake; on a short budget (the
     /// demo's two epochs) it can cost more than it saves.
@@ -185,7 +186,9 @@ pub fn spec(args: &Args) -> FitSpec {
         if let Some(restarts) = args.collapse_restarts {
             n.config.collapse_restarts = restarts;
         }
-        n.config.hard_negative_weight = args.hard_negative_weight;
+        if let Some(weight) = args.hard_negative_weight {
+            n.config.hard_negative_weight = weight;
+        }
         if let Some(p) = args.dropout {
             n.config.model.dropout = p;
         }

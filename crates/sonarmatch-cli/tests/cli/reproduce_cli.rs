@@ -311,11 +311,15 @@ fn a_dropout_or_hard_negative_weight_out_of_range_is_refused_before_any_step() {
         ("--dropout=-0.1", "--dropout must be in [0, 1), got -0.1"),
         (
             "--hard-negative-weight=0",
-            "--hard-negative-weight must be positive, got 0",
+            "hard-negative weight must be positive and finite (as an f32), got 0",
         ),
         (
             "--hard-negative-weight=NaN",
-            "--hard-negative-weight must be positive, got NaN",
+            "hard-negative weight must be positive and finite (as an f32), got NaN",
+        ),
+        (
+            "--hard-negative-weight=1e39",
+            "hard-negative weight must be positive and finite (as an f32), got 1000",
         ),
     ] {
         sonarmatch()
@@ -325,7 +329,8 @@ fn a_dropout_or_hard_negative_weight_out_of_range_is_refused_before_any_step() {
             .arg(&out)
             .assert()
             .failure()
-            .stderr(predicate::str::contains(error));
+            .stderr(predicate::str::contains(error))
+            .stderr(predicate::str::contains(arg.split('=').next().unwrap()));
         assert!(!out.join("steps").exists(), "no step ran for {arg}");
     }
 }

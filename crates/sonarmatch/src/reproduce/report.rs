@@ -412,7 +412,7 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
                 }
             ),
         },
-        if b.hard_negative_weight == 1.0 {
+        if b.hard_negative_weight == sonarmatch_nets::training::PAPER_HARD_NEGATIVE_WEIGHT {
             String::new()
         } else {
             format!(
@@ -423,7 +423,11 @@ fn how_it_was_made(plan: &Plan, records: &[StepRecord]) -> String {
         if b.dropout == sonarmatch_nets::model::DROPOUT {
             String::new()
         } else {
-            format!("; dropout {} (the paper's 0.5)", b.dropout)
+            format!(
+                "; dropout {} (the paper's {})",
+                b.dropout,
+                sonarmatch_nets::model::DROPOUT
+            )
         }
     );
     let _ = writeln!(md, "- Machine: {}\n", machine());

@@ -20,6 +20,7 @@ use sonarmatch_core::progress::Reporter;
 use sonarmatch_core::{Ensemble, Family, Method, Scorer, TestViews};
 use sonarmatch_nets::augment::AugmentConfig;
 use sonarmatch_nets::model::Init;
+use sonarmatch_nets::training::PAPER_HARD_NEGATIVE_WEIGHT;
 use sonarmatch_nets::{DeviceKind, SwapBatching};
 
 use super::{fingerprint, kept_scores, STEPS_DIR, WORK_DIR};
@@ -189,11 +190,11 @@ fn is_paper_dropout(p: &f64) -> bool {
 }
 
 fn unweighted() -> f64 {
-    1.0
+    PAPER_HARD_NEGATIVE_WEIGHT
 }
 
 fn is_unweighted(weight: &f64) -> bool {
-    *weight == 1.0
+    *weight == PAPER_HARD_NEGATIVE_WEIGHT
 }
 
 fn is_zero(n: &u32) -> bool {
@@ -237,7 +238,7 @@ impl Budget {
             augment: AugmentConfig::none(),
             weight_average: None,
             collapse_restarts: 0,
-            hard_negative_weight: 1.0,
+            hard_negative_weight: PAPER_HARD_NEGATIVE_WEIGHT,
             dropout: sonarmatch_nets::model::DROPOUT,
         }
     }
@@ -256,9 +257,8 @@ impl Budget {
     /// this budget and kept an AUC of 0.5 (BENCHMARKS.md, "The demo"). No dropout, and
     /// each `obj-obj-` training pair weighing 1.5 in the loss: with the paper's dropout
     /// and unweighted pairs, the siamese classifiers sat on the "two objects, so a match"
-    /// plateau after their two epochs and, on seeds of five, called every object-object
-    /// pair of the unseen classes a match (BENCHMARKS.md, "The siamese classifiers at the
-    /// demo's budget").
+    /// plateau after their two epochs and, on one seed of five, called every object-object
+    /// pair of the unseen classes a match (BENCHMARKS.md, "The recipe search").
     pub fn quick() -> Budget {
         Budget {
             epochs: 2,
@@ -292,6 +292,20 @@ impl Budget {
         }
         b.descriptor_train_pairs = None;
         b.descriptor_test_views = None;
+        // How networks train is no business of the classic methods: at the paper's values
+        // in their records, so that `--dropout` and the like leave their steps current.
+        // (Epochs, batch, learning rate and patience stay, as records have always held them.)
+        if method.family() != Family::Network {
+            let paper = Budget::full();
+            b.test_views = paper.test_views;
+            b.init = paper.init;
+            b.swap_batching = paper.swap_batching;
+            b.augment = paper.augment;
+            b.weight_average = paper.weight_average;
+            b.collapse_restarts = paper.collapse_restarts;
+            b.hard_negative_weight = paper.hard_negative_weight;
+            b.dropout = paper.dropout;
+        }
         b
     }
 }
@@ -806,7 +820,8 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
 }
 
 /// Removes `dir` when it holds a network run made under other epochs, patience, swap
-/// batching or test views than `spec`'s, or fed other data than `fingerprint` (the
+/// batching, test views, collapse restarts, hard-negative weight or dropout than `spec`'s,
+/// or fed other data than `fingerprint` (the
 /// [`sonarmatch_nets::training::data_fingerprint`] of the pairs it would be fed now,
 /// another training-pair cap's sample for one): a run left by a killed step of another
 /// budget, which resuming would count as this budget's or refuse. A resume checks the
@@ -844,7 +859,7 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         // Runs written before the weight existed weighed every pair 1.
         && saved
             .get("hard_negative_weight")
-            .map_or(Some(1.0), serde_json::Value::as_f64)
+            .map_or(Some(PAPER_HARD_NEGATIVE_WEIGHT), serde_json::Value::as_f64)
             == Some(n.config.hard_negative_weight)
         // (Every run's model records its dropout; a record without one is read as the
         // paper's, as a run's config is.)
@@ -1225,6 +1240,20 @@ mod tests {
         let full = Budget::full();
         assert_eq!(full.for_method(Method::SiameseDescriptor), full);
         assert_eq!(full.for_method(Method::Sift), full);
+        // The networks' own settings do not reach a classic method's record.
+        let mut tuned = Budget::quick();
+        tuned.dropout = 0.25;
+        tuned.hard_negative_weight = 3.0;
+        tuned.weight_average = Some(0.99);
+        for m in [Method::Sift, Method::RfClass] {
+            let b = tuned.for_method(m);
+            assert_eq!(b, Budget::quick().for_method(m));
+            assert_eq!(b.dropout, sonarmatch_nets::model::DROPOUT);
+            assert_eq!(b.init, Init::Default);
+            assert_eq!(b.collapse_restarts, 0);
+            assert_eq!(b.epochs, 2, "records keep the epochs as before");
+        }
+        assert_eq!(tuned.for_method(Method::TwoChanClass).dropout, 0.25);
     }
 
     fn network(epochs: usize, patience: Option<usize>) -> FitSpec {
