@@ -35,6 +35,18 @@ pub const POOL: usize = 2;
 pub const FINAL_MAP: usize = 2;
 /// The paper's dropout probability.
 pub const DROPOUT: f64 = 0.5;
+
+/// Checks a dropout probability: in [0, 1) (burn's dropout layer panics outside it).
+///
+/// # Errors
+/// Naming the value.
+pub fn check_dropout(p: f64) -> Result<()> {
+    if (0.0..1.0).contains(&p) {
+        Ok(())
+    } else {
+        Err(Error::Config(format!("dropout must be in [0, 1), got {p}")))
+    }
+}
 /// The contrastive loss's margin: non-matching descriptors are pushed at least this far
 /// apart (unit descriptors are at most 2 apart), matching ones together.
 pub const CONTRASTIVE_MARGIN: f32 = 1.0;

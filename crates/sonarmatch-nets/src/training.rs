@@ -329,12 +329,7 @@ impl TrainingConfig {
             }
         }
         check_hard_negative_weight(self.hard_negative_weight)?;
-        if !(0.0..1.0).contains(&self.model.dropout) {
-            return Err(Error::Config(format!(
-                "dropout must be in [0, 1), got {}",
-                self.model.dropout
-            )));
-        }
+        crate::model::check_dropout(self.model.dropout)?;
         if self.test_views.both_orders() && self.model.architecture.head() == Head::Distance {
             return Err(Error::Config(format!(
                 "test views {}: the {} network's distance is the same in both orders (it \

@@ -1,8 +1,9 @@
 """The siamese classifiers' test AUC and lowest per-kind accuracy on split D, by variant
 and demo seed, from results.json here (made by run.sh; see BENCHMARKS.md)."""
-import collections, json, os
+import collections, json, os, sys
 
-here = os.path.dirname(os.path.abspath(__file__))
+# Another result folder of the same layout (../zen3-2026-12-23-recipes) as the argument.
+here = sys.argv[1] if len(sys.argv) > 1 else os.path.dirname(os.path.abspath(__file__))
 runs = json.load(open(os.path.join(here, "results.json")))
 rows = collections.defaultdict(dict)
 for name, nets in runs.items():

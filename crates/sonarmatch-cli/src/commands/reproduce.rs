@@ -177,9 +177,7 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
     if let Some(decay) = budget.weight_average {
         sonarmatch::nets::average::check_decay(decay)?;
     }
-    if !(0.0..1.0).contains(&budget.dropout) {
-        anyhow::bail!("--dropout must be in [0, 1), got {}", budget.dropout);
-    }
+    sonarmatch::nets::model::check_dropout(budget.dropout).context("--dropout")?;
     sonarmatch::nets::training::check_hard_negative_weight(budget.hard_negative_weight)
         .context("--hard-negative-weight")?;
     if budget.swap_batching != SwapBatching::Apart && !SwapBatching::splits_batch(budget.batch_size)

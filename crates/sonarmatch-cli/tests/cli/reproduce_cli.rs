@@ -307,8 +307,9 @@ fn a_dropout_or_hard_negative_weight_out_of_range_is_refused_before_any_step() {
     synth(&data, 40, 3);
     let out = tmp.path().join("report");
     for (arg, error) in [
-        ("--dropout=1", "--dropout must be in [0, 1), got 1"),
-        ("--dropout=-0.1", "--dropout must be in [0, 1), got -0.1"),
+        ("--dropout=1", "dropout must be in [0, 1), got 1"),
+        ("--dropout=-0.1", "dropout must be in [0, 1), got -0.1"),
+        ("--dropout=NaN", "dropout must be in [0, 1), got NaN"),
         (
             "--hard-negative-weight=0",
             "hard-negative weight must be positive and finite (as an f32), got 0",
