@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 threads=${1:-2}
 sizes=${2:-"10000 100000 1000000"}
-cargo build --release -p sonarmatch-core --example retrieval_bench --locked
+cargo build --release -p sonarmatch-core --example retrieval_bench --features hnsw --locked
 mkdir -p target/bench
 out=target/bench/retrieval-scale.jsonl
 : > "$out.tmp"

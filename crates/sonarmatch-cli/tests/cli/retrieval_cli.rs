@@ -89,8 +89,28 @@ fn descriptors_index_and_retrieve() {
     assert!((0.0..=1.0).contains(&map), "{map}");
     assert_eq!(r["model"]["name"], "siamese-descriptor");
 
+    // Without the `hnsw` feature (the default build) a graph index is refused with how to
+    // get one, and nothing is written.
+    #[cfg(not(feature = "hnsw"))]
+    {
+        let index = fx.path("hnsw.index");
+        sonarmatch()
+            .args(["index", "--kind", "hnsw", "--descriptors"])
+            .arg(&desc)
+            .arg("--out")
+            .arg(&index)
+            .assert()
+            .failure()
+            .stderr(predicate::str::contains("--features hnsw"));
+        assert!(!index.exists(), "a refused index left {}", index.display());
+    }
     // Exact and graph indexes: a gallery patch's nearest neighbour is itself.
-    for kind in ["exact", "hnsw"] {
+    let kinds: &[&str] = if cfg!(feature = "hnsw") {
+        &["exact", "hnsw"]
+    } else {
+        &["exact"]
+    };
+    for &kind in kinds {
         let index = fx.path(&format!("{kind}.index"));
         sonarmatch()
             .args(["index", "--kind", kind, "--descriptors"])

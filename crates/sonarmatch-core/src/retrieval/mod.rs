@@ -29,6 +29,7 @@ pub const FORMAT_VERSION: u32 = 1;
 const MANIFEST: &str = "index.json";
 const GALLERY: &str = "gallery.safetensors";
 /// The base name `hnsw_rs` dumps the graph under ([`GRAPH_FILES`] are its two files).
+#[cfg(feature = "hnsw")]
 const GRAPH_BASENAME: &str = "graph";
 
 /// One search result: a gallery row and its distance to the query.
@@ -197,6 +198,11 @@ pub fn build(
         return Err(Error::Dataset("an index of no descriptors".into()));
     }
     let params = params.check()?;
+    // Refused before anything is written: `out` stays as it was.
+    #[cfg(not(feature = "hnsw"))]
+    if matches!(kind, IndexKind::Hnsw) {
+        return Err(no_hnsw());
+    }
     let set = io::OutputSet::begin(out, is_index_entry)?;
     let bytes = gallery.to_bytes()?;
     io::write_bytes_atomic(&set.path().join(GALLERY), &bytes)?;
@@ -240,8 +246,9 @@ fn build_graph(_: &DescriptorSet, _: HnswParams, _: &Path) -> Result<()> {
 #[cfg(not(feature = "hnsw"))]
 fn no_hnsw() -> Error {
     Error::Config(
-        "this build has no approximate index (the `hnsw` feature of sonarmatch-core); \
-         use --kind exact"
+        "this build has no approximate index: build sonarmatch with `--features hnsw` \
+         (for example `cargo install --path crates/sonarmatch-cli --features hnsw`), or use \
+         --kind exact"
             .into(),
     )
 }
