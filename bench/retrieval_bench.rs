@@ -2,7 +2,7 @@
 //! HNSW graph, with the graph's recall@10 against exact search.
 //!
 //! ```text
-//! cargo run --release -p sonarmatch-core --example retrieval_bench -- \
+//! cargo run --release -p sonarmatch-core --example retrieval_bench --features hnsw -- \
 //!     --size 100000 --kind hnsw [--dim 96] [--queries 200] [--seed 1]
 //! ```
 //!

@@ -20,7 +20,7 @@ use sonarmatch::core::retrieval::{self, HnswParams, IndexKind};
 ///
 /// Examples:
 ///   sonarmatch index --descriptors gallery.desc --out gallery.index
-///   sonarmatch index --descriptors gallery.desc --out gallery.index --kind hnsw --m 24
+///   sonarmatch index --descriptors gallery.desc --out gallery.index --kind hnsw --m 24   # --features hnsw
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// The gallery: a descriptor file from `sonarmatch embed`.
@@ -29,7 +29,8 @@ pub struct Args {
     /// The index folder to write (replaced whole if it holds an older index).
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
-    /// exact: every descriptor compared; hnsw: approximate graph search.
+    /// exact: every descriptor compared; hnsw: approximate graph search (in a build with
+    /// the `hnsw` feature).
     #[arg(long, value_enum, default_value_t = Kind::Exact)]
     pub kind: Kind,
     /// hnsw: neighbours kept per node and layer (2-256; more is slower and more exact).
