@@ -14,9 +14,9 @@ use sonarmatch::core::retrieval::{self, HnswParams, IndexKind};
 /// up to about 10^5 descriptors. `hnsw` builds a navigable small-world graph (hnsw_rs):
 /// approximate, with query times that grow with the log of the gallery; BENCHMARKS.md has
 /// its recall@10 against exact search at 10^4 to 10^6 descriptors. It needs a build with
-/// the `hnsw` feature (`cargo install --path crates/sonarmatch-cli --features hnsw`). The index is a folder
-/// (manifest, a copy of the gallery, the graph), written whole or not at all; it records
-/// the descriptors' model, so that queries from another model are refused.
+/// the `hnsw` feature (`cargo install --path crates/sonarmatch-cli --features hnsw`). The
+/// index is a folder (manifest, a copy of the gallery, the graph), written whole or not at
+/// all; it records the descriptors' model, so that queries from another model are refused.
 ///
 /// Examples:
 ///   sonarmatch index --descriptors gallery.desc --out gallery.index
