@@ -5,6 +5,20 @@
 use crate::common::{json, sonarmatch, Fixture};
 use predicates::prelude::*;
 
+/// `sonarmatch index --kind KIND --descriptors DESCRIPTORS --out OUT`, to be asserted.
+fn index_cmd(
+    kind: &str,
+    descriptors: &std::path::Path,
+    out: &std::path::Path,
+) -> assert_cmd::Command {
+    let mut cmd = sonarmatch();
+    cmd.args(["index", "--kind", kind, "--descriptors"])
+        .arg(descriptors)
+        .arg("--out")
+        .arg(out);
+    cmd
+}
+
 fn train(fx: &Fixture, model: &str, out: &std::path::Path) {
     sonarmatch()
         .args(["train", "--model", model, "--epochs", "1", "--batch", "64"])
@@ -93,16 +107,16 @@ fn descriptors_index_and_retrieve() {
     // get one, and nothing is written.
     #[cfg(not(feature = "hnsw"))]
     {
-        let index = fx.path("hnsw.index");
-        sonarmatch()
-            .args(["index", "--kind", "hnsw", "--descriptors"])
-            .arg(&desc)
-            .arg("--out")
-            .arg(&index)
+        let folder = fx.path("hnsw.index");
+        index_cmd("hnsw", &desc, &folder)
             .assert()
             .failure()
             .stderr(predicate::str::contains("--features hnsw"));
-        assert!(!index.exists(), "a refused index left {}", index.display());
+        assert!(
+            !folder.exists(),
+            "a refused index left {}",
+            folder.display()
+        );
     }
     // Exact and graph indexes: a gallery patch's nearest neighbour is itself.
     let kinds: &[&str] = if cfg!(feature = "hnsw") {
@@ -111,18 +125,12 @@ fn descriptors_index_and_retrieve() {
         &["exact"]
     };
     for &kind in kinds {
-        let index = fx.path(&format!("{kind}.index"));
-        sonarmatch()
-            .args(["index", "--kind", kind, "--descriptors"])
-            .arg(&desc)
-            .arg("--out")
-            .arg(&index)
-            .assert()
-            .success();
+        let folder = fx.path(&format!("{kind}.index"));
+        index_cmd(kind, &desc, &folder).assert().success();
         let hits = fx.path(&format!("{kind}.csv"));
         sonarmatch()
             .args(["retrieve", "--k", "3", "--index"])
-            .arg(&index)
+            .arg(&folder)
             .arg("--query")
             .arg(&desc)
             .arg("--out")
@@ -208,11 +216,7 @@ fn descriptors_index_and_retrieve() {
         .stderr(predicate::str::contains("mirrored(siamese-descriptor)"));
     // An index of mirrored descriptors answers queries described the same way.
     let mirrored_index = fx.path("mirrored.index");
-    sonarmatch()
-        .args(["index", "--kind", "exact", "--descriptors"])
-        .arg(&mirrored)
-        .arg("--out")
-        .arg(&mirrored_index)
+    index_cmd("exact", &mirrored, &mirrored_index)
         .assert()
         .success();
     sonarmatch()
