@@ -125,7 +125,12 @@ pub fn scorer_help() -> String {
          order (the two-channel networks, the siamese classifiers, the keypoint matchers' \
          one-way ratio test); the two prefixes combine, and a run trained with \
          `--test-views mirrored-both-orders` does both by itself (either prefix before it \
-         is refused; as an ensemble's member, the same holds as for `mirrored:`)"
+         is refused; as an ensemble's member, the same holds as for `mirrored:`). \
+         `mc-dropout:RUN` scores a network trained with dropout by the mean of {samples} \
+         passes with its dropout on (Monte Carlo dropout, masks seeded; {samples} times the \
+         inference; on the real data's unseen classes it changed no AUC measured, \
+         docs/results/ablations.md); the view prefixes go before it",
+        samples = sonarmatch::load::MC_DROPOUT_SAMPLES,
     )
 }
 

@@ -165,10 +165,12 @@ impl Scorer for Ensemble {
 pub const ENSEMBLE_PREFIX: &str = "ensemble:";
 /// What starts a mirrored scorer's spec: `mirrored:SPEC`, any other spec.
 pub const MIRRORED_PREFIX: &str = "mirrored:";
+/// What starts a Monte Carlo dropout scorer's spec: `mc-dropout:RUN`, a network's run
+/// directory scored with its dropout on, several passes averaged.
+pub const MC_DROPOUT_PREFIX: &str = "mc-dropout:";
 
-/// The run directories and matcher names a scorer spec is made of: `mirrored:` and
-/// `both-orders:` taken off,
-/// an ensemble's list split at its commas. For the checks that an output never replaces
+/// The run directories and matcher names a scorer spec is made of: `mirrored:`,
+/// `both-orders:` and `mc-dropout:` taken off, an ensemble's list split at its commas. For the checks that an output never replaces
 /// an input ([`crate::io::inputs_with_scorers`]); the parsing itself is the `sonarmatch`
 /// crate's.
 pub fn spec_parts(spec: &str) -> Vec<&str> {
@@ -178,6 +180,9 @@ pub fn spec_parts(spec: &str) -> Vec<&str> {
         .or_else(|| rest.strip_prefix(BOTH_ORDERS_PREFIX))
     {
         rest = inner;
+    }
+    if let Some(run) = rest.strip_prefix(MC_DROPOUT_PREFIX) {
+        return vec![run];
     }
     match rest.strip_prefix(ENSEMBLE_PREFIX) {
         Some(list) => list.split(',').collect(),
@@ -535,6 +540,8 @@ mod tests {
             ["r1", "r2"]
         );
         assert_eq!(spec_parts("ensemble:r1,r2,r3"), ["r1", "r2", "r3"]);
+        assert_eq!(spec_parts("mc-dropout:runs/a"), ["runs/a"]);
+        assert_eq!(spec_parts("mirrored:mc-dropout:runs/a"), ["runs/a"]);
         assert_eq!(spec_parts("sift:0.01"), ["sift:0.01"]);
     }
 }

@@ -41,6 +41,11 @@ impl PairBatcher {
         PairBatcher { device }
     }
 
+    /// The device its tensors go to.
+    pub fn device(&self) -> &Device {
+        &self.device
+    }
+
     /// Stacks `items` into one batch.
     pub fn batch(&self, items: &[PairItem<'_>]) -> PairBatch {
         let n = items.len();

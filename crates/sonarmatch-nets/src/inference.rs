@@ -20,19 +20,22 @@ pub const SCORE_BATCH: usize = 128;
 /// A trained network, ready to score pairs: its match probability, in [0, 1].
 #[derive(Debug)]
 pub struct Matcher {
-    architecture: Architecture,
-    dir: PathBuf,
-    batcher: PairBatcher,
+    pub(crate) architecture: Architecture,
+    pub(crate) dir: PathBuf,
+    pub(crate) batcher: PairBatcher,
     /// burn modules are `Send` but not `Sync`; the lock makes the matcher shareable across
     /// threads as [`Scorer`] requires (forward passes are parallel inside burn anyway).
-    model: Mutex<MatchNet>,
+    pub(crate) model: Mutex<MatchNet>,
     /// SHA-256 of the weights file, the id of this network's descriptors.
-    weights_id: String,
+    pub(crate) weights_id: String,
     /// The descriptor network's decision distance ([`run_dir::Decision`]); half the margin
     /// for a run without `decision.json`; unused by the other networks.
-    decision: f32,
+    pub(crate) decision: f32,
+    /// The dropout probability it was trained with (`config.json`'s `model.dropout`), which
+    /// [`crate::mc_dropout::McDropout`] applies at test time.
+    pub(crate) dropout: f64,
     /// The views its run directory asks to be scored ([`Matcher::test_views`]).
-    test_views: TestViews,
+    pub(crate) test_views: TestViews,
 }
 
 impl Matcher {
@@ -74,6 +77,7 @@ impl Matcher {
         };
         Ok(Matcher {
             decision,
+            dropout: model_config.dropout,
             architecture,
             dir: dir.to_path_buf(),
             batcher: PairBatcher::new(device),

@@ -12,7 +12,7 @@ use sonarmatch_core::pairs::{Pair, PairKind, PairSet, PatchInfo};
 use sonarmatch_core::{Patch, Scorer, PATCH_PIXELS, PATCH_SIZE};
 use sonarmatch_nets::model::Architecture;
 use sonarmatch_nets::training::{DataConfig, SwapBatching, TrainOptions, TrainingConfig};
-use sonarmatch_nets::{metrics, run_dir, train, Matcher, ModelConfig};
+use sonarmatch_nets::{metrics, run_dir, train, Matcher, McDropout, ModelConfig};
 
 /// Side of the bright square.
 const SQUARE: usize = 24;
@@ -764,4 +764,62 @@ fn a_hard_negative_weight_changes_training_and_resumes_only_unchanged() {
             "{err}"
         );
     }
+}
+
+/// Monte Carlo dropout: the same seed gives the same scores, another seed others; the
+/// masks really change the passes (the scores differ from the plain network's, and one
+/// sample differs from ten); probabilities stay in [0, 1]; a run without dropout and zero
+/// samples are refused by name.
+#[test]
+fn mc_dropout_scores_are_seeded_means_of_passes_with_dropout_on() {
+    let _serial = one_training_at_a_time();
+    let (train_set, val_set, config) = two_epoch_task();
+    let dir = temp_dir("mc-dropout");
+    let dir = dir.path();
+    train(
+        &config,
+        &train_set,
+        &val_set,
+        dir,
+        &TrainOptions::default(),
+        &Silent,
+    )
+    .unwrap();
+    let plain = val_scores(&Matcher::load(dir).unwrap(), &val_set);
+    let mc = |samples: usize, seed: u64| {
+        let scorer = McDropout::new(Matcher::load(dir).unwrap(), samples, seed).unwrap();
+        assert_eq!(scorer.name(), "mc-dropout(two-chan-score)");
+        let pairs: Vec<_> = (0..val_set.len()).map(|i| val_set.patches_of(i)).collect();
+        scorer.score_batch(&pairs).unwrap()
+    };
+    let ten = mc(10, 7);
+    assert_eq!(ten.len(), plain.len());
+    assert!(ten.iter().all(|p| (0.0..=1.0).contains(p)), "{ten:?}");
+    assert_eq!(ten, mc(10, 7), "the same seed must give the same scores");
+    assert_ne!(ten, mc(10, 8), "another seed must draw other masks");
+    assert_ne!(ten, mc(1, 7), "ten passes must not score as one");
+    assert!(
+        ten.iter().zip(&plain).any(|(m, p)| (m - p).abs() > 1e-4),
+        "dropout was not on: {ten:?} against {plain:?}"
+    );
+
+    let err = McDropout::new(Matcher::load(dir).unwrap(), 0, 7)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("at least one sample"), "{err}");
+    let no_dropout = temp_dir("mc-dropout-0");
+    let no_dropout = no_dropout.path();
+    copy_run(dir, no_dropout);
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(no_dropout.join("config.json")).unwrap())
+            .unwrap();
+    json["model"]["dropout"] = serde_json::json!(0.0);
+    std::fs::write(no_dropout.join("config.json"), json.to_string()).unwrap();
+    let err = McDropout::new(Matcher::load(no_dropout).unwrap(), 10, 7)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("trained without dropout") && err.contains("config.json"),
+        "{err}"
+    );
 }

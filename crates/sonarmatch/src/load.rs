@@ -13,7 +13,7 @@ use sonarmatch_core::baselines::keypoints::{
 use sonarmatch_core::baselines::learned;
 use sonarmatch_core::descriptors::{Describer, MirroredDescriber};
 use sonarmatch_core::{io, Family, Scorer, TestViews};
-use sonarmatch_nets::{DeviceKind, Matcher};
+use sonarmatch_nets::{mc_dropout, DeviceKind, Matcher, McDropout};
 
 use crate::{Error, Result};
 
@@ -57,13 +57,40 @@ pub fn load_on(run_dir: &Path, device: DeviceKind) -> Result<Box<dyn Scorer>> {
 /// `config.json` records `"test_views": "mirrored"`, and in both orders too where it
 /// records `"mirrored-both-orders"`.
 fn network_scorer(net: Matcher) -> Box<dyn Scorer> {
-    match net.test_views() {
-        TestViews::Plain => Box::new(net),
-        TestViews::Mirrored => Box::new(sonarmatch_core::Mirrored::new(net)),
+    let views = net.test_views();
+    with_views(Box::new(net), views)
+}
+
+/// `scorer` over the views a network's run records.
+fn with_views(scorer: Box<dyn Scorer>, views: TestViews) -> Box<dyn Scorer> {
+    match views {
+        TestViews::Plain => scorer,
+        TestViews::Mirrored => Box::new(sonarmatch_core::Mirrored::new(scorer)),
         TestViews::MirroredBothOrders => Box::new(sonarmatch_core::Mirrored::new(
-            sonarmatch_core::BothOrders::new(net),
+            sonarmatch_core::BothOrders::new(scorer),
         )),
     }
+}
+
+/// `mc-dropout:RUN`: the network in `run` with its dropout on at test time,
+/// [`mc_dropout::DEFAULT_SAMPLES`] passes a pair, over the views its run records.
+///
+/// # Errors
+/// When `run` is not a network's run directory, or the network has no dropout.
+fn mc_dropout_scorer(spec: &str, run: &str) -> Result<Box<dyn Scorer>> {
+    let dir = Path::new(run);
+    let network = dir.is_dir() && matches!(family_of(dir), Ok(Family::Network));
+    if !network {
+        return Err(Error::Core(sonarmatch_core::Error::Config(format!(
+            "{spec:?}: `{MC_DROPOUT_PREFIX}` takes one network's run directory after it \
+             (put `mirrored:` or `both-orders:` before it; an ensemble's members are \
+             scored plain)"
+        ))));
+    }
+    let net = Matcher::load(dir)?;
+    let views = net.test_views();
+    let mc = McDropout::new(net, mc_dropout::DEFAULT_SAMPLES, mc_dropout::DEFAULT_SEED)?;
+    Ok(with_views(Box::new(mc), views))
 }
 
 /// A network as the describer its run directory asks for (each patch with its mirror
@@ -83,12 +110,11 @@ pub(crate) fn network_describer(net: Matcher) -> Option<Box<dyn Describer>> {
 /// that already scores so (the `best` preset's, a `--test-views` run's): the same scores
 /// at twice the work, and a sign of a recipe misread.
 fn refuse_views_twice(spec: &str, inner: &str, both_orders: bool) -> Result<()> {
-    let dir = Path::new(
-        inner
-            .strip_prefix(BOTH_ORDERS_PREFIX)
-            .or_else(|| inner.strip_prefix(MIRRORED_PREFIX))
-            .unwrap_or(inner),
-    );
+    let inner = inner
+        .strip_prefix(BOTH_ORDERS_PREFIX)
+        .or_else(|| inner.strip_prefix(MIRRORED_PREFIX))
+        .unwrap_or(inner);
+    let dir = Path::new(inner.strip_prefix(MC_DROPOUT_PREFIX).unwrap_or(inner));
     if !dir.is_dir() || !matches!(family_of(dir), Ok(Family::Network)) {
         return Ok(());
     }
@@ -127,7 +153,11 @@ fn refuse_views_twice(spec: &str, inner: &str, both_orders: bool) -> Result<()> 
     Ok(())
 }
 
-pub use sonarmatch_core::scorer::{BOTH_ORDERS_PREFIX, ENSEMBLE_PREFIX, MIRRORED_PREFIX};
+pub use sonarmatch_core::scorer::{
+    BOTH_ORDERS_PREFIX, ENSEMBLE_PREFIX, MC_DROPOUT_PREFIX, MIRRORED_PREFIX,
+};
+/// Forward passes a pair of `mc-dropout:RUN`.
+pub const MC_DROPOUT_SAMPLES: usize = mc_dropout::DEFAULT_SAMPLES;
 
 /// What follows `prefix` (`mirrored:`, `both-orders:`) in `spec` (`None` without it), which
 /// must be one `what` (named with where it goes, e.g. "scorer spec after it (...)"): the
@@ -162,10 +192,12 @@ fn mirrored_inner<'a>(spec: &'a str, what: &str) -> Result<Option<&'a str>> {
 /// The scorer `spec` names: a built-in keypoint matcher (`sift`, `akaze:0.0001` with its
 /// detector threshold, `opencv-orb`), a run directory, or `ensemble:RUN,RUN,...`, the
 /// mean score of several networks' and learned baselines' run directories (so a run
-/// directory whose path contains a comma, or starts with `ensemble:`, `mirrored:` or
-/// `both-orders:`, cannot be named here; rename it); any of these after `mirrored:` is
-/// averaged with its score of the mirrored pair ([`sonarmatch_core::Mirrored`]), after
-/// `both-orders:` with its score of the pair swapped ([`sonarmatch_core::BothOrders`]).
+/// directory whose path contains a comma, or starts with `ensemble:`, `mirrored:`,
+/// `both-orders:` or `mc-dropout:`, cannot be named here; rename it), or
+/// `mc-dropout:RUN`, a network scored with its dropout on ([`McDropout`]); any of these
+/// after `mirrored:` is averaged with its score of the mirrored pair
+/// ([`sonarmatch_core::Mirrored`]), after `both-orders:` with its score of the pair swapped
+/// ([`sonarmatch_core::BothOrders`]).
 pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
     if let Some(inner) = mirrored_inner(
         spec,
@@ -181,6 +213,9 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
     )? {
         refuse_views_twice(spec, inner, true)?;
         return Ok(Box::new(sonarmatch_core::BothOrders::new(scorer(inner)?)));
+    }
+    if let Some(run) = spec.strip_prefix(MC_DROPOUT_PREFIX) {
+        return mc_dropout_scorer(spec, run);
     }
     if let Some(list) = spec.strip_prefix(ENSEMBLE_PREFIX) {
         let dirs: Vec<String> = list.split(',').map(str::to_string).collect();
@@ -242,6 +277,12 @@ pub fn scorer(spec: &str) -> Result<Box<dyn Scorer>> {
 /// For a two-channel network or a learned baseline (neither describes one patch), and
 /// everything [`scorer`] refuses.
 pub fn describer(spec: &str) -> Result<Box<dyn Describer>> {
+    if spec.starts_with(MC_DROPOUT_PREFIX) {
+        return Err(Error::Core(sonarmatch_core::Error::Config(format!(
+            "{spec:?}: `{MC_DROPOUT_PREFIX}` averages a network's match scores over dropout \
+             masks; descriptors are computed without dropout: name the run alone"
+        ))));
+    }
     if spec.starts_with(BOTH_ORDERS_PREFIX) {
         return Err(Error::Core(sonarmatch_core::Error::Config(format!(
             "{spec:?}: `{BOTH_ORDERS_PREFIX}` averages a pair scorer over the pair's two \
@@ -343,6 +384,34 @@ mod tests {
             .map(|s| s.name())
             .unwrap_or_default();
         assert_eq!(m, "mirrored(sift)");
+    }
+
+    #[test]
+    fn mc_dropout_takes_one_network_run_and_no_descriptors() {
+        // A keypoint matcher, a missing folder and a view prefix after it are not a
+        // network's run directory.
+        for spec in [
+            "mc-dropout:sift",
+            "mc-dropout:no/such/run",
+            "mc-dropout:mirrored:runs/a",
+        ] {
+            let e = scorer(spec)
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default();
+            assert!(
+                e.contains("takes one network's run directory"),
+                "{spec}: {e}"
+            );
+        }
+        let e = describer("mc-dropout:runs/a")
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            e.contains("descriptors are computed without dropout"),
+            "{e}"
+        );
     }
 
     #[test]

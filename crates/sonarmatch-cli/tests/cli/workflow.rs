@@ -261,6 +261,20 @@ fn a_run_recorded_in_four_views_scores_as_the_spec_does_and_refuses_them_twice()
     for (x, y) in four.iter().zip(&other_order) {
         assert!((x - y).abs() < 1e-6, "{x} against {y}");
     }
+    // Monte Carlo dropout over the four recorded views: seeded (the same scores twice),
+    // with its dropout on (not the plain four views' scores); a view the run records
+    // already is refused before it too.
+    let mut mc = std::ffi::OsString::from("mc-dropout:");
+    mc.push(&run);
+    let mc_scores = test_scores(&fx, &mc);
+    assert_eq!(mc_scores, test_scores(&fx, &mc));
+    assert_eq!(mc_scores.len(), four.len());
+    assert_ne!(mc_scores, four, "dropout changed no score");
+    evaluate_with_prefix(&fx, "mirrored:mc-dropout:", &run)
+        .failure()
+        .stderr(predicate::str::contains(
+            "already scores (and a siamese run describes) mirrored",
+        ));
     // The descriptor network is the same in both orders: refused before training.
     train("siamese-descriptor", &fx.path("desc"))
         .failure()

@@ -1,0 +1,172 @@
+//! Monte Carlo dropout (Gal and Ghahramani 2016): a network's match probability averaged
+//! over several forward passes with its dropout left on, as a scorer.
+//!
+//! Why: dropout trains an implicit ensemble of thinned networks; averaging a few of them
+//! at test time is a cheap ensemble of one run, which issue 13 lists as a candidate score
+//! for unseen classes. It costs [`McDropout::samples`] forward passes a pair.
+//!
+//! burn applies dropout only on an autodiff device in training mode, so the network is
+//! forked onto the autodiff version of its device with training on and gradients off
+//! (`no_grad`: no parameter asks for a gradient, so no backward state is kept). The masks
+//! come from that device's random stream, seeded with [`McDropout::seed`] at the start of
+//! every [`Scorer::score_batch`] call: the same pairs in the same calls give the same
+//! scores, run after run.
+
+use std::sync::Mutex;
+
+use burn::module::Module;
+use sonarmatch_core::{Patch, Scorer};
+
+use crate::data::{PairBatcher, PairItem};
+use crate::inference::{Matcher, SCORE_BATCH};
+use crate::model::MatchNet;
+use crate::training::probabilities;
+use crate::{Error, Result};
+
+/// Forward passes averaged a pair by `mc-dropout:RUN` (10 to 50 are usual in the
+/// literature; each one costs a plain inference).
+pub const DEFAULT_SAMPLES: usize = 10;
+/// The seed of `mc-dropout:RUN`'s masks.
+pub const DEFAULT_SEED: u64 = 0;
+
+/// A trained network scoring each pair by the mean of [`McDropout::samples`] match
+/// probabilities, each with fresh dropout masks.
+#[derive(Debug)]
+pub struct McDropout {
+    matcher: Matcher,
+    samples: usize,
+    seed: u64,
+}
+
+impl McDropout {
+    /// `matcher` with its dropout on at test time, `samples` passes a pair, masks seeded
+    /// by `seed`.
+    ///
+    /// # Errors
+    /// [`Error::Config`] when `samples` is 0, [`Error::RunDir`] when the network was
+    /// trained without dropout (every pass would give the plain score).
+    pub fn new(matcher: Matcher, samples: usize, seed: u64) -> Result<McDropout> {
+        if samples == 0 {
+            return Err(Error::Config(
+                "Monte Carlo dropout needs at least one sample".into(),
+            ));
+        }
+        if matcher.dropout <= 0.0 {
+            return Err(Error::run_dir(
+                &matcher.dir,
+                "was trained without dropout (config.json's model.dropout is 0): \
+                 Monte Carlo dropout would give its plain scores; name the run alone",
+            ));
+        }
+        let Matcher {
+            architecture,
+            dir,
+            batcher,
+            model,
+            weights_id,
+            decision,
+            dropout,
+            test_views,
+        } = matcher;
+        let model = model
+            .into_inner()
+            .map_err(|_| Error::run_dir(&dir, "the network's lock was poisoned by a panic"))?;
+        let device = batcher.device().clone().autodiff();
+        let model: MatchNet = model.fork(&device).train().no_grad();
+        Ok(McDropout {
+            matcher: Matcher {
+                architecture,
+                dir,
+                batcher: PairBatcher::new(device),
+                model: Mutex::new(model),
+                weights_id,
+                decision,
+                dropout,
+                test_views,
+            },
+            samples,
+            seed,
+        })
+    }
+
+    /// Forward passes a pair.
+    pub fn samples(&self) -> usize {
+        self.samples
+    }
+
+    /// The seed of the dropout masks, drawn again from it at every call.
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The network underneath (its run directory, architecture, test views).
+    pub fn matcher(&self) -> &Matcher {
+        &self.matcher
+    }
+
+    /// The mean match probability of each pair over the samples, [`SCORE_BATCH`] pairs a
+    /// pass, every batch's samples in turn.
+    pub fn probabilities(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
+        let m = &self.matcher;
+        let model = m
+            .model
+            .lock()
+            .map_err(|_| Error::run_dir(&m.dir, "the network's lock was poisoned by a panic"))?;
+        m.batcher.device().seed(self.seed);
+        let mut out = Vec::with_capacity(pairs.len());
+        for chunk in pairs.chunks(SCORE_BATCH) {
+            let items: Vec<PairItem<'_>> = chunk
+                .iter()
+                .map(|&(a, b)| PairItem { a, b, label: false })
+                .collect();
+            // f64 sums: the mean does not depend on the order of ten f32 additions' rounding.
+            let mut sums = vec![0.0f64; items.len()];
+            for _ in 0..self.samples {
+                let p = probabilities(&model, &m.batcher, &items, m.decision);
+                if p.len() != items.len() {
+                    return Err(Error::run_dir(
+                        &m.dir,
+                        format!(
+                            "the network gave {} scores for {} pairs",
+                            p.len(),
+                            items.len()
+                        ),
+                    ));
+                }
+                for (s, v) in sums.iter_mut().zip(p) {
+                    *s += f64::from(v);
+                }
+            }
+            out.extend(sums.iter().map(|s| (s / self.samples as f64) as f32));
+        }
+        Ok(out)
+    }
+}
+
+impl Scorer for McDropout {
+    /// `mc-dropout(NETWORK)`.
+    fn name(&self) -> String {
+        format!("mc-dropout({})", self.matcher.name())
+    }
+
+    fn score(&self, a: &Patch, b: &Patch) -> sonarmatch_core::Result<f32> {
+        sonarmatch_core::scorer::score_one_by_batch(self, a, b)
+    }
+
+    fn score_batch(&self, pairs: &[(&Patch, &Patch)]) -> sonarmatch_core::Result<Vec<f32>> {
+        self.probabilities(pairs)
+            .map_err(|e| sonarmatch_core::Error::Scorer {
+                scorer: self.name(),
+                message: e.to_string(),
+            })
+    }
+
+    /// A probability, as the network's own: a match above one half.
+    fn threshold(&self) -> f32 {
+        self.matcher.threshold()
+    }
+
+    fn unit_scale(&self) -> bool {
+        true
+    }
+}
