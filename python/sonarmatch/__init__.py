@@ -58,7 +58,9 @@ def load(spec: str) -> Scorer:
     two averaged), or after "both-orders:" (each pair also scored swapped, (b, a)). A run
     trained with `--model best` or `--test-views mirrored` scores mirrored by itself, and
     "mirrored:" before it is refused; one trained with `--test-views mirrored-both-orders`
-    scores both ways by itself, and either prefix before it is refused."""
+    scores both ways by itself, and either prefix before it is refused. "mc-dropout:RUN"
+    scores a network trained with dropout by the mean of 10 passes with its dropout on
+    (Monte Carlo dropout, seeded masks)."""
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(f"load takes a run directory or a matcher name, not {type(spec).__name__}")
     return _native.load(os.fspath(spec))

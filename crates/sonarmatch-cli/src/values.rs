@@ -128,8 +128,8 @@ pub fn scorer_help() -> String {
          is refused; as an ensemble's member, the same holds as for `mirrored:`). \
          `mc-dropout:RUN` scores a network trained with dropout by the mean of {samples} \
          passes with its dropout on (Monte Carlo dropout, masks seeded; {samples} times the \
-         inference; on the real data's unseen classes it changed no AUC measured, \
-         docs/results/ablations.md); the view prefixes go before it",
+         inference; on the real data's unseen classes it moved the four paper networks' AUC \
+         by -0.004 to +0.001, docs/results/ablations.md); the view prefixes go before it",
         samples = sonarmatch::load::MC_DROPOUT_SAMPLES,
     )
 }
