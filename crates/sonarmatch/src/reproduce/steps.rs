@@ -820,7 +820,8 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
 }
 
 /// Removes `dir` when it holds a network run made under other epochs, patience, swap
-/// batching, test views, collapse restarts, hard-negative weight or dropout than `spec`'s,
+/// batching, test views, collapse restarts, hard-negative weight, dropout, initialisation,
+/// augmentation or weight average than `spec`'s,
 /// or fed other data than `fingerprint` (the
 /// [`sonarmatch_nets::training::data_fingerprint`] of the pairs it would be fed now,
 /// another training-pair cap's sample for one): a run left by a killed step of another
@@ -866,7 +867,20 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         && saved
             .pointer("/model/dropout")
             .map_or(Some(sonarmatch_nets::model::DROPOUT), serde_json::Value::as_f64)
-            == Some(n.config.model.dropout);
+            == Some(n.config.model.dropout)
+        // Runs written before these settings existed started from burn's weights, saw
+        // their patches as they are and kept their last weights; an unknown value is
+        // another budget's too.
+        && saved.pointer("/model/init").map_or(Some(Init::Default), |v| {
+            serde_json::from_value::<Init>(v.clone()).ok()
+        }) == Some(n.config.model.init)
+        && saved.pointer("/data/augment").map_or(Some(AugmentConfig::none()), |v| {
+            serde_json::from_value::<AugmentConfig>(v.clone()).ok()
+        }) == Some(n.config.data.augment.clone())
+        && saved
+            .get("weight_average")
+            .map_or(Some(None), |v| serde_json::from_value::<Option<f64>>(v.clone()).ok())
+            == Some(n.config.weight_average);
     // Runs written before the fingerprint existed have none to compare.
     let saved_print = saved
         .pointer("/data/fingerprint")
@@ -1294,6 +1308,50 @@ mod tests {
         assert!(run.is_dir(), "the same recipe is kept");
         remove_other_budget_run(&run, &spec(0.5, 1.5), None).unwrap();
         assert!(!run.exists(), "another dropout: redone");
+    }
+
+    #[test]
+    fn a_run_of_other_init_augmentation_or_weight_average_is_removed() {
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let write = |config: serde_json::Value| {
+            std::fs::create_dir_all(&run).unwrap();
+            std::fs::write(run.join("config.json"), config.to_string()).unwrap();
+        };
+        let spec = |init: Init, shift: usize, average: Option<f64>| {
+            let mut spec = network(5, None);
+            if let FitSpec::Network(n) = &mut spec {
+                n.config.model.init = init;
+                n.config.data.augment.shift = shift;
+                n.config.weight_average = average;
+            }
+            spec
+        };
+        // A run written before the three settings existed: burn's weights, no
+        // augmentation, its last weights kept.
+        let old = serde_json::json!({"epochs": 5, "model": {"dropout": 0.5}});
+        for (other, what) in [
+            (spec(Init::Glorot, 0, None), "another init"),
+            (spec(Init::Default, 4, None), "another augmentation"),
+            (spec(Init::Default, 0, Some(0.998)), "a weight average"),
+        ] {
+            write(old.clone());
+            remove_other_budget_run(&run, &spec(Init::Default, 0, None), None).unwrap();
+            assert!(run.is_dir(), "the same recipe is kept, to be resumed");
+            remove_other_budget_run(&run, &other, None).unwrap();
+            assert!(!run.exists(), "{what}: redone");
+        }
+        // One that records them is kept by the same recipe only.
+        write(serde_json::json!({
+            "epochs": 5,
+            "model": {"dropout": 0.5, "init": "glorot"},
+            "data": {"augment": {"flip": false, "shift": 4, "gain": 0.0}},
+            "weight_average": 0.998,
+        }));
+        remove_other_budget_run(&run, &spec(Init::Glorot, 4, Some(0.998)), None).unwrap();
+        assert!(run.is_dir(), "the same recipe is kept");
+        remove_other_budget_run(&run, &spec(Init::Glorot, 4, Some(0.99)), None).unwrap();
+        assert!(!run.exists(), "another decay: redone");
     }
 
     #[test]
