@@ -59,8 +59,8 @@ def load(spec: str) -> Scorer:
     trained with `--model best` or `--test-views mirrored` scores mirrored by itself, and
     "mirrored:" before it is refused; one trained with `--test-views mirrored-both-orders`
     scores both ways by itself, and either prefix before it is refused. "mc-dropout:RUN"
-    scores a network trained with dropout by the mean of 10 passes with its dropout on
-    (Monte Carlo dropout, seeded masks)."""
+    scores a network trained with dropout by the mean of several passes with its dropout
+    on (Monte Carlo dropout, seeded masks; `sonarmatch evaluate --help` says how many)."""
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(f"load takes a run directory or a matcher name, not {type(spec).__name__}")
     return _native.load(os.fspath(spec))

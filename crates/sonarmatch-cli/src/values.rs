@@ -127,9 +127,11 @@ pub fn scorer_help() -> String {
          `--test-views mirrored-both-orders` does both by itself (either prefix before it \
          is refused; as an ensemble's member, the same holds as for `mirrored:`). \
          `mc-dropout:RUN` scores a network trained with dropout by the mean of {samples} \
-         passes with its dropout on (Monte Carlo dropout, masks seeded; {samples} times the \
-         inference; on the real data's unseen classes it moved the four paper networks' AUC \
-         by -0.004 to +0.001, docs/results/ablations.md); the view prefixes go before it",
+         passes with its dropout on (Monte Carlo dropout; {samples} times the inference; the \
+         masks are seeded and restart at every batch of --batch-size pairs, so the same \
+         command gives the same scores; on the real data's unseen classes it moved the four \
+         paper networks' AUC by -0.004 to +0.001, docs/results/ablations.md); the view \
+         prefixes go before it, an ensemble's members cannot take it",
         samples = sonarmatch::load::MC_DROPOUT_SAMPLES,
     )
 }

@@ -170,9 +170,9 @@ pub const MIRRORED_PREFIX: &str = "mirrored:";
 pub const MC_DROPOUT_PREFIX: &str = "mc-dropout:";
 
 /// The run directories and matcher names a scorer spec is made of: `mirrored:`,
-/// `both-orders:` and `mc-dropout:` taken off, an ensemble's list split at its commas. For the checks that an output never replaces
-/// an input ([`crate::io::inputs_with_scorers`]); the parsing itself is the `sonarmatch`
-/// crate's.
+/// `both-orders:` and `mc-dropout:` taken off, an ensemble's list split at its commas.
+/// For the checks that an output never replaces an input
+/// ([`crate::io::inputs_with_scorers`]); the parsing itself is the `sonarmatch` crate's.
 pub fn spec_parts(spec: &str) -> Vec<&str> {
     let mut rest = spec;
     while let Some(inner) = rest

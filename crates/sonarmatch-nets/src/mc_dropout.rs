@@ -8,9 +8,17 @@
 //! burn applies dropout only on an autodiff device in training mode, so the network is
 //! forked onto the autodiff version of its device with training on and gradients off
 //! (`no_grad`: no parameter asks for a gradient, so no backward state is kept). The masks
-//! come from that device's random stream, seeded with [`McDropout::seed`] at the start of
-//! every [`Scorer::score_batch`] call: the same pairs in the same calls give the same
-//! scores, run after run.
+//! come from burn's backend random stream, which is one per process: it is seeded with
+//! [`McDropout::seed`] at the start of every [`Scorer::score_batch`] call and held (the
+//! crate's backend lock, which training holds too) until the call's last pass, so the
+//! same pairs in the same calls give the same scores, run after run, whatever other
+//! threads do. The masks are the call's, not the pair's: a pair's score depends (within
+//! the spread of its passes) on its place in the call and on the call's size (`evaluate
+//! --batch-size`), and the views of `mirrored:` or `both-orders:`, each scored by a call of
+//! its own, see the same masks. Every conv stage is computed again in each pass, although
+//! dropout follows only the FC layers: the cost is the samples times a plain inference.
+//! For the descriptor network, the decision distance behind its probability was chosen
+//! without dropout: its AUC is comparable, its accuracy at one half less so.
 
 use std::sync::Mutex;
 
@@ -48,7 +56,7 @@ impl McDropout {
     pub fn new(matcher: Matcher, samples: usize, seed: u64) -> Result<McDropout> {
         if samples == 0 {
             return Err(Error::Config(
-                "Monte Carlo dropout needs at least one sample".into(),
+                "Monte Carlo dropout needs at least one sample, got 0".into(),
             ));
         }
         if matcher.dropout <= 0.0 {
@@ -99,9 +107,19 @@ impl McDropout {
         self.seed
     }
 
-    /// The network underneath (its run directory, architecture, test views).
-    pub fn matcher(&self) -> &Matcher {
-        &self.matcher
+    /// The run directory the network was loaded from.
+    pub fn dir(&self) -> &std::path::Path {
+        self.matcher.dir()
+    }
+
+    /// Which network this is.
+    pub fn architecture(&self) -> crate::Architecture {
+        self.matcher.architecture()
+    }
+
+    /// The views its run directory asks to be scored (`sonarmatch::load` adds them).
+    pub fn test_views(&self) -> sonarmatch_core::TestViews {
+        self.matcher.test_views()
     }
 
     /// The mean match probability of each pair over the samples, [`SCORE_BATCH`] pairs a
@@ -112,6 +130,7 @@ impl McDropout {
             .model
             .lock()
             .map_err(|_| Error::run_dir(&m.dir, "the network's lock was poisoned by a panic"))?;
+        let _rng = crate::backend_rng();
         m.batcher.device().seed(self.seed);
         let mut out = Vec::with_capacity(pairs.len());
         for chunk in pairs.chunks(SCORE_BATCH) {
@@ -119,7 +138,7 @@ impl McDropout {
                 .iter()
                 .map(|&(a, b)| PairItem { a, b, label: false })
                 .collect();
-            // f64 sums: the mean does not depend on the order of ten f32 additions' rounding.
+            // Summed in f64: less rounding than ten f32 additions.
             let mut sums = vec![0.0f64; items.len()];
             for _ in 0..self.samples {
                 let p = probabilities(&model, &m.batcher, &items, m.decision);

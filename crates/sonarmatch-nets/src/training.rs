@@ -28,7 +28,7 @@ use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
 use crate::metrics;
 use crate::model::{
-    Architecture, Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN, DEFAULT_DECISION_DISTANCE,
+    Architecture, Head, Init, MatchNet, ModelConfig, CONTRASTIVE_MARGIN, DEFAULT_DECISION_DISTANCE,
 };
 use crate::run_dir::{self, CheckpointState, EpochRecord, PLAIN_FORMAT_VERSION, SCORER_KIND};
 use crate::{plot, Error, Result};
@@ -706,7 +706,18 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         // Runs written before augmentation, the weight average, the test views, the
         // restarts or the hard-negative weight existed had none (and scored pairs as they
         // are, every pair weighing 1).
+        // Runs written before the initialisation option started from burn's weights.
+        let saved_model_with_init;
         let saved_value = match (saved.pointer(key), key) {
+            (Some(serde_json::Value::Object(model)), "/model") if !model.contains_key("init") => {
+                let mut model = model.clone();
+                model.insert(
+                    "init".into(),
+                    serde_json::to_value(Init::Default).unwrap_or(serde_json::Value::Null),
+                );
+                saved_model_with_init = serde_json::Value::Object(model);
+                Some(&saved_model_with_init)
+            }
             (None, "/data/augment") => none.as_ref(),
             (None, "/weight_average") => Some(&serde_json::Value::Null),
             (None, "/test_views") => plain.as_ref(),
@@ -887,6 +898,8 @@ pub fn train(
 ) -> Result<TrainingSummary> {
     config.validate()?;
     check_sets(train_set, val_set, config)?;
+    // The run seeds the backend's random stream and draws from it to its end.
+    let _rng = crate::backend_rng();
     let mut config = config.clone();
     config.data.fingerprint = Some(data_fingerprint(train_set, val_set, config.data.swap_pairs));
     config.format_version = match config.weight_average {
@@ -1447,6 +1460,22 @@ mod tests {
 
     fn saved(config: &TrainingConfig) -> serde_json::Value {
         serde_json::from_str(&serde_json::to_string(config).unwrap()).unwrap()
+    }
+
+    #[test]
+    fn resuming_reads_a_run_without_init_as_burns_default_init() {
+        let dir = Path::new("run");
+        let plain = config(AugmentConfig::none());
+        let mut glorot = plain.clone();
+        glorot.model.init = Init::Glorot;
+        // A config.json written before `--init` existed has no model.init: it started
+        // from burn's weights, so it resumes under the default and not under another.
+        let mut old = saved(&plain);
+        old["model"].as_object_mut().unwrap().remove("init");
+        check_resumable(&old, &plain, dir).unwrap();
+        let e = check_resumable(&old, &glorot, dir).unwrap_err();
+        assert!(e.to_string().contains("/model"), "{e}");
+        check_resumable(&saved(&glorot), &glorot, dir).unwrap();
     }
 
     #[test]

@@ -185,7 +185,7 @@ impl Scorer {
 /// run trained with `--model best` or `--test-views mirrored` does so by itself) or after
 /// `both-orders:` (averaged with that of the pair swapped; a run trained with
 /// `--test-views mirrored-both-orders` does both by itself); `mc-dropout:RUN` scores a
-/// network by the mean of 10 passes with its dropout on.
+/// network by the mean of several passes with its dropout on.
 #[pyfunction]
 fn load(py: Python<'_>, spec: &str) -> PyResult<Scorer> {
     let owned = spec.to_string();

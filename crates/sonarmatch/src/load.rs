@@ -78,14 +78,39 @@ fn with_views(scorer: Box<dyn Scorer>, views: TestViews) -> Box<dyn Scorer> {
 /// # Errors
 /// When `run` is not a network's run directory, or the network has no dropout.
 fn mc_dropout_scorer(spec: &str, run: &str) -> Result<Box<dyn Scorer>> {
-    let dir = Path::new(run);
-    let network = dir.is_dir() && matches!(family_of(dir), Ok(Family::Network));
-    if !network {
+    if [
+        MIRRORED_PREFIX,
+        BOTH_ORDERS_PREFIX,
+        ENSEMBLE_PREFIX,
+        MC_DROPOUT_PREFIX,
+    ]
+    .iter()
+    .any(|p| run.starts_with(p))
+    {
         return Err(Error::Core(sonarmatch_core::Error::Config(format!(
-            "{spec:?}: `{MC_DROPOUT_PREFIX}` takes one network's run directory after it \
-             (put `mirrored:` or `both-orders:` before it; an ensemble's members are \
-             scored plain)"
+            "{spec:?}: `{MC_DROPOUT_PREFIX}` takes one network's run directory after it: \
+             put `mirrored:` or `both-orders:` before it; an ensemble's members cannot be \
+             scored so"
         ))));
+    }
+    let dir = Path::new(run);
+    if !dir.is_dir() {
+        return Err(Error::run_dir(
+            dir,
+            format!("no such folder: `{MC_DROPOUT_PREFIX}` takes a network's run directory"),
+        ));
+    }
+    match family_of(dir)? {
+        Family::Network => {}
+        other => {
+            return Err(Error::run_dir(
+                dir,
+                format!(
+                    "is a {} run; Monte Carlo dropout needs a network's",
+                    other.scorer_kind()
+                ),
+            ))
+        }
     }
     let net = Matcher::load(dir)?;
     let views = net.test_views();
@@ -388,22 +413,48 @@ mod tests {
 
     #[test]
     fn mc_dropout_takes_one_network_run_and_no_descriptors() {
-        // A keypoint matcher, a missing folder and a view prefix after it are not a
-        // network's run directory.
-        for spec in [
-            "mc-dropout:sift",
-            "mc-dropout:no/such/run",
-            "mc-dropout:mirrored:runs/a",
+        // A matcher's name or a missing folder is no run directory; a view prefix or an
+        // ensemble after it is refused with where the prefixes go.
+        for (spec, says) in [
+            ("mc-dropout:sift", "sift: no such folder"),
+            ("mc-dropout:no/such/run", "no/such/run: no such folder"),
+            (
+                "mc-dropout:mirrored:runs/a",
+                "put `mirrored:` or `both-orders:` before it",
+            ),
+            (
+                "mc-dropout:ensemble:a,b",
+                "an ensemble's members cannot be scored so",
+            ),
         ] {
             let e = scorer(spec)
                 .err()
                 .map(|e| e.to_string())
                 .unwrap_or_default();
-            assert!(
-                e.contains("takes one network's run directory"),
-                "{spec}: {e}"
-            );
+            assert!(e.contains(says), "{spec}: {e}");
         }
+        // Another family's run is named with its kind; a broken config.json by its error.
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(
+            dir.path().join("config.json"),
+            r#"{"scorer_kind": "learned-baseline"}"#,
+        )
+        .unwrap();
+        let spec = format!("mc-dropout:{}", dir.path().display());
+        let e = scorer(&spec)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            e.contains("is a learned-baseline run; Monte Carlo dropout needs a network's"),
+            "{e}"
+        );
+        std::fs::write(dir.path().join("config.json"), "{").unwrap();
+        let e = scorer(&spec)
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(e.contains("config.json: not valid JSON"), "{e}");
         let e = describer("mc-dropout:runs/a")
             .err()
             .map(|e| e.to_string())

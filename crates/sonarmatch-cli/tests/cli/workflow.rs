@@ -270,6 +270,10 @@ fn a_run_recorded_in_four_views_scores_as_the_spec_does_and_refuses_them_twice()
     assert_eq!(mc_scores, test_scores(&fx, &mc));
     assert_eq!(mc_scores.len(), four.len());
     assert_ne!(mc_scores, four, "dropout changed no score");
+    // The recorded views are applied around it, as the two prefixes before it do.
+    let mut spelled = std::ffi::OsString::from("mirrored:both-orders:mc-dropout:");
+    spelled.push(&plain);
+    assert_eq!(mc_scores, test_scores(&fx, &spelled));
     evaluate_with_prefix(&fx, "mirrored:mc-dropout:", &run)
         .failure()
         .stderr(predicate::str::contains(
