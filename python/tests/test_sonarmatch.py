@@ -135,6 +135,26 @@ def test_a_mirrored_network_scores_like_the_command_line(pairs_dir: Path, net_di
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
 
 
+def test_mc_dropout_is_seeded_and_scores_like_the_command_line(pairs_dir: Path, net_dir: Path) -> None:
+    d = pairs_dir / "d"
+    test = sm.read_pairs(d / "test.pairs")
+    spec = "mc-dropout:" + str(net_dir)
+    net = sm.load(spec)
+    assert net.name == "mc-dropout(two-chan-score)"
+    ours = net.score_batch(test.a, test.b)
+    assert ((ours >= 0) & (ours <= 1)).all()
+    np.testing.assert_array_equal(ours, sm.load(spec).score_batch(test.a, test.b))
+    plain = sm.load(str(net_dir)).score_batch(test.a, test.b)
+    assert np.abs(ours - plain).max() > 1e-4, "dropout was not on"
+    # The masks restart at each call: the command line hands all pairs in one batch too.
+    out = pairs_dir / "mc.csv"
+    run("score", "--model", spec, "--pairs", str(d / "test.pairs"), "--out", str(out),
+        "--batch-size", str(len(ours)))
+    with open(out) as f:
+        theirs = np.array([float(r["score"]) for r in csv.DictReader(f)], dtype=np.float32)
+    np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
+
+
 def test_scoring_releases_the_gil(pairs_dir: Path) -> None:
     test = sm.read_pairs(pairs_dir / "d" / "test.pairs")
     sift = sm.load("sift")
