@@ -17,7 +17,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let input = PathBuf::from(args.next().ok_or(usage)?);
     let output = PathBuf::from(args.next().ok_or(usage)?);
     let centre: f32 = match args.next() {
-        Some(c) => c.parse().map_err(|_| format!("CENTRE {c:?} is not a number"))?,
+        Some(c) => c
+            .parse()
+            .map_err(|_| format!("CENTRE {c:?} is not a number"))?,
         None => 160.0,
     };
     if input == output {
