@@ -32,6 +32,12 @@ pub struct Args {
     /// Two images, A and B.
     #[arg(num_args = 2, value_names = ["A", "B"])]
     pub images: Vec<PathBuf>,
+    /// With --pairs: pairs handed to the scorer at once, as in `evaluate`. Larger batches
+    /// make networks faster and use more memory; `mc-dropout:` draws its masks afresh for
+    /// each batch.
+    #[arg(long, value_name = "N", default_value_t = eval::DEFAULT_BATCH_SIZE,
+          value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..))]
+    pub batch_size: usize,
 }
 
 fn read_patch(path: &Path) -> anyhow::Result<Patch> {
@@ -45,9 +51,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             let inputs = sonarmatch::core::io::inputs_with_scorers(&[pairs], &[&args.model]);
             sonarmatch::core::io::refuse_output_over_input(out, &inputs)?;
             let set = format::read(pairs)?;
-            let scores =
-                eval::score_pairs(scorer.as_ref(), &set, &EvalOptions::default(), &Terminal)
-                    .with_context(|| format!("scoring {} with {}", pairs.display(), args.model))?;
+            let opts = EvalOptions {
+                batch_size: args.batch_size,
+                ..EvalOptions::default()
+            };
+            let scores = eval::score_pairs(scorer.as_ref(), &set, &opts, &Terminal)
+                .with_context(|| format!("scoring {} with {}", pairs.display(), args.model))?;
             scores_csv::write(out, &set, &[(scorer.name().as_str(), &scores)])?;
             eprintln!(
                 "scored {} pairs with {} into {}",
