@@ -49,7 +49,7 @@ starts on and closer to the paper's 0.855 on D. Measured here at the paper's bud
 committed report's pairs, each run trained with `train --watch D/test.pairs` (the test AUC
 on D logged after every epoch, never used for selection) and scored plain and mirrored;
 seed 42 of the default is the committed report's run. AMD EPYC Zen 3, trained beside other
-work (times are not speed figures); script, logs and figures:
+work (times are not speed figures); scripts and logs:
 bench/results/siamese-class-init-2026-12-24/ and watertank/siamese-class-init-views.json.
 
 {table}
