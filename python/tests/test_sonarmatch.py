@@ -101,6 +101,14 @@ def net_dir(pairs_dir: Path) -> Path:
     return run_dir
 
 
+def command_line_scores(pairs_dir: Path, spec: str, name: str, *extra: str) -> np.ndarray:
+    """`sonarmatch score --model SPEC` of the test pairs, as float32."""
+    out = pairs_dir / f"{name}.csv"
+    run("score", "--model", spec, "--pairs", str(pairs_dir / "d" / "test.pairs"), "--out", str(out), *extra)
+    with open(out) as f:
+        return np.array([float(r["score"]) for r in csv.DictReader(f)], dtype=np.float32)
+
+
 def test_a_trained_network_scores_like_the_command_line(pairs_dir: Path, net_dir: Path) -> None:
     d = pairs_dir / "d"
     run_dir = net_dir
@@ -108,10 +116,7 @@ def test_a_trained_network_scores_like_the_command_line(pairs_dir: Path, net_dir
     net = sm.load(str(run_dir))
     assert net.name == "two-chan-score" and net.threshold == 0.5
     ours = net.score_batch(test.a, test.b)
-    out = pairs_dir / "net.csv"
-    run("score", "--model", str(run_dir), "--pairs", str(d / "test.pairs"), "--out", str(out))
-    with open(out) as f:
-        theirs = np.array([float(r["score"]) for r in csv.DictReader(f)], dtype=np.float32)
+    theirs = command_line_scores(pairs_dir, str(run_dir), "net")
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
 
 
@@ -128,10 +133,7 @@ def test_a_mirrored_network_scores_like_the_command_line(pairs_dir: Path, net_di
     b_m = np.ascontiguousarray(test.b[:, :, ::-1])
     by_hand = (plain.score_batch(test.a, test.b) + plain.score_batch(a_m, b_m)) / 2
     np.testing.assert_allclose(ours, by_hand, rtol=0, atol=1e-6)
-    out = pairs_dir / "mirrored.csv"
-    run("score", "--model", spec, "--pairs", str(d / "test.pairs"), "--out", str(out))
-    with open(out) as f:
-        theirs = np.array([float(r["score"]) for r in csv.DictReader(f)], dtype=np.float32)
+    theirs = command_line_scores(pairs_dir, spec, "mirrored")
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
 
 
@@ -147,11 +149,7 @@ def test_mc_dropout_is_seeded_and_scores_like_the_command_line(pairs_dir: Path, 
     plain = sm.load(str(net_dir)).score_batch(test.a, test.b)
     assert np.abs(ours - plain).max() > 1e-4, "dropout was not on"
     # The masks restart at each call: the command line hands all pairs in one batch too.
-    out = pairs_dir / "mc.csv"
-    run("score", "--model", spec, "--pairs", str(d / "test.pairs"), "--out", str(out),
-        "--batch-size", str(len(ours)))
-    with open(out) as f:
-        theirs = np.array([float(r["score"]) for r in csv.DictReader(f)], dtype=np.float32)
+    theirs = command_line_scores(pairs_dir, spec, "mc", "--batch-size", str(len(ours)))
     np.testing.assert_allclose(ours, theirs, rtol=0, atol=1e-6)
 
 

@@ -1,7 +1,7 @@
 //! A trained run directory as a scorer: `Matcher::load(dir)?.score(&a, &b)?`.
 
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
+use std::sync::{Mutex, MutexGuard};
 
 use burn::tensor::Device;
 use sonarmatch_core::descriptors::{Describer, DescriptorModel};
@@ -20,14 +20,14 @@ pub const SCORE_BATCH: usize = 128;
 /// A trained network, ready to score pairs: its match probability, in [0, 1].
 #[derive(Debug)]
 pub struct Matcher {
-    pub(crate) architecture: Architecture,
+    architecture: Architecture,
     pub(crate) dir: PathBuf,
     pub(crate) batcher: PairBatcher,
     /// burn modules are `Send` but not `Sync`; the lock makes the matcher shareable across
     /// threads as [`Scorer`] requires (forward passes are parallel inside burn anyway).
     pub(crate) model: Mutex<MatchNet>,
     /// SHA-256 of the weights file, the id of this network's descriptors.
-    pub(crate) weights_id: String,
+    weights_id: String,
     /// The descriptor network's decision distance ([`run_dir::Decision`]); half the margin
     /// for a run without `decision.json`; unused by the other networks.
     pub(crate) decision: f32,
@@ -35,7 +35,7 @@ pub struct Matcher {
     /// [`crate::mc_dropout::McDropout`] applies at test time.
     pub(crate) dropout: f64,
     /// The views its run directory asks to be scored ([`Matcher::test_views`]).
-    pub(crate) test_views: TestViews,
+    test_views: TestViews,
 }
 
 impl Matcher {
@@ -107,19 +107,19 @@ impl Matcher {
 
     /// Match probabilities of `pairs`, [`SCORE_BATCH`] at a time.
     pub fn probabilities(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
-        let model = self
-            .model
-            .lock()
-            .map_err(|_| Error::run_dir(&self.dir, "the network's lock was poisoned by a panic"))?;
+        let model = self.lock_model()?;
         let mut out = Vec::with_capacity(pairs.len());
-        for chunk in pairs.chunks(SCORE_BATCH) {
-            let items: Vec<PairItem<'_>> = chunk
-                .iter()
-                .map(|&(a, b)| PairItem { a, b, label: false })
-                .collect();
+        for items in item_batches(pairs) {
             out.extend(probabilities(&model, &self.batcher, &items, self.decision));
         }
         Ok(out)
+    }
+
+    /// The network, locked for a forward pass.
+    pub(crate) fn lock_model(&self) -> Result<MutexGuard<'_, MatchNet>> {
+        self.model
+            .lock()
+            .map_err(|_| Error::run_dir(&self.dir, "the network's lock was poisoned by a panic"))
     }
 
     /// Match probability of one pair.
@@ -152,10 +152,7 @@ impl Matcher {
                 ),
             )
         })?;
-        let model = self
-            .model
-            .lock()
-            .map_err(|_| Error::run_dir(&self.dir, "the network's lock was poisoned by a panic"))?;
+        let model = self.lock_model()?;
         let mut out = Vec::with_capacity(patches.len() * dim);
         for chunk in patches.chunks(SCORE_BATCH) {
             let x = self.batcher.patches(chunk);
@@ -179,10 +176,7 @@ impl Matcher {
     /// The network as an ONNX model (see [`crate::onnx`] for its inputs and output), scoring
     /// the views its run records ([`Matcher::test_views`]), as `sonarmatch::load` does.
     pub fn to_onnx(&self) -> Result<Vec<u8>> {
-        let model = self
-            .model
-            .lock()
-            .map_err(|_| Error::run_dir(&self.dir, "the network's lock was poisoned by a panic"))?;
+        let model = self.lock_model()?;
         crate::onnx::export(&model, self.architecture, self.decision, self.test_views)
     }
 
@@ -192,6 +186,18 @@ impl Matcher {
             message: e.to_string(),
         }
     }
+}
+
+/// `pairs` as items (unlabelled), [`SCORE_BATCH`] a batch: what one forward pass takes.
+pub(crate) fn item_batches<'a>(
+    pairs: &'a [(&'a Patch, &'a Patch)],
+) -> impl Iterator<Item = Vec<PairItem<'a>>> + 'a {
+    pairs.chunks(SCORE_BATCH).map(|chunk| {
+        chunk
+            .iter()
+            .map(|&(a, b)| PairItem { a, b, label: false })
+            .collect()
+    })
 }
 
 impl Scorer for Matcher {

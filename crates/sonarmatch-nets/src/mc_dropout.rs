@@ -25,8 +25,8 @@ use std::sync::Mutex;
 use burn::module::Module;
 use sonarmatch_core::{Patch, Scorer};
 
-use crate::data::{PairBatcher, PairItem};
-use crate::inference::{Matcher, SCORE_BATCH};
+use crate::data::PairBatcher;
+use crate::inference::{item_batches, Matcher};
 use crate::model::MatchNet;
 use crate::training::probabilities;
 use crate::{Error, Result};
@@ -53,7 +53,7 @@ impl McDropout {
     /// # Errors
     /// [`Error::Config`] when `samples` is 0, [`Error::RunDir`] when the network was
     /// trained without dropout (every pass would give the plain score).
-    pub fn new(matcher: Matcher, samples: usize, seed: u64) -> Result<McDropout> {
+    pub fn new(mut matcher: Matcher, samples: usize, seed: u64) -> Result<McDropout> {
         if samples == 0 {
             return Err(Error::Config(
                 "Monte Carlo dropout needs at least one sample, got 0".into(),
@@ -66,32 +66,15 @@ impl McDropout {
                  Monte Carlo dropout would give its plain scores; name the run alone",
             ));
         }
-        let Matcher {
-            architecture,
-            dir,
-            batcher,
-            model,
-            weights_id,
-            decision,
-            dropout,
-            test_views,
-        } = matcher;
-        let model = model
-            .into_inner()
-            .map_err(|_| Error::run_dir(&dir, "the network's lock was poisoned by a panic"))?;
-        let device = batcher.device().clone().autodiff();
-        let model: MatchNet = model.fork(&device).train().no_grad();
+        // A clone shares the loaded weights' data; only the copy on the autodiff device
+        // is kept.
+        let forked = matcher.lock_model()?.clone();
+        let device = matcher.batcher.device().clone().autodiff();
+        let forked: MatchNet = forked.fork(&device).train().no_grad();
+        matcher.model = Mutex::new(forked);
+        matcher.batcher = PairBatcher::new(device);
         Ok(McDropout {
-            matcher: Matcher {
-                architecture,
-                dir,
-                batcher: PairBatcher::new(device),
-                model: Mutex::new(model),
-                weights_id,
-                decision,
-                dropout,
-                test_views,
-            },
+            matcher,
             samples,
             seed,
         })
@@ -122,22 +105,15 @@ impl McDropout {
         self.matcher.test_views()
     }
 
-    /// The mean match probability of each pair over the samples, [`SCORE_BATCH`] pairs a
+    /// The mean match probability of each pair over the samples, [`SCORE_BATCH`](crate::inference::SCORE_BATCH) pairs a
     /// pass, every batch's samples in turn.
     pub fn probabilities(&self, pairs: &[(&Patch, &Patch)]) -> Result<Vec<f32>> {
         let m = &self.matcher;
-        let model = m
-            .model
-            .lock()
-            .map_err(|_| Error::run_dir(&m.dir, "the network's lock was poisoned by a panic"))?;
+        let model = m.lock_model()?;
         let _rng = crate::backend_rng();
         m.batcher.device().seed(self.seed);
         let mut out = Vec::with_capacity(pairs.len());
-        for chunk in pairs.chunks(SCORE_BATCH) {
-            let items: Vec<PairItem<'_>> = chunk
-                .iter()
-                .map(|&(a, b)| PairItem { a, b, label: false })
-                .collect();
+        for items in item_batches(pairs) {
             // Summed in f64: less rounding than ten f32 additions.
             let mut sums = vec![0.0f64; items.len()];
             for _ in 0..self.samples {

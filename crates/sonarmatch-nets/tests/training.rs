@@ -100,16 +100,13 @@ fn two_epoch_task() -> (PairSet, PairSet, TrainingConfig) {
     (train_set, val_set, config)
 }
 
-/// A training run into a fresh temporary directory, removed afterwards.
-fn train_and_discard(
+/// A fresh training run into `dir`, with the default options.
+fn train_into(
     config: &TrainingConfig,
     train_set: &PairSet,
     val_set: &PairSet,
-    name: &str,
+    dir: &Path,
 ) -> sonarmatch_nets::training::TrainingSummary {
-    let dir = temp_dir(name);
-    let dir = dir.path();
-
     train(
         config,
         train_set,
@@ -119,6 +116,17 @@ fn train_and_discard(
         &Silent,
     )
     .unwrap()
+}
+
+/// A training run into a fresh temporary directory, removed afterwards.
+fn train_and_discard(
+    config: &TrainingConfig,
+    train_set: &PairSet,
+    val_set: &PairSet,
+    name: &str,
+) -> sonarmatch_nets::training::TrainingSummary {
+    let dir = temp_dir(name);
+    train_into(config, train_set, val_set, dir.path())
 }
 
 fn config(architecture: Architecture, train: &PairSet, val: &PairSet) -> TrainingConfig {
@@ -776,15 +784,7 @@ fn mc_dropout_scores_are_seeded_means_of_passes_with_dropout_on() {
     let (train_set, val_set, config) = two_epoch_task();
     let dir = temp_dir("mc-dropout");
     let dir = dir.path();
-    train(
-        &config,
-        &train_set,
-        &val_set,
-        dir,
-        &TrainOptions::default(),
-        &Silent,
-    )
-    .unwrap();
+    train_into(&config, &train_set, &val_set, dir);
     let plain = val_scores(&Matcher::load(dir).unwrap(), &val_set);
     let mc = |samples: usize, seed: u64| {
         let scorer = McDropout::new(Matcher::load(dir).unwrap(), samples, seed).unwrap();

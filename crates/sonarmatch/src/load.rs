@@ -413,6 +413,12 @@ mod tests {
 
     #[test]
     fn mc_dropout_takes_one_network_run_and_no_descriptors() {
+        let refusal = |spec: &str| {
+            scorer(spec)
+                .err()
+                .map(|e| e.to_string())
+                .unwrap_or_default()
+        };
         // A matcher's name or a missing folder is no run directory; a view prefix or an
         // ensemble after it is refused with where the prefixes go.
         for (spec, says) in [
@@ -427,10 +433,7 @@ mod tests {
                 "an ensemble's members cannot be scored so",
             ),
         ] {
-            let e = scorer(spec)
-                .err()
-                .map(|e| e.to_string())
-                .unwrap_or_default();
+            let e = refusal(spec);
             assert!(e.contains(says), "{spec}: {e}");
         }
         // Another family's run is named with its kind; a broken config.json by its error.
@@ -441,19 +444,13 @@ mod tests {
         )
         .unwrap();
         let spec = format!("mc-dropout:{}", dir.path().display());
-        let e = scorer(&spec)
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
+        let e = refusal(&spec);
         assert!(
             e.contains("is a learned-baseline run; Monte Carlo dropout needs a network's"),
             "{e}"
         );
         std::fs::write(dir.path().join("config.json"), "{").unwrap();
-        let e = scorer(&spec)
-            .err()
-            .map(|e| e.to_string())
-            .unwrap_or_default();
+        let e = refusal(&spec);
         assert!(e.contains("config.json: not valid JSON"), "{e}");
         let e = describer("mc-dropout:runs/a")
             .err()
