@@ -8,7 +8,7 @@ use std::ffi::OsStr;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use sonarmatch::core::TestViews;
 use sonarmatch::nets::model::Init;
-use sonarmatch::nets::{DeviceKind, SwapBatching};
+use sonarmatch::nets::{DeviceKind, LrSchedule, SwapBatching};
 use sonarmatch::reproduce::Step;
 use sonarmatch::{Family, Method, Preset};
 
@@ -103,6 +103,13 @@ pub fn devices() -> Choice<DeviceKind> {
 pub fn inits() -> Choice<Init> {
     Choice {
         options: Init::ALL.into_iter().map(|i| (i.name(), i)).collect(),
+    }
+}
+
+/// The learning-rate schedules (`train --lr-schedule`).
+pub fn lr_schedules() -> Choice<LrSchedule> {
+    Choice {
+        options: LrSchedule::ALL.into_iter().map(|s| (s.name(), s)).collect(),
     }
 }
 

@@ -5,6 +5,7 @@
 //!   `siamese-score`) as one [`MatchNet`] module.
 //! - [`data`]: u8 patch pairs to f32 `[B, 1, 96, 96]` tensors in [0, 1].
 //! - [`average`]: the moving average of the weights that `--weight-average` trains with.
+//! - [`schedule`]: the learning rate over a run (constant or cosine decay).
 //! - [`training`]: Adam, swapped pairs, early stopping on validation AUC, checkpoints, resume.
 //! - [`fit`]: a network behind the workspace's one `Fit` interface ([`NetworkSpec`]).
 //! - [`inference`]: [`Matcher`], a trained run directory loaded as a scorer.
@@ -29,6 +30,7 @@ pub mod model;
 pub mod onnx;
 pub mod plot;
 pub mod run_dir;
+pub mod schedule;
 pub mod training;
 
 /// burn's backend random stream (initial weights, dropout masks) is one per process, and
@@ -49,4 +51,5 @@ pub use fit::{NetworkFit, NetworkSpec};
 pub use inference::Matcher;
 pub use mc_dropout::McDropout;
 pub use model::{Architecture, MatchNet, ModelConfig};
+pub use schedule::LrSchedule;
 pub use training::{train, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary};

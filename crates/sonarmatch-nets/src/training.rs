@@ -31,6 +31,7 @@ use crate::model::{
     Architecture, Head, Init, MatchNet, ModelConfig, CONTRASTIVE_MARGIN, DEFAULT_DECISION_DISTANCE,
 };
 use crate::run_dir::{self, CheckpointState, EpochRecord, PLAIN_FORMAT_VERSION, SCORER_KIND};
+use crate::schedule::LrSchedule;
 use crate::{plot, Error, Result};
 
 /// Adam's epsilon: PyTorch's default, so the two sides of the benchmark optimise alike
@@ -238,9 +239,13 @@ pub struct TrainingConfig {
     /// Pairs a batch.
     #[config(default = 128)]
     pub batch_size: usize,
-    /// Adam's learning rate.
+    /// Adam's learning rate (of the first step, under a decaying `lr_schedule`).
     #[config(default = 1e-3)]
     pub learning_rate: f64,
+    /// How the learning rate moves over the run's steps: constant (the paper's, and runs
+    /// saved before this option) or cosine decay to zero by the last epoch's last step.
+    #[config(default = "LrSchedule::Constant")]
+    pub lr_schedule: LrSchedule,
     /// Stop after this many epochs without a better validation AUC; `None` trains all epochs
     /// (the best epoch is kept either way).
     pub patience: Option<usize>,
@@ -687,6 +692,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         .map_err(|e| Error::Config(format!("cannot serialise the config: {e}")))?;
     let none = serde_json::to_value(AugmentConfig::none()).ok();
     let plain = serde_json::to_value(TestViews::Plain).ok();
+    let constant = serde_json::to_value(LrSchedule::Constant).ok();
     let no_restarts = serde_json::Value::from(0);
     let unweighted = serde_json::Value::from(PAPER_HARD_NEGATIVE_WEIGHT);
     for key in [
@@ -694,6 +700,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/optimizer",
         "/batch_size",
         "/learning_rate",
+        "/lr_schedule",
         "/seed",
         "/data/train",
         "/data/swap_pairs",
@@ -704,8 +711,8 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/hard_negative_weight",
     ] {
         // Runs written before augmentation, the weight average, the test views, the
-        // restarts or the hard-negative weight existed had none (and scored pairs as they
-        // are, every pair weighing 1).
+        // restarts, the hard-negative weight or the schedule existed had none (and scored
+        // pairs as they are, every pair weighing 1, at a constant rate).
         // Runs written before the initialisation option started from burn's weights.
         let saved_model_with_init;
         let saved_value = match (saved.pointer(key), key) {
@@ -720,6 +727,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
             }
             (None, "/data/augment") => none.as_ref(),
             (None, "/weight_average") => Some(&serde_json::Value::Null),
+            (None, "/lr_schedule") => constant.as_ref(),
             (None, "/test_views") => plain.as_ref(),
             (None, "/collapse_restarts") => Some(&no_restarts),
             (None, "/hard_negative_weight") => Some(&unweighted),
@@ -735,6 +743,21 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
                 ),
             ));
         }
+    }
+    // A decaying rate is a function of the run's length: more epochs would have taken
+    // higher rates in the epochs already trained.
+    let saved_epochs = saved.pointer("/epochs").and_then(serde_json::Value::as_u64);
+    if config.lr_schedule.depends_on_length() && saved_epochs != Some(config.epochs as u64) {
+        return Err(Error::run_dir(
+            dir.join(run_dir::CONFIG_FILE),
+            format!(
+                "cannot resume: /epochs was {} and is now {}, and the {} learning-rate \
+                 schedule's rates depend on the run's length",
+                saved_epochs.map_or_else(|| "missing".to_string(), |e| e.to_string()),
+                config.epochs,
+                config.lr_schedule.name()
+            ),
+        ));
     }
     // What counts is whether this network batches its swaps together: siamese-together
     // trains two-chan-class as apart does, so either resumes the other.
@@ -1010,6 +1033,18 @@ pub fn train(
         ));
     }
     let first_epoch = state.epoch + 1;
+    // Every epoch has as many batches (the same pairs, reshuffled), so a step's number, and
+    // with it its learning rate, follows from the epoch and the batch alone.
+    let steps_per_epoch = epoch_batches(
+        train_set.len(),
+        config.data.swap_pairs,
+        together,
+        config.batch_size,
+        seed,
+        0,
+    )
+    .len();
+    let total_steps = steps_per_epoch * config.epochs;
     let mut stopped_early = false;
     let (mut epoch, mut trained_now) = (state.epoch, 0usize);
     while epoch < config.epochs {
@@ -1040,7 +1075,7 @@ pub fn train(
         // One augmentation stream an epoch, apart from the shuffle's and the dropout's.
         let augment = &config.data.augment;
         let mut augment_rng = ChaCha8Rng::seed_from_u64(epoch_seed(seed, epoch) ^ AUGMENT_STREAM);
-        for batch_items in &batches {
+        for (step, batch_items) in (epoch * steps_per_epoch..).zip(&batches) {
             // Together, the batch's second half is its first half swapped, which
             // `forward_both_orders` computes from the first half alone.
             let given = if together {
@@ -1106,7 +1141,10 @@ pub fn train(
             });
             let batch_loss = loss(head, logits, labels, weights, &device);
             let grads = GradientsParams::from_grads(batch_loss.backward(), &model);
-            model = optim.step(config.learning_rate, model, grads);
+            let rate = config
+                .lr_schedule
+                .rate(config.learning_rate, step, total_steps);
+            model = optim.step(rate, model, grads);
             if let Some(average) = &mut average {
                 average.update(&model)?;
             }

@@ -12,7 +12,7 @@ use sonarmatch_core::pairs::{Pair, PairKind, PairSet, PatchInfo};
 use sonarmatch_core::{Patch, Scorer, PATCH_PIXELS, PATCH_SIZE};
 use sonarmatch_nets::model::Architecture;
 use sonarmatch_nets::training::{DataConfig, SwapBatching, TrainOptions, TrainingConfig};
-use sonarmatch_nets::{metrics, run_dir, train, Matcher, McDropout, ModelConfig};
+use sonarmatch_nets::{metrics, run_dir, train, LrSchedule, Matcher, McDropout, ModelConfig};
 
 /// Side of the bright square.
 const SQUARE: usize = 24;
@@ -772,6 +772,63 @@ fn a_hard_negative_weight_changes_training_and_resumes_only_unchanged() {
             "{err}"
         );
     }
+}
+
+/// Cosine decay changes training from the second step on, is recorded in config.json, and
+/// a run cut after epoch 1 resumes exactly, but only under its schedule and its length.
+#[test]
+fn a_cosine_schedule_changes_training_and_resumes_only_at_its_length() {
+    let _serial = one_training_at_a_time();
+    let (train_set, val_set, config) = two_epoch_task();
+    let losses = |s: &sonarmatch_nets::training::TrainingSummary| -> Vec<f64> {
+        s.history.iter().map(|r| r.train_loss).collect()
+    };
+    let cosine_config = config.clone().with_lr_schedule(LrSchedule::Cosine);
+    let constant = train_and_discard(&config, &train_set, &val_set, "lr-constant");
+    let whole = temp_dir("lr-cosine");
+    let cosine = train_into(&cosine_config, &train_set, &val_set, whole.path());
+    assert_ne!(losses(&constant), losses(&cosine));
+    let saved: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(whole.path().join("config.json")).unwrap())
+            .unwrap();
+    assert_eq!(saved["lr_schedule"], "cosine");
+
+    let cut = temp_dir("lr-cut");
+    let first = TrainOptions {
+        stop_after: Some(1),
+        ..TrainOptions::default()
+    };
+    train(
+        &cosine_config,
+        &train_set,
+        &val_set,
+        cut.path(),
+        &first,
+        &Silent,
+    )
+    .unwrap();
+    let resume = TrainOptions {
+        resume: true,
+        ..TrainOptions::default()
+    };
+    let err = train(&config, &train_set, &val_set, cut.path(), &resume, &Silent).unwrap_err();
+    assert!(err.to_string().contains("/lr_schedule"), "{err}");
+    let longer = cosine_config.clone().with_epochs(3);
+    let err = train(&longer, &train_set, &val_set, cut.path(), &resume, &Silent).unwrap_err();
+    assert!(
+        err.to_string().contains("/epochs was 2 and is now 3"),
+        "{err}"
+    );
+    let resumed = train(
+        &cosine_config,
+        &train_set,
+        &val_set,
+        cut.path(),
+        &resume,
+        &Silent,
+    )
+    .unwrap();
+    assert_eq!(losses(&resumed), losses(&cosine));
 }
 
 /// Monte Carlo dropout: the same seed gives the same scores, another seed others; the

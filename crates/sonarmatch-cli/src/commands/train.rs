@@ -9,7 +9,7 @@ use sonarmatch::core::pairs::format;
 use sonarmatch::core::TestViews;
 use sonarmatch::nets::augment::AugmentConfig;
 use sonarmatch::nets::model::Init;
-use sonarmatch::nets::{DeviceKind, SwapBatching, TrainingSummary};
+use sonarmatch::nets::{DeviceKind, LrSchedule, SwapBatching, TrainingSummary};
 use sonarmatch::FitSpec;
 
 use crate::reporter::Terminal;
@@ -54,6 +54,12 @@ pub struct Args {
     /// Adam's default 1e-3, which PROTOCOL.md adopts.
     #[arg(long, default_value_t = 1e-3)]
     pub lr: f64,
+    /// How the learning rate moves over the run: constant (the paper's) or cosine (from
+    /// --lr at the first step along a half cosine to zero at the last epoch's last step,
+    /// whether or not --patience stops the run earlier; a cosine run resumes only with the
+    /// same --epochs).
+    #[arg(long, default_value = "constant", value_parser = values::lr_schedules())]
+    pub lr_schedule: LrSchedule,
     /// Stop after this many epochs without a better validation AUC (default: train every
     /// epoch; the best one is kept either way).
     #[arg(long)]
@@ -176,6 +182,7 @@ pub fn spec(args: &Args) -> FitSpec {
         }
         n.config.batch_size = args.batch;
         n.config.learning_rate = args.lr;
+        n.config.lr_schedule = args.lr_schedule;
         n.config.patience = args.patience;
         if args.weight_average.is_some() {
             n.config.weight_average = args.weight_average;

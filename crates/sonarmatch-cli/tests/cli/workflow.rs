@@ -537,3 +537,31 @@ fn watching_test_pairs_logs_their_auc_and_changes_nothing_else() {
         test_scores(&fx, watched.as_os_str())
     );
 }
+
+#[test]
+fn a_cosine_schedule_is_recorded_and_an_unknown_one_named() {
+    let fx = Fixture::new(40);
+    let train = |run: &std::path::Path, schedule: &str| {
+        let mut cmd = sonarmatch();
+        cmd.args(["train", "--model", "two-chan-score", "--epochs", "1"])
+            .args(["--batch", "64", "--lr-schedule", schedule, "--train"])
+            .arg(fx.side("train"))
+            .arg("--val")
+            .arg(fx.side("val"))
+            .arg("--out")
+            .arg(run);
+        cmd.assert()
+    };
+    let run = fx.path("cosine");
+    train(&run, "cosine").success();
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["lr_schedule"], "cosine");
+    train(&fx.path("step"), "step")
+        .failure()
+        .stderr(predicate::str::contains(
+            "invalid value 'step' for '--lr-schedule",
+        ))
+        .stderr(predicate::str::contains("cosine"));
+    assert!(!fx.path("step").exists());
+}

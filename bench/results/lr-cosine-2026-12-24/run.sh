@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Issue 13 section 4: cosine learning-rate decay (`train --lr-schedule cosine`) on the best
+# recipe (`--model best`: siamese-descriptor, 1 epoch, weight average 0.998, scored
+# mirrored), against the preset as it is, same seeds and pairs (the committed report's, seed
+# 42), one after another on this CPU; then three epochs with decay, the test pairs watched
+# (logged every epoch, never used for selection). Resumable: a finished run is skipped, a cut
+# one resumed. Usage: run.sh PAIRS_DIR WORK_DIR SONARMATCH_BINARY
+set -u
+P=$1; W=$2; SM=$3
+export SONARMATCH_NO_PROGRESS=1
+mkdir -p "$W"
+for spec in best:7 cosine:7 best:8 cosine:8 best:9 cosine:9 cosine3:7 cosine3:8 cosine3:9; do
+  recipe=${spec%%:*}; seed=${spec##*:}
+  case $recipe in
+    best) extra=() ;;
+    cosine) extra=(--lr-schedule cosine) ;;
+    cosine3) extra=(--lr-schedule cosine --epochs 3 --watch "$P/d/test.pairs") ;;
+  esac
+  out=$W/$recipe-$seed
+  if [ ! -f "$out/model.bpk" ]; then
+    resume=(); [ -d "$out" ] && resume=(--resume)
+    echo "$(date -u +%T) train $spec ${resume[*]}" >> "$W/progress.log"
+    "$SM" train --model best --seed "$seed" "${extra[@]}" --train "$P/d/train.pairs" \
+      --val "$P/d/val.pairs" --out "$out" "${resume[@]}" >> "$out.log" 2>&1 \
+      || { echo "train failed $spec" >> "$W/progress.log"; exit 1; }
+  fi
+  for s in d s; do
+    [ -f "$out.$s.json" ] || "$SM" evaluate --scorer "$out" --pairs "$P/$s/test.pairs" \
+      --seed 42 --json "$out.$s.json" >> "$out.log" 2>&1
+  done
+  echo "$(date -u +%T) done $spec" >> "$W/progress.log"
+done
+echo "$(date -u +%T) all done" >> "$W/progress.log"
