@@ -11,7 +11,23 @@ use std::path::PathBuf;
 
 use sonarmatch_core::pairs::format;
 
-fn main() -> Result<(), Box<dyn std::error::Error>> {
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            // The error and its causes as sentences, not `main`'s Debug form.
+            eprintln!("error: {e}");
+            let mut source = e.source();
+            while let Some(cause) = source {
+                eprintln!("  caused by: {cause}");
+                source = cause.source();
+            }
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> Result<(), Box<dyn std::error::Error>> {
     let mut args = std::env::args().skip(1);
     let usage = "usage: fan_side_pairs IN.pairs OUT.pairs [CENTRE]";
     let input = PathBuf::from(args.next().ok_or(usage)?);

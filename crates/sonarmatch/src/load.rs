@@ -93,6 +93,12 @@ fn mc_dropout_scorer(spec: &str, run: &str) -> Result<Box<dyn Scorer>> {
              scored so"
         ))));
     }
+    if run.trim().is_empty() {
+        return Err(Error::Core(sonarmatch_core::Error::Config(format!(
+            "{spec:?}: `{MC_DROPOUT_PREFIX}` needs a network's run directory after it, as in \
+             `{MC_DROPOUT_PREFIX}runs/two-chan-class`"
+        ))));
+    }
     let dir = Path::new(run);
     if !dir.is_dir() {
         return Err(Error::run_dir(
@@ -424,6 +430,8 @@ mod tests {
         for (spec, says) in [
             ("mc-dropout:sift", "sift: no such folder"),
             ("mc-dropout:no/such/run", "no/such/run: no such folder"),
+            ("mc-dropout:", "needs a network's run directory after it"),
+            ("mc-dropout: ", "needs a network's run directory after it"),
             (
                 "mc-dropout:mirrored:runs/a",
                 "put `mirrored:` or `both-orders:` before it",
