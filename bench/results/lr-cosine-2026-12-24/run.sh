@@ -17,16 +17,19 @@ for spec in best:7 cosine:7 best:8 cosine:8 best:9 cosine:9 cosine3:7 cosine3:8 
     cosine3) extra=(--lr-schedule cosine --epochs 3 --watch "$P/d/test.pairs") ;;
   esac
   out=$W/$recipe-$seed
-  if [ ! -f "$out/model.bpk" ]; then
+  # model.bpk is written after every epoch, so only the marker says a run has ended.
+  if [ ! -f "$out.trained" ]; then
     resume=(); [ -d "$out" ] && resume=(--resume)
     echo "$(date -u +%T) train $spec ${resume[*]}" >> "$W/progress.log"
     "$SM" train --model best --seed "$seed" "${extra[@]}" --train "$P/d/train.pairs" \
       --val "$P/d/val.pairs" --out "$out" "${resume[@]}" >> "$out.log" 2>&1 \
       || { echo "train failed $spec" >> "$W/progress.log"; exit 1; }
+    touch "$out.trained"
   fi
   for s in d s; do
     [ -f "$out.$s.json" ] || "$SM" evaluate --scorer "$out" --pairs "$P/$s/test.pairs" \
-      --seed 42 --json "$out.$s.json" >> "$out.log" 2>&1
+      --seed 42 --json "$out.$s.json" >> "$out.log" 2>&1 \
+      || { echo "evaluate failed $spec $s" >> "$W/progress.log"; exit 1; }
   done
   echo "$(date -u +%T) done $spec" >> "$W/progress.log"
 done

@@ -463,6 +463,7 @@ fn build_targets() -> Vec<Target> {
         train_pairs_per_s: 400.0,
         seconds: 0.2,
         watch_auc: None,
+        last_learning_rate: None,
     };
     let state = CheckpointState {
         epoch: 2,

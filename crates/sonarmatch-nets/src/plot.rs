@@ -66,6 +66,7 @@ mod tests {
             train_pairs_per_s: 0.0,
             seconds: 0.0,
             watch_auc: None,
+            last_learning_rate: None,
         }
     }
 

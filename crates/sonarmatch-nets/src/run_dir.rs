@@ -148,6 +148,10 @@ pub struct EpochRecord {
     /// stop; absent when nothing was watched.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub watch_auc: Option<f64>,
+    /// The learning rate of the epoch's last step (`TrainingConfig::lr_schedule`); absent in
+    /// records written before it was kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub last_learning_rate: Option<f64>,
 }
 
 /// The checkpoint's commit record.
@@ -557,6 +561,7 @@ mod tests {
                     train_pairs_per_s: 1.0,
                     seconds: 1.0,
                     watch_auc: None,
+                    last_learning_rate: None,
                 })
                 .collect(),
             average_file: String::new(),

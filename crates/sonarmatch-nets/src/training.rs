@@ -243,7 +243,8 @@ pub struct TrainingConfig {
     #[config(default = 1e-3)]
     pub learning_rate: f64,
     /// How the learning rate moves over the run's steps: constant (the paper's, and runs
-    /// saved before this option) or cosine decay to zero by the last epoch's last step.
+    /// saved before this option) or cosine decay towards zero, which it would reach a step
+    /// after the last epoch's last step.
     #[config(default = "LrSchedule::Constant")]
     pub lr_schedule: LrSchedule,
     /// Stop after this many epochs without a better validation AUC; `None` trains all epochs
@@ -1072,6 +1073,7 @@ pub fn train(
             batches.len() as u64,
         );
         let (mut loss_sum, mut right, mut seen) = (0.0f64, 0usize, 0usize);
+        let mut last_rate = config.learning_rate;
         // One augmentation stream an epoch, apart from the shuffle's and the dropout's.
         let augment = &config.data.augment;
         let mut augment_rng = ChaCha8Rng::seed_from_u64(epoch_seed(seed, epoch) ^ AUGMENT_STREAM);
@@ -1144,6 +1146,7 @@ pub fn train(
             let rate = config
                 .lr_schedule
                 .rate(config.learning_rate, step, total_steps);
+            last_rate = rate;
             model = optim.step(rate, model, grads);
             if let Some(average) = &mut average {
                 average.update(&model)?;
@@ -1248,6 +1251,7 @@ pub fn train(
             train_pairs_per_s: seen as f64 / train_seconds.max(1e-9),
             seconds: started.elapsed().as_secs_f64(),
             watch_auc,
+            last_learning_rate: Some(last_rate),
         };
         let watched = record.watch_auc.map_or_else(String::new, |a| {
             format!(" | watched AUC {a:.4} (not used for selection)")
@@ -1514,6 +1518,24 @@ mod tests {
         let e = check_resumable(&old, &glorot, dir).unwrap_err();
         assert!(e.to_string().contains("/model"), "{e}");
         check_resumable(&saved(&glorot), &glorot, dir).unwrap();
+    }
+
+    #[test]
+    fn resuming_reads_a_run_without_a_schedule_as_constant_and_a_cosine_one_at_its_length() {
+        let dir = Path::new("run");
+        let constant = config(AugmentConfig::none());
+        let cosine = constant.clone().with_lr_schedule(LrSchedule::Cosine);
+        // A config.json written before `--lr-schedule` existed trained at a constant rate.
+        let mut old = saved(&constant);
+        old.as_object_mut().unwrap().remove("lr_schedule");
+        check_resumable(&old, &constant, dir).unwrap();
+        let e = check_resumable(&old, &cosine, dir).unwrap_err();
+        assert!(e.to_string().contains("/lr_schedule"), "{e}");
+        // A constant run may go on for more epochs; a cosine one may not.
+        check_resumable(&saved(&constant), &constant.clone().with_epochs(9), dir).unwrap();
+        check_resumable(&saved(&cosine), &cosine, dir).unwrap();
+        let e = check_resumable(&saved(&cosine), &cosine.clone().with_epochs(9), dir).unwrap_err();
+        assert!(e.to_string().contains("/epochs was 5 and is now 9"), "{e}");
     }
 
     #[test]

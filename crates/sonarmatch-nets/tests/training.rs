@@ -829,6 +829,31 @@ fn a_cosine_schedule_changes_training_and_resumes_only_at_its_length() {
     )
     .unwrap();
     assert_eq!(losses(&resumed), losses(&cosine));
+
+    // Each epoch ends at the schedule's rate of its last step, numbered across epochs:
+    // 48 pairs and their swaps in batches of 32 are 3 steps an epoch, 6 in the run.
+    let (steps, total) = (3, 6);
+    for (run, summary) in [("whole", &cosine), ("resumed", &resumed)] {
+        let rates: Vec<f64> = summary
+            .history
+            .iter()
+            .map(|r| r.last_learning_rate.unwrap())
+            .collect();
+        let expected: Vec<f64> = (1..=2)
+            .map(|e| LrSchedule::Cosine.rate(config.learning_rate, e * steps - 1, total))
+            .collect();
+        assert_eq!(rates, expected, "{run}");
+    }
+    // By hand: step 2 of 6 is (1 + cos(pi / 3)) / 2 = 3/4 of the rate, step 5 (1 + cos(5 pi
+    // / 6)) / 2 = 0.0670 of it.
+    let first = cosine.history[0].last_learning_rate.unwrap() / config.learning_rate;
+    assert!((first - 0.75).abs() < 1e-12, "{first}");
+    let last = cosine.history[1].last_learning_rate.unwrap() / config.learning_rate;
+    assert!((last - 0.066_987_298_1).abs() < 1e-9, "{last}");
+    assert!(constant
+        .history
+        .iter()
+        .all(|r| r.last_learning_rate == Some(config.learning_rate)));
 }
 
 /// Monte Carlo dropout: the same seed gives the same scores, another seed others; the

@@ -55,9 +55,9 @@ pub struct Args {
     #[arg(long, default_value_t = 1e-3)]
     pub lr: f64,
     /// How the learning rate moves over the run: constant (the paper's) or cosine (from
-    /// --lr at the first step along a half cosine to zero at the last epoch's last step,
-    /// whether or not --patience stops the run earlier; a cosine run resumes only with the
-    /// same --epochs).
+    /// --lr at the first step along a half cosine towards zero, reached a step after the
+    /// last epoch's last step, whether or not --patience stops the run earlier; a cosine
+    /// run resumes only with the same --epochs).
     #[arg(long, default_value = "constant", value_parser = values::lr_schedules())]
     pub lr_schedule: LrSchedule,
     /// Stop after this many epochs without a better validation AUC (default: train every

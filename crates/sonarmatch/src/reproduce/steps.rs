@@ -21,7 +21,7 @@ use sonarmatch_core::{Ensemble, Family, Method, Scorer, TestViews};
 use sonarmatch_nets::augment::AugmentConfig;
 use sonarmatch_nets::model::Init;
 use sonarmatch_nets::training::PAPER_HARD_NEGATIVE_WEIGHT;
-use sonarmatch_nets::{DeviceKind, SwapBatching};
+use sonarmatch_nets::{DeviceKind, LrSchedule, SwapBatching};
 
 use super::{fingerprint, kept_scores, STEPS_DIR, WORK_DIR};
 use crate::fit::FitSpec;
@@ -821,7 +821,7 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
 
 /// Removes `dir` when it holds a network run made under other epochs, patience, swap
 /// batching, test views, collapse restarts, hard-negative weight, dropout, initialisation,
-/// augmentation or weight average than `spec`'s,
+/// augmentation, weight average or learning-rate schedule than `spec`'s,
 /// or fed other data than `fingerprint` (the
 /// [`sonarmatch_nets::training::data_fingerprint`] of the pairs it would be fed now,
 /// another training-pair cap's sample for one): a run left by a killed step of another
@@ -880,7 +880,11 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         && saved
             .get("weight_average")
             .map_or(Some(None), |v| serde_json::from_value::<Option<f64>>(v.clone()).ok())
-            == Some(n.config.weight_average);
+            == Some(n.config.weight_average)
+        // Runs written before the schedule existed trained at a constant rate.
+        && saved.get("lr_schedule").map_or(Some(LrSchedule::Constant), |v| {
+            serde_json::from_value::<LrSchedule>(v.clone()).ok()
+        }) == Some(n.config.lr_schedule);
     // Runs written before the fingerprint existed have none to compare.
     let saved_print = saved
         .pointer("/data/fingerprint")
@@ -1352,6 +1356,11 @@ mod tests {
         assert!(run.is_dir(), "the same recipe is kept");
         remove_other_budget_run(&run, &spec(Init::Glorot, 4, Some(0.99)), None).unwrap();
         assert!(!run.exists(), "another decay: redone");
+        // A cosine run (one trained by hand into the folder) is another schedule's; a run
+        // without the key trained at a constant rate, the plan's.
+        write(serde_json::json!({"epochs": 5, "model": {"dropout": 0.5}, "lr_schedule": "cosine"}));
+        remove_other_budget_run(&run, &spec(Init::Default, 0, None), None).unwrap();
+        assert!(!run.exists(), "another schedule: redone");
     }
 
     #[test]
