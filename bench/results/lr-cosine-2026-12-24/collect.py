@@ -31,7 +31,7 @@ def epochs(run_dir):
 
 runs = []
 for recipe in RECIPES:
-    for seed in (7, 8, 9):
+    for seed in (7, 8, 9, 10, 11, 12):
         base = f'{W}/{recipe}-{seed}'
         d, s = evaluation(base + '.d.json'), evaluation(base + '.s.json')
         if d is None or s is None:

@@ -4,12 +4,14 @@
 # mirrored), against the preset as it is, same seeds and pairs (the committed report's, seed
 # 42), one after another on this CPU; then three epochs with decay, the test pairs watched
 # (logged every epoch, never used for selection). Resumable: a finished run is skipped, a cut
-# one resumed. Usage: run.sh PAIRS_DIR WORK_DIR SONARMATCH_BINARY
+# one resumed. Usage: run.sh PAIRS_DIR WORK_DIR SONARMATCH_BINARY [RECIPE:SEED ...]
 set -u
-P=$1; W=$2; SM=$3
+P=$1; W=$2; SM=$3; shift 3
+SPECS=("$@")
+[ ${#SPECS[@]} -gt 0 ] || SPECS=(best:7 cosine:7 best:8 cosine:8 best:9 cosine:9 cosine3:7 cosine3:8 cosine3:9)
 export SONARMATCH_NO_PROGRESS=1
 mkdir -p "$W"
-for spec in best:7 cosine:7 best:8 cosine:8 best:9 cosine:9 cosine3:7 cosine3:8 cosine3:9; do
+for spec in "${SPECS[@]}"; do
   recipe=${spec%%:*}; seed=${spec##*:}
   case $recipe in
     best) extra=() ;;

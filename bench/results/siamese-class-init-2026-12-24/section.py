@@ -59,8 +59,8 @@ Per epoch (the committed seed-42 run was trained without `--watch`):
 {eptable}
 
 What it says:
-- **Glorot did worse than the default on both seeds** (two seeds each: a lead against it,
-  not yet a three-seed result). Paired by seed, Glorot against
+- **Glorot did worse than the default on D on {'all' if all(g < d for _,(d,g) in pairs) else 'not all'} {len(pairs)} seeds**: {f(st.mean(gg))} ± {f(st.stdev(gg))}
+  against {f(st.mean(dd))} ± {f(st.stdev(dd))}. Paired by seed, Glorot against
   the default on D: {'; '.join(f'seed {sd} {g:.3f} against {d:.3f}' for sd,(d,g) in pairs)}{' (S ' + '; '.join(f'{g:.3f} against {d:.3f}' for sd,(d,g) in spairs) + ')'}. The
   PyTorch reference's lead was about the start (no plateau): after the first epoch Glorot's
   runs validated at {', '.join(f"{runs[('glorot',sd)]['epochs'][0]['val_auc']:.3f}" for sd,_ in pairs)} against the default's {', '.join(f"{runs[('default',sd)]['epochs'][0]['val_auc']:.3f}" for sd,_ in pairs)} (seeds {', '.join(str(sd) for sd,_ in pairs)}; the
@@ -72,7 +72,7 @@ What it says:
   was {', '.join(f"{r['plain']['d']['auc']:.3f}" for r in watched)} against their best epochs' {', '.join(f"{max(e['watched_d_auc'] for e in r['epochs']):.3f} (epoch {max(r['epochs'],key=lambda e:e['watched_d_auc'])['epoch']})" for r in watched)}: section 3's problem,
   seen epoch by epoch. The last epochs fit the seven training classes at the unseen classes'
   cost.
-- **Mirroring at test time helped siamese-class on D in all four runs** (two inits, two
+- **Mirroring at test time helped siamese-class on D in {f'all {len(gain)} runs' if all(x > 0 for x in gain) else f'{sum(x > 0 for x in gain)} of {len(gain)} runs'}** (two inits, {len(dd)}
   seeds each; paired gains
   {', '.join(f'{x:+.3f}' for x in gain)}; S {', '.join(f'{x:+.3f}' for x in sgain)}), as it did two-chan-class and the descriptor
   network, and rescues most of the Glorot seed 42's collapse (0.548 to {f(gm[0])}). For
