@@ -53,12 +53,24 @@ for recipe in RECIPES:
     summary[recipe] = {s: stats([r[s]['auc'] for r in rs]) for s in ('d', 's')}
     summary[recipe]['fpr95_d'] = stats([r['d']['fpr95'] for r in rs])
     summary[recipe]['seeds'] = [r['seed'] for r in rs]
+ensembles = {}
+for recipe in ('best', 'cosine'):
+    e = {s: evaluation(f'{W}/ensemble-{recipe}.{s}.json') for s in ('d', 's')}
+    if all(e.values()):
+        ensembles[recipe] = {'members': [f'{recipe}-{seed}' for seed in range(7, 13)], **e}
 json.dump({
     'what': 'cosine learning-rate decay on the best recipe, the committed report\'s pairs '
             '(seed 42; split D tests the unseen classes Valve, Shampoo-bottle, Standing-bottle); '
             'every run scored as it records (mirrored); watched_d_auc is the D test AUC logged '
             'after each epoch by train --watch, never used for selection',
-    'command': 'bench/results/lr-cosine-2026-12-24/run.sh PAIRS_DIR WORK_DIR BINARY',
+    'commands': ['bench/results/lr-cosine-2026-12-24/run.sh PAIRS_DIR WORK_DIR BINARY '
+                 '(seeds 7-9; then best:10 cosine:10 ... cosine:12 cosine3:8)',
+                 'bench/results/lr-cosine-2026-12-24/ensembles.sh PAIRS_DIR WORK_DIR BINARY'],
+    'host': 'AMD EPYC family 25 model 1 (Zen 3, AVX2, no AVX-512), 2 cores, kernel 6.18.44; '
+            'binary of commit 0ad2b34; seeds 7-9 trained beside a siamese-class training '
+            '(times not speed figures), seeds 10-12 alone',
+    'date': '2026-12-24',
+    'ensembles': ensembles,
     'recipes': RECIPES, 'runs': runs, 'summary': summary,
 }, open(OUT, 'w'), indent=1)
 
@@ -84,3 +96,5 @@ for r in runs:
     if len(r['epochs']) > 1:
         print(r['recipe'], r['seed'], 'kept', r['kept_epoch'],
               [(e['epoch'], e['val_auc'], e['watched_d_auc']) for e in r['epochs']])
+for recipe, e in ensembles.items():
+    print('ensemble', recipe, round(e['d']['auc'], 4), e['d']['auc_ci'], 'S', round(e['s']['auc'], 4))

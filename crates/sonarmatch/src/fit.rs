@@ -76,10 +76,12 @@ fn network(method: Method) -> Architecture {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Preset {
     /// The best single-model recipe measured on the real data's unseen classes (split D):
-    /// `siamese-descriptor`, one epoch, a moving average of the weights with decay 0.998,
-    /// scored with each pair mirrored as well. Over six seeds on an AMD EPYC Zen 5: D AUC
-    /// 0.886 ± 0.032 against 0.846 ± 0.054 for the plain one-epoch network; on the training
-    /// classes (split S) 0.947 against 0.962.
+    /// `siamese-descriptor`, one epoch, the learning rate decayed along a half cosine, a
+    /// moving average of the weights with decay 0.998, scored with each pair mirrored as
+    /// well. Over seeds 7-12 on an AMD EPYC Zen 3: D AUC 0.918 ± 0.024, against 0.880 ±
+    /// 0.047 for the same recipe at a constant rate (better on five seeds of six) and 0.846
+    /// ± 0.054 for the plain one-epoch network (six other seeds, a Zen 5); on the training
+    /// classes (split S) 0.939 against 0.949 at a constant rate.
     Best,
 }
 
@@ -104,6 +106,7 @@ impl Preset {
                 spec.config.seed = seed;
                 spec.config.epochs = 1;
                 spec.config.weight_average = Some(0.998);
+                spec.config.lr_schedule = sonarmatch_nets::LrSchedule::Cosine;
                 spec.config.test_views = sonarmatch_core::TestViews::Mirrored;
                 FitSpec::Network(spec)
             }
@@ -177,6 +180,7 @@ mod tests {
         assert_eq!((c.epochs, c.seed, c.batch_size), (1, 3, 128));
         assert_eq!(c.weight_average, Some(0.998));
         assert_eq!(c.learning_rate, 1e-3);
+        assert_eq!(c.lr_schedule, sonarmatch_nets::LrSchedule::Cosine);
         assert_eq!(c.test_views, sonarmatch_core::TestViews::Mirrored);
         assert!(FitSpec::Network(spec).check().is_ok());
     }

@@ -29,10 +29,11 @@ use crate::values::{self, ModelChoice};
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Network (the paper's section III-B), or `best`: the best recipe measured on the real
-    /// data's unseen classes (siamese-descriptor, --epochs 1, --weight-average 0.998,
-    /// --test-views mirrored; 0.886 ± 0.032 AUC over six seeds, docs/results/ablations.md).
-    /// Options given with a preset change its settings (the preset without the weight
-    /// average is --model siamese-descriptor --epochs 1 --test-views mirrored).
+    /// data's unseen classes (siamese-descriptor, --epochs 1, --lr-schedule cosine,
+    /// --weight-average 0.998, --test-views mirrored; 0.918 ± 0.024 AUC over six seeds,
+    /// docs/results/ablations.md). Options given with a preset change its settings (the
+    /// preset without the weight average is --model siamese-descriptor --epochs 1
+    /// --lr-schedule cosine --test-views mirrored).
     #[arg(long, value_parser = values::train_models())]
     pub model: ModelChoice,
     /// Training pairs (a `.pairs` file from `sonarmatch pairs`).
@@ -57,9 +58,11 @@ pub struct Args {
     /// How the learning rate moves over the run: constant (the paper's) or cosine (from
     /// --lr at the first step along a half cosine towards zero, reached a step after the
     /// last epoch's last step, whether or not --patience stops the run earlier; a cosine
-    /// run resumes only with the same --epochs).
-    #[arg(long, default_value = "constant", value_parser = values::lr_schedules())]
-    pub lr_schedule: LrSchedule,
+    /// run resumes only with the same --epochs). On the real data's unseen classes cosine
+    /// raised the best recipe's AUC on five of six seeds (docs/results/ablations.md)
+    /// [default: constant; cosine for --model best].
+    #[arg(long, value_parser = values::lr_schedules())]
+    pub lr_schedule: Option<LrSchedule>,
     /// Stop after this many epochs without a better validation AUC (default: train every
     /// epoch; the best one is kept either way).
     #[arg(long)]
@@ -182,7 +185,9 @@ pub fn spec(args: &Args) -> FitSpec {
         }
         n.config.batch_size = args.batch;
         n.config.learning_rate = args.lr;
-        n.config.lr_schedule = args.lr_schedule;
+        if let Some(schedule) = args.lr_schedule {
+            n.config.lr_schedule = schedule;
+        }
         n.config.patience = args.patience;
         if args.weight_average.is_some() {
             n.config.weight_average = args.weight_average;

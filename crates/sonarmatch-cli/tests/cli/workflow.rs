@@ -130,6 +130,7 @@ fn the_best_preset_trains_its_recipe_and_its_run_scores_mirrored() {
     assert_eq!(config["model"]["architecture"], "siamese-descriptor");
     assert_eq!(config["epochs"], 1);
     assert_eq!(config["weight_average"], 0.998);
+    assert_eq!(config["lr_schedule"], "cosine");
     assert_eq!(config["test_views"], "mirrored");
     // An option given with the preset changes its setting.
     assert_eq!(config["batch_size"], 64);
@@ -539,7 +540,7 @@ fn watching_test_pairs_logs_their_auc_and_changes_nothing_else() {
 }
 
 #[test]
-fn a_cosine_schedule_is_recorded_and_an_unknown_one_named() {
+fn a_cosine_schedule_is_recorded_overrides_the_preset_and_an_unknown_one_is_named() {
     let fx = Fixture::new(40);
     let train = |run: &std::path::Path, schedule: &str| {
         let mut cmd = sonarmatch();
@@ -557,6 +558,30 @@ fn a_cosine_schedule_is_recorded_and_an_unknown_one_named() {
     let config: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
     assert_eq!(config["lr_schedule"], "cosine");
+    // Given with the best preset (cosine), the option replaces the preset's schedule.
+    let best = fx.path("best-constant");
+    sonarmatch()
+        .args([
+            "train",
+            "--model",
+            "best",
+            "--batch",
+            "64",
+            "--lr-schedule",
+            "constant",
+        ])
+        .arg("--train")
+        .arg(fx.side("train"))
+        .arg("--val")
+        .arg(fx.side("val"))
+        .arg("--out")
+        .arg(&best)
+        .assert()
+        .success();
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(best.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["lr_schedule"], "constant");
+    assert_eq!(config["weight_average"], 0.998);
     train(&fx.path("step"), "step")
         .failure()
         .stderr(predicate::str::contains(
