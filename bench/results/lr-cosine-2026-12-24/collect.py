@@ -4,7 +4,8 @@ import json, os, statistics as st, sys
 
 W, OUT = sys.argv[1], sys.argv[2]
 RECIPES = {
-    'best': '`--model best` (siamese-descriptor, 1 epoch, weight average 0.998, mirrored)',
+    'best': 'the best recipe at a constant rate (siamese-descriptor, 1 epoch, weight average '
+            '0.998, mirrored: `--model best` until 2026-12-24, `--lr-schedule constant` since)',
     'cosine': 'the same, `--lr-schedule cosine`',
     'cosine3': 'the same, `--lr-schedule cosine --epochs 3` (the epoch kept by validation)',
 }

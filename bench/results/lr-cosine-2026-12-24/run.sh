@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Issue 13 section 4: cosine learning-rate decay (`train --lr-schedule cosine`) on the best
 # recipe (`--model best`: siamese-descriptor, 1 epoch, weight average 0.998, scored
-# mirrored), against the preset as it is, same seeds and pairs (the committed report's, seed
+# mirrored), against the same recipe at a constant rate (the preset until this study; the
+# preset decays since, so "best" names the constant rate explicitly), same seeds and pairs (the committed report's, seed
 # 42), one after another on this CPU; then three epochs with decay, the test pairs watched
 # (logged every epoch, never used for selection). Resumable: a finished run is skipped, a cut
 # one resumed. Usage: run.sh PAIRS_DIR WORK_DIR SONARMATCH_BINARY [RECIPE:SEED ...]
@@ -14,7 +15,7 @@ mkdir -p "$W"
 for spec in "${SPECS[@]}"; do
   recipe=${spec%%:*}; seed=${spec##*:}
   case $recipe in
-    best) extra=() ;;
+    best) extra=(--lr-schedule constant) ;;
     cosine) extra=(--lr-schedule cosine) ;;
     cosine3) extra=(--lr-schedule cosine --epochs 3 --watch "$P/d/test.pairs") ;;
   esac

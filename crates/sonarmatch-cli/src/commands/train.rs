@@ -59,7 +59,8 @@ pub struct Args {
     /// --lr at the first step along a half cosine towards zero, reached a step after the
     /// last epoch's last step, whether or not --patience stops the run earlier; a cosine
     /// run resumes only with the same --epochs). On the real data's unseen classes cosine
-    /// raised the best recipe's AUC on five of six seeds (docs/results/ablations.md)
+    /// raised the best recipe's AUC on five of six seeds (docs/results/ablations.md); a
+    /// --model best run trained before 2026-12-24 resumes with --lr-schedule constant
     /// [default: constant; cosine for --model best].
     #[arg(long, value_parser = values::lr_schedules())]
     pub lr_schedule: Option<LrSchedule>,

@@ -531,6 +531,10 @@ fn watching_test_pairs_logs_their_auc_and_changes_nothing_else() {
     assert!(!std::fs::read_to_string(plain.join("log.csv"))
         .unwrap()
         .contains("watch_auc"));
+    // A network trained without --lr-schedule keeps the paper's constant rate.
+    let config: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(plain.join("config.json")).unwrap()).unwrap();
+    assert_eq!(config["lr_schedule"], "constant");
     // Watching draws nothing and chooses nothing: the same weights, so the same scores to
     // the last digit (model.bpk's bytes are not compared: its header differs run to run).
     assert_eq!(
