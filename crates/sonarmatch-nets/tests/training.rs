@@ -11,7 +11,9 @@ use rand_chacha::ChaCha8Rng;
 use sonarmatch_core::pairs::{Pair, PairKind, PairSet, PatchInfo};
 use sonarmatch_core::{Patch, Scorer, PATCH_PIXELS, PATCH_SIZE};
 use sonarmatch_nets::model::Architecture;
-use sonarmatch_nets::training::{DataConfig, SwapBatching, TrainOptions, TrainingConfig};
+use sonarmatch_nets::training::{
+    DataConfig, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary,
+};
 use sonarmatch_nets::{metrics, run_dir, train, LrSchedule, Matcher, McDropout, ModelConfig};
 
 /// Side of the bright square.
@@ -106,7 +108,7 @@ fn train_into(
     train_set: &PairSet,
     val_set: &PairSet,
     dir: &Path,
-) -> sonarmatch_nets::training::TrainingSummary {
+) -> TrainingSummary {
     train(
         config,
         train_set,
@@ -118,13 +120,46 @@ fn train_into(
     .unwrap()
 }
 
+/// The first epoch of a run into `dir`, then a stop: a simulated kill, its checkpoint left.
+fn train_one_epoch(
+    config: &TrainingConfig,
+    train_set: &PairSet,
+    val_set: &PairSet,
+    dir: &Path,
+) -> TrainingSummary {
+    let first = TrainOptions {
+        stop_after: Some(1),
+        ..TrainOptions::default()
+    };
+    train(config, train_set, val_set, dir, &first, &Silent).unwrap()
+}
+
+/// The run in `dir` continued from its last checkpoint (`train --resume`).
+fn resume(
+    config: &TrainingConfig,
+    train_set: &PairSet,
+    val_set: &PairSet,
+    dir: &Path,
+) -> sonarmatch_nets::Result<TrainingSummary> {
+    let options = TrainOptions {
+        resume: true,
+        ..TrainOptions::default()
+    };
+    train(config, train_set, val_set, dir, &options, &Silent)
+}
+
+/// Each epoch's training loss.
+fn train_losses(summary: &TrainingSummary) -> Vec<f64> {
+    summary.history.iter().map(|r| r.train_loss).collect()
+}
+
 /// A training run into a fresh temporary directory, removed afterwards.
 fn train_and_discard(
     config: &TrainingConfig,
     train_set: &PairSet,
     val_set: &PairSet,
     name: &str,
-) -> sonarmatch_nets::training::TrainingSummary {
+) -> TrainingSummary {
     let dir = temp_dir(name);
     train_into(config, train_set, val_set, dir.path())
 }
@@ -225,19 +260,9 @@ fn resume_continues_from_the_checkpoint() {
     // A "kill" after epoch 1: the call stops there, leaving its checkpoint.
     let cut = temp_dir("cut");
     let cut = cut.path();
-    let first = TrainOptions {
-        resume: false,
-        stop_after: Some(1),
-        watch: None,
-    };
-    let part = train(&config, &train_set, &val_set, cut, &first, &Silent).unwrap();
+    let part = train_one_epoch(&config, &train_set, &val_set, cut);
     assert_eq!(part.history.len(), 1);
-    let resume = TrainOptions {
-        resume: true,
-        stop_after: None,
-        watch: None,
-    };
-    let resumed = train(&config, &train_set, &val_set, cut, &resume, &Silent).unwrap();
+    let resumed = resume(&config, &train_set, &val_set, cut).unwrap();
     assert_eq!(resumed.first_epoch, 2);
     assert_eq!(resumed.history.len(), 2);
     assert_eq!(resumed.history[0], part.history[0]);
@@ -274,7 +299,7 @@ fn resume_continues_from_the_checkpoint() {
     // epoch left re-derives log.csv (and model.bpk) from the committed state.
     std::fs::write(cut.join("log.csv"), "stale").unwrap();
     std::fs::write(cut.join("model.bpk"), "stale").unwrap();
-    let again = train(&config, &train_set, &val_set, cut, &resume, &Silent).unwrap();
+    let again = resume(&config, &train_set, &val_set, cut).unwrap();
     assert_eq!(again.history, resumed.history);
     let log = std::fs::read_to_string(cut.join("log.csv")).unwrap();
     assert_eq!(log.lines().count(), 3, "{log}");
@@ -294,12 +319,12 @@ fn resume_continues_from_the_checkpoint() {
     } else {
         PairKind::ObjBgNeg
     };
-    let err = train(&config, &changed, &val_set, cut, &resume, &Silent).unwrap_err();
+    let err = resume(&config, &changed, &val_set, cut).unwrap_err();
     assert!(err.to_string().contains("training data changed"), "{err}");
 
     // Resuming under another seed is refused.
     let other = config.clone().with_seed(99);
-    let err = train(&other, &train_set, &val_set, cut, &resume, &Silent).unwrap_err();
+    let err = resume(&other, &train_set, &val_set, cut).unwrap_err();
     assert!(err.to_string().contains("/seed"), "{err}");
 }
 
@@ -326,24 +351,14 @@ fn a_weight_averaged_run_validates_the_average_and_resumes_it_exactly() {
     // Killed after epoch 1 and resumed: the average continues from its saved state.
     let cut = temp_dir("avg-cut");
     let cut = cut.path();
-    let first = TrainOptions {
-        resume: false,
-        stop_after: Some(1),
-        watch: None,
-    };
-    train(&averaged, &train_set, &val_set, cut, &first, &Silent).unwrap();
+    train_one_epoch(&averaged, &train_set, &val_set, cut);
     let state = run_dir::read_state(cut).unwrap().unwrap();
     assert_eq!(state.average_file, "average-001.bpk");
     // Written as format 2, which builds from before the average refuse to resume.
     assert_eq!(run_dir::read_config_json(cut).unwrap()["format_version"], 2);
     // 48 pairs and their swaps in batches of 32: 3 steps an epoch.
     assert_eq!(state.average_updates, 3);
-    let resume = TrainOptions {
-        resume: true,
-        stop_after: None,
-        watch: None,
-    };
-    let resumed = train(&averaged, &train_set, &val_set, cut, &resume, &Silent).unwrap();
+    let resumed = resume(&averaged, &train_set, &val_set, cut).unwrap();
     assert_eq!(resumed.history[1].val_loss, whole.history[1].val_loss);
     assert_eq!(resumed.history[1].val_auc, whole.history[1].val_auc);
     let mut kept: Vec<String> = std::fs::read_dir(cut.join("checkpoint"))
@@ -370,7 +385,7 @@ fn a_weight_averaged_run_validates_the_average_and_resumes_it_exactly() {
     edited.as_object_mut().unwrap().remove("average_file");
     edited.as_object_mut().unwrap().remove("average_updates");
     std::fs::write(&state_path, serde_json::to_vec(&edited).unwrap()).unwrap();
-    let err = train(&averaged, &train_set, &val_set, cut, &resume, &Silent).unwrap_err();
+    let err = resume(&averaged, &train_set, &val_set, cut).unwrap_err();
     assert!(err.to_string().contains("no average to resume"), "{err}");
     std::fs::write(&state_path, committed).unwrap();
 
@@ -379,7 +394,7 @@ fn a_weight_averaged_run_validates_the_average_and_resumes_it_exactly() {
         config.clone().with_weight_average(Some(0.5)),
         config.clone(),
     ] {
-        let err = train(&other, &train_set, &val_set, cut, &resume, &Silent).unwrap_err();
+        let err = resume(&other, &train_set, &val_set, cut).unwrap_err();
         assert!(err.to_string().contains("/weight_average"), "{err}");
     }
 }
@@ -404,32 +419,8 @@ fn swaps_batched_together_train_every_pair_both_ways_and_resume_only_so() {
     // A run begun together does not resume apart.
     let dir = temp_dir("together-resume");
     let dir = dir.path();
-    let first = TrainOptions {
-        stop_after: Some(1),
-        ..TrainOptions::default()
-    };
-    train(
-        &together.clone().with_epochs(2),
-        &train_set,
-        &val_set,
-        dir,
-        &first,
-        &Silent,
-    )
-    .unwrap();
-    let resume = TrainOptions {
-        resume: true,
-        ..TrainOptions::default()
-    };
-    let err = train(
-        &apart.clone().with_epochs(2),
-        &train_set,
-        &val_set,
-        dir,
-        &resume,
-        &Silent,
-    )
-    .unwrap_err();
+    train_one_epoch(&together.clone().with_epochs(2), &train_set, &val_set, dir);
+    let err = resume(&apart.clone().with_epochs(2), &train_set, &val_set, dir).unwrap_err();
     assert!(err.to_string().contains("/data/swap_batching"), "{err}");
 
     // Half pairs, half swaps: an odd batch is refused before training, and so is together
@@ -547,19 +538,11 @@ fn a_descriptor_run_decides_at_its_validation_distance_once_it_ends() {
     let dir = temp_dir("decision");
     let dir = dir.path();
     // Stopped after epoch 1 of 2: no decision yet, the matcher decides at half the margin.
-    let first = TrainOptions {
-        stop_after: Some(1),
-        ..TrainOptions::default()
-    };
-    let part = train(&config, &train_set, &val_set, dir, &first, &Silent).unwrap();
+    let part = train_one_epoch(&config, &train_set, &val_set, dir);
     assert_eq!(part.decision, None);
     assert!(!dir.join("decision.json").exists());
     // Resumed to its end: decision.json, and a match probability of one half there.
-    let resume = TrainOptions {
-        resume: true,
-        ..TrainOptions::default()
-    };
-    let summary = train(&config, &train_set, &val_set, dir, &resume, &Silent).unwrap();
+    let summary = resume(&config, &train_set, &val_set, dir).unwrap();
     let decision = summary.decision.expect("a decision at the run's end");
     assert_eq!(decision.validation_pairs, 40);
     let saved: serde_json::Value =
@@ -595,13 +578,14 @@ fn a_descriptor_run_decides_at_its_validation_distance_once_it_ends() {
     run_dir::write_decision(dir, &decision).unwrap();
     let more = config.clone().with_epochs(3);
     let stopped = TrainOptions {
+        resume: true,
         stop_after: Some(0),
-        ..resume.clone()
+        ..TrainOptions::default()
     };
     let part = train(&more, &train_set, &val_set, dir, &stopped, &Silent).unwrap();
     assert_eq!(part.decision, None);
     assert!(!dir.join("decision.json").exists());
-    let ended = train(&more, &train_set, &val_set, dir, &resume, &Silent).unwrap();
+    let ended = resume(&more, &train_set, &val_set, dir).unwrap();
     assert!(ended.decision.is_some() && dir.join("decision.json").is_file());
 }
 
@@ -661,19 +645,11 @@ fn a_collapsed_first_epoch_restarts_from_new_seeds_and_resumes_on_the_last() {
     // uninterrupted run did, and trains the same (the losses depend on the batches' order:
     // the dead network's output bias still learns).
     let cut = temp_dir("collapse-cut");
-    let first = TrainOptions {
-        stop_after: Some(1),
-        ..TrainOptions::default()
-    };
-    train(&config, &train_set, &val_set, cut.path(), &first, &Silent).unwrap();
-    let resume = TrainOptions {
-        resume: true,
-        ..TrainOptions::default()
-    };
-    let resumed = train(&config, &train_set, &val_set, cut.path(), &resume, &Silent).unwrap();
+    train_one_epoch(&config, &train_set, &val_set, cut.path());
+    let resumed = resume(&config, &train_set, &val_set, cut.path()).unwrap();
     assert_eq!(resumed.first_epoch, 2);
     assert_eq!(resumed.restarts, 2);
-    let losses = |s: &sonarmatch_nets::training::TrainingSummary| -> Vec<(f64, f64, f64)> {
+    let losses = |s: &TrainingSummary| -> Vec<(f64, f64, f64)> {
         s.history
             .iter()
             .map(|r| (r.train_loss, r.train_accuracy, r.val_loss))
@@ -682,7 +658,7 @@ fn a_collapsed_first_epoch_restarts_from_new_seeds_and_resumes_on_the_last() {
     assert_eq!(losses(&resumed), losses(&uninterrupted));
     // Resuming under another number of restarts is refused (the run's config would lie).
     let other = config.clone().with_collapse_restarts(1);
-    let err = train(&other, &train_set, &val_set, cut.path(), &resume, &Silent).unwrap_err();
+    let err = resume(&other, &train_set, &val_set, cut.path()).unwrap_err();
     assert!(err.to_string().contains("/collapse_restarts"), "{err}");
 
     // Without restarts the same run keeps its first attempt, which trains otherwise.
@@ -709,51 +685,24 @@ fn a_hard_negative_weight_changes_training_and_resumes_only_unchanged() {
     for pair in train_set.pairs.iter_mut().filter(|p| !p.label).step_by(2) {
         pair.kind = PairKind::ObjObjNeg;
     }
-    let losses = |s: &sonarmatch_nets::training::TrainingSummary| -> Vec<f64> {
-        s.history.iter().map(|r| r.train_loss).collect()
-    };
     let plain = train_and_discard(&config, &train_set, &val_set, "weight-plain");
     let weighted_config = config.clone().with_hard_negative_weight(3.0);
     let weighted = train_and_discard(&weighted_config, &train_set, &val_set, "weight-3");
-    assert_ne!(losses(&plain), losses(&weighted));
+    assert_ne!(train_losses(&plain), train_losses(&weighted));
     // Weight 1 is the unweighted loss, step for step.
     let one = config.clone().with_hard_negative_weight(1.0);
     assert_eq!(
-        losses(&plain),
-        losses(&train_and_discard(&one, &train_set, &val_set, "weight-1"))
+        train_losses(&plain),
+        train_losses(&train_and_discard(&one, &train_set, &val_set, "weight-1"))
     );
 
     // A run cut after epoch 1 resumes under its own weight only.
     let cut = temp_dir("weight-cut");
-    let first = TrainOptions {
-        stop_after: Some(1),
-        ..TrainOptions::default()
-    };
-    train(
-        &weighted_config,
-        &train_set,
-        &val_set,
-        cut.path(),
-        &first,
-        &Silent,
-    )
-    .unwrap();
-    let resume = TrainOptions {
-        resume: true,
-        ..TrainOptions::default()
-    };
-    let err = train(&config, &train_set, &val_set, cut.path(), &resume, &Silent).unwrap_err();
+    train_one_epoch(&weighted_config, &train_set, &val_set, cut.path());
+    let err = resume(&config, &train_set, &val_set, cut.path()).unwrap_err();
     assert!(err.to_string().contains("/hard_negative_weight"), "{err}");
-    let resumed = train(
-        &weighted_config,
-        &train_set,
-        &val_set,
-        cut.path(),
-        &resume,
-        &Silent,
-    )
-    .unwrap();
-    assert_eq!(losses(&resumed), losses(&weighted));
+    let resumed = resume(&weighted_config, &train_set, &val_set, cut.path()).unwrap();
+    assert_eq!(train_losses(&resumed), train_losses(&weighted));
 
     // A weight that is not positive is refused before training.
     for bad in [0.0, -1.0, f64::NAN, 1e39, 1e-46] {
@@ -780,55 +729,28 @@ fn a_hard_negative_weight_changes_training_and_resumes_only_unchanged() {
 fn a_cosine_schedule_changes_training_and_resumes_only_at_its_length() {
     let _serial = one_training_at_a_time();
     let (train_set, val_set, config) = two_epoch_task();
-    let losses = |s: &sonarmatch_nets::training::TrainingSummary| -> Vec<f64> {
-        s.history.iter().map(|r| r.train_loss).collect()
-    };
     let cosine_config = config.clone().with_lr_schedule(LrSchedule::Cosine);
     let constant = train_and_discard(&config, &train_set, &val_set, "lr-constant");
     let whole = temp_dir("lr-cosine");
     let cosine = train_into(&cosine_config, &train_set, &val_set, whole.path());
-    assert_ne!(losses(&constant), losses(&cosine));
+    assert_ne!(train_losses(&constant), train_losses(&cosine));
     let saved: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(whole.path().join("config.json")).unwrap())
             .unwrap();
     assert_eq!(saved["lr_schedule"], "cosine");
 
     let cut = temp_dir("lr-cut");
-    let first = TrainOptions {
-        stop_after: Some(1),
-        ..TrainOptions::default()
-    };
-    train(
-        &cosine_config,
-        &train_set,
-        &val_set,
-        cut.path(),
-        &first,
-        &Silent,
-    )
-    .unwrap();
-    let resume = TrainOptions {
-        resume: true,
-        ..TrainOptions::default()
-    };
-    let err = train(&config, &train_set, &val_set, cut.path(), &resume, &Silent).unwrap_err();
+    train_one_epoch(&cosine_config, &train_set, &val_set, cut.path());
+    let err = resume(&config, &train_set, &val_set, cut.path()).unwrap_err();
     assert!(err.to_string().contains("/lr_schedule"), "{err}");
     let longer = cosine_config.clone().with_epochs(3);
-    let err = train(&longer, &train_set, &val_set, cut.path(), &resume, &Silent).unwrap_err();
+    let err = resume(&longer, &train_set, &val_set, cut.path()).unwrap_err();
     assert!(
         err.to_string().contains("/epochs was 2 and is now 3"),
         "{err}"
     );
-    let resumed = train(
-        &cosine_config,
-        &train_set,
-        &val_set,
-        cut.path(),
-        &resume,
-        &Silent,
-    )
-    .unwrap();
-    assert_eq!(losses(&resumed), losses(&cosine));
+    let resumed = resume(&cosine_config, &train_set, &val_set, cut.path()).unwrap();
+    assert_eq!(train_losses(&resumed), train_losses(&cosine));
 
     // Each epoch ends at the schedule's rate of its last step, numbered across epochs:
     // 48 pairs and their swaps in batches of 32 are 3 steps an epoch, 6 in the run.

@@ -79,6 +79,21 @@ impl Fixture {
     pub fn side(&self, side: &str) -> PathBuf {
         self.pairs.join(format!("{side}.pairs"))
     }
+
+    /// `sonarmatch train ARGS` on this fixture's training and validation pairs, into
+    /// `out`; more options may be added before it runs.
+    pub fn train(&self, args: &[&str], out: &Path) -> Command {
+        let mut cmd = sonarmatch();
+        cmd.arg("train")
+            .args(args)
+            .arg("--train")
+            .arg(self.side("train"))
+            .arg("--val")
+            .arg(self.side("val"))
+            .arg("--out")
+            .arg(out);
+        cmd
+    }
 }
 
 /// Reads a JSON file.

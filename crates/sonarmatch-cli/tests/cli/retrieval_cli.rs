@@ -20,14 +20,7 @@ fn index_cmd(
 }
 
 fn train(fx: &Fixture, model: &str, out: &std::path::Path) {
-    sonarmatch()
-        .args(["train", "--model", model, "--epochs", "1", "--batch", "64"])
-        .arg("--train")
-        .arg(fx.side("train"))
-        .arg("--val")
-        .arg(fx.side("val"))
-        .arg("--out")
-        .arg(out)
+    fx.train(&["--model", model, "--epochs", "1", "--batch", "64"], out)
         .assert()
         .success();
 }

@@ -49,25 +49,20 @@ fn evaluate_with_prefix(
 fn train_score_and_evaluate_a_network() {
     let fx = Fixture::new(40);
     let run = fx.path("run");
-    sonarmatch()
-        .args([
-            "train",
+    fx.train(
+        &[
             "--model",
             "two-chan-score",
             "--epochs",
             "1",
             "--batch",
             "64",
-        ])
-        .arg("--train")
-        .arg(fx.side("train"))
-        .arg("--val")
-        .arg(fx.side("val"))
-        .arg("--out")
-        .arg(&run)
-        .assert()
-        .success()
-        .stdout(predicate::str::contains("best epoch 1 of 1"));
+        ],
+        &run,
+    )
+    .assert()
+    .success()
+    .stdout(predicate::str::contains("best epoch 1 of 1"));
     let config = json(&run.join("config.json"));
     assert_eq!(config["scorer_kind"], "network");
     assert_eq!(config["model"]["architecture"], "two-chan-score");
@@ -116,13 +111,7 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 fn the_best_preset_trains_its_recipe_and_its_run_scores_mirrored() {
     let fx = Fixture::new(40);
     let run = fx.path("best");
-    sonarmatch()
-        .args(["train", "--model", "best", "--batch", "64", "--train"])
-        .arg(fx.side("train"))
-        .arg("--val")
-        .arg(fx.side("val"))
-        .arg("--out")
-        .arg(&run)
+    fx.train(&["--model", "best", "--batch", "64"], &run)
         .assert()
         .success()
         .stdout(predicate::str::contains("best epoch 1 of 1"));
@@ -198,15 +187,9 @@ fn a_run_recorded_in_four_views_scores_as_the_spec_does_and_refuses_them_twice()
     let fx = Fixture::new(40);
     let run = fx.path("four");
     let train = |model: &str, out: &std::path::Path| {
-        let mut cmd = sonarmatch();
-        cmd.args(["train", "--model", model, "--epochs", "1", "--batch", "64"])
-            .args(["--test-views", "mirrored-both-orders", "--train"])
-            .arg(fx.side("train"))
-            .arg("--val")
-            .arg(fx.side("val"))
-            .arg("--out")
-            .arg(out);
-        cmd.assert()
+        fx.train(&["--model", model, "--epochs", "1", "--batch", "64"], out)
+            .args(["--test-views", "mirrored-both-orders"])
+            .assert()
     };
     train("two-chan-class", &run)
         .success()
@@ -505,14 +488,17 @@ fn demo_runs_end_to_end_on_a_tiny_budget() {
 fn watching_test_pairs_logs_their_auc_and_changes_nothing_else() {
     let fx = Fixture::new(40);
     let train = |run: &std::path::Path, watch: bool| {
-        let mut cmd = sonarmatch();
-        cmd.args(["train", "--model", "two-chan-class", "--epochs", "1"])
-            .args(["--batch", "64", "--train"])
-            .arg(fx.side("train"))
-            .arg("--val")
-            .arg(fx.side("val"))
-            .arg("--out")
-            .arg(run);
+        let mut cmd = fx.train(
+            &[
+                "--model",
+                "two-chan-class",
+                "--epochs",
+                "1",
+                "--batch",
+                "64",
+            ],
+            run,
+        );
         if watch {
             cmd.arg("--watch").arg(fx.side("test"));
         }
@@ -532,9 +518,7 @@ fn watching_test_pairs_logs_their_auc_and_changes_nothing_else() {
         .unwrap()
         .contains("watch_auc"));
     // A network trained without --lr-schedule keeps the paper's constant rate.
-    let config: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(plain.join("config.json")).unwrap()).unwrap();
-    assert_eq!(config["lr_schedule"], "constant");
+    assert_eq!(json(&plain.join("config.json"))["lr_schedule"], "constant");
     // Watching draws nothing and chooses nothing: the same weights, so the same scores to
     // the last digit (model.bpk's bytes are not compared: its header differs run to run).
     assert_eq!(
@@ -547,43 +531,39 @@ fn watching_test_pairs_logs_their_auc_and_changes_nothing_else() {
 fn a_cosine_schedule_is_recorded_overrides_the_preset_and_an_unknown_one_is_named() {
     let fx = Fixture::new(40);
     let train = |run: &std::path::Path, schedule: &str| {
-        let mut cmd = sonarmatch();
-        cmd.args(["train", "--model", "two-chan-score", "--epochs", "1"])
-            .args(["--batch", "64", "--lr-schedule", schedule, "--train"])
-            .arg(fx.side("train"))
-            .arg("--val")
-            .arg(fx.side("val"))
-            .arg("--out")
-            .arg(run);
-        cmd.assert()
+        fx.train(
+            &[
+                "--model",
+                "two-chan-score",
+                "--epochs",
+                "1",
+                "--batch",
+                "64",
+            ],
+            run,
+        )
+        .args(["--lr-schedule", schedule])
+        .assert()
     };
     let run = fx.path("cosine");
     train(&run, "cosine").success();
-    let config: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(run.join("config.json")).unwrap()).unwrap();
-    assert_eq!(config["lr_schedule"], "cosine");
+    assert_eq!(json(&run.join("config.json"))["lr_schedule"], "cosine");
     // Given with the best preset (cosine), the option replaces the preset's schedule.
     let best = fx.path("best-constant");
-    sonarmatch()
-        .args([
-            "train",
+    fx.train(
+        &[
             "--model",
             "best",
             "--batch",
             "64",
             "--lr-schedule",
             "constant",
-        ])
-        .arg("--train")
-        .arg(fx.side("train"))
-        .arg("--val")
-        .arg(fx.side("val"))
-        .arg("--out")
-        .arg(&best)
-        .assert()
-        .success();
-    let config: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(best.join("config.json")).unwrap()).unwrap();
+        ],
+        &best,
+    )
+    .assert()
+    .success();
+    let config = json(&best.join("config.json"));
     assert_eq!(config["lr_schedule"], "constant");
     assert_eq!(config["weight_average"], 0.998);
     train(&fx.path("step"), "step")
