@@ -23,7 +23,10 @@ use crate::values;
 /// validation), trains the four learned baselines, the four networks and the descriptor
 /// network (siamese-descriptor, not in the paper), evaluates all on test split D and the
 /// networks also on S (the siamese ones and SIFT's mean descriptor also for retrieval), then
-/// the ensemble of the five networks (network-ensemble: their mean match probability), and
+/// the best recipe (`train --model best`) over three training seeds or --seeds, whichever
+/// is more (step `best`: "sonarmatch best" and the ensemble of its seeds, "sonarmatch
+/// ensemble"; not with --quick unless --steps names it), then the ensemble of the five
+/// networks (network-ensemble: their mean match probability), and
 /// writes REPORT/README.md, results.json and
 /// the figures. Each step's result goes to REPORT/steps/<step>.json as soon as it finishes
 /// with the inputs it was made from (a fingerprint of the data or of the pair files, the
@@ -188,7 +191,6 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
             budget.batch_size
         );
     }
-    let steps = args.steps.clone().unwrap_or_else(Step::all);
     let plan = Plan {
         data: args.data.clone(),
         out: args.out.clone(),
@@ -202,7 +204,9 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
         } else {
             PaperColumns::Compare
         },
+        presets: !args.quick,
     };
+    let steps = args.steps.clone().unwrap_or_else(|| plan.default_steps());
     Ok((plan, steps))
 }
 
@@ -219,7 +223,9 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
         eprintln!("[{}/{}] {} ...", i + 1, todo.len(), step.label());
         let (record, kept) = reproduce::run_step(plan, step, &Terminal)?;
         let result = match (&record.d, step) {
-            (Some(d), Step::Seeds(_)) => format!("ensemble of the seeds: AUC {:.3} on D", d.auc),
+            (Some(d), Step::Seeds(_) | Step::Preset(_)) => {
+                format!("ensemble of the seeds: AUC {:.3} on D", d.auc)
+            }
             (Some(d), Step::Ensemble) => {
                 format!("ensemble of the networks: AUC {:.3} on D", d.auc)
             }

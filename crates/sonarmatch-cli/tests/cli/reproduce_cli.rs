@@ -242,6 +242,116 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
 }
 
 #[test]
+fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
+    let tmp = tempfile::tempdir().unwrap();
+    let data = tmp.path().join("data");
+    let report = tmp.path().join("report");
+    synth(&data, 40, 5);
+    let reproduce = || {
+        let mut cmd = sonarmatch();
+        cmd.args(["reproduce", "--quick", "--steps", "best"])
+            .args(["--descriptor-train-pairs", "150", "--max-val-pairs", "100"])
+            .arg("--data")
+            .arg(&data)
+            .arg("--out")
+            .arg(&report);
+        cmd
+    };
+    reproduce()
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("best: ensemble of the seeds"));
+    // Three seeds (the plan's and the next two), each trained with the preset's recipe,
+    // not the quick budget's (two epochs, batch 32, a constant rate).
+    let dirs: Vec<_> = [42, 43, 44]
+        .iter()
+        .map(|s| report.join(format!("work/runs/best.seed{s}")))
+        .collect();
+    for dir in &dirs {
+        assert!(dir.join("model.bpk").is_file(), "{}", dir.display());
+        let config = json(&dir.join("config.json"));
+        assert_eq!(config["model"]["architecture"], "siamese-descriptor");
+        assert_eq!(config["epochs"], 1);
+        assert_eq!(config["batch_size"], 128);
+        assert_eq!(config["lr_schedule"], "cosine");
+        assert_eq!(config["weight_average"], 0.998);
+        assert_eq!(config["test_views"], "mirrored");
+        // The cap of 150, to within the stratified sample's rounding by kind of pair.
+        let n = config["data"]["train_pairs"].as_u64().unwrap();
+        assert!((148..=152).contains(&n), "{n}");
+    }
+
+    let results = json(&report.join("results.json"));
+    let best = &results["d"]["best"];
+    assert_eq!(best["method"], "best");
+    assert_eq!(best["network"], "siamese-descriptor");
+    assert_eq!(best["seeds"], serde_json::json!([42, 43, 44]));
+    assert!(
+        best["chosen_by"]
+            .as_str()
+            .unwrap()
+            .contains("D's test classes chose the recipe"),
+        "{best}"
+    );
+    let per_seed: Vec<f64> = best["per_seed"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert_eq!(per_seed.len(), 3);
+    let mean = best["auc"].as_f64().unwrap();
+    assert!((mean - per_seed.iter().sum::<f64>() / 3.0).abs() < 1e-12);
+    assert!(results["s"]["best"]["auc"].is_number());
+
+    // Each seed's figure is what `evaluate` gives its run on the same test pairs, and the
+    // ensemble that of the ensemble scorer of the three runs.
+    let check = tmp.path().join("check.json");
+    let members: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
+    sonarmatch()
+        .arg("evaluate")
+        .arg("--scorer")
+        .arg(&dirs[1])
+        .arg("--scorer")
+        .arg(format!("ensemble:{}", members.join(",")))
+        .arg("--pairs")
+        .arg(report.join("work/pairs/d/test.pairs"))
+        .arg("--json")
+        .arg(&check)
+        .args(["--seed", "42"])
+        .assert()
+        .success();
+    let checked = json(&check);
+    assert_eq!(per_seed[1], checked[0]["auc"].as_f64().unwrap());
+    assert_eq!(results["d"]["ensemble"]["auc"], checked[1]["auc"]);
+    assert_eq!(results["d"]["ensemble"]["members"], 3);
+
+    let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
+    assert!(
+        readme.contains("| `--model best` (siamese-descriptor) | 42, 43, 44 |"),
+        "{readme}"
+    );
+    assert!(
+        readme.contains("**sonarmatch best**, the preset, whose recipe"),
+        "{readme}"
+    );
+    // Not a scorer of Table 1 (only a line of the steps' times), and not reported missing.
+    assert!(best.get("scorer").is_none(), "{best}");
+    assert_eq!(readme.matches("| best |").count(), 1, "{readme}");
+    assert!(
+        readme.contains("`train --model best` trained with seeds 42, 43, 44, at most 150"),
+        "{readme}"
+    );
+    assert!(!readme.contains("steps not run yet: best"), "{readme}");
+
+    // Run again: kept.
+    reproduce()
+        .assert()
+        .success()
+        .stderr(predicate::str::contains("(kept from an earlier run)"));
+}
+
+#[test]
 fn an_odd_batch_for_swaps_batched_together_is_refused_before_any_step() {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");

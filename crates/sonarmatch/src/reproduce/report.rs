@@ -14,6 +14,7 @@ use super::seeds;
 use super::steps::{
     read_record, record_state, Plan, RecordState, Step, StepInputs, StepRecord, SEEDS_SUFFIX,
 };
+use crate::fit::Preset;
 use crate::Result;
 
 /// What [`assemble`] wrote, for the caller to show.
@@ -114,7 +115,7 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
             }
             // Each seeds step's inputs name its network's own weights, the ensemble's every
             // network's.
-            Step::Seeds(_) | Step::Ensemble => plan.inputs(step)?,
+            Step::Seeds(_) | Step::Preset(_) | Step::Ensemble => plan.inputs(step)?,
         };
         match record_state(record.as_ref(), now.as_ref()) {
             RecordState::Current => records.extend(record),
@@ -143,9 +144,10 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     // Table 1 and the figures hold each method's own run; the seeds steps go to their
     // own section and summaries.
     let networks = seeds::collect(&records, plan.seed);
-    let (seeds_records, records): (Vec<StepRecord>, Vec<StepRecord>) = records
-        .into_iter()
-        .partition(|r| r.step.ends_with(SEEDS_SUFFIX));
+    let (seeds_records, records): (Vec<StepRecord>, Vec<StepRecord>) =
+        records.into_iter().partition(|r| {
+            r.step.ends_with(SEEDS_SUFFIX) || Preset::ALL.iter().any(|p| p.name() == r.step)
+        });
     let mut d = Results::new();
     let mut s = Results::new();
     for r in &records {
@@ -176,14 +178,13 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     if let Some(t) = &takeaway {
         let _ = writeln!(md, "**Takeaway.** {t}\n");
     }
-    let missing: Vec<&Step> = steps
+    // Missing are the steps a run takes by default (the presets' not under --quick).
+    let defaults = plan.expand(&plan.default_steps());
+    let missing: Vec<&Step> = defaults
         .iter()
         .filter(|step| {
             let label = step.label();
-            !records.iter().any(|r| r.step == label)
-                && !networks
-                    .iter()
-                    .any(|s| format!("{}{SEEDS_SUFFIX}", s.method) == label)
+            !records.iter().any(|r| r.step == label) && !networks.iter().any(|s| s.step() == label)
         })
         .collect();
     if !missing.is_empty() {
@@ -489,6 +490,18 @@ fn step_note(r: &StepRecord) -> String {
             .filter_map(|s| s.get("seed").and_then(|v| v.as_u64()))
             .map(|s| s.to_string())
             .collect();
+        if let Some(preset) = d.get("preset").and_then(|v| v.as_str()) {
+            return format!(
+                "`train --model {preset}` trained with seeds {}, {}; the ensemble of the {} runs",
+                listed.join(", "),
+                r.budget
+                    .max_train_pairs
+                    .map_or("all training pairs".to_string(), |n| format!(
+                        "at most {n} training pairs"
+                    )),
+                seeds.len()
+            );
+        }
         return format!(
             "trained again with seed{} {} under the same budget; the ensemble of all {} runs",
             if listed.len() == 1 { "" } else { "s" },

@@ -1,7 +1,8 @@
 //! What one training run is worth (issue 13): each network's AUC over its training seeds,
-//! the network a user should pick ("sonarmatch best", chosen on validation only) and the
-//! ensemble of its seeds ("sonarmatch ensemble"), from the records of the networks' own
-//! steps and of their seeds steps.
+//! the recipe a user should pick ("sonarmatch best": the preset `train --model best` where
+//! its step ran, else the network chosen on validation only) and the ensemble of its seeds
+//! ("sonarmatch ensemble"), from the records of the networks' own steps, of their seeds
+//! steps and of the presets' steps.
 
 use std::fmt::Write as _;
 
@@ -9,6 +10,7 @@ use serde_json::{json, Map, Value};
 use sonarmatch_core::eval::Evaluation;
 
 use super::steps::{StepRecord, SEEDS_SUFFIX};
+use crate::fit::Preset;
 
 /// One training seed of a network: its validation AUC (on the training classes, what
 /// selection may look at) and its test AUCs.
@@ -20,10 +22,13 @@ pub struct SeedRun {
     pub s_auc: Option<f64>,
 }
 
-/// A network's seeds and the ensemble of all of them.
+/// A network's seeds, or a preset's, and the ensemble of all of them.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NetworkSeeds {
+    /// The network's name, or the preset's.
     pub method: String,
+    /// The preset's network where these are a preset's seeds.
+    pub preset_of: Option<String>,
     /// Its own step's run first, then the seeds step's.
     pub runs: Vec<SeedRun>,
     pub ensemble_d: Evaluation,
@@ -43,6 +48,21 @@ pub fn mean_sd(values: &[f64]) -> Option<(f64, Option<f64>)> {
 }
 
 impl NetworkSeeds {
+    /// As the report's tables name it: a preset as its `--model` value and its network.
+    fn display_name(&self) -> String {
+        match &self.preset_of {
+            Some(network) => format!("`--model {}` ({network})", self.method),
+            None => self.method.clone(),
+        }
+    }
+
+    /// The label of the step whose record holds the seeds.
+    pub fn step(&self) -> String {
+        match self.preset_of {
+            Some(_) => self.method.clone(),
+            None => format!("{}{SEEDS_SUFFIX}", self.method),
+        }
+    }
     fn d(&self) -> Vec<f64> {
         self.runs.iter().map(|r| r.d_auc).collect()
     }
@@ -63,9 +83,35 @@ fn record_val_auc(r: &StepRecord) -> Option<f64> {
         .and_then(Value::as_f64)
 }
 
-/// Every network with both its own record and a seeds record, in the order of `records`.
-/// `seed` is the plan's (that of the networks' own steps).
+/// One seed's figures as a seeds or preset step records them.
+fn seed_run(r: &Value) -> Option<SeedRun> {
+    Some(SeedRun {
+        seed: r.get("seed")?.as_u64()?,
+        val_auc: r.get("val_auc").and_then(Value::as_f64),
+        d_auc: r.get("d_auc")?.as_f64()?,
+        s_auc: r.get("s_auc").and_then(Value::as_f64),
+    })
+}
+
+/// Every network with both its own record and a seeds record, in the order of `records`,
+/// then every preset with a record. `seed` is the plan's (that of the networks' own steps).
 pub fn collect(records: &[StepRecord], seed: u64) -> Vec<NetworkSeeds> {
+    let presets = records.iter().filter_map(|r| {
+        Preset::ALL.iter().find(|p| p.name() == r.step)?;
+        Some(NetworkSeeds {
+            method: r.step.clone(),
+            preset_of: Some(r.details.get("network")?.as_str()?.to_string()),
+            runs: r
+                .details
+                .get("seeds")?
+                .as_array()?
+                .iter()
+                .map(seed_run)
+                .collect::<Option<Vec<_>>>()?,
+            ensemble_d: r.d.as_ref()?.without_roc(),
+            ensemble_s: r.s.as_ref().map(Evaluation::without_roc),
+        })
+    });
     records
         .iter()
         .filter_map(|seeds| {
@@ -78,26 +124,27 @@ pub fn collect(records: &[StepRecord], seed: u64) -> Vec<NetworkSeeds> {
                 s_auc: own.s.as_ref().map(|e| e.auc),
             }];
             for r in seeds.details.get("seeds")?.as_array()? {
-                runs.push(SeedRun {
-                    seed: r.get("seed")?.as_u64()?,
-                    val_auc: r.get("val_auc").and_then(Value::as_f64),
-                    d_auc: r.get("d_auc")?.as_f64()?,
-                    s_auc: r.get("s_auc").and_then(Value::as_f64),
-                });
+                runs.push(seed_run(r)?);
             }
             Some(NetworkSeeds {
                 method: method.to_string(),
+                preset_of: None,
                 runs,
                 ensemble_d: seeds.d.as_ref()?.without_roc(),
                 ensemble_s: seeds.s.as_ref().map(Evaluation::without_roc),
             })
         })
+        .chain(presets)
         .collect()
 }
 
-/// The network with the highest mean validation AUC over its seeds (the first on a tie);
-/// the test classes choose nothing.
+/// The recipe to pick: the first preset, whose recipe the ablations chose; without one, the
+/// network with the highest mean validation AUC over its seeds (the first on a tie), so
+/// that the test classes choose nothing.
 pub fn best(networks: &[NetworkSeeds]) -> Option<&NetworkSeeds> {
+    if let Some(preset) = networks.iter().find(|n| n.preset_of.is_some()) {
+        return Some(preset);
+    }
     networks
         .iter()
         .filter(|n| n.val().is_some())
@@ -108,6 +155,17 @@ pub fn best(networks: &[NetworkSeeds]) -> Option<&NetworkSeeds> {
 }
 
 const CHOSEN_BY: &str = "the highest mean validation AUC over seeds (training classes only)";
+/// How a preset was chosen, said plainly: on split D's test classes, over other seeds.
+const PRESET_CHOSEN_BY: &str = "the preset, whose recipe docs/results/ablations.md chose      by its AUC on split D over other training seeds: D's test classes chose the recipe, not      these seeds' runs";
+
+/// How `b` came to be "sonarmatch best".
+fn chosen_by(b: &NetworkSeeds) -> &'static str {
+    if b.preset_of.is_some() {
+        PRESET_CHOSEN_BY
+    } else {
+        CHOSEN_BY
+    }
+}
 
 /// `results.json`'s summaries: `seeds` (each network's figures by seed), and under `d` and
 /// `s` the `best` network (its mean AUC over seeds, and each seed's) and the `ensemble` of
@@ -145,7 +203,8 @@ pub fn results_extra(networks: &[NetworkSeeds]) -> Map<String, Value> {
         json!({
             "best": {
                 "method": b.method,
-                "chosen_by": CHOSEN_BY,
+                "network": b.preset_of.as_deref().unwrap_or(&b.method),
+                "chosen_by": chosen_by(b),
                 "seeds": seeds,
                 "auc": stats.map(|x| x.0),
                 "auc_sd": stats.and_then(|x| x.1),
@@ -187,7 +246,8 @@ pub fn markdown(networks: &[NetworkSeeds]) -> String {
     let mut md = String::from(
         "## Beyond the paper: what one training run is worth\n\n\
          Each network trained again with other seeds on the same pairs (Table 1 has the first \
-         seed's run). The spread over seeds is what a user who trains one model should \
+         seed's run; a preset's row, `train --model NAME`, is its own recipe over its own \
+         seeds). The spread over seeds is what a user who trains one model should \
          expect; the 95% intervals of the tables above cover the draw of the test pairs \
          only. The ensemble averages the match probabilities of all the network's seeds.\n\n\
          | network | seeds | validation AUC (mean) | D AUC by seed | D mean ± sd | S mean ± sd | \
@@ -200,7 +260,7 @@ pub fn markdown(networks: &[NetworkSeeds]) -> String {
         let _ = writeln!(
             md,
             "| {} | {} | {} | {} | {} | {} | {:.3} [{:.3}, {:.3}] | {} |",
-            n.method,
+            n.display_name(),
             seeds.join(", "),
             auc(n.val()),
             by_seed.join(", "),
@@ -219,11 +279,12 @@ pub fn markdown(networks: &[NetworkSeeds]) -> String {
              AUC {} over {} seeds. \
              **sonarmatch ensemble**, its {} seeds averaged: D AUC {:.3} [{:.3}, {:.3}], S {}. \
              `results.json` has them under `d.best`, `d.ensemble`, `s.best` and `s.ensemble`.",
-            match networks.len() {
-                1 => "the only network above".to_string(),
-                n => format!("chosen among the {n} networks above by {CHOSEN_BY}"),
+            match (&b.preset_of, networks.len()) {
+                (Some(_), _) => PRESET_CHOSEN_BY.to_string(),
+                (None, 1) => "the only network above".to_string(),
+                (None, n) => format!("chosen among the {n} networks above by {CHOSEN_BY}"),
             },
-            b.method,
+            b.display_name(),
             mean_sd_cell(Some(b.d())),
             b.runs.len(),
             b.runs.len(),
@@ -356,6 +417,61 @@ mod tests {
             md.contains("**sonarmatch best**, the only network above: siamese-descriptor"),
             "{md}"
         );
+    }
+
+    #[test]
+    fn a_preset_is_sonarmatch_best_whatever_validation_says() {
+        let mut records = Vec::new();
+        // A network with the higher validation AUC than the preset's...
+        records.extend(network(
+            "two-chan-class",
+            (0.99, 0.95, 0.96),
+            &[(43, 0.99, 0.93, 0.95)],
+        ));
+        // ... and the preset, whose record holds every seed and its ensemble.
+        let seeds = json!([
+            {"seed": 42, "val_auc": 0.90, "d_auc": 0.91, "s_auc": 0.94},
+            {"seed": 43, "val_auc": 0.90, "d_auc": 0.93, "s_auc": 0.95},
+            {"seed": 44, "val_auc": 0.90, "d_auc": 0.89, "s_auc": 0.96},
+        ]);
+        records.push(record(
+            "best",
+            0.94,
+            Some(0.97),
+            json!({"preset": "best", "network": "siamese-descriptor", "seeds": seeds}),
+        ));
+        let networks = collect(&records, 42);
+        assert_eq!(networks.len(), 2);
+        assert_eq!(networks[1].step(), "best");
+        assert_eq!(networks[0].step(), "two-chan-class.seeds");
+        let b = best(&networks).unwrap();
+        assert_eq!(b.method, "best");
+        let extra = results_extra(&networks);
+        // (0.91 + 0.93 + 0.89) / 3 = 0.91; deviations 0, 0.02, -0.02: sd 0.02.
+        let d = &extra["d"]["best"];
+        assert!((d["auc"].as_f64().unwrap() - 0.91).abs() < 1e-12, "{d}");
+        assert!((d["auc_sd"].as_f64().unwrap() - 0.02).abs() < 1e-12, "{d}");
+        assert_eq!(d["network"], "siamese-descriptor");
+        assert_eq!(d["seeds"], json!([42, 43, 44]));
+        assert!(d["chosen_by"]
+            .as_str()
+            .unwrap()
+            .contains("D's test classes"));
+        assert_eq!(extra["d"]["ensemble"]["auc"], 0.94);
+        assert_eq!(extra["s"]["ensemble"]["auc"], 0.97);
+        assert_eq!(extra["seeds"]["best"]["d_auc"], json!([0.91, 0.93, 0.89]));
+        let md = markdown(&networks);
+        assert!(
+            md.contains("| `--model best` (siamese-descriptor) | 42, 43, 44 | 0.900 | 0.910, 0.930, 0.890 | 0.910 ± 0.020 | 0.950 ± 0.010 |"),
+            "{md}"
+        );
+        assert!(
+            md.contains("**sonarmatch best**, the preset, whose recipe"),
+            "{md}"
+        );
+        // A preset's record that is not well formed is no preset's seeds.
+        let broken = record("best", 0.9, None, json!({"preset": "best"}));
+        assert!(collect(&[broken], 42).is_empty());
     }
 
     #[test]

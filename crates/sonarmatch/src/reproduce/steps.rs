@@ -24,7 +24,7 @@ use sonarmatch_nets::training::PAPER_HARD_NEGATIVE_WEIGHT;
 use sonarmatch_nets::{DeviceKind, LrSchedule, SwapBatching};
 
 use super::{fingerprint, kept_scores, STEPS_DIR, WORK_DIR};
-use crate::fit::FitSpec;
+use crate::fit::{FitSpec, Preset};
 use crate::{Error, Result};
 
 /// Most ROC points kept per curve in a step's result: enough for any figure, and it keeps
@@ -51,6 +51,9 @@ fn default_keypoint_tuning_pairs() -> usize {
 pub const PAIRS_STEP: &str = "pairs";
 /// What a seeds step's label adds to its network's name.
 pub const SEEDS_SUFFIX: &str = ".seeds";
+/// Fewest training seeds a preset's step trains (issue 13: a quality claim is a mean and
+/// spread over at least three seeds).
+pub const PRESET_SEEDS: usize = 3;
 
 /// One step of a reproduction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -64,6 +67,13 @@ pub enum Step {
     /// ensemble of all the network's seeds (the mean of their match probabilities). Runs
     /// after the network's own step when the plan has more than one seed.
     Seeds(Method),
+    /// A training preset (`train --model best`) trained with [`Plan::preset_seeds`] (at
+    /// least [`PRESET_SEEDS`]: the plan's seed, + 1, ...) on the same pairs, each seed
+    /// evaluated on D and S, and the ensemble of them: the report's "sonarmatch best" (the
+    /// preset's mean and spread over its seeds) and "sonarmatch ensemble" (issue 13). The
+    /// preset's recipe is its own (epochs, schedule, test views); the plan's budget gives
+    /// it only the device and the caps on training, validation and test pairs.
+    Preset(Preset),
     /// The ensemble of the networks: the mean match probability of every network's own
     /// run, evaluated on D and S (issue 13's ensemble of architectures). It trains
     /// nothing, and scores nothing where the networks' steps kept their test scores
@@ -73,12 +83,14 @@ pub enum Step {
 
 impl Step {
     /// Every step, in the order a full run takes them (cheap before long): the pairs, the
-    /// keypoint matchers, the learned baselines, the networks, their ensemble.
+    /// keypoint matchers, the learned baselines, the networks, the presets, the networks'
+    /// ensemble.
     pub fn all() -> Vec<Step> {
         let mut steps = vec![Step::Pairs];
         for family in [Family::Keypoint, Family::Learned, Family::Network] {
             steps.extend(Method::of_family(family).map(Step::Method));
         }
+        steps.extend(Preset::ALL.map(Step::Preset));
         steps.push(Step::Ensemble);
         steps
     }
@@ -88,6 +100,7 @@ impl Step {
         match self {
             Step::Pairs => PAIRS_STEP,
             Step::Method(m) | Step::Seeds(m) => m.name(),
+            Step::Preset(p) => p.name(),
             Step::Ensemble => NETWORK_ENSEMBLE,
         }
     }
@@ -325,6 +338,11 @@ pub struct Plan {
     /// Training seeds of each network (at least 1): `seed`, `seed + 1`, ... on the same
     /// pairs. With more than one, each network's [`Step::Seeds`] trains the others.
     pub seeds: usize,
+    /// Whether the presets' steps are among the plan's steps when none are named
+    /// ([`Plan::default_steps`]): not under `--quick`, where their three trainings would
+    /// double the demo, and where the preset's recipe (measured on the real data) has no
+    /// claim to be best.
+    pub presets: bool,
 }
 
 /// Everything a step's result depends on. A finished step is kept only while these are
@@ -386,6 +404,44 @@ impl Plan {
             out.push(Step::Ensemble);
         }
         out
+    }
+
+    /// The steps a run takes when none are named: every step, the presets' only when
+    /// [`Plan::presets`] says so.
+    pub fn default_steps(&self) -> Vec<Step> {
+        Step::all()
+            .into_iter()
+            .filter(|s| self.presets || !matches!(s, Step::Preset(_)))
+            .collect()
+    }
+
+    /// The training seeds of a preset's step: the plan's, at least [`PRESET_SEEDS`].
+    pub fn preset_seeds(&self) -> Vec<u64> {
+        (0..self.seeds.max(PRESET_SEEDS) as u64)
+            .map(|k| self.seed.wrapping_add(k))
+            .collect()
+    }
+
+    /// The run directory of `preset` trained with `seed`: `runs/<preset>.seed<seed>`.
+    pub fn preset_run_dir(&self, preset: Preset, seed: u64) -> PathBuf {
+        self.work()
+            .join("runs")
+            .join(format!("{}.seed{seed}", preset.name()))
+    }
+
+    /// The fit of `preset` trained with `seed`: the preset's recipe on the plan's device.
+    fn preset_spec(&self, preset: Preset, seed: u64) -> FitSpec {
+        let mut spec = preset.spec(seed);
+        if let FitSpec::Network(n) = &mut spec {
+            n.config.device = self.budget.device;
+        }
+        spec
+    }
+
+    /// The caps on pairs and the device a preset's step takes from the budget: those of
+    /// its network's step (the descriptor network's own share of training pairs included).
+    fn preset_budget(&self, preset: Preset) -> Budget {
+        self.budget.for_method(preset.spec(self.seed).method())
     }
 
     /// The training seeds of each network, the plan's own first.
@@ -501,6 +557,35 @@ impl Plan {
                     settings: serde_json::json!({
                         "budget": to_json(&self.budget)?,
                         "members": members,
+                    }),
+                }
+            }
+            Step::Preset(p) => {
+                let Some(fingerprint) = fingerprint_present(&self.pair_files())? else {
+                    return Ok(None);
+                };
+                let b = self.preset_budget(*p);
+                let FitSpec::Network(spec) = p.spec(self.seed) else {
+                    return Err(Error::Reproduce(format!(
+                        "preset {}: not a network",
+                        p.name()
+                    )));
+                };
+                // The recipe as trained (the seed aside: the seeds list holds them), so
+                // that a preset changed in the code is redone.
+                let mut recipe = spec.config;
+                recipe.seed = 0;
+                recipe.device = b.device;
+                StepInputs {
+                    fingerprint,
+                    seed: self.seed,
+                    settings: serde_json::json!({
+                        "preset": p.name(),
+                        "recipe": to_json(&recipe)?,
+                        "max_train_pairs": b.max_train_pairs,
+                        "max_val_pairs": b.max_val_pairs,
+                        "max_test_pairs": b.max_test_pairs,
+                        "seeds": self.preset_seeds(),
                     }),
                 }
             }
@@ -729,6 +814,11 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
                         remove_dir(&plan.seed_run_dir(*m, seed))?;
                     }
                 }
+                Step::Preset(p) => {
+                    for seed in plan.preset_seeds() {
+                        remove_dir(&plan.preset_run_dir(*p, seed))?;
+                    }
+                }
                 Step::Pairs | Step::Ensemble => {}
             }
         }
@@ -758,6 +848,7 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
         Step::Pairs => (None, None, make_pairs(plan, reporter)?),
         Step::Method(method) => method_step(plan, *method, reporter)?,
         Step::Seeds(method) => seeds_step(plan, *method, reporter)?,
+        Step::Preset(preset) => preset_step(plan, *preset, reporter)?,
         Step::Ensemble => ensemble_step(plan, reporter)?,
     };
     let record = StepRecord {
@@ -766,6 +857,7 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
         seconds: started.elapsed().as_secs_f64(),
         budget: match step {
             Step::Method(m) | Step::Seeds(m) => plan.budget.for_method(*m),
+            Step::Preset(p) => plan.preset_budget(*p),
             Step::Pairs | Step::Ensemble => plan.budget.clone(),
         },
         d,
@@ -909,9 +1001,20 @@ fn fit(
     data: &FitData<'_>,
     reporter: &dyn Reporter,
 ) -> Result<sonarmatch_core::fit::FitReport> {
-    let probe = fit_spec(plan, method, seed, dir);
+    fit_into(fit_spec(plan, method, seed), dir, data, reporter)
+}
+
+/// Fits `spec` into `dir`: a run of the same settings left there by a killed step is
+/// resumed, one of other settings removed and redone.
+fn fit_into(
+    mut spec: FitSpec,
+    dir: &Path,
+    data: &FitData<'_>,
+    reporter: &dyn Reporter,
+) -> Result<sonarmatch_core::fit::FitReport> {
+    let probe = &spec;
     // Only a run left behind has a fingerprint to compare (hashing every pair costs a pass).
-    let fingerprint = match (&probe, data.val) {
+    let fingerprint = match (probe, data.val) {
         (FitSpec::Network(n), Some(val))
             if dir.join(sonarmatch_nets::run_dir::CONFIG_FILE).is_file() =>
         {
@@ -923,14 +1026,16 @@ fn fit(
         }
         _ => None,
     };
-    remove_other_budget_run(dir, &probe, fingerprint.as_deref())?;
-    fit_spec(plan, method, seed, dir)
-        .check()?
-        .fit(data, dir, reporter)
+    remove_other_budget_run(dir, probe, fingerprint.as_deref())?;
+    // A run killed mid-training left a checkpoint of these settings: continue it.
+    if let FitSpec::Network(n) = &mut spec {
+        n.options.resume = dir.join("config.json").is_file();
+    }
+    spec.check()?.fit(data, dir, reporter)
 }
 
-/// The fit of `method` under the plan's budget, trained with `seed` into `dir`.
-fn fit_spec(plan: &Plan, method: Method, seed: u64, dir: &Path) -> FitSpec {
+/// The fit of `method` under the plan's budget, trained with `seed`.
+fn fit_spec(plan: &Plan, method: Method, seed: u64) -> FitSpec {
     let mut spec = FitSpec::defaults(method, seed);
     if let FitSpec::Network(n) = &mut spec {
         let b = &plan.budget.for_method(method);
@@ -947,8 +1052,6 @@ fn fit_spec(plan: &Plan, method: Method, seed: u64, dir: &Path) -> FitSpec {
         n.config.collapse_restarts = b.collapse_restarts;
         n.config.hard_negative_weight = b.hard_negative_weight;
         n.config.model.dropout = b.dropout;
-        // A run killed mid-training left a checkpoint: continue it.
-        n.options.resume = dir.join("config.json").is_file();
     }
     spec
 }
@@ -1038,21 +1141,75 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
     Ok((Some(d), s, details))
 }
 
+/// The pairs a seeds or preset step trains, validates and tests on, under the caps of `b`.
+struct SeedSets {
+    train: PairSet,
+    val: PairSet,
+    d_test: PairSet,
+    s_test: PairSet,
+}
+
+impl SeedSets {
+    fn read(plan: &Plan, b: &Budget) -> Result<SeedSets> {
+        Ok(SeedSets {
+            train: plan.read_pairs("d", "train", b.max_train_pairs)?,
+            val: plan.read_pairs("d", "val", b.max_val_pairs)?,
+            d_test: plan.read_pairs("d", "test", b.max_test_pairs)?,
+            s_test: plan.read_pairs("s", "test", b.max_test_pairs)?,
+        })
+    }
+
+    /// Each training seed of the step (`seed`) fits `spec` into `dir` on these pairs, is evaluated
+    /// on D and S (its test scores kept for the ensembles), and gives its record's entry
+    /// and its scorer.
+    fn fit_seed(
+        &self,
+        plan: &Plan,
+        seed: u64,
+        spec: FitSpec,
+        dir: &Path,
+        device: DeviceKind,
+        reporter: &dyn Reporter,
+    ) -> Result<(serde_json::Value, Box<dyn Scorer>)> {
+        let train_path = Plan::pairs_rel("d").join("train.pairs");
+        let val_path = Plan::pairs_rel("d").join("val.pairs");
+        let data = FitData {
+            train: &self.train,
+            val: Some(&self.val),
+            train_path: Some(&train_path),
+            val_path: Some(&val_path),
+        };
+        let report = fit_into(spec, dir, &data, reporter)?;
+        let print = run_print(dir, reporter);
+        let scorer = crate::load::load_on(dir, device)?;
+        let (d, _, d_scores) = evaluate(scorer.as_ref(), &self.d_test, plan, reporter)?;
+        let (s, _, s_scores) = evaluate(scorer.as_ref(), &self.s_test, plan, reporter)?;
+        keep_scores(
+            plan,
+            dir,
+            print.as_deref(),
+            &[
+                ("d", &self.d_test, &d_scores),
+                ("s", &self.s_test, &s_scores),
+            ],
+            reporter,
+        );
+        let entry = serde_json::json!({
+            "seed": seed,
+            "val_auc": report.val_auc,
+            "d_auc": d.auc,
+            "d_auc_ci": d.auc_ci,
+            "s_auc": s.auc,
+            "seconds": report.seconds,
+        });
+        Ok((entry, scorer))
+    }
+}
+
 /// A network's other training seeds and the ensemble of all of them; see [`Step::Seeds`].
 fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<StepOutput> {
     let b = &plan.budget.for_method(method);
-    let val = plan.read_pairs("d", "val", b.max_val_pairs)?;
-    let train = plan.read_pairs("d", "train", b.max_train_pairs)?;
-    let train_path = Plan::pairs_rel("d").join("train.pairs");
-    let val_path = Plan::pairs_rel("d").join("val.pairs");
-    let data = FitData {
-        train: &train,
-        val: Some(&val),
-        train_path: Some(&train_path),
-        val_path: Some(&val_path),
-    };
-    let d_test = plan.read_pairs("d", "test", b.max_test_pairs)?;
-    let s_test = plan.read_pairs("s", "test", b.max_test_pairs)?;
+    let sets = SeedSets::read(plan, b)?;
     let own = plan.run_dir(method);
     let mut members = vec![crate::load::load_on(&own, b.device)?];
     let mut labels = vec![relative_label(plan, &own)];
@@ -1060,36 +1217,78 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
     let mut per_seed = Vec::new();
     for seed in plan.training_seeds().into_iter().skip(1) {
         let dir = plan.seed_run_dir(method, seed);
-        let report = fit(plan, method, seed, &dir, &data, reporter)?;
-        let print = run_print(&dir, reporter);
-        let scorer = crate::load::load_on(&dir, b.device)?;
-        let (d, _, d_scores) = evaluate(scorer.as_ref(), &d_test, plan, reporter)?;
-        let (s, _, s_scores) = evaluate(scorer.as_ref(), &s_test, plan, reporter)?;
-        keep_scores(
+        let (entry, scorer) = sets.fit_seed(
             plan,
+            seed,
+            fit_spec(plan, method, seed),
             &dir,
-            print.as_deref(),
-            &[("d", &d_test, &d_scores), ("s", &s_test, &s_scores)],
+            b.device,
             reporter,
-        );
-        per_seed.push(serde_json::json!({
-            "seed": seed,
-            "val_auc": report.val_auc,
-            "d_auc": d.auc,
-            "d_auc_ci": d.auc_ci,
-            "s_auc": s.auc,
-            "seconds": report.seconds,
-        }));
+        )?;
+        per_seed.push(entry);
         members.push(scorer);
         labels.push(relative_label(plan, &dir));
         dirs.push(dir);
     }
-    let [(d, _), (s, _)] =
-        evaluate_ensemble_on_d_and_s(plan, members, &dirs, &labels, &d_test, &s_test, reporter)?;
+    let [(d, _), (s, _)] = evaluate_ensemble_on_d_and_s(
+        plan,
+        members,
+        &dirs,
+        &labels,
+        &sets.d_test,
+        &sets.s_test,
+        reporter,
+    )?;
     Ok((
         Some(d),
         Some(s),
         serde_json::json!({ "seeds": per_seed, "members": labels }),
+    ))
+}
+
+/// A preset over its seeds and the ensemble of them; see [`Step::Preset`]. The record's
+/// D and S figures are the ensemble's, its details each seed's.
+fn preset_step(plan: &Plan, preset: Preset, reporter: &dyn Reporter) -> Result<StepOutput> {
+    let b = &plan.preset_budget(preset);
+    let sets = SeedSets::read(plan, b)?;
+    let mut members = Vec::new();
+    let mut labels = Vec::new();
+    let mut dirs = Vec::new();
+    let mut per_seed = Vec::new();
+    for seed in plan.preset_seeds() {
+        let dir = plan.preset_run_dir(preset, seed);
+        let (entry, scorer) = sets.fit_seed(
+            plan,
+            seed,
+            plan.preset_spec(preset, seed),
+            &dir,
+            b.device,
+            reporter,
+        )?;
+        per_seed.push(entry);
+        members.push(scorer);
+        labels.push(relative_label(plan, &dir));
+        dirs.push(dir);
+    }
+    let [(d, d_by_class), (s, _)] = evaluate_ensemble_on_d_and_s(
+        plan,
+        members,
+        &dirs,
+        &labels,
+        &sets.d_test,
+        &sets.s_test,
+        reporter,
+    )?;
+    Ok((
+        Some(d),
+        Some(s),
+        serde_json::json!({
+            "preset": preset.name(),
+            "network": preset.spec(plan.seed).method().name(),
+            "seeds": per_seed,
+            "members": labels,
+            "by_class_d": to_json(&d_by_class)?,
+        }),
     ))
 }
 
@@ -1523,6 +1722,7 @@ mod tests {
             pairs: PairParams::watertank(SplitKind::D, 7),
             paper_columns: PaperColumns::Reference,
             seeds,
+            presets: false,
         };
         let asked = [
             Step::Method(Method::Sift),
@@ -1557,11 +1757,29 @@ mod tests {
             "two-chan-class.seeds"
         );
         assert_eq!(Step::Seeds(Method::TwoChanClass).name(), "two-chan-class");
-        // The networks' ensemble comes last, after every network's seeds, and is selected
-        // by its own name.
+        // The networks' ensemble comes last, after every network's seeds and the presets,
+        // and is selected by its own name.
         let all = plan(3).expand(&Step::all());
         assert_eq!(all.last(), Some(&Step::Ensemble));
-        assert_eq!(all[all.len() - 2], Step::Seeds(Method::SiameseDescriptor));
+        assert_eq!(all[all.len() - 2], Step::Preset(Preset::Best));
+        assert_eq!(all[all.len() - 3], Step::Seeds(Method::SiameseDescriptor));
+        // The preset trains at least three seeds, the plan's first, each in its own folder.
+        assert_eq!(plan(1).preset_seeds(), [7, 8, 9]);
+        assert_eq!(plan(4).preset_seeds(), [7, 8, 9, 10]);
+        assert_eq!(
+            plan(1).preset_run_dir(Preset::Best, 7),
+            Path::new("out/work/runs/best.seed7")
+        );
+        assert_eq!(Step::parse("best").unwrap(), Step::Preset(Preset::Best));
+        // Only a plan that says so runs the presets by default.
+        assert!(!plan(1)
+            .default_steps()
+            .contains(&Step::Preset(Preset::Best)));
+        let with = Plan {
+            presets: true,
+            ..plan(1)
+        };
+        assert_eq!(with.default_steps(), Step::all());
         // Asked for before a network, it still comes after it.
         assert_eq!(
             plan(1).expand(&[Step::Ensemble, asked[1]]),
@@ -1581,6 +1799,7 @@ mod tests {
             pairs: PairParams::watertank(SplitKind::D, 7),
             paper_columns: PaperColumns::Reference,
             seeds: 1,
+            presets: false,
         }
     }
 
