@@ -96,6 +96,11 @@ impl Preset {
         }
     }
 
+    /// The preset called `name` (its [`Preset::name`]), if any.
+    pub fn from_name(name: &str) -> Option<Preset> {
+        Preset::ALL.into_iter().find(|p| p.name() == name)
+    }
+
     /// The recipe's fit, seeded with `seed`; unchecked, like [`FitSpec::defaults`], so that
     /// settings can be changed before [`ParamGuard::check`].
     pub fn spec(self, seed: u64) -> FitSpec {

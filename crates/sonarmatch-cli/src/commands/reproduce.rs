@@ -25,7 +25,9 @@ use crate::values;
 /// networks also on S (the siamese ones and SIFT's mean descriptor also for retrieval), then
 /// the best recipe (`train --model best`) over three training seeds or --seeds, whichever
 /// is more (step `best`: "sonarmatch best" and the ensemble of its seeds, "sonarmatch
-/// ensemble"; not with --quick unless --steps names it), then the ensemble of the five
+/// ensemble"; its own recipe, of which the budget's flags change only --device and the caps
+/// on pairs; not with --quick or on synthetic data unless --steps names it), then the
+/// ensemble of the five
 /// networks (network-ensemble: their mean match probability), and
 /// writes REPORT/README.md, results.json and
 /// the figures. Each step's result goes to REPORT/steps/<step>.json as soon as it finishes
@@ -63,9 +65,11 @@ pub struct Args {
     pub steps: Option<Vec<Step>>,
     /// Train each network with this many seeds (the seed, seed + 1, ...) on the same
     /// pairs: the report then gives each network's AUC by seed with mean and standard
-    /// deviation, "sonarmatch best" (the network with the best mean validation AUC) and the
-    /// ensemble of its seeds, also in results.json under d.best, d.ensemble, s.best and
-    /// s.ensemble. Give the same --seeds on every later run into the same report.
+    /// deviation and the ensemble of its seeds. "sonarmatch best" and "sonarmatch
+    /// ensemble" (results.json's d.best, d.ensemble, s.best and s.ensemble) are the best
+    /// preset's seeds and their ensemble where step best ran (three seeds, or this many if
+    /// more), else the network with the best mean validation AUC and its seeds. Give the
+    /// same --seeds on every later run into the same report.
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=100))]
     pub seeds: u64,
     /// Training epochs of the networks (default 5, or 2 with --quick).
@@ -204,7 +208,8 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
         } else {
             PaperColumns::Compare
         },
-        presets: !args.quick,
+        // The preset is the real data's measured recipe: no claim to be best on others.
+        presets: !args.quick && !synth::is_synthetic(&args.data),
     };
     let steps = args.steps.clone().unwrap_or_else(|| plan.default_steps());
     Ok((plan, steps))

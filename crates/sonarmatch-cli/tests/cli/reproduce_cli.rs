@@ -257,10 +257,21 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
             .arg(&report);
         cmd
     };
-    reproduce()
-        .assert()
-        .success()
-        .stderr(predicate::str::contains("best: ensemble of the seeds"));
+    let out = reproduce().assert().success();
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    assert!(
+        stderr.contains("best: ensemble of the seeds: AUC"),
+        "{stderr}"
+    );
+    // Not a row of the headline table: the ensemble of the preset's seeds is no method.
+    let stdout = String::from_utf8_lossy(&out.get_output().stdout).to_string();
+    assert!(!stdout.contains("ensemble("), "{stdout}");
+    // The record holds the budget the preset trained with, not the quick budget's.
+    let record = json(&report.join("steps/best.json"));
+    assert_eq!(record["budget"]["epochs"], 1);
+    assert_eq!(record["budget"]["batch_size"], 128);
+    assert_eq!(record["budget"]["weight_average"], 0.998);
+    assert_eq!(record["budget"]["test_views"], "mirrored");
     // Three seeds (the plan's and the next two), each trained with the preset's recipe,
     // not the quick budget's (two epochs, batch 32, a constant rate).
     let dirs: Vec<_> = [42, 43, 44]
@@ -290,7 +301,7 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
         best["chosen_by"]
             .as_str()
             .unwrap()
-            .contains("D's test classes chose the recipe"),
+            .contains("optimistic, since their classes chose the recipe"),
         "{best}"
     );
     let per_seed: Vec<f64> = best["per_seed"]
@@ -335,20 +346,23 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
         readme.contains("**sonarmatch best**, the preset, whose recipe"),
         "{readme}"
     );
-    // Not a scorer of Table 1 (only a line of the steps' times), and not reported missing.
-    assert!(best.get("scorer").is_none(), "{best}");
+    // Not a scorer of Table 1: only a line of the steps' times.
     assert_eq!(readme.matches("| best |").count(), 1, "{readme}");
     assert!(
         readme.contains("`train --model best` trained with seeds 42, 43, 44, at most 150"),
         "{readme}"
     );
-    assert!(!readme.contains("steps not run yet: best"), "{readme}");
 
     // Run again: kept.
-    reproduce()
-        .assert()
-        .success()
-        .stderr(predicate::str::contains("(kept from an earlier run)"));
+    let out = reproduce().assert().success();
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    assert!(
+        stderr
+            .lines()
+            .any(|l| l.contains("best: ensemble of the seeds: AUC")
+                && l.ends_with("(kept from an earlier run)")),
+        "{stderr}"
+    );
 }
 
 #[test]

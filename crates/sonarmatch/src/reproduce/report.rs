@@ -144,10 +144,9 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     // Table 1 and the figures hold each method's own run; the seeds steps go to their
     // own section and summaries.
     let networks = seeds::collect(&records, plan.seed);
-    let (seeds_records, records): (Vec<StepRecord>, Vec<StepRecord>) =
-        records.into_iter().partition(|r| {
-            r.step.ends_with(SEEDS_SUFFIX) || Preset::ALL.iter().any(|p| p.name() == r.step)
-        });
+    let (seeds_records, records): (Vec<StepRecord>, Vec<StepRecord>) = records
+        .into_iter()
+        .partition(|r| r.step.ends_with(SEEDS_SUFFIX) || Preset::from_name(&r.step).is_some());
     let mut d = Results::new();
     let mut s = Results::new();
     for r in &records {

@@ -29,7 +29,8 @@ pub struct NetworkSeeds {
     pub method: String,
     /// The preset's network where these are a preset's seeds.
     pub preset_of: Option<String>,
-    /// Its own step's run first, then the seeds step's.
+    /// A network's own step's run first, then the seeds step's; a preset's in its seeds'
+    /// order.
     pub runs: Vec<SeedRun>,
     pub ensemble_d: Evaluation,
     pub ensemble_s: Option<Evaluation>,
@@ -97,7 +98,7 @@ fn seed_run(r: &Value) -> Option<SeedRun> {
 /// then every preset with a record. `seed` is the plan's (that of the networks' own steps).
 pub fn collect(records: &[StepRecord], seed: u64) -> Vec<NetworkSeeds> {
     let presets = records.iter().filter_map(|r| {
-        Preset::ALL.iter().find(|p| p.name() == r.step)?;
+        Preset::from_name(&r.step)?;
         Some(NetworkSeeds {
             method: r.step.clone(),
             preset_of: Some(r.details.get("network")?.as_str()?.to_string()),
@@ -156,7 +157,10 @@ pub fn best(networks: &[NetworkSeeds]) -> Option<&NetworkSeeds> {
 
 const CHOSEN_BY: &str = "the highest mean validation AUC over seeds (training classes only)";
 /// How a preset was chosen, said plainly: on split D's test classes, over other seeds.
-const PRESET_CHOSEN_BY: &str = "the preset, whose recipe docs/results/ablations.md chose      by its AUC on split D over other training seeds: D's test classes chose the recipe, not      these seeds' runs";
+const PRESET_CHOSEN_BY: &str = "the preset, whose recipe docs/results/ablations.md chose \
+     by its AUC on the water-tank data's split D (the pairs of seed 42, training seeds 1-12): \
+     on those test pairs its figure here is optimistic, since their classes chose the recipe; \
+     validation and these training seeds chose nothing";
 
 /// How `b` came to be "sonarmatch best".
 fn chosen_by(b: &NetworkSeeds) -> &'static str {
@@ -245,9 +249,9 @@ pub fn markdown(networks: &[NetworkSeeds]) -> String {
     }
     let mut md = String::from(
         "## Beyond the paper: what one training run is worth\n\n\
-         Each network trained again with other seeds on the same pairs (Table 1 has the first \
-         seed's run; a preset's row, `train --model NAME`, is its own recipe over its own \
-         seeds). The spread over seeds is what a user who trains one model should \
+         Each network below trained with several seeds on the same pairs (Table 1 has a \
+         network's first seed's run; a preset's row, `train --model NAME`, is its own recipe \
+         over its own seeds). The spread over seeds is what a user who trains one model should \
          expect; the 95% intervals of the tables above cover the draw of the test pairs \
          only. The ensemble averages the match probabilities of all the network's seeds.\n\n\
          | network | seeds | validation AUC (mean) | D AUC by seed | D mean ± sd | S mean ± sd | \
@@ -453,10 +457,8 @@ mod tests {
         assert!((d["auc_sd"].as_f64().unwrap() - 0.02).abs() < 1e-12, "{d}");
         assert_eq!(d["network"], "siamese-descriptor");
         assert_eq!(d["seeds"], json!([42, 43, 44]));
-        assert!(d["chosen_by"]
-            .as_str()
-            .unwrap()
-            .contains("D's test classes"));
+        assert_eq!(d["chosen_by"], PRESET_CHOSEN_BY);
+        assert!(!PRESET_CHOSEN_BY.contains("  "), "{PRESET_CHOSEN_BY}");
         assert_eq!(extra["d"]["ensemble"]["auc"], 0.94);
         assert_eq!(extra["s"]["ensemble"]["auc"], 0.97);
         assert_eq!(extra["seeds"]["best"]["d_auc"], json!([0.91, 0.93, 0.89]));

@@ -417,16 +417,22 @@ impl Plan {
 
     /// The training seeds of a preset's step: the plan's, at least [`PRESET_SEEDS`].
     pub fn preset_seeds(&self) -> Vec<u64> {
-        (0..self.seeds.max(PRESET_SEEDS) as u64)
-            .map(|k| self.seed.wrapping_add(k))
-            .collect()
+        self.seeds_from(self.seeds.max(PRESET_SEEDS))
+    }
+
+    /// `n` training seeds from the plan's: `seed`, `seed + 1`, ...
+    fn seeds_from(&self, n: usize) -> Vec<u64> {
+        (0..n as u64).map(|k| self.seed.wrapping_add(k)).collect()
     }
 
     /// The run directory of `preset` trained with `seed`: `runs/<preset>.seed<seed>`.
     pub fn preset_run_dir(&self, preset: Preset, seed: u64) -> PathBuf {
-        self.work()
-            .join("runs")
-            .join(format!("{}.seed{seed}", preset.name()))
+        self.seed_dir(preset.name(), seed)
+    }
+
+    /// `runs/<name>.seed<seed>`: a run of another seed than a network step's own.
+    fn seed_dir(&self, name: &str, seed: u64) -> PathBuf {
+        self.work().join("runs").join(format!("{name}.seed{seed}"))
     }
 
     /// The fit of `preset` trained with `seed`: the preset's recipe on the plan's device.
@@ -438,17 +444,33 @@ impl Plan {
         spec
     }
 
-    /// The caps on pairs and the device a preset's step takes from the budget: those of
-    /// its network's step (the descriptor network's own share of training pairs included).
+    /// The budget a preset's step runs under: the preset's recipe, with the device and
+    /// the caps on pairs of its network's step (the descriptor network's own share of
+    /// training pairs included). What the record says the step trained with.
     fn preset_budget(&self, preset: Preset) -> Budget {
-        self.budget.for_method(preset.spec(self.seed).method())
+        let spec = self.preset_spec(preset, self.seed);
+        let mut b = self.budget.for_method(spec.method());
+        if let FitSpec::Network(n) = &spec {
+            let c = &n.config;
+            b.epochs = c.epochs;
+            b.batch_size = c.batch_size;
+            b.learning_rate = c.learning_rate;
+            b.patience = c.patience;
+            b.test_views = c.test_views;
+            b.init = c.model.init;
+            b.swap_batching = c.data.swap_batching;
+            b.augment = c.data.augment.clone();
+            b.weight_average = c.weight_average;
+            b.collapse_restarts = c.collapse_restarts;
+            b.hard_negative_weight = c.hard_negative_weight;
+            b.dropout = c.model.dropout;
+        }
+        b
     }
 
     /// The training seeds of each network, the plan's own first.
     pub fn training_seeds(&self) -> Vec<u64> {
-        (0..self.seeds.max(1) as u64)
-            .map(|k| self.seed.wrapping_add(k))
-            .collect()
+        self.seeds_from(self.seeds.max(1))
     }
 
     fn work(&self) -> PathBuf {
@@ -471,9 +493,7 @@ impl Plan {
         if seed == self.seed {
             self.run_dir(method)
         } else {
-            self.work()
-                .join("runs")
-                .join(format!("{}.seed{seed}", method.name()))
+            self.seed_dir(method.name(), seed)
         }
     }
     pub fn record_path(&self, step: &Step) -> PathBuf {
@@ -565,17 +585,15 @@ impl Plan {
                     return Ok(None);
                 };
                 let b = self.preset_budget(*p);
-                let FitSpec::Network(spec) = p.spec(self.seed) else {
+                // The recipe as trained (the seed aside: the seeds list holds them), so
+                // that a preset changed in the code is redone.
+                let FitSpec::Network(spec) = self.preset_spec(*p, 0) else {
                     return Err(Error::Reproduce(format!(
                         "preset {}: not a network",
                         p.name()
                     )));
                 };
-                // The recipe as trained (the seed aside: the seeds list holds them), so
-                // that a preset changed in the code is redone.
-                let mut recipe = spec.config;
-                recipe.seed = 0;
-                recipe.device = b.device;
+                let recipe = spec.config;
                 StepInputs {
                     fingerprint,
                     seed: self.seed,
@@ -781,6 +799,8 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
             "the pair parameters"
         } else if seeds {
             "the budget or the seeds"
+        } else if Preset::from_name(&record.step).is_some() {
+            "the preset's recipe, the caps on pairs or the seeds"
         } else {
             "the budget"
         });
@@ -1012,9 +1032,8 @@ fn fit_into(
     data: &FitData<'_>,
     reporter: &dyn Reporter,
 ) -> Result<sonarmatch_core::fit::FitReport> {
-    let probe = &spec;
     // Only a run left behind has a fingerprint to compare (hashing every pair costs a pass).
-    let fingerprint = match (probe, data.val) {
+    let fingerprint = match (&spec, data.val) {
         (FitSpec::Network(n), Some(val))
             if dir.join(sonarmatch_nets::run_dir::CONFIG_FILE).is_file() =>
         {
@@ -1026,10 +1045,10 @@ fn fit_into(
         }
         _ => None,
     };
-    remove_other_budget_run(dir, probe, fingerprint.as_deref())?;
+    remove_other_budget_run(dir, &spec, fingerprint.as_deref())?;
     // A run killed mid-training left a checkpoint of these settings: continue it.
     if let FitSpec::Network(n) = &mut spec {
-        n.options.resume = dir.join("config.json").is_file();
+        n.options.resume = dir.join(sonarmatch_nets::run_dir::CONFIG_FILE).is_file();
     }
     spec.check()?.fit(data, dir, reporter)
 }
@@ -1149,6 +1168,19 @@ struct SeedSets {
     s_test: PairSet,
 }
 
+/// The runs of a seeds or preset step: each one's scorer, run directory and label (the
+/// ensemble's members), and the record's entry of each one it trained.
+#[derive(Default)]
+struct SeedRuns {
+    members: Vec<Box<dyn Scorer>>,
+    dirs: Vec<PathBuf>,
+    labels: Vec<String>,
+    trained: Vec<serde_json::Value>,
+}
+
+/// One run a seeds or preset step trains: its seed, its fit and its run directory.
+type SeedFit = (u64, FitSpec, PathBuf);
+
 impl SeedSets {
     fn read(plan: &Plan, b: &Budget) -> Result<SeedSets> {
         Ok(SeedSets {
@@ -1159,18 +1191,16 @@ impl SeedSets {
         })
     }
 
-    /// Each training seed of the step (`seed`) fits `spec` into `dir` on these pairs, is evaluated
-    /// on D and S (its test scores kept for the ensembles), and gives its record's entry
-    /// and its scorer.
+    /// Fits one run on these pairs, evaluates it on D and S (its test scores kept for the
+    /// ensembles) and adds it to `runs`.
     fn fit_seed(
         &self,
         plan: &Plan,
-        seed: u64,
-        spec: FitSpec,
-        dir: &Path,
+        (seed, spec, dir): SeedFit,
         device: DeviceKind,
+        runs: &mut SeedRuns,
         reporter: &dyn Reporter,
-    ) -> Result<(serde_json::Value, Box<dyn Scorer>)> {
+    ) -> Result<()> {
         let train_path = Plan::pairs_rel("d").join("train.pairs");
         let val_path = Plan::pairs_rel("d").join("val.pairs");
         let data = FitData {
@@ -1179,14 +1209,14 @@ impl SeedSets {
             train_path: Some(&train_path),
             val_path: Some(&val_path),
         };
-        let report = fit_into(spec, dir, &data, reporter)?;
-        let print = run_print(dir, reporter);
-        let scorer = crate::load::load_on(dir, device)?;
+        let report = fit_into(spec, &dir, &data, reporter)?;
+        let print = run_print(&dir, reporter);
+        let scorer = crate::load::load_on(&dir, device)?;
         let (d, _, d_scores) = evaluate(scorer.as_ref(), &self.d_test, plan, reporter)?;
         let (s, _, s_scores) = evaluate(scorer.as_ref(), &self.s_test, plan, reporter)?;
         keep_scores(
             plan,
-            dir,
+            &dir,
             print.as_deref(),
             &[
                 ("d", &self.d_test, &d_scores),
@@ -1194,15 +1224,44 @@ impl SeedSets {
             ],
             reporter,
         );
-        let entry = serde_json::json!({
+        runs.trained.push(serde_json::json!({
             "seed": seed,
             "val_auc": report.val_auc,
             "d_auc": d.auc,
             "d_auc_ci": d.auc_ci,
             "s_auc": s.auc,
             "seconds": report.seconds,
-        });
-        Ok((entry, scorer))
+        }));
+        runs.members.push(scorer);
+        runs.labels.push(relative_label(plan, &dir));
+        runs.dirs.push(dir);
+        Ok(())
+    }
+
+    /// Each of `fits` through [`SeedSets::fit_seed`], after the runs already in `runs`,
+    /// then the ensemble of them all on D and S.
+    fn fit_all(
+        &self,
+        plan: &Plan,
+        fits: impl IntoIterator<Item = SeedFit>,
+        device: DeviceKind,
+        mut runs: SeedRuns,
+        reporter: &dyn Reporter,
+    ) -> Result<(Evaluation, Evaluation, SeedRuns)> {
+        for fit in fits {
+            self.fit_seed(plan, fit, device, &mut runs, reporter)?;
+        }
+        let members = std::mem::take(&mut runs.members);
+        let [(d, _), (s, _)] = evaluate_ensemble_on_d_and_s(
+            plan,
+            members,
+            &runs.dirs,
+            &runs.labels,
+            &self.d_test,
+            &self.s_test,
+            reporter,
+        )?;
+        Ok((d, s, runs))
     }
 }
 
@@ -1211,38 +1270,21 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
     let b = &plan.budget.for_method(method);
     let sets = SeedSets::read(plan, b)?;
     let own = plan.run_dir(method);
-    let mut members = vec![crate::load::load_on(&own, b.device)?];
-    let mut labels = vec![relative_label(plan, &own)];
-    let mut dirs = vec![own];
-    let mut per_seed = Vec::new();
-    for seed in plan.training_seeds().into_iter().skip(1) {
+    let runs = SeedRuns {
+        members: vec![crate::load::load_on(&own, b.device)?],
+        labels: vec![relative_label(plan, &own)],
+        dirs: vec![own],
+        trained: Vec::new(),
+    };
+    let fits = plan.training_seeds().into_iter().skip(1).map(|seed| {
         let dir = plan.seed_run_dir(method, seed);
-        let (entry, scorer) = sets.fit_seed(
-            plan,
-            seed,
-            fit_spec(plan, method, seed),
-            &dir,
-            b.device,
-            reporter,
-        )?;
-        per_seed.push(entry);
-        members.push(scorer);
-        labels.push(relative_label(plan, &dir));
-        dirs.push(dir);
-    }
-    let [(d, _), (s, _)] = evaluate_ensemble_on_d_and_s(
-        plan,
-        members,
-        &dirs,
-        &labels,
-        &sets.d_test,
-        &sets.s_test,
-        reporter,
-    )?;
+        (seed, fit_spec(plan, method, seed), dir)
+    });
+    let (d, s, runs) = sets.fit_all(plan, fits, b.device, runs, reporter)?;
     Ok((
         Some(d),
         Some(s),
-        serde_json::json!({ "seeds": per_seed, "members": labels }),
+        serde_json::json!({ "seeds": runs.trained, "members": runs.labels }),
     ))
 }
 
@@ -1251,43 +1293,19 @@ fn seeds_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<St
 fn preset_step(plan: &Plan, preset: Preset, reporter: &dyn Reporter) -> Result<StepOutput> {
     let b = &plan.preset_budget(preset);
     let sets = SeedSets::read(plan, b)?;
-    let mut members = Vec::new();
-    let mut labels = Vec::new();
-    let mut dirs = Vec::new();
-    let mut per_seed = Vec::new();
-    for seed in plan.preset_seeds() {
+    let fits = plan.preset_seeds().into_iter().map(|seed| {
         let dir = plan.preset_run_dir(preset, seed);
-        let (entry, scorer) = sets.fit_seed(
-            plan,
-            seed,
-            plan.preset_spec(preset, seed),
-            &dir,
-            b.device,
-            reporter,
-        )?;
-        per_seed.push(entry);
-        members.push(scorer);
-        labels.push(relative_label(plan, &dir));
-        dirs.push(dir);
-    }
-    let [(d, d_by_class), (s, _)] = evaluate_ensemble_on_d_and_s(
-        plan,
-        members,
-        &dirs,
-        &labels,
-        &sets.d_test,
-        &sets.s_test,
-        reporter,
-    )?;
+        (seed, plan.preset_spec(preset, seed), dir)
+    });
+    let (d, s, runs) = sets.fit_all(plan, fits, b.device, SeedRuns::default(), reporter)?;
     Ok((
         Some(d),
         Some(s),
         serde_json::json!({
             "preset": preset.name(),
             "network": preset.spec(plan.seed).method().name(),
-            "seeds": per_seed,
-            "members": labels,
-            "by_class_d": to_json(&d_by_class)?,
+            "seeds": runs.trained,
+            "members": runs.labels,
         }),
     ))
 }
@@ -1801,6 +1819,63 @@ mod tests {
             seeds: 1,
             presets: false,
         }
+    }
+
+    #[test]
+    fn a_presets_record_goes_stale_with_its_seeds_and_caps_not_with_the_budgets_training() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = quick_plan(dir.path());
+        let step = Step::Preset(Preset::Best);
+        assert!(plan.inputs(&step).unwrap().is_none(), "no pair files yet");
+        for f in plan.pair_files() {
+            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
+            std::fs::write(&f, "pairs").unwrap();
+        }
+        let then = plan.inputs(&step).unwrap().unwrap();
+        assert_eq!(then.settings["seeds"], serde_json::json!([7, 8, 9]));
+        assert_eq!(then.settings["recipe"]["epochs"], 1);
+        assert_eq!(then.settings["recipe"]["seed"], 0);
+        // The quick budget's share of the descriptor network's training pairs.
+        assert_eq!(then.settings["max_train_pairs"], 6000);
+        let record = StepRecord {
+            step: step.label(),
+            inputs: Some(then),
+            seconds: 1.0,
+            budget: plan.preset_budget(Preset::Best),
+            d: None,
+            s: None,
+            details: serde_json::Value::Null,
+        };
+        // The budget's training settings are not the preset's: the record stays current.
+        let mut other = quick_plan(dir.path());
+        other.budget.epochs = 9;
+        other.budget.learning_rate = 0.5;
+        other.budget.dropout = 0.25;
+        let now = other.inputs(&step).unwrap();
+        assert_eq!(
+            record_state(Some(&record), now.as_ref()),
+            RecordState::Current
+        );
+        assert_eq!(record.budget.epochs, 1);
+        assert_eq!(record.budget.dropout, sonarmatch_nets::model::DROPOUT);
+        // More seeds, or another cap on pairs, make it stale, and say what changed.
+        let stale = RecordState::Stale(
+            "the preset's recipe, the caps on pairs or the seeds changed".into(),
+        );
+        let more = Plan {
+            seeds: 4,
+            ..quick_plan(dir.path())
+        };
+        assert_eq!(
+            record_state(Some(&record), more.inputs(&step).unwrap().as_ref()),
+            stale
+        );
+        let mut capped = quick_plan(dir.path());
+        capped.budget.descriptor_train_pairs = Some(100);
+        assert_eq!(
+            record_state(Some(&record), capped.inputs(&step).unwrap().as_ref()),
+            stale
+        );
     }
 
     /// Scores every pair `0`, on the 0-1 scale: what a member scores when its kept
