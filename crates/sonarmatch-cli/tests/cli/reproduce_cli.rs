@@ -287,9 +287,7 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
         assert_eq!(config["lr_schedule"], "cosine");
         assert_eq!(config["weight_average"], 0.998);
         assert_eq!(config["test_views"], "mirrored");
-        // The cap of 150, to within the stratified sample's rounding by kind of pair.
-        let n = config["data"]["train_pairs"].as_u64().unwrap();
-        assert!((148..=152).contains(&n), "{n}");
+        assert_eq!(config["data"]["train_pairs"], 150);
     }
 
     let results = json(&report.join("results.json"));

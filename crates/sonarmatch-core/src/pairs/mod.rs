@@ -243,22 +243,24 @@ impl PairSet {
         })
     }
 
-    /// A seeded random sample of at most `max` pairs, stratified so that every kind keeps
-    /// its share (the whole set, in order, when it is no larger).
+    /// A seeded random sample of `max` pairs, stratified so that every kind keeps its
+    /// share (the whole set, in order, when it is no larger; one pair of every kind even
+    /// when `max` is smaller than the number of kinds).
     pub fn sample(&self, max: usize, seed: u64) -> Result<PairSet> {
         use rand::seq::SliceRandom;
         use rand::SeedableRng;
         if self.len() <= max {
             return Ok(self.clone());
         }
+        let counts = self.kind_counts();
+        let takes = stratified_takes(&counts, max);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut chosen = Vec::with_capacity(max);
-        for (kind, n) in self.kind_counts() {
+        for ((kind, _), take) in counts.into_iter().zip(takes) {
             let mut members: Vec<usize> = (0..self.len())
                 .filter(|&i| self.pairs[i].kind == kind)
                 .collect();
             members.shuffle(&mut rng);
-            let take = ((n as f64 * max as f64 / self.len() as f64).round() as usize).max(1);
             chosen.extend(members.into_iter().take(take));
         }
         chosen.sort_unstable();
@@ -277,10 +279,53 @@ impl PairSet {
     }
 }
 
+/// How many pairs of each kind (of `counts`, which total more than `max`) a stratified
+/// sample of `max` takes: each kind's share of `max` rounded down, but at least one, and
+/// the pairs still left to the kinds with the largest remainders (the first on a tie), so
+/// that the takes add up to `max` (rounding each share alone gave 151 for 150 in Algorithm
+/// 1's shares); more than `max` only when `max` is below the number of kinds.
+fn stratified_takes(counts: &[(PairKind, usize)], max: usize) -> Vec<usize> {
+    let total: usize = counts.iter().map(|&(_, n)| n).sum();
+    // Shares as exact fractions n * max / total: whole parts and remainders in integers.
+    let whole: Vec<usize> = counts.iter().map(|&(_, n)| n * max / total).collect();
+    let mut takes: Vec<usize> = whole.iter().map(|&w| w.max(1)).collect();
+    let mut order: Vec<usize> = (0..counts.len()).collect();
+    order.sort_by_key(|&k| std::cmp::Reverse(counts[k].1 * max % total));
+    let mut sum: usize = takes.iter().sum();
+    // A kind raised from nothing to one has had its fraction.
+    for k in order.into_iter().filter(|&k| whole[k] > 0) {
+        if sum >= max {
+            break;
+        }
+        takes[k] += 1;
+        sum += 1;
+    }
+    takes
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::PATCH_PIXELS;
+
+    #[test]
+    fn stratified_takes_add_up_to_the_cap() {
+        use PairKind::*;
+        // Algorithm 1's shares, a half and two quarters: 150 is 75, 37.5, 37.5; the half
+        // pair left goes to the first of the tied kinds.
+        let counts = [(ObjObjPos, 1000), (ObjObjNeg, 500), (ObjBgNeg, 500)];
+        assert_eq!(stratified_takes(&counts, 150), [75, 38, 37]);
+        // A multiple of four divides exactly, as before.
+        assert_eq!(stratified_takes(&counts, 2500), [1250, 625, 625]);
+        // 9 of 7 + 2 + 1: shares 6.3, 1.8, 0.9 give 6 + 1 + 1 (raised from 0), and the
+        // pair left to the largest remainder of the other two, 0.8.
+        let odd = [(ObjObjPos, 7), (ObjObjNeg, 2), (ObjBgNeg, 1)];
+        assert_eq!(stratified_takes(&odd, 9), [6, 2, 1]);
+        // 5: shares 3.5, 1, 0.5 give 3 + 1 + 1, already 5.
+        assert_eq!(stratified_takes(&odd, 5), [3, 1, 1]);
+        // Fewer than the kinds: one of each all the same.
+        assert_eq!(stratified_takes(&odd, 1), [1, 1, 1]);
+    }
 
     fn set() -> PairSet {
         let patches: Vec<Patch> = (0..4u8)
@@ -321,8 +366,8 @@ mod tests {
 
     #[test]
     fn sample_is_stratified_and_seeded() {
-        // 2 positives, 1 obj-obj-, 1 obj-bg- sampled down to 2: round(2 * 2 / 4) = 1
-        // positive, round(1 * 2 / 4) = 1 (at least one) of each negative kind.
+        // 2 positives, 1 obj-obj-, 1 obj-bg- sampled down to 2: 2 * 2 / 4 = 1 positive,
+        // and one (at least one) of each negative kind.
         let s = set().sample(2, 7).unwrap();
         assert_eq!(s.kind_counts().len(), 3);
         assert_eq!(s, set().sample(2, 7).unwrap());
