@@ -291,14 +291,10 @@ fn stratified_takes(counts: &[(PairKind, usize)], max: usize) -> Vec<usize> {
     let mut takes: Vec<usize> = whole.iter().map(|&w| w.max(1)).collect();
     let mut order: Vec<usize> = (0..counts.len()).collect();
     order.sort_by_key(|&k| std::cmp::Reverse(counts[k].1 * max % total));
-    let mut sum: usize = takes.iter().sum();
+    let left = max.saturating_sub(takes.iter().sum());
     // A kind raised from nothing to one has had its fraction.
-    for k in order.into_iter().filter(|&k| whole[k] > 0) {
-        if sum >= max {
-            break;
-        }
+    for k in order.into_iter().filter(|&k| whole[k] > 0).take(left) {
         takes[k] += 1;
-        sum += 1;
     }
     takes
 }
