@@ -347,7 +347,11 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
     // Not a scorer of Table 1: only a line of the steps' times.
     assert_eq!(readme.matches("| best |").count(), 1, "{readme}");
     assert!(
-        readme.contains("`train --model best` trained with seeds 42, 43, 44, at most 150"),
+        readme.contains(
+            "(1 epoch, batch 128, Adam learning rate 0.001 with a cosine schedule, weights \
+             averaged with decay 0.998, scored mirrored), trained with seeds 42, 43, 44, at \
+             most 150 training pairs"
+        ),
         "{readme}"
     );
 

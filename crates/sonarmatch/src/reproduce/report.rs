@@ -97,7 +97,7 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     let mut method_inputs = None;
     let steps = plan.expand(&Step::all());
     for step in &steps {
-        let record = read_record(&plan.record_path(step))?;
+        let record = plan.read_step_record(step)?;
         let now = match step {
             Step::Pairs => pairs_inputs.clone(),
             Step::Method(m) => {
@@ -490,8 +490,29 @@ fn step_note(r: &StepRecord) -> String {
             .map(|s| s.to_string())
             .collect();
         if let Some(preset) = d.get("preset").and_then(|v| v.as_str()) {
+            let b = &r.budget;
+            let schedule = r
+                .inputs
+                .as_ref()
+                .and_then(|i| i.settings.pointer("/recipe/lr_schedule"))
+                .and_then(|v| v.as_str())
+                .unwrap_or("constant");
             return format!(
-                "`train --model {preset}` trained with seeds {}, {}; the ensemble of the {} runs",
+                "`train --model {preset}`, its own recipe whatever the budget above says but \
+                 the device and the caps on pairs ({} epoch{}, batch {}, Adam learning rate {} \
+                 with a {schedule} schedule{}{}), trained with seeds {}, {}; the ensemble of the \
+                 {} runs",
+                b.epochs,
+                if b.epochs == 1 { "" } else { "s" },
+                b.batch_size,
+                b.learning_rate,
+                b.weight_average.map_or(String::new(), |d| format!(
+                    ", weights averaged with decay {d}"
+                )),
+                match b.test_views {
+                    sonarmatch_core::TestViews::Plain => String::new(),
+                    v => format!(", scored {}", v.name()),
+                },
                 listed.join(", "),
                 r.budget
                     .max_train_pairs

@@ -554,7 +554,7 @@ impl Plan {
                 // killed or stale step is not this plan's.
                 for m in Method::of_family(Family::Network) {
                     let step = Step::Method(m);
-                    let record = read_record(&self.record_path(&step))?;
+                    let record = self.read_step_record(&step)?;
                     let current = self.inputs(&step)?;
                     if record_state(record.as_ref(), current.as_ref()) != RecordState::Current {
                         return Ok(None);
@@ -642,6 +642,26 @@ fn fingerprint_present(files: &[PathBuf]) -> Result<Option<String>> {
 fn to_json<T: Serialize>(value: &T) -> Result<serde_json::Value> {
     serde_json::to_value(value)
         .map_err(|e| Error::Reproduce(format!("cannot record the step's inputs: {e}")))
+}
+
+impl Plan {
+    /// `step`'s record, if there is one: refused, naming the file, when it is another
+    /// step's.
+    pub fn read_step_record(&self, step: &Step) -> Result<Option<StepRecord>> {
+        let path = self.record_path(step);
+        let record = read_record(&path)?;
+        if let Some(r) = &record {
+            if r.step != step.label() {
+                return Err(Error::Reproduce(format!(
+                    "{}: the record of step {:?}, not of {:?}; delete it to redo the step",
+                    path.display(),
+                    r.step,
+                    step.label()
+                )));
+            }
+        }
+        Ok(record)
+    }
 }
 
 /// Reads a finished step's record, if there is one.
@@ -818,7 +838,7 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
 pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(StepRecord, bool)> {
     let path = plan.record_path(step);
     let inputs = plan.inputs(step)?;
-    let record = read_record(&path)?;
+    let record = plan.read_step_record(step)?;
     match record_state(record.as_ref(), inputs.as_ref()) {
         RecordState::Current => {
             if let Some(record) = record {
@@ -827,6 +847,9 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
         }
         RecordState::Stale(why) => {
             reporter.warn(&format!("{}: {why}; redoing it", step.label()));
+            // The old record goes before its runs change: a redo killed midway must not
+            // leave it to be kept, later, beside runs it no longer describes.
+            std::fs::remove_file(&path).map_err(|e| sonarmatch_core::Error::io(&path, e))?;
             match step {
                 Step::Method(m) => remove_dir(&plan.run_dir(*m))?,
                 Step::Seeds(m) => {
@@ -1875,6 +1898,40 @@ mod tests {
         assert_eq!(
             record_state(Some(&record), capped.inputs(&step).unwrap().as_ref()),
             stale
+        );
+    }
+
+    #[test]
+    fn a_stale_record_is_gone_before_its_redo_and_another_steps_record_is_refused() {
+        use sonarmatch_core::progress::Silent;
+        let dir = tempfile::tempdir().unwrap();
+        let plan = quick_plan(dir.path());
+        // A data folder with nothing in it: its fingerprint exists, its pairs cannot.
+        std::fs::create_dir_all(&plan.data).unwrap();
+        let mut inputs = plan.inputs(&Step::Pairs).unwrap().unwrap();
+        inputs.seed += 1;
+        let record = StepRecord {
+            step: Step::Pairs.label(),
+            inputs: Some(inputs),
+            seconds: 1.0,
+            budget: plan.budget.clone(),
+            d: None,
+            s: None,
+            details: serde_json::Value::Null,
+        };
+        let path = plan.record_path(&Step::Pairs);
+        io::write_json_atomic(&path, &record).unwrap();
+        // The redo fails (no frames); the stale record must not outlive its start, or a
+        // later run with its old seed would keep it beside whatever the redo changed.
+        assert!(run_step(&plan, &Step::Pairs, &Silent).is_err());
+        assert!(!path.exists());
+        // A record under another step's name is refused, naming the file.
+        let sift = Step::Method(Method::Sift);
+        io::write_json_atomic(&plan.record_path(&sift), &record).unwrap();
+        let e = plan.read_step_record(&sift).unwrap_err().to_string();
+        assert!(
+            e.contains("sift.json") && e.contains("the record of step \"pairs\""),
+            "{e}"
         );
     }
 
