@@ -339,9 +339,9 @@ pub struct Plan {
     /// pairs. With more than one, each network's [`Step::Seeds`] trains the others.
     pub seeds: usize,
     /// Whether the presets' steps are among the plan's steps when none are named
-    /// ([`Plan::default_steps`]): not under `--quick`, where their three trainings would
-    /// double the demo, and where the preset's recipe (measured on the real data) has no
-    /// claim to be best.
+    /// ([`Plan::default_steps`]): the command line says no under `--quick`, where their
+    /// three trainings would double the demo, and on synthetic data, where the preset's
+    /// recipe (measured on the real data) has no claim to be best.
     pub presets: bool,
 }
 
