@@ -1,15 +1,33 @@
 //! `reproduce` end to end on a small synthetic data set: every kind of step, the report,
 //! and resuming without redoing finished steps.
 
+use std::path::PathBuf;
+
 use crate::common::{json, sonarmatch, synth};
 use predicates::prelude::*;
 
-#[test]
-fn reproduce_runs_steps_writes_the_report_and_resumes() {
+/// A temporary folder with 40 synthetic frames of `seed` in `data/`, and the path of a
+/// report beside them (not created).
+fn synthetic_report(seed: u64) -> (tempfile::TempDir, PathBuf, PathBuf) {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     let report = tmp.path().join("report");
-    synth(&data, 40, 5);
+    synth(&data, 40, seed);
+    (tmp, data, report)
+}
+
+/// A JSON array of numbers as numbers.
+fn floats(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect()
+}
+
+#[test]
+fn reproduce_runs_steps_writes_the_report_and_resumes() {
+    let (tmp, data, report) = synthetic_report(5);
     let reproduce_on = |data: &std::path::Path, steps: &str| {
         let mut cmd = sonarmatch();
         cmd.args([
@@ -106,10 +124,7 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
 
 #[test]
 fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
-    let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("data");
-    let report = tmp.path().join("report");
-    synth(&data, 40, 5);
+    let (tmp, data, report) = synthetic_report(5);
     let reproduce = || {
         let mut cmd = sonarmatch();
         cmd.args(["reproduce", "--quick", "--epochs", "1", "--seeds", "2"])
@@ -134,12 +149,7 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
     let best = &results["d"]["best"];
     assert_eq!(best["method"], "two-chan-class");
     assert_eq!(best["seeds"], serde_json::json!([42, 43]));
-    let per_seed: Vec<f64> = best["per_seed"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let per_seed = floats(&best["per_seed"]);
     assert_eq!(per_seed.len(), 2);
     // Table 1's row is the first seed's run.
     assert_eq!(
@@ -243,10 +253,7 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
 
 #[test]
 fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
-    let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("data");
-    let report = tmp.path().join("report");
-    synth(&data, 40, 5);
+    let (tmp, data, report) = synthetic_report(5);
     let reproduce = || {
         let mut cmd = sonarmatch();
         cmd.args(["reproduce", "--quick", "--steps", "best"])
@@ -302,12 +309,7 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
             .contains("optimistic, since their classes chose the recipe"),
         "{best}"
     );
-    let per_seed: Vec<f64> = best["per_seed"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_f64().unwrap())
-        .collect();
+    let per_seed = floats(&best["per_seed"]);
     assert_eq!(per_seed.len(), 3);
     let mean = best["auc"].as_f64().unwrap();
     assert!((mean - per_seed.iter().sum::<f64>() / 3.0).abs() < 1e-12);
@@ -464,10 +466,7 @@ fn a_dropout_or_hard_negative_weight_out_of_range_is_refused_before_any_step() {
 
 #[test]
 fn the_descriptor_networks_share_is_recorded_and_reported() {
-    let tmp = tempfile::tempdir().unwrap();
-    let data = tmp.path().join("data");
-    let report = tmp.path().join("report");
-    synth(&data, 40, 5);
+    let (_tmp, data, report) = synthetic_report(5);
     // The quick budget's own share (6,000) needs more pairs than a test can afford; a
     // share of its own on a small scale: 300 pairs for every method, 600 for the descriptor.
     sonarmatch()
