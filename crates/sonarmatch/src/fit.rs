@@ -83,16 +83,25 @@ pub enum Preset {
     /// ± 0.054 for the plain one-epoch network (six other seeds, a Zen 5); on the training
     /// classes (split S) 0.939 against 0.949 at a constant rate.
     Best,
+    /// [`Preset::Best`]'s schedule on `two-chan-class` (one epoch, cosine decay, weight
+    /// average 0.998, mirrored): over seeds 7-12 D AUC 0.904 ± 0.019, as good as five
+    /// epochs of the paper's schedule, but S only 0.850. Not a single model to pick (that is
+    /// `best`), an ensemble partner: its six seeds and `best`'s six, two architectures,
+    /// gave D 0.950 and S 0.951 as one ensemble, against 0.933 and 0.951 for `best`'s six
+    /// alone (docs/results/ablations.md).
+    BestTwoChan,
 }
 
 impl Preset {
-    /// Every preset, in `--help` order.
-    pub const ALL: [Preset; 1] = [Preset::Best];
+    /// Every preset, in `--help` order; together their runs make the best ensemble
+    /// (`reproduce`'s step `best-ensemble`).
+    pub const ALL: [Preset; 2] = [Preset::Best, Preset::BestTwoChan];
 
     /// The command-line name.
     pub fn name(self) -> &'static str {
         match self {
             Preset::Best => "best",
+            Preset::BestTwoChan => "best-two-chan",
         }
     }
 
@@ -104,18 +113,18 @@ impl Preset {
     /// The recipe's fit, seeded with `seed`; unchecked, like [`FitSpec::defaults`], so that
     /// settings can be changed before [`ParamGuard::check`].
     pub fn spec(self, seed: u64) -> FitSpec {
-        match self {
-            Preset::Best => {
-                let mut spec =
-                    NetworkSpec::paper(ModelConfig::new(Architecture::SiameseDescriptor));
-                spec.config.seed = seed;
-                spec.config.epochs = 1;
-                spec.config.weight_average = Some(0.998);
-                spec.config.lr_schedule = sonarmatch_nets::LrSchedule::Cosine;
-                spec.config.test_views = sonarmatch_core::TestViews::Mirrored;
-                FitSpec::Network(spec)
-            }
-        }
+        let architecture = match self {
+            Preset::Best => Architecture::SiameseDescriptor,
+            Preset::BestTwoChan => Architecture::TwoChanClass,
+        };
+        // One schedule for both: the one measured best for the descriptor network.
+        let mut spec = NetworkSpec::paper(ModelConfig::new(architecture));
+        spec.config.seed = seed;
+        spec.config.epochs = 1;
+        spec.config.weight_average = Some(0.998);
+        spec.config.lr_schedule = sonarmatch_nets::LrSchedule::Cosine;
+        spec.config.test_views = sonarmatch_core::TestViews::Mirrored;
+        FitSpec::Network(spec)
     }
 }
 
@@ -187,7 +196,19 @@ mod tests {
         assert_eq!(c.learning_rate, 1e-3);
         assert_eq!(c.lr_schedule, sonarmatch_nets::LrSchedule::Cosine);
         assert_eq!(c.test_views, sonarmatch_core::TestViews::Mirrored);
-        assert!(FitSpec::Network(spec).check().is_ok());
+        assert!(FitSpec::Network(spec.clone()).check().is_ok());
+        // Its ensemble partner: the same schedule on two-chan-class.
+        let FitSpec::Network(two) = Preset::BestTwoChan.spec(3) else {
+            panic!("a network")
+        };
+        assert_eq!(two.config.model.architecture, Architecture::TwoChanClass);
+        let mut same = two.config.clone();
+        same.model = c.model.clone();
+        assert_eq!(format!("{same:?}"), format!("{c:?}"));
+        assert_eq!(
+            Preset::from_name("best-two-chan"),
+            Some(Preset::BestTwoChan)
+        );
     }
 
     #[test]

@@ -23,13 +23,14 @@ use crate::values;
 /// validation), trains the four learned baselines, the four networks and the descriptor
 /// network (siamese-descriptor, not in the paper), evaluates all on test split D and the
 /// networks also on S (the siamese ones and SIFT's mean descriptor also for retrieval), then
-/// the best recipe (`train --model best`) over three training seeds or --seeds, whichever
-/// is more (step `best`: "sonarmatch best" and the ensemble of its seeds, "sonarmatch
-/// ensemble"; its own recipe, of which the budget's flags change only --device and the caps
-/// on pairs; not with --quick or on synthetic data unless --steps names it), then the
-/// ensemble of the five
-/// networks (network-ensemble: their mean match probability), and
-/// writes REPORT/README.md, results.json and
+/// the presets over three training seeds or --seeds, whichever is more (step `best`, the
+/// best single recipe `train --model best`: "sonarmatch best"; step `best-two-chan`, its
+/// schedule on two-chan-class; each its own recipe, of which the budget's flags change only
+/// --device and the caps on pairs), the presets' runs as one ensemble (step
+/// `best-ensemble`: "sonarmatch ensemble"; these three steps not with --quick or on
+/// synthetic data unless --steps names them), then the ensemble of the five networks
+/// (network-ensemble: their mean match probability), and writes REPORT/README.md,
+/// results.json and
 /// the figures. Each step's result goes to REPORT/steps/<step>.json as soon as it finishes
 /// with the inputs it was made from (a fingerprint of the data or of the pair files, the
 /// seed, the budget): it is kept while they are unchanged and redone when they changed. A
@@ -230,6 +231,9 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
         let result = match (&record.d, step) {
             (Some(d), Step::Seeds(_) | Step::Preset(_)) => {
                 format!("ensemble of the seeds: AUC {:.3} on D", d.auc)
+            }
+            (Some(d), Step::PresetEnsemble) => {
+                format!("ensemble of the presets' runs: AUC {:.3} on D", d.auc)
             }
             (Some(d), Step::Ensemble) => {
                 format!("ensemble of the networks: AUC {:.3} on D", d.auc)

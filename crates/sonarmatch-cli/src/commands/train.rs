@@ -31,9 +31,10 @@ pub struct Args {
     /// Network (the paper's section III-B), or `best`: the best recipe measured on the real
     /// data's unseen classes (siamese-descriptor, --epochs 1, --lr-schedule cosine,
     /// --weight-average 0.998, --test-views mirrored; 0.918 ± 0.024 AUC over six seeds,
-    /// docs/results/ablations.md). Options given with a preset change its settings (the
-    /// preset without the weight average is --model siamese-descriptor --epochs 1
-    /// --lr-schedule cosine --test-views mirrored).
+    /// docs/results/ablations.md), or `best-two-chan`: the same schedule on two-chan-class
+    /// (0.904 ± 0.019 alone; with `best`'s runs as one `ensemble:` scorer 0.950). Options
+    /// given with a preset change its settings (`best` without the weight average is
+    /// --model siamese-descriptor --epochs 1 --lr-schedule cosine --test-views mirrored).
     #[arg(long, value_parser = values::train_models())]
     pub model: ModelChoice,
     /// Training pairs (a `.pairs` file from `sonarmatch pairs`).
@@ -45,7 +46,7 @@ pub struct Args {
     /// Run directory to create (or to continue with --resume).
     #[arg(long, value_name = "RUN_DIR")]
     pub out: PathBuf,
-    /// Most epochs to train [default: 5, the paper's; 1 for --model best].
+    /// Most epochs to train [default: 5, the paper's; 1 for the presets].
     #[arg(long)]
     pub epochs: Option<usize>,
     /// Pairs per batch (the paper's 128).
@@ -61,7 +62,7 @@ pub struct Args {
     /// run resumes only with the same --epochs). On the real data's unseen classes cosine
     /// raised the best recipe's AUC on five of six seeds (docs/results/ablations.md); a
     /// --model best run trained before 2026-12-24 resumes with --lr-schedule constant
-    /// [default: constant; cosine for --model best].
+    /// [default: constant; cosine for the presets].
     #[arg(long, value_parser = values::lr_schedules())]
     pub lr_schedule: Option<LrSchedule>,
     /// Stop after this many epochs without a better validation AUC (default: train every
@@ -96,7 +97,7 @@ pub struct Args {
     /// moves the average by about 1 - DECAY, so it spans about the last 1 / (1 - DECAY)
     /// steps (all so far, as a plain mean, until there are that many): 0.99 the last hundred
     /// or so of the real data's 678 steps an epoch, 0.998 most of the epoch. Off by default,
-    /// as in the paper (0.998 for --model best).
+    /// as in the paper (0.998 for the presets).
     #[arg(long, value_name = "DECAY")]
     pub weight_average: Option<f64>,
     /// The views of each pair the trained network scores wherever the run is loaded
@@ -109,7 +110,7 @@ pub struct Args {
     /// two-chan-class 0.900 against 0.893 mirrored and 0.862 plain over six seeds, on its
     /// training classes 0.945 against 0.951 plain; refused for siamese-descriptor,
     /// symmetric already). Training and validation (the epoch kept, the descriptor network's decision
-    /// distance) see the pairs as they are [default: plain; mirrored for --model best].
+    /// distance) see the pairs as they are [default: plain; mirrored for the presets].
     #[arg(long, value_parser = values::test_views())]
     pub test_views: Option<TestViews>,
     /// Start again from new weights (a seed derived from --seed) when the first epoch ends

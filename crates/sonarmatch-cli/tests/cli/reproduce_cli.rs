@@ -252,24 +252,38 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
 }
 
 #[test]
-fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
+fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     let (tmp, data, report) = synthetic_report(5);
     let reproduce = || {
         let mut cmd = sonarmatch();
-        cmd.args(["reproduce", "--quick", "--steps", "best"])
-            .args(["--descriptor-train-pairs", "150", "--max-val-pairs", "100"])
-            .arg("--data")
-            .arg(&data)
-            .arg("--out")
-            .arg(&report);
+        cmd.args([
+            "reproduce",
+            "--quick",
+            "--steps",
+            "best,best-two-chan,best-ensemble",
+        ])
+        .args([
+            "--descriptor-train-pairs",
+            "150",
+            "--max-train-pairs",
+            "150",
+        ])
+        .args(["--max-val-pairs", "100"])
+        .arg("--data")
+        .arg(&data)
+        .arg("--out")
+        .arg(&report);
         cmd
     };
     let out = reproduce().assert().success();
     let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
-    assert!(
-        stderr.contains("best: ensemble of the seeds: AUC"),
-        "{stderr}"
-    );
+    for line in [
+        "best: ensemble of the seeds: AUC",
+        "best-two-chan: ensemble of the seeds: AUC",
+        "best-ensemble: ensemble of the presets' runs: AUC",
+    ] {
+        assert!(stderr.contains(line), "{line}: {stderr}");
+    }
     // Not a row of the headline table: the ensemble of the preset's seeds is no method.
     let stdout = String::from_utf8_lossy(&out.get_output().stdout).to_string();
     assert!(!stdout.contains("ensemble("), "{stdout}");
@@ -296,6 +310,27 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
         assert_eq!(config["test_views"], "mirrored");
         assert_eq!(config["data"]["train_pairs"], 150);
     }
+    // The partner: the same schedule on two-chan-class, its own three seeds.
+    let partners: Vec<_> = [42, 43, 44]
+        .iter()
+        .map(|s| report.join(format!("work/runs/best-two-chan.seed{s}")))
+        .collect();
+    for dir in &partners {
+        let config = json(&dir.join("config.json"));
+        assert_eq!(config["model"]["architecture"], "two-chan-class");
+        assert_eq!(
+            (
+                &config["epochs"],
+                &config["lr_schedule"],
+                &config["test_views"]
+            ),
+            (
+                &serde_json::json!(1),
+                &serde_json::json!("cosine"),
+                &serde_json::json!("mirrored")
+            )
+        );
+    }
 
     let results = json(&report.join("results.json"));
     let best = &results["d"]["best"];
@@ -315,10 +350,14 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
     assert!((mean - per_seed.iter().sum::<f64>() / 3.0).abs() < 1e-12);
     assert!(results["s"]["best"]["auc"].is_number());
 
-    // Each seed's figure is what `evaluate` gives its run on the same test pairs, and the
-    // ensemble that of the ensemble scorer of the three runs.
+    // Each seed's figure is what `evaluate` gives its run on the same test pairs, and
+    // "sonarmatch ensemble" that of the ensemble scorer of the six runs of both presets.
     let check = tmp.path().join("check.json");
-    let members: Vec<String> = dirs.iter().map(|d| d.display().to_string()).collect();
+    let members: Vec<String> = dirs
+        .iter()
+        .chain(&partners)
+        .map(|d| d.display().to_string())
+        .collect();
     sonarmatch()
         .arg("evaluate")
         .arg("--scorer")
@@ -335,7 +374,8 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
     let checked = json(&check);
     assert_eq!(per_seed[1], checked[0]["auc"].as_f64().unwrap());
     assert_eq!(results["d"]["ensemble"]["auc"], checked[1]["auc"]);
-    assert_eq!(results["d"]["ensemble"]["members"], 3);
+    assert_eq!(results["d"]["ensemble"]["members"], 6);
+    assert_eq!(results["d"]["ensemble"]["method"], "best-ensemble");
 
     let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
     assert!(
@@ -346,8 +386,17 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
         readme.contains("**sonarmatch best**, the preset, whose recipe"),
         "{readme}"
     );
-    // Not a scorer of Table 1: only a line of the steps' times.
+    assert!(
+        readme.contains("**sonarmatch ensemble**, the presets' 6 runs averaged"),
+        "{readme}"
+    );
+    assert!(
+        readme.contains("| `--model best-two-chan` (two-chan-class) | 42, 43, 44 |"),
+        "{readme}"
+    );
+    // Not scorers of Table 1: only lines of the steps' times.
     assert_eq!(readme.matches("| best |").count(), 1, "{readme}");
+    assert_eq!(readme.matches("| best-ensemble |").count(), 1, "{readme}");
     assert!(
         readme.contains(
             "(1 epoch, batch 128, Adam learning rate 0.001 with a cosine schedule, weights \
@@ -360,13 +409,15 @@ fn the_best_preset_trains_three_seeds_and_is_sonarmatch_best() {
     // Run again: kept.
     let out = reproduce().assert().success();
     let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
-    assert!(
-        stderr
-            .lines()
-            .any(|l| l.contains("best: ensemble of the seeds: AUC")
-                && l.ends_with("(kept from an earlier run)")),
-        "{stderr}"
-    );
+    for step in ["best", "best-two-chan", "best-ensemble"] {
+        assert!(
+            stderr
+                .lines()
+                .any(|l| l.contains(&format!("] {step}: ensemble of the"))
+                    && l.ends_with("(kept from an earlier run)")),
+            "{step}: {stderr}"
+        );
+    }
 }
 
 #[test]

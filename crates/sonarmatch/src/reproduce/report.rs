@@ -12,7 +12,8 @@ use sonarmatch_core::{Family, Method};
 
 use super::seeds;
 use super::steps::{
-    read_record, record_state, Plan, RecordState, Step, StepInputs, StepRecord, SEEDS_SUFFIX,
+    read_record, record_state, Plan, RecordState, Step, StepInputs, StepRecord, PRESET_ENSEMBLE,
+    SEEDS_SUFFIX,
 };
 use crate::fit::Preset;
 use crate::Result;
@@ -115,7 +116,9 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
             }
             // Each seeds step's inputs name its network's own weights, the ensemble's every
             // network's.
-            Step::Seeds(_) | Step::Preset(_) | Step::Ensemble => plan.inputs(step)?,
+            Step::Seeds(_) | Step::Preset(_) | Step::PresetEnsemble | Step::Ensemble => {
+                plan.inputs(step)?
+            }
         };
         match record_state(record.as_ref(), now.as_ref()) {
             RecordState::Current => records.extend(record),
@@ -144,9 +147,13 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     // Table 1 and the figures hold each method's own run; the seeds steps go to their
     // own section and summaries.
     let networks = seeds::collect(&records, plan.seed);
-    let (seeds_records, records): (Vec<StepRecord>, Vec<StepRecord>) = records
-        .into_iter()
-        .partition(|r| r.step.ends_with(SEEDS_SUFFIX) || Preset::from_name(&r.step).is_some());
+    let presets = seeds::preset_ensemble(&records);
+    let (seeds_records, records): (Vec<StepRecord>, Vec<StepRecord>) =
+        records.into_iter().partition(|r| {
+            r.step.ends_with(SEEDS_SUFFIX)
+                || r.step == PRESET_ENSEMBLE
+                || Preset::from_name(&r.step).is_some()
+        });
     let mut d = Results::new();
     let mut s = Results::new();
     for r in &records {
@@ -201,7 +208,7 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
     md += &how_it_was_made(plan, &[records.as_slice(), &seeds_records].concat());
 
     let beyond = [
-        seeds::markdown(&networks),
+        seeds::markdown(&networks, presets.as_ref()),
         by_class_markdown(&records),
         retrieval_markdown(&records),
     ]
@@ -216,7 +223,7 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
         &s,
         plan.paper_columns,
         &beyond,
-        &seeds::results_extra(&networks),
+        &seeds::results_extra(&networks, presets.as_ref()),
     )?;
 
     let mut headline: Vec<_> = d.values().map(|e| e.without_roc()).collect();
@@ -469,6 +476,16 @@ fn step_note(r: &StepRecord) -> String {
             r.budget
                 .max_train_pairs
                 .map_or("all".to_string(), |n| format!("at most {n}"))
+        );
+    }
+    if r.step == PRESET_ENSEMBLE {
+        let members = d
+            .get("members")
+            .and_then(|v| v.as_array())
+            .map_or(0, Vec::len);
+        return format!(
+            "the mean match probability of the presets' {members} runs (every seed of each \
+             `train --model` preset); trains nothing"
         );
     }
     if r.step == Step::Ensemble.label() {

@@ -1,15 +1,16 @@
 //! What one training run is worth (issue 13): each network's AUC over its training seeds,
 //! the recipe a user should pick ("sonarmatch best": the preset `train --model best` where
 //! its step ran, else the network chosen on validation only) and the ensemble of its seeds
-//! ("sonarmatch ensemble"), from the records of the networks' own steps, of their seeds
-//! steps and of the presets' steps.
+//! ("sonarmatch ensemble": the presets' runs together where their ensemble's step ran),
+//! from the records of the networks' own steps, of their seeds steps, of the presets' steps
+//! and of the presets' ensemble.
 
 use std::fmt::Write as _;
 
 use serde_json::{json, Map, Value};
 use sonarmatch_core::eval::Evaluation;
 
-use super::steps::{StepRecord, SEEDS_SUFFIX};
+use super::steps::{StepRecord, PRESET_ENSEMBLE, SEEDS_SUFFIX};
 use crate::fit::Preset;
 
 /// One training seed of a network: its validation AUC (on the training classes, what
@@ -34,6 +35,65 @@ pub struct NetworkSeeds {
     pub runs: Vec<SeedRun>,
     pub ensemble_d: Evaluation,
     pub ensemble_s: Option<Evaluation>,
+}
+
+/// The presets' runs as one ensemble: the record of [`PRESET_ENSEMBLE`]'s step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PresetEnsemble {
+    /// The run directories averaged, relative to the report folder.
+    pub members: Vec<String>,
+    pub d: Evaluation,
+    pub s: Option<Evaluation>,
+}
+
+/// The presets' ensemble among `records`, if its step ran (and its record is well formed).
+pub fn preset_ensemble(records: &[StepRecord]) -> Option<PresetEnsemble> {
+    let r = records.iter().find(|r| r.step == PRESET_ENSEMBLE)?;
+    Some(PresetEnsemble {
+        members: r
+            .details
+            .get("members")?
+            .as_array()?
+            .iter()
+            .map(|m| m.as_str().map(String::from))
+            .collect::<Option<Vec<_>>>()?,
+        d: r.d.as_ref()?.without_roc(),
+        s: r.s.as_ref().map(Evaluation::without_roc),
+    })
+}
+
+/// "sonarmatch ensemble" beside "sonarmatch best" `b`: the presets' ensemble where `b` is
+/// a preset and that ensemble ran, else the ensemble of `b`'s seeds.
+struct Chosen<'a> {
+    method: &'a str,
+    members: usize,
+    d: &'a Evaluation,
+    s: Option<&'a Evaluation>,
+    /// How the report's sentence says what was averaged.
+    what: String,
+}
+
+fn sonarmatch_ensemble<'a>(b: &'a NetworkSeeds, presets: Option<&'a PresetEnsemble>) -> Chosen<'a> {
+    match presets.filter(|_| b.preset_of.is_some()) {
+        Some(p) => Chosen {
+            method: PRESET_ENSEMBLE,
+            members: p.members.len(),
+            d: &p.d,
+            s: p.s.as_ref(),
+            what: format!(
+                "the presets' {} runs averaged (`{PRESET_ENSEMBLE}`: every seed of every \
+                 `train --model` preset above; {PRESET_ENSEMBLE_CHOSEN_BY})",
+                p.members.len()
+            ),
+        },
+        None => Chosen {
+            method: &b.method,
+            members: b.runs.len(),
+            d: &b.ensemble_d,
+            s: b.ensemble_s.as_ref(),
+            what: format!("its {} seeds averaged", b.runs.len()),
+        },
+    }
 }
 
 /// The mean and the sample standard deviation (`None` for fewer than two values).
@@ -139,16 +199,20 @@ pub fn collect(records: &[StepRecord], seed: u64) -> Vec<NetworkSeeds> {
         .collect()
 }
 
-/// The recipe to pick: the first preset, whose recipe the ablations chose; without one, the
+/// The recipe to pick: the preset `best`, whose recipe the ablations chose; without it, the
 /// network with the highest mean validation AUC over its seeds (the first on a tie), so
-/// that the test classes choose nothing.
+/// that the test classes choose nothing (another preset, an ensemble partner, is not
+/// picked).
 pub fn best(networks: &[NetworkSeeds]) -> Option<&NetworkSeeds> {
-    if let Some(preset) = networks.iter().find(|n| n.preset_of.is_some()) {
+    if let Some(preset) = networks
+        .iter()
+        .find(|n| n.preset_of.is_some() && n.method == Preset::Best.name())
+    {
         return Some(preset);
     }
     networks
         .iter()
-        .filter(|n| n.val().is_some())
+        .filter(|n| n.preset_of.is_none() && n.val().is_some())
         .fold(None, |best: Option<&NetworkSeeds>, n| match best {
             Some(b) if b.val() >= n.val() => Some(b),
             _ => Some(n),
@@ -162,6 +226,11 @@ const PRESET_CHOSEN_BY: &str = "the preset, whose recipe docs/results/ablations.
      on those test pairs its figure here is optimistic, since their classes chose the recipe; \
      validation and these training seeds chose nothing";
 
+/// How the presets' ensemble was chosen, said as plainly.
+const PRESET_ENSEMBLE_CHOSEN_BY: &str = "its members' recipes were chosen as `best`'s was, by \
+     the AUC on split D of the pairs of seed 42 of twelve runs (training seeds 7-12) as one \
+     ensemble, so its figure on those test pairs is optimistic too";
+
 /// How `b` came to be "sonarmatch best".
 fn chosen_by(b: &NetworkSeeds) -> &'static str {
     if b.preset_of.is_some() {
@@ -172,9 +241,13 @@ fn chosen_by(b: &NetworkSeeds) -> &'static str {
 }
 
 /// `results.json`'s summaries: `seeds` (each network's figures by seed), and under `d` and
-/// `s` the `best` network (its mean AUC over seeds, and each seed's) and the `ensemble` of
-/// its seeds. Empty without seeds records.
-pub fn results_extra(networks: &[NetworkSeeds]) -> Map<String, Value> {
+/// `s` the `best` network (its mean AUC over seeds, and each seed's) and the `ensemble`:
+/// the presets' ensemble where it ran beside a preset, else that of `best`'s seeds. Empty
+/// without seeds records.
+pub fn results_extra(
+    networks: &[NetworkSeeds],
+    presets: Option<&PresetEnsemble>,
+) -> Map<String, Value> {
     let mut extra = Map::new();
     if networks.is_empty() {
         return extra;
@@ -202,6 +275,7 @@ pub fn results_extra(networks: &[NetworkSeeds]) -> Map<String, Value> {
         return extra;
     };
     let seeds: Vec<u64> = b.runs.iter().map(|r| r.seed).collect();
+    let chosen = sonarmatch_ensemble(b, presets);
     let split = |per_seed: Option<Vec<f64>>, ensemble: Option<&Evaluation>| -> Value {
         let stats = per_seed.as_deref().and_then(mean_sd);
         json!({
@@ -216,8 +290,8 @@ pub fn results_extra(networks: &[NetworkSeeds]) -> Map<String, Value> {
                 "val_auc": b.val(),
             },
             "ensemble": ensemble.map(|e| json!({
-                "method": b.method,
-                "members": seeds.len(),
+                "method": chosen.method,
+                "members": chosen.members,
                 "auc": e.auc,
                 "auc_ci": e.auc_ci,
                 "fpr95": e.fpr95,
@@ -225,8 +299,8 @@ pub fn results_extra(networks: &[NetworkSeeds]) -> Map<String, Value> {
             })),
         })
     };
-    extra.insert("d".into(), split(Some(b.d()), Some(&b.ensemble_d)));
-    extra.insert("s".into(), split(b.s(), b.ensemble_s.as_ref()));
+    extra.insert("d".into(), split(Some(b.d()), Some(chosen.d)));
+    extra.insert("s".into(), split(b.s(), chosen.s));
     extra
 }
 
@@ -243,7 +317,7 @@ fn mean_sd_cell(values: Option<Vec<f64>>) -> String {
 }
 
 /// The report's section on seeds; empty without seeds records.
-pub fn markdown(networks: &[NetworkSeeds]) -> String {
+pub fn markdown(networks: &[NetworkSeeds], presets: Option<&PresetEnsemble>) -> String {
     if networks.is_empty() {
         return String::new();
     }
@@ -277,11 +351,12 @@ pub fn markdown(networks: &[NetworkSeeds]) -> String {
         );
     }
     if let Some(b) = best(networks) {
+        let e = sonarmatch_ensemble(b, presets);
         let _ = writeln!(
             md,
             "\n**sonarmatch best**, {}: {}, D \
              AUC {} over {} seeds. \
-             **sonarmatch ensemble**, its {} seeds averaged: D AUC {:.3} [{:.3}, {:.3}], S {}. \
+             **sonarmatch ensemble**, {}: D AUC {:.3} [{:.3}, {:.3}], S {}. \
              `results.json` has them under `d.best`, `d.ensemble`, `s.best` and `s.ensemble`.",
             match (&b.preset_of, networks.len()) {
                 (Some(_), _) => PRESET_CHOSEN_BY.to_string(),
@@ -291,11 +366,11 @@ pub fn markdown(networks: &[NetworkSeeds]) -> String {
             b.display_name(),
             mean_sd_cell(Some(b.d())),
             b.runs.len(),
-            b.runs.len(),
-            b.ensemble_d.auc,
-            b.ensemble_d.auc_ci[0],
-            b.ensemble_d.auc_ci[1],
-            auc(b.ensemble_s.as_ref().map(|e| e.auc)),
+            e.what,
+            e.d.auc,
+            e.d.auc_ci[0],
+            e.d.auc_ci[1],
+            auc(e.s.map(|e| e.auc)),
         );
     }
     md
@@ -384,7 +459,7 @@ mod tests {
         );
         let b = best(&networks).unwrap();
         assert_eq!(b.method, "siamese-descriptor");
-        let extra = results_extra(&networks);
+        let extra = results_extra(&networks, None);
         // (0.80 + 0.90 + 0.85) / 3 = 0.85; deviations -0.05, 0.05, 0: sd 0.05.
         let auc = extra["d"]["best"]["auc"].as_f64().unwrap();
         let sd = extra["d"]["best"]["auc_sd"].as_f64().unwrap();
@@ -399,7 +474,7 @@ mod tests {
             extra["seeds"]["two-chan-class"]["d_auc"],
             json!([0.95, 0.93, 0.94])
         );
-        let md = markdown(&networks);
+        let md = markdown(&networks, None);
         assert!(
             md.contains(
                 "| two-chan-class | 42, 43, 44 | 0.910 | 0.950, 0.930, 0.940 | 0.940 ± 0.010 |"
@@ -416,7 +491,7 @@ mod tests {
             "{md}"
         );
         // With one network there is no choice to describe.
-        let md = markdown(&networks[1..]);
+        let md = markdown(&networks[1..], None);
         assert!(
             md.contains("**sonarmatch best**, the only network above: siamese-descriptor"),
             "{md}"
@@ -450,7 +525,7 @@ mod tests {
         assert_eq!(networks[0].step(), "two-chan-class.seeds");
         let b = best(&networks).unwrap();
         assert_eq!(b.method, "best");
-        let extra = results_extra(&networks);
+        let extra = results_extra(&networks, None);
         // (0.91 + 0.93 + 0.89) / 3 = 0.91; deviations 0, 0.02, -0.02: sd 0.02.
         let d = &extra["d"]["best"];
         assert!((d["auc"].as_f64().unwrap() - 0.91).abs() < 1e-12, "{d}");
@@ -462,7 +537,7 @@ mod tests {
         assert_eq!(extra["d"]["ensemble"]["auc"], 0.94);
         assert_eq!(extra["s"]["ensemble"]["auc"], 0.97);
         assert_eq!(extra["seeds"]["best"]["d_auc"], json!([0.91, 0.93, 0.89]));
-        let md = markdown(&networks);
+        let md = markdown(&networks, None);
         assert!(
             md.contains("| `--model best` (siamese-descriptor) | 42, 43, 44 | 0.900 | 0.910, 0.930, 0.890 | 0.910 ± 0.020 | 0.950 ± 0.010 |"),
             "{md}"
@@ -471,6 +546,49 @@ mod tests {
             md.contains("**sonarmatch best**, the preset, whose recipe"),
             "{md}"
         );
+        // With the presets' ensemble beside it, that is "sonarmatch ensemble"; best stays
+        // the preset's seeds.
+        records.push(record(
+            PRESET_ENSEMBLE,
+            0.96,
+            Some(0.98),
+            json!({"members": ["work/runs/best.seed42", "work/runs/best-two-chan.seed42"]}),
+        ));
+        let presets = preset_ensemble(&records).unwrap();
+        assert_eq!(presets.members.len(), 2);
+        let extra = results_extra(&networks, Some(&presets));
+        assert_eq!(extra["d"]["ensemble"]["auc"], 0.96);
+        assert_eq!(extra["d"]["ensemble"]["method"], PRESET_ENSEMBLE);
+        assert_eq!(extra["d"]["ensemble"]["members"], 2);
+        assert_eq!(extra["s"]["ensemble"]["auc"], 0.98);
+        assert_eq!(extra["d"]["best"]["per_seed"], json!([0.91, 0.93, 0.89]));
+        let md = markdown(&networks, Some(&presets));
+        assert!(
+            md.contains("**sonarmatch ensemble**, the presets' 2 runs averaged (`best-ensemble`"),
+            "{md}"
+        );
+        assert!(
+            md.contains(": D AUC 0.960 [0.950, 0.970], S 0.980."),
+            "{md}"
+        );
+        assert!(!PRESET_ENSEMBLE_CHOSEN_BY.contains("  "));
+        // Without a preset as best (no preset's record), its seeds' ensemble as before.
+        let extra = results_extra(&networks[..1], Some(&presets));
+        assert_eq!(extra["d"]["ensemble"]["method"], "two-chan-class");
+        // A record without its members is no ensemble of the presets.
+        let broken = record(PRESET_ENSEMBLE, 0.9, None, json!({}));
+        assert!(preset_ensemble(&[broken]).is_none());
+        // The partner preset alone is not "sonarmatch best", whatever its validation.
+        let partner = record(
+            "best-two-chan",
+            0.99,
+            None,
+            json!({"preset": "best-two-chan", "network": "two-chan-class",
+                   "seeds": [{"seed": 42, "val_auc": 1.0, "d_auc": 0.99}]}),
+        );
+        let only_partner = collect(&[records[0].clone(), records[1].clone(), partner], 42);
+        assert_eq!(only_partner.len(), 2);
+        assert_eq!(best(&only_partner).unwrap().method, "two-chan-class");
         // A preset's record that is not well formed is no preset's seeds.
         let broken = record("best", 0.9, None, json!({"preset": "best"}));
         assert!(collect(&[broken], 42).is_empty());
@@ -481,7 +599,7 @@ mod tests {
         let records = vec![record("two-chan-class", 0.9, Some(0.9), json!({}))];
         let networks = collect(&records, 42);
         assert!(networks.is_empty());
-        assert!(results_extra(&networks).is_empty());
-        assert_eq!(markdown(&networks), "");
+        assert!(results_extra(&networks, None).is_empty());
+        assert_eq!(markdown(&networks, None), "");
     }
 }

@@ -54,6 +54,8 @@ pub const SEEDS_SUFFIX: &str = ".seeds";
 /// Fewest training seeds a preset's step trains (issue 13: a quality claim is a mean and
 /// spread over at least three seeds).
 pub const PRESET_SEEDS: usize = 3;
+/// The name of the step that averages the presets' runs ([`Step::PresetEnsemble`]).
+pub const PRESET_ENSEMBLE: &str = "best-ensemble";
 
 /// One step of a reproduction.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -74,6 +76,12 @@ pub enum Step {
     /// preset's recipe is its own (epochs, schedule, test views); the plan's budget gives
     /// it only the device and the caps on training, validation and test pairs.
     Preset(Preset),
+    /// The presets' runs as one ensemble: every seed of every preset ([`Preset::ALL`]:
+    /// `best` and its partner on another architecture), the mean of their match
+    /// probabilities on D and S: the report's "sonarmatch ensemble" (issue 13's best
+    /// ensemble). It trains nothing, and scores nothing where the presets' steps kept their
+    /// test scores; its record names the runs it averaged.
+    PresetEnsemble,
     /// The ensemble of the networks: the mean match probability of every network's own
     /// run, evaluated on D and S (issue 13's ensemble of architectures). It trains
     /// nothing, and scores nothing where the networks' steps kept their test scores
@@ -83,14 +91,15 @@ pub enum Step {
 
 impl Step {
     /// Every step, in the order a full run takes them (cheap before long): the pairs, the
-    /// keypoint matchers, the learned baselines, the networks, the presets, the networks'
-    /// ensemble.
+    /// keypoint matchers, the learned baselines, the networks, the presets, the presets'
+    /// ensemble, the networks' ensemble.
     pub fn all() -> Vec<Step> {
         let mut steps = vec![Step::Pairs];
         for family in [Family::Keypoint, Family::Learned, Family::Network] {
             steps.extend(Method::of_family(family).map(Step::Method));
         }
         steps.extend(Preset::ALL.map(Step::Preset));
+        steps.push(Step::PresetEnsemble);
         steps.push(Step::Ensemble);
         steps
     }
@@ -101,6 +110,7 @@ impl Step {
             Step::Pairs => PAIRS_STEP,
             Step::Method(m) | Step::Seeds(m) => m.name(),
             Step::Preset(p) => p.name(),
+            Step::PresetEnsemble => PRESET_ENSEMBLE,
             Step::Ensemble => NETWORK_ENSEMBLE,
         }
     }
@@ -387,10 +397,14 @@ impl Plan {
             return Vec::new();
         }
         let mut out = vec![Step::Pairs];
-        // The ensemble averages what the networks' steps leave: after all of them.
-        let ensemble = steps.contains(&Step::Ensemble);
+        // The ensembles average what the networks' and presets' steps leave: after all of
+        // them, in this order.
+        let ensembles: Vec<Step> = [Step::PresetEnsemble, Step::Ensemble]
+            .into_iter()
+            .filter(|e| steps.contains(e))
+            .collect();
         for step in steps {
-            if out.contains(step) || *step == Step::Ensemble {
+            if out.contains(step) || ensembles.contains(step) {
                 continue;
             }
             out.push(*step);
@@ -400,18 +414,16 @@ impl Plan {
                 }
             }
         }
-        if ensemble {
-            out.push(Step::Ensemble);
-        }
+        out.extend(ensembles);
         out
     }
 
-    /// The steps a run takes when none are named: every step, the presets' only when
-    /// [`Plan::presets`] says so.
+    /// The steps a run takes when none are named: every step, the presets' and their
+    /// ensemble only when [`Plan::presets`] says so.
     pub fn default_steps(&self) -> Vec<Step> {
         Step::all()
             .into_iter()
-            .filter(|s| self.presets || !matches!(s, Step::Preset(_)))
+            .filter(|s| self.presets || !matches!(s, Step::Preset(_) | Step::PresetEnsemble))
             .collect()
     }
 
@@ -423,6 +435,19 @@ impl Plan {
     /// `n` training seeds from the plan's: `seed`, `seed + 1`, ...
     fn seeds_from(&self, n: usize) -> Vec<u64> {
         (0..n as u64).map(|k| self.seed.wrapping_add(k)).collect()
+    }
+
+    /// The members of the presets' ensemble: each preset's run directories over its
+    /// seeds, the presets in [`Preset::ALL`]'s order.
+    pub fn preset_ensemble_dirs(&self) -> Vec<PathBuf> {
+        Preset::ALL
+            .into_iter()
+            .flat_map(|p| {
+                self.preset_seeds()
+                    .into_iter()
+                    .map(move |seed| self.preset_run_dir(p, seed))
+            })
+            .collect()
     }
 
     /// The run directory of `preset` trained with `seed`: `runs/<preset>.seed<seed>`.
@@ -547,6 +572,38 @@ impl Plan {
                     fingerprint,
                     seed: self.seed,
                     settings: self.method_settings(*m)?,
+                }
+            }
+            Step::PresetEnsemble => {
+                // Only presets whose step is finished and current: runs left by a killed
+                // or stale step are not this plan's.
+                for p in Preset::ALL {
+                    let step = Step::Preset(p);
+                    let record = self.read_step_record(&step)?;
+                    let current = self.inputs(&step)?;
+                    if record_state(record.as_ref(), current.as_ref()) != RecordState::Current {
+                        return Ok(None);
+                    }
+                }
+                // A retrained member (its weights, or its step's record) makes it stale.
+                let dirs = self.preset_ensemble_dirs();
+                let mut files = self.pair_files();
+                files.extend(
+                    dirs.iter()
+                        .map(|d| d.join(sonarmatch_nets::run_dir::WEIGHTS_FILE)),
+                );
+                files.extend(Preset::ALL.map(|p| self.record_path(&Step::Preset(p))));
+                let Some(fingerprint) = fingerprint_present(&files)? else {
+                    return Ok(None);
+                };
+                let members: Vec<String> = dirs.iter().map(|d| relative_label(self, d)).collect();
+                StepInputs {
+                    fingerprint,
+                    seed: self.seed,
+                    settings: serde_json::json!({
+                        "members": members,
+                        "max_test_pairs": self.budget.max_test_pairs,
+                    }),
                 }
             }
             Step::Ensemble => {
@@ -794,6 +851,8 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
     let Some(now) = now else {
         return RecordState::Stale(if record.step == NETWORK_ENSEMBLE {
             "the pair files or a network's finished step are missing".into()
+        } else if record.step == PRESET_ENSEMBLE {
+            "the pair files or a preset's finished step are missing".into()
         } else {
             "the files it was made from are missing".into()
         });
@@ -805,6 +864,8 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
             "the data set's files"
         } else if record.step == NETWORK_ENSEMBLE {
             "the pair files or a network's run"
+        } else if record.step == PRESET_ENSEMBLE {
+            "the pair files or a preset's run"
         } else if seeds {
             "the pair files or the network's own weights"
         } else {
@@ -862,7 +923,7 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
                         remove_dir(&plan.preset_run_dir(*p, seed))?;
                     }
                 }
-                Step::Pairs | Step::Ensemble => {}
+                Step::Pairs | Step::PresetEnsemble | Step::Ensemble => {}
             }
         }
         RecordState::Missing => {}
@@ -880,6 +941,12 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
                 step.label(),
                 network_names().join(", ")
             ),
+            Step::PresetEnsemble => format!(
+                "{}: the pair files, or a preset's finished step, are missing; run the pairs \
+                 step and every preset's ({}) first",
+                step.label(),
+                Preset::ALL.map(Preset::name).join(", ")
+            ),
             _ => format!(
                 "{}: the pair files are missing; run the pairs step first",
                 step.label()
@@ -892,6 +959,9 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
         Step::Method(method) => method_step(plan, *method, reporter)?,
         Step::Seeds(method) => seeds_step(plan, *method, reporter)?,
         Step::Preset(preset) => preset_step(plan, *preset, reporter)?,
+        Step::PresetEnsemble => {
+            ensemble_of(plan, plan.preset_ensemble_dirs(), PRESET_ENSEMBLE, reporter)?
+        }
         Step::Ensemble => ensemble_step(plan, reporter)?,
     };
     let record = StepRecord {
@@ -901,7 +971,7 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
         budget: match step {
             Step::Method(m) | Step::Seeds(m) => plan.budget.for_method(*m),
             Step::Preset(p) => plan.preset_budget(*p),
-            Step::Pairs | Step::Ensemble => plan.budget.clone(),
+            Step::Pairs | Step::PresetEnsemble | Step::Ensemble => plan.budget.clone(),
         },
         d,
         s,
@@ -1389,22 +1459,33 @@ fn keep_scores(
 /// are those its own step kept, or scored now as its run says (the descriptor network
 /// mirrored under the quick budget), on the same capped samples as its own step.
 fn ensemble_step(plan: &Plan, reporter: &dyn Reporter) -> Result<StepOutput> {
+    let dirs = Method::of_family(Family::Network)
+        .map(|m| plan.run_dir(m))
+        .collect();
+    ensemble_of(plan, dirs, NETWORK_ENSEMBLE, reporter)
+}
+
+/// The runs in `dirs` as one ensemble on the test pairs of D and S, the figures named
+/// `name`: [`Step::Ensemble`]'s and [`Step::PresetEnsemble`]'s work.
+fn ensemble_of(
+    plan: &Plan,
+    dirs: Vec<PathBuf>,
+    name: &str,
+    reporter: &dyn Reporter,
+) -> Result<StepOutput> {
     let mut members = Vec::new();
     let mut labels = Vec::new();
-    let mut dirs = Vec::new();
-    for method in Method::of_family(Family::Network) {
-        let dir = plan.run_dir(method);
-        members.push(crate::load::load_on(&dir, plan.budget.device)?);
-        labels.push(relative_label(plan, &dir));
-        dirs.push(dir);
+    for dir in &dirs {
+        members.push(crate::load::load_on(dir, plan.budget.device)?);
+        labels.push(relative_label(plan, dir));
     }
     let d_test = plan.read_pairs("d", "test", plan.budget.max_test_pairs)?;
     let s_test = plan.read_pairs("s", "test", plan.budget.max_test_pairs)?;
     let [(mut d, d_by_class), (mut s, _)] =
         evaluate_ensemble_on_d_and_s(plan, members, &dirs, &labels, &d_test, &s_test, reporter)?;
     // The members are in the record; tables and the terminal name the row as the step.
-    d.scorer = NETWORK_ENSEMBLE.to_string();
-    s.scorer = NETWORK_ENSEMBLE.to_string();
+    d.scorer = name.to_string();
+    s.scorer = name.to_string();
     Ok((
         Some(d),
         Some(s),
@@ -1802,8 +1883,45 @@ mod tests {
         // and is selected by its own name.
         let all = plan(3).expand(&Step::all());
         assert_eq!(all.last(), Some(&Step::Ensemble));
-        assert_eq!(all[all.len() - 2], Step::Preset(Preset::Best));
-        assert_eq!(all[all.len() - 3], Step::Seeds(Method::SiameseDescriptor));
+        // The presets' ensemble after the presets.
+        assert_eq!(
+            all[all.len() - 4..],
+            [
+                Step::Preset(Preset::Best),
+                Step::Preset(Preset::BestTwoChan),
+                Step::PresetEnsemble,
+                Step::Ensemble
+            ]
+        );
+        assert_eq!(all[all.len() - 5], Step::Seeds(Method::SiameseDescriptor));
+        assert_eq!(Step::parse("best-ensemble").unwrap(), Step::PresetEnsemble);
+        assert_eq!(
+            plan(1).expand(&[
+                Step::Ensemble,
+                Step::PresetEnsemble,
+                Step::Preset(Preset::Best)
+            ]),
+            [
+                Step::Pairs,
+                Step::Preset(Preset::Best),
+                Step::PresetEnsemble,
+                Step::Ensemble
+            ]
+            .to_vec()
+        );
+        // Its members: each preset over its seeds, in Preset::ALL's order.
+        assert_eq!(
+            plan(1).preset_ensemble_dirs(),
+            [
+                "out/work/runs/best.seed7",
+                "out/work/runs/best.seed8",
+                "out/work/runs/best.seed9",
+                "out/work/runs/best-two-chan.seed7",
+                "out/work/runs/best-two-chan.seed8",
+                "out/work/runs/best-two-chan.seed9"
+            ]
+            .map(PathBuf::from)
+        );
         // The preset trains at least three seeds, the plan's first, each in its own folder.
         assert_eq!(plan(1).preset_seeds(), [7, 8, 9]);
         assert_eq!(plan(4).preset_seeds(), [7, 8, 9, 10]);
@@ -1813,9 +1931,13 @@ mod tests {
         );
         assert_eq!(Step::parse("best").unwrap(), Step::Preset(Preset::Best));
         // Only a plan that says so runs the presets by default.
-        assert!(!plan(1)
-            .default_steps()
-            .contains(&Step::Preset(Preset::Best)));
+        for step in [
+            Step::Preset(Preset::Best),
+            Step::Preset(Preset::BestTwoChan),
+            Step::PresetEnsemble,
+        ] {
+            assert!(!plan(1).default_steps().contains(&step), "{step:?}");
+        }
         let with = Plan {
             presets: true,
             ..plan(1)
@@ -2094,5 +2216,90 @@ mod tests {
         let mut other = plan.clone();
         other.budget.epochs += 1;
         assert!(other.inputs(&Step::Ensemble).unwrap().is_none());
+    }
+
+    #[test]
+    fn the_presets_ensemble_waits_for_every_presets_current_step_and_goes_stale_with_a_member() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = quick_plan(dir.path());
+        for f in plan.pair_files() {
+            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
+            std::fs::write(&f, "pairs").unwrap();
+        }
+        let weights = |d: &Path| d.join(sonarmatch_nets::run_dir::WEIGHTS_FILE);
+        // A preset's finished step: its seeds' weights and a record of the plan's inputs.
+        let finish = |p: Preset| {
+            for seed in plan.preset_seeds() {
+                let d = plan.preset_run_dir(p, seed);
+                std::fs::create_dir_all(&d).unwrap();
+                std::fs::write(weights(&d), "weights").unwrap();
+            }
+            let step = Step::Preset(p);
+            let record = StepRecord {
+                step: step.label(),
+                inputs: plan.inputs(&step).unwrap(),
+                seconds: 1.0,
+                budget: plan.preset_budget(p),
+                d: None,
+                s: None,
+                details: serde_json::json!({}),
+            };
+            io::write_json_atomic(&plan.record_path(&step), &record).unwrap();
+        };
+        finish(Preset::Best);
+        // The partner's runs without its step's record (a step killed midway): not yet.
+        for seed in plan.preset_seeds() {
+            let d = plan.preset_run_dir(Preset::BestTwoChan, seed);
+            std::fs::create_dir_all(&d).unwrap();
+            std::fs::write(weights(&d), "weights").unwrap();
+        }
+        assert!(plan.inputs(&Step::PresetEnsemble).unwrap().is_none());
+        finish(Preset::BestTwoChan);
+        let then = plan.inputs(&Step::PresetEnsemble).unwrap().unwrap();
+        assert_eq!(
+            then.settings["members"],
+            serde_json::json!([
+                "work/runs/best.seed7",
+                "work/runs/best.seed8",
+                "work/runs/best.seed9",
+                "work/runs/best-two-chan.seed7",
+                "work/runs/best-two-chan.seed8",
+                "work/runs/best-two-chan.seed9"
+            ])
+        );
+        let record = StepRecord {
+            step: Step::PresetEnsemble.label(),
+            inputs: Some(then),
+            seconds: 1.0,
+            budget: plan.budget.clone(),
+            d: None,
+            s: None,
+            details: serde_json::json!({}),
+        };
+        // A retrained member makes it stale, and says which kind of input changed.
+        std::fs::write(
+            weights(&plan.preset_run_dir(Preset::BestTwoChan, 8)),
+            "other weights",
+        )
+        .unwrap();
+        let now = plan.inputs(&Step::PresetEnsemble).unwrap();
+        assert_eq!(
+            record_state(Some(&record), now.as_ref()),
+            RecordState::Stale("the pair files or a preset's run changed".into())
+        );
+        // Without a member's weights there are no inputs, and the record says why it is stale.
+        std::fs::remove_file(weights(&plan.preset_run_dir(Preset::Best, 9))).unwrap();
+        let now = plan.inputs(&Step::PresetEnsemble).unwrap();
+        assert!(now.is_none());
+        assert_eq!(
+            record_state(Some(&record), now.as_ref()),
+            RecordState::Stale("the pair files or a preset's finished step are missing".into())
+        );
+        // More seeds are other members: the presets' steps are then stale, so is it.
+        let more = Plan {
+            seeds: 4,
+            ..plan.clone()
+        };
+        assert!(more.inputs(&Step::PresetEnsemble).unwrap().is_none());
     }
 }
