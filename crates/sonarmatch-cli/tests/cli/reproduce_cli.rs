@@ -418,6 +418,23 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
             "{step}: {stderr}"
         );
     }
+
+    // A record edited by hand (a member dropped, still valid JSON) is not trusted: redone,
+    // and the report's ensemble is again that of the six runs.
+    let path = report.join("steps/best-ensemble.json");
+    let mut edited = json(&path);
+    edited["details"]["members"].as_array_mut().unwrap().pop();
+    edited["d"]["auc"] = serde_json::json!(0.999);
+    std::fs::write(&path, serde_json::to_string(&edited).unwrap()).unwrap();
+    let out = reproduce().assert().success();
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    assert!(
+        stderr.contains("best-ensemble: its record does not hold every seed's or member's"),
+        "{stderr}"
+    );
+    let results = json(&report.join("results.json"));
+    assert_eq!(results["d"]["ensemble"]["auc"], checked[1]["auc"]);
+    assert_eq!(results["d"]["ensemble"]["members"], 6);
 }
 
 #[test]

@@ -46,6 +46,42 @@ pub struct PresetEnsemble {
     pub s: Option<Evaluation>,
 }
 
+/// Whether a seeds, preset or presets' ensemble record holds what its inputs say it was
+/// made of: every seed's figures (a seeds step's after its network's own seed), or every
+/// member, and the ensemble's figures on D. Any other record is. A record cut short or
+/// edited by hand that fails this is redone, as a stale one is
+/// ([`super::steps::record_state`]).
+pub fn well_formed(r: &StepRecord) -> bool {
+    let seeds = |skip: usize| {
+        let runs: Option<Vec<SeedRun>> = r
+            .details
+            .get("seeds")
+            .and_then(Value::as_array)
+            .and_then(|a| a.iter().map(seed_run).collect());
+        match (runs, input_seeds(r)) {
+            (Some(runs), Some(named)) => {
+                named.len() > skip
+                    && named[skip..]
+                        .iter()
+                        .copied()
+                        .eq(runs.iter().map(|r| r.seed))
+            }
+            _ => false,
+        }
+    };
+    if Preset::from_name(&r.step).is_some() {
+        r.d.is_some() && r.details.get("network").is_some_and(Value::is_string) && seeds(0)
+    } else if r.step.ends_with(SEEDS_SUFFIX) {
+        r.d.is_some() && seeds(1)
+    } else if r.step == PRESET_ENSEMBLE {
+        let named = r.inputs.as_ref().and_then(|i| i.settings.get("members"));
+        preset_ensemble(std::slice::from_ref(r))
+            .is_some_and(|p| named.is_some_and(|n| *n == json!(p.members)))
+    } else {
+        true
+    }
+}
+
 /// The presets' ensemble among `records`, if its step ran (and its record is well formed).
 pub fn preset_ensemble(records: &[StepRecord]) -> Option<PresetEnsemble> {
     let r = records.iter().find(|r| r.step == PRESET_ENSEMBLE)?;
@@ -154,12 +190,26 @@ fn seed_run(r: &Value) -> Option<SeedRun> {
     })
 }
 
+/// The training seeds a seeds or preset step's inputs name, if they name them.
+fn input_seeds(r: &StepRecord) -> Option<Vec<u64>> {
+    r.inputs
+        .as_ref()?
+        .settings
+        .get("seeds")?
+        .as_array()?
+        .iter()
+        .map(Value::as_u64)
+        .collect()
+}
+
 /// Every network with both its own record and a seeds record, in the order of `records`,
-/// then every preset with a record. `seed` is the plan's (that of the networks' own steps).
+/// then every preset with a record; a record that is not [`well_formed`] is left out (the
+/// steps redo such a record, and the report names it as stale). `seed` is the plan's (that
+/// of the networks' own steps).
 pub fn collect(records: &[StepRecord], seed: u64) -> Vec<NetworkSeeds> {
     let presets = records.iter().filter_map(|r| {
         Preset::from_name(&r.step)?;
-        Some(NetworkSeeds {
+        let n = NetworkSeeds {
             method: r.step.clone(),
             preset_of: Some(r.details.get("network")?.as_str()?.to_string()),
             runs: r
@@ -171,7 +221,8 @@ pub fn collect(records: &[StepRecord], seed: u64) -> Vec<NetworkSeeds> {
                 .collect::<Option<Vec<_>>>()?,
             ensemble_d: r.d.as_ref()?.without_roc(),
             ensemble_s: r.s.as_ref().map(Evaluation::without_roc),
-        })
+        };
+        well_formed(r).then_some(n)
     });
     records
         .iter()
@@ -186,6 +237,9 @@ pub fn collect(records: &[StepRecord], seed: u64) -> Vec<NetworkSeeds> {
             }];
             for r in seeds.details.get("seeds")?.as_array()? {
                 runs.push(seed_run(r)?);
+            }
+            if !well_formed(seeds) {
+                return None;
             }
             Some(NetworkSeeds {
                 method: method.to_string(),
@@ -390,10 +444,28 @@ mod tests {
         .unwrap()
     }
 
+    /// A step's record; a seeds or preset step's inputs name the seeds its details hold
+    /// (a network's own seed 42 first for a seeds step), as a finished step's do.
     fn record(step: &str, d: f64, s: Option<f64>, details: Value) -> StepRecord {
+        let mut seeds: Vec<u64> = details
+            .get("seeds")
+            .and_then(Value::as_array)
+            .map(|a| a.iter().filter_map(|r| r["seed"].as_u64()).collect())
+            .unwrap_or_default();
+        if step.ends_with(SEEDS_SUFFIX) {
+            seeds.insert(0, 42);
+        }
+        let settings = match step {
+            PRESET_ENSEMBLE => json!({ "members": details["members"] }),
+            _ => json!({ "seeds": seeds }),
+        };
         StepRecord {
             step: step.into(),
-            inputs: None,
+            inputs: Some(super::super::steps::StepInputs {
+                fingerprint: "f".into(),
+                seed: 42,
+                settings,
+            }),
             seconds: 1.0,
             budget: super::super::steps::Budget::quick(),
             d: Some(evaluation(d)),
@@ -589,6 +661,22 @@ mod tests {
         let only_partner = collect(&[records[0].clone(), records[1].clone(), partner], 42);
         assert_eq!(only_partner.len(), 2);
         assert_eq!(best(&only_partner).unwrap().method, "two-chan-class");
+        // A record without a seed its inputs name (cut short, or edited by hand) is no
+        // preset's seeds, and is named as left out.
+        let mut cut = records[2].clone();
+        cut.details["seeds"].as_array_mut().unwrap().pop();
+        cut.inputs = records[2].inputs.clone();
+        assert!(!well_formed(&cut));
+        assert!(collect(std::slice::from_ref(&cut), 42).is_empty());
+        assert!(records.iter().all(well_formed), "{records:?}");
+        let mut emptied = records[1].clone();
+        emptied.details["seeds"] = json!([]);
+        assert!(!well_formed(&emptied), "a seeds record emptied by hand");
+        assert!(collect(&[records[0].clone(), emptied], 42).is_empty());
+        // The presets' ensemble: its members must be those its inputs name.
+        let mut other = records[3].clone();
+        other.details["members"] = json!(["work/runs/best.seed42"]);
+        assert!(!well_formed(&other));
         // A preset's record that is not well formed is no preset's seeds.
         let broken = record("best", 0.9, None, json!({"preset": "best"}));
         assert!(collect(&[broken], 42).is_empty());

@@ -887,7 +887,15 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
         });
     }
     if changed.is_empty() {
-        RecordState::Current
+        if super::seeds::well_formed(record) {
+            RecordState::Current
+        } else {
+            RecordState::Stale(
+                "its record does not hold every seed's or member's figures its inputs name \
+                 (cut short or edited by hand?)"
+                    .into(),
+            )
+        }
     } else {
         RecordState::Stale(format!("{} changed", changed.join(" and ")))
     }
@@ -1966,6 +1974,37 @@ mod tests {
         }
     }
 
+    /// An evaluation of no pairs at AUC 0.9, for records of finished steps.
+    fn some_evaluation() -> Evaluation {
+        serde_json::from_value(serde_json::json!({
+            "scorer": "x", "pairs": 0, "positives": 0, "threshold": 0.5, "auc": 0.9,
+            "auc_ci": [0.9, 0.9], "bootstrap_resamples": 0, "bootstrap_seed": 0,
+            "fpr95": 0.5, "accuracy": 0.5, "mean_accuracy": null, "per_kind": {},
+            "per_kind_pairs": {}
+        }))
+        .unwrap()
+    }
+
+    /// The record of `p`'s step finished under `plan`: every seed's figures and the
+    /// ensemble's, as `preset_step` writes them.
+    fn preset_record(plan: &Plan, p: Preset) -> StepRecord {
+        let step = Step::Preset(p);
+        let seeds: Vec<serde_json::Value> = plan
+            .preset_seeds()
+            .iter()
+            .map(|s| serde_json::json!({"seed": s, "d_auc": 0.9}))
+            .collect();
+        StepRecord {
+            step: step.label(),
+            inputs: plan.inputs(&step).unwrap(),
+            seconds: 1.0,
+            budget: plan.preset_budget(p),
+            d: Some(some_evaluation()),
+            s: None,
+            details: serde_json::json!({"preset": p.name(), "network": "x", "seeds": seeds}),
+        }
+    }
+
     #[test]
     fn a_presets_record_goes_stale_with_its_seeds_and_caps_not_with_the_budgets_training() {
         let dir = tempfile::tempdir().unwrap();
@@ -1982,15 +2021,23 @@ mod tests {
         assert_eq!(then.settings["recipe"]["seed"], 0);
         // The quick budget's share of the descriptor network's training pairs.
         assert_eq!(then.settings["max_train_pairs"], 6000);
-        let record = StepRecord {
-            step: step.label(),
-            inputs: Some(then),
-            seconds: 1.0,
-            budget: plan.preset_budget(Preset::Best),
-            d: None,
-            s: None,
-            details: serde_json::Value::Null,
-        };
+        let record = preset_record(&plan, Preset::Best);
+        assert_eq!(record.inputs.as_ref(), Some(&then));
+        assert_eq!(
+            record_state(Some(&record), Some(&then)),
+            RecordState::Current
+        );
+        // A record whose seeds are not all there (cut short, or edited by hand) is redone.
+        let mut cut = record.clone();
+        cut.details["seeds"].as_array_mut().unwrap().pop();
+        assert_eq!(
+            record_state(Some(&cut), Some(&then)),
+            RecordState::Stale(
+                "its record does not hold every seed's or member's figures its inputs name \
+                 (cut short or edited by hand?)"
+                    .into()
+            )
+        );
         // The budget's training settings are not the preset's: the record stays current.
         let mut other = quick_plan(dir.path());
         other.budget.epochs = 9;
@@ -2234,17 +2281,8 @@ mod tests {
                 std::fs::create_dir_all(&d).unwrap();
                 std::fs::write(weights(&d), "weights").unwrap();
             }
-            let step = Step::Preset(p);
-            let record = StepRecord {
-                step: step.label(),
-                inputs: plan.inputs(&step).unwrap(),
-                seconds: 1.0,
-                budget: plan.preset_budget(p),
-                d: None,
-                s: None,
-                details: serde_json::json!({}),
-            };
-            io::write_json_atomic(&plan.record_path(&step), &record).unwrap();
+            let record = preset_record(&plan, p);
+            io::write_json_atomic(&plan.record_path(&Step::Preset(p)), &record).unwrap();
         };
         finish(Preset::Best);
         // The partner's runs without its step's record (a step killed midway): not yet.
@@ -2269,12 +2307,12 @@ mod tests {
         );
         let record = StepRecord {
             step: Step::PresetEnsemble.label(),
+            details: serde_json::json!({"members": then.settings["members"].clone()}),
             inputs: Some(then),
             seconds: 1.0,
             budget: plan.budget.clone(),
-            d: None,
+            d: Some(some_evaluation()),
             s: None,
-            details: serde_json::json!({}),
         };
         // A retrained member makes it stale, and says which kind of input changed.
         std::fs::write(
