@@ -435,6 +435,23 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     let results = json(&report.join("results.json"));
     assert_eq!(results["d"]["ensemble"]["auc"], checked[1]["auc"]);
     assert_eq!(results["d"]["ensemble"]["members"], 6);
+
+    // A fourth seed trains only that seed, in each preset: the first three runs are the
+    // same pairs' and recipe's, so they are resumed (already finished: no epoch trained),
+    // not trained again.
+    let out = reproduce().args(["--seeds", "4"]).assert().success();
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    let epochs = stderr.lines().filter(|l| l.starts_with("epoch ")).count();
+    let resumed = stderr.lines().filter(|l| l.ends_with(", resuming")).count();
+    assert_eq!((epochs, resumed), (2, 6), "{stderr}");
+    let results = json(&report.join("results.json"));
+    assert_eq!(
+        results["d"]["best"]["seeds"],
+        serde_json::json!([42, 43, 44, 45])
+    );
+    assert_eq!(results["d"]["ensemble"]["members"], 8);
+    let per_seed = floats(&results["d"]["best"]["per_seed"]);
+    assert_eq!(per_seed[1], checked[0]["auc"].as_f64().unwrap());
 }
 
 #[test]

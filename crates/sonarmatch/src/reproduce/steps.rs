@@ -901,6 +901,33 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
     }
 }
 
+/// The seeds of a stale seeds or preset record whose runs are still this plan's: those it
+/// names, where it differs from `now` in nothing but the list of seeds (the same pair files
+/// and own weights, the same budget or recipe). Empty otherwise.
+fn kept_seeds(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Vec<u64> {
+    let (Some(then), Some(now)) = (record.and_then(|r| r.inputs.as_ref()), now) else {
+        return Vec::new();
+    };
+    let without_seeds = |settings: &serde_json::Value| {
+        let mut s = settings.clone();
+        if let Some(map) = s.as_object_mut() {
+            map.remove("seeds");
+        }
+        s
+    };
+    if then.fingerprint != now.fingerprint
+        || then.seed != now.seed
+        || without_seeds(&then.settings) != without_seeds(&now.settings)
+    {
+        return Vec::new();
+    }
+    then.settings
+        .get("seeds")
+        .and_then(serde_json::Value::as_array)
+        .map(|seeds| seeds.iter().filter_map(serde_json::Value::as_u64).collect())
+        .unwrap_or_default()
+}
+
 /// Runs `step` unless a record made from the same inputs exists; returns its record and
 /// whether it was kept. A record made from other inputs is redone (a network's stale run
 /// directory is removed first, so that it is not resumed).
@@ -919,16 +946,24 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
             // The old record goes before its runs change: a redo killed midway must not
             // leave it to be kept, later, beside runs it no longer describes.
             std::fs::remove_file(&path).map_err(|e| sonarmatch_core::Error::io(&path, e))?;
+            // A seed's run stays where only the list of seeds changed (`--seeds 3` then 5):
+            // the same pairs and recipe trained it, and the redo resumes it (a finished run
+            // is only re-finished) instead of training it again.
+            let kept = kept_seeds(record.as_ref(), inputs.as_ref());
             match step {
                 Step::Method(m) => remove_dir(&plan.run_dir(*m))?,
                 Step::Seeds(m) => {
                     for seed in plan.training_seeds().into_iter().skip(1) {
-                        remove_dir(&plan.seed_run_dir(*m, seed))?;
+                        if !kept.contains(&seed) {
+                            remove_dir(&plan.seed_run_dir(*m, seed))?;
+                        }
                     }
                 }
                 Step::Preset(p) => {
                     for seed in plan.preset_seeds() {
-                        remove_dir(&plan.preset_run_dir(*p, seed))?;
+                        if !kept.contains(&seed) {
+                            remove_dir(&plan.preset_run_dir(*p, seed))?;
+                        }
                     }
                 }
                 Step::Pairs | Step::PresetEnsemble | Step::Ensemble => {}
@@ -2003,6 +2038,40 @@ mod tests {
             s: None,
             details: serde_json::json!({"preset": p.name(), "network": "x", "seeds": seeds}),
         }
+    }
+
+    #[test]
+    fn only_a_change_of_seeds_keeps_the_seeds_runs() {
+        let inputs = |fingerprint: &str, seeds: &[u64], epochs: usize| StepInputs {
+            fingerprint: fingerprint.into(),
+            seed: 42,
+            settings: serde_json::json!({"budget": {"epochs": epochs}, "seeds": seeds}),
+        };
+        let record = |i: StepInputs| StepRecord {
+            step: "best".into(),
+            inputs: Some(i),
+            seconds: 1.0,
+            budget: Budget::quick(),
+            d: None,
+            s: None,
+            details: serde_json::json!({}),
+        };
+        let then = record(inputs("a", &[42, 43, 44], 1));
+        // --seeds 3 then 4: the three runs are kept.
+        assert_eq!(
+            kept_seeds(Some(&then), Some(&inputs("a", &[42, 43, 44, 45], 1))),
+            [42, 43, 44]
+        );
+        // The same inputs (a record redone because it was edited): every run kept.
+        assert_eq!(
+            kept_seeds(Some(&then), Some(&inputs("a", &[42, 43, 44], 1))),
+            [42, 43, 44]
+        );
+        // Other pairs or another recipe: none.
+        assert!(kept_seeds(Some(&then), Some(&inputs("b", &[42, 43, 44, 45], 1))).is_empty());
+        assert!(kept_seeds(Some(&then), Some(&inputs("a", &[42, 43, 44, 45], 2))).is_empty());
+        assert!(kept_seeds(None, Some(&inputs("a", &[42], 1))).is_empty());
+        assert!(kept_seeds(Some(&then), None).is_empty());
     }
 
     #[test]
