@@ -21,14 +21,21 @@ export SONARMATCH_NO_PROGRESS=1
 mkdir -p "$W"
 for seed in "${SEEDS[@]}"; do
   out=$W/$NAME-$seed
+  # The marker holds the flags the run trained with: a NAME reused with other flags is
+  # refused rather than its old runs and figures reported as the new recipe's.
+  if [ -f "$out.trained" ] && [ "$(cat "$out.trained")" != "$*" ]; then
+    echo "$out.trained: trained with flags '$(cat "$out.trained")', not '$*'; use another NAME" >&2
+    exit 1
+  fi
   # model.bpk is written after every epoch, so only the marker says a run has ended.
   if [ ! -f "$out.trained" ]; then
     resume=(); [ -d "$out" ] && resume=(--resume)
-    echo "$(date -u +%T) train $NAME $seed ${resume[*]}" >> "$W/progress.log"
+    rm -f "$out.d.json" "$out.s.json"
+    echo "$(date -u +%T) train $NAME $seed ${resume[*]+${resume[*]}}" >> "$W/progress.log"
     "$SM" train "$@" --seed "$seed" --train "$P/d/train.pairs" --val "$P/d/val.pairs" \
-      --out "$out" "${resume[@]}" >> "$out.log" 2>&1 \
+      --out "$out" ${resume[@]+"${resume[@]}"} >> "$out.log" 2>&1 \
       || { echo "$(date -u +%T) train failed $NAME $seed" >> "$W/progress.log"; exit 1; }
-    touch "$out.trained"
+    echo "$*" > "$out.trained"
   fi
   for s in d s; do
     [ -f "$out.$s.json" ] || "$SM" evaluate --scorer "$out" --pairs "$P/$s/test.pairs" \

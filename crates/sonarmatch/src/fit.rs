@@ -209,6 +209,7 @@ mod tests {
             Preset::from_name("best-two-chan"),
             Some(Preset::BestTwoChan)
         );
+        assert!(FitSpec::Network(two).check().is_ok());
     }
 
     #[test]

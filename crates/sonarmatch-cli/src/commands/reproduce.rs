@@ -66,11 +66,12 @@ pub struct Args {
     pub steps: Option<Vec<Step>>,
     /// Train each network with this many seeds (the seed, seed + 1, ...) on the same
     /// pairs: the report then gives each network's AUC by seed with mean and standard
-    /// deviation and the ensemble of its seeds. "sonarmatch best" and "sonarmatch
-    /// ensemble" (results.json's d.best, d.ensemble, s.best and s.ensemble) are the best
-    /// preset's seeds and their ensemble where step best ran (three seeds, or this many if
-    /// more), else the network with the best mean validation AUC and its seeds. Give the
-    /// same --seeds on every later run into the same report.
+    /// deviation and the ensemble of its seeds. "sonarmatch best" (results.json's d.best
+    /// and s.best) is preset best's seeds where step best ran (three seeds, or this many if
+    /// more), else the network with the best mean validation AUC; "sonarmatch ensemble"
+    /// (d.ensemble, s.ensemble) the presets' runs where step best-ensemble ran, else the
+    /// ensemble of best's seeds. Give the same --seeds on every later run into the same
+    /// report (more seeds keep the runs of the seeds already trained).
     #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u64).range(1..=100))]
     pub seeds: u64,
     /// Training epochs of the networks (default 5, or 2 with --quick).
@@ -209,7 +210,7 @@ pub fn plan(args: &Args) -> anyhow::Result<(Plan, Vec<Step>)> {
         } else {
             PaperColumns::Compare
         },
-        // The preset is the real data's measured recipe: no claim to be best on others.
+        // The presets are the real data's measured recipes: no claim to be best on others.
         presets: !args.quick && !synth::is_synthetic(&args.data),
     };
     let steps = args.steps.clone().unwrap_or_else(|| plan.default_steps());
@@ -222,7 +223,7 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
     std::fs::create_dir_all(&plan.out)?;
     let started = Instant::now();
     // The pairs step first (every method step reads its files), each network's seeds
-    // step after it.
+    // step after it, the ensembles last.
     let todo = plan.expand(steps);
     for (i, step) in todo.iter().enumerate() {
         let step_started = Instant::now();
@@ -262,8 +263,16 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
     for (step, why) in &assembled.stale {
         // A seeds step is selected by its network's name.
         let name = step.strip_suffix(reproduce::SEEDS_SUFFIX).unwrap_or(step);
+        // An ensemble redoes only once its members' steps are current.
+        let members = if *step == Step::PresetEnsemble.label() {
+            " (after the presets' steps, if they are stale too)"
+        } else if *step == Step::Ensemble.label() {
+            " (after the networks' steps, if they are stale too)"
+        } else {
+            ""
+        };
         Terminal.warn(&format!(
-            "{step}: left out of the report, {why}; `--steps {name}` redoes it"
+            "{step}: left out of the report, {why}; `--steps {name}` redoes it{members}"
         ));
     }
     println!("{}", assembled.table);

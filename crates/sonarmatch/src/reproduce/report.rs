@@ -190,9 +190,10 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
         .iter()
         .filter(|step| {
             let label = step.label();
-            !records.iter().any(|r| r.step == label)
-                && !networks.iter().any(|s| s.step() == label)
-                && !(label == PRESET_ENSEMBLE && presets.is_some())
+            let done = records.iter().any(|r| r.step == label)
+                || networks.iter().any(|s| s.step() == label)
+                || (label == PRESET_ENSEMBLE && presets.is_some());
+            !done
         })
         .collect();
     if !missing.is_empty() {

@@ -8,9 +8,10 @@
 use std::fmt::Write as _;
 
 use serde_json::{json, Map, Value};
+use sonarmatch_core::eval::report::NETWORK_ENSEMBLE;
 use sonarmatch_core::eval::Evaluation;
 
-use super::steps::{StepRecord, PRESET_ENSEMBLE, SEEDS_SUFFIX};
+use super::steps::{StepInputs, StepRecord, PRESET_ENSEMBLE, SEEDS_SUFFIX};
 use crate::fit::Preset;
 
 /// One training seed of a network: its validation AUC (on the training classes, what
@@ -48,7 +49,8 @@ pub struct PresetEnsemble {
 
 /// Whether a seeds, preset or presets' ensemble record holds what its inputs say it was
 /// made of: every seed's figures (a seeds step's after its network's own seed), or every
-/// member, and the ensemble's figures on D. Any other record is. A record cut short or
+/// member (the networks' ensemble: as many members as its inputs name), and the
+/// ensemble's figures on D. Any other record is. A record cut short or
 /// edited by hand that fails this is redone, as a stale one is
 /// ([`super::steps::record_state`]).
 pub fn well_formed(r: &StepRecord) -> bool {
@@ -58,7 +60,7 @@ pub fn well_formed(r: &StepRecord) -> bool {
             .get("seeds")
             .and_then(Value::as_array)
             .and_then(|a| a.iter().map(seed_run).collect());
-        match (runs, input_seeds(r)) {
+        match (runs, r.inputs.as_ref().and_then(input_seeds)) {
             (Some(runs), Some(named)) => {
                 named.len() > skip
                     && named[skip..]
@@ -73,6 +75,10 @@ pub fn well_formed(r: &StepRecord) -> bool {
         r.d.is_some() && r.details.get("network").is_some_and(Value::is_string) && seeds(0)
     } else if r.step.ends_with(SEEDS_SUFFIX) {
         r.d.is_some() && seeds(1)
+    } else if r.step == NETWORK_ENSEMBLE {
+        let count = |v: Option<&Value>| v.and_then(Value::as_array).map(Vec::len);
+        let named = count(r.inputs.as_ref().and_then(|i| i.settings.get("members")));
+        r.d.is_some() && named.is_some() && named == count(r.details.get("members"))
     } else if r.step == PRESET_ENSEMBLE {
         let named = r.inputs.as_ref().and_then(|i| i.settings.get("members"));
         preset_ensemble(std::slice::from_ref(r))
@@ -82,7 +88,8 @@ pub fn well_formed(r: &StepRecord) -> bool {
     }
 }
 
-/// The presets' ensemble among `records`, if its step ran (and its record is well formed).
+/// The presets' ensemble among `records`, if its step ran and its record parses (whether
+/// it holds the members its inputs name is [`well_formed`]'s check).
 pub fn preset_ensemble(records: &[StepRecord]) -> Option<PresetEnsemble> {
     let r = records.iter().find(|r| r.step == PRESET_ENSEMBLE)?;
     Some(PresetEnsemble {
@@ -191,9 +198,8 @@ fn seed_run(r: &Value) -> Option<SeedRun> {
 }
 
 /// The training seeds a seeds or preset step's inputs name, if they name them.
-fn input_seeds(r: &StepRecord) -> Option<Vec<u64>> {
-    r.inputs
-        .as_ref()?
+pub(crate) fn input_seeds(inputs: &StepInputs) -> Option<Vec<u64>> {
+    inputs
         .settings
         .get("seeds")?
         .as_array()?
@@ -282,8 +288,8 @@ const PRESET_CHOSEN_BY: &str = "the preset, whose recipe docs/results/ablations.
 
 /// How the presets' ensemble was chosen, said as plainly.
 const PRESET_ENSEMBLE_CHOSEN_BY: &str = "its members' recipes were chosen as `best`'s was, by \
-     the AUC on split D of the pairs of seed 42 of twelve runs (training seeds 7-12) as one \
-     ensemble, so its figure on those test pairs is optimistic too";
+     the AUC of twelve runs (training seeds 7-12) as one ensemble on the water-tank data's \
+     split D (the pairs of seed 42), so its figure on those test pairs is optimistic too";
 
 /// How `b` came to be "sonarmatch best".
 fn chosen_by(b: &NetworkSeeds) -> &'static str {
@@ -412,7 +418,11 @@ pub fn markdown(networks: &[NetworkSeeds], presets: Option<&PresetEnsemble>) -> 
              AUC {} over {} seeds. \
              **sonarmatch ensemble**, {}: D AUC {:.3} [{:.3}, {:.3}], S {}. \
              `results.json` has them under `d.best`, `d.ensemble`, `s.best` and `s.ensemble`.",
-            match (&b.preset_of, networks.len()) {
+            // Only the networks' own rows were candidates (no other preset is picked).
+            match (
+                &b.preset_of,
+                networks.iter().filter(|n| n.preset_of.is_none()).count()
+            ) {
                 (Some(_), _) => PRESET_CHOSEN_BY.to_string(),
                 (None, 1) => "the only network above".to_string(),
                 (None, n) => format!("chosen among the {n} networks above by {CHOSEN_BY}"),
@@ -661,11 +671,16 @@ mod tests {
         let only_partner = collect(&[records[0].clone(), records[1].clone(), partner], 42);
         assert_eq!(only_partner.len(), 2);
         assert_eq!(best(&only_partner).unwrap().method, "two-chan-class");
+        // ... and not counted as a candidate.
+        let md = markdown(&only_partner, None);
+        assert!(
+            md.contains("**sonarmatch best**, the only network above: two-chan-class"),
+            "{md}"
+        );
         // A record without a seed its inputs name (cut short, or edited by hand) is no
         // preset's seeds, and is named as left out.
         let mut cut = records[2].clone();
         cut.details["seeds"].as_array_mut().unwrap().pop();
-        cut.inputs = records[2].inputs.clone();
         assert!(!well_formed(&cut));
         assert!(collect(std::slice::from_ref(&cut), 42).is_empty());
         assert!(records.iter().all(well_formed), "{records:?}");

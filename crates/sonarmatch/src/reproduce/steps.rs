@@ -69,10 +69,11 @@ pub enum Step {
     /// ensemble of all the network's seeds (the mean of their match probabilities). Runs
     /// after the network's own step when the plan has more than one seed.
     Seeds(Method),
-    /// A training preset (`train --model best`) trained with [`Plan::preset_seeds`] (at
-    /// least [`PRESET_SEEDS`]: the plan's seed, + 1, ...) on the same pairs, each seed
-    /// evaluated on D and S, and the ensemble of them: the report's "sonarmatch best" (the
-    /// preset's mean and spread over its seeds) and "sonarmatch ensemble" (issue 13). The
+    /// A training preset (`train --model best`, `best-two-chan`) trained with
+    /// [`Plan::preset_seeds`] (at least [`PRESET_SEEDS`]: the plan's seed, + 1, ...) on the
+    /// same pairs, each seed evaluated on D and S, and the ensemble of them. `best`'s is the
+    /// report's "sonarmatch best" (its mean and spread over its seeds; issue 13), and its
+    /// seeds' ensemble "sonarmatch ensemble" where [`Step::PresetEnsemble`] did not run. The
     /// preset's recipe is its own (epochs, schedule, test views); the plan's budget gives
     /// it only the device and the caps on training, validation and test pairs.
     Preset(Preset),
@@ -349,9 +350,9 @@ pub struct Plan {
     /// pairs. With more than one, each network's [`Step::Seeds`] trains the others.
     pub seeds: usize,
     /// Whether the presets' steps are among the plan's steps when none are named
-    /// ([`Plan::default_steps`]): the command line says no under `--quick`, where their
-    /// three trainings would double the demo, and on synthetic data, where the preset's
-    /// recipe (measured on the real data) has no claim to be best.
+    /// ([`Plan::default_steps`]), their ensemble's too: the command line says no under
+    /// `--quick`, where their six trainings would double the demo, and on synthetic data,
+    /// where the presets' recipes (measured on the real data) have no claim to be best.
     pub presets: bool,
 }
 
@@ -476,19 +477,7 @@ impl Plan {
         let spec = self.preset_spec(preset, self.seed);
         let mut b = self.budget.for_method(spec.method());
         if let FitSpec::Network(n) = &spec {
-            let c = &n.config;
-            b.epochs = c.epochs;
-            b.batch_size = c.batch_size;
-            b.learning_rate = c.learning_rate;
-            b.patience = c.patience;
-            b.test_views = c.test_views;
-            b.init = c.model.init;
-            b.swap_batching = c.data.swap_batching;
-            b.augment = c.data.augment.clone();
-            b.weight_average = c.weight_average;
-            b.collapse_restarts = c.collapse_restarts;
-            b.hard_negative_weight = c.hard_negative_weight;
-            b.dropout = c.model.dropout;
+            network_settings!(to_budget, b, n.config);
         }
         b
     }
@@ -882,6 +871,8 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
             "the budget or the seeds"
         } else if Preset::from_name(&record.step).is_some() {
             "the preset's recipe, the caps on pairs or the seeds"
+        } else if record.step == PRESET_ENSEMBLE {
+            "the members or the cap on test pairs"
         } else {
             "the budget"
         });
@@ -921,11 +912,7 @@ fn kept_seeds(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Vec<u64>
     {
         return Vec::new();
     }
-    then.settings
-        .get("seeds")
-        .and_then(serde_json::Value::as_array)
-        .map(|seeds| seeds.iter().filter_map(serde_json::Value::as_u64).collect())
-        .unwrap_or_default()
+    super::seeds::input_seeds(then).unwrap_or_default()
 }
 
 /// Runs `step` unless a record made from the same inputs exists; returns its record and
@@ -1189,24 +1176,48 @@ fn fit_into(
     spec.check()?.fit(data, dir, reporter)
 }
 
+/// Each network-training setting of a [`Budget`] and its place in a network's training
+/// config, listed once for both directions: `to_config` ([`fit_spec`]: a network step trains
+/// with the budget's settings) and `to_budget` ([`Plan::preset_budget`]: a preset's record
+/// says what it trained with). A setting added to the budget is added here, and so to both.
+/// (The device is the budget's in both and set apart.)
+macro_rules! network_settings {
+    ($dir:ident, $b:expr, $c:expr) => {
+        network_settings!(@$dir, $b.epochs, $c.epochs);
+        network_settings!(@$dir, $b.batch_size, $c.batch_size);
+        network_settings!(@$dir, $b.learning_rate, $c.learning_rate);
+        network_settings!(@$dir, $b.patience, $c.patience);
+        network_settings!(@$dir, $b.test_views, $c.test_views);
+        network_settings!(@$dir, $b.init, $c.model.init);
+        network_settings!(@$dir, $b.swap_batching, $c.data.swap_batching);
+        network_settings!(@$dir, $b.augment, $c.data.augment);
+        network_settings!(@$dir, $b.weight_average, $c.weight_average);
+        network_settings!(@$dir, $b.collapse_restarts, $c.collapse_restarts);
+        network_settings!(@$dir, $b.hard_negative_weight, $c.hard_negative_weight);
+        network_settings!(@$dir, $b.dropout, $c.model.dropout);
+    };
+    (@to_config, $b:expr, $c:expr) => {
+        #[allow(clippy::clone_on_copy)]
+        {
+            $c = $b.clone();
+        }
+    };
+    (@to_budget, $b:expr, $c:expr) => {
+        #[allow(clippy::clone_on_copy)]
+        {
+            $b = $c.clone();
+        }
+    };
+}
+use network_settings;
+
 /// The fit of `method` under the plan's budget, trained with `seed`.
 fn fit_spec(plan: &Plan, method: Method, seed: u64) -> FitSpec {
     let mut spec = FitSpec::defaults(method, seed);
     if let FitSpec::Network(n) = &mut spec {
         let b = &plan.budget.for_method(method);
-        n.config.epochs = b.epochs;
-        n.config.batch_size = b.batch_size;
-        n.config.learning_rate = b.learning_rate;
-        n.config.patience = b.patience;
         n.config.device = b.device;
-        n.config.model.init = b.init;
-        n.config.data.swap_batching = b.swap_batching;
-        n.config.data.augment = b.augment.clone();
-        n.config.weight_average = b.weight_average;
-        n.config.test_views = b.test_views;
-        n.config.collapse_restarts = b.collapse_restarts;
-        n.config.hard_negative_weight = b.hard_negative_weight;
-        n.config.model.dropout = b.dropout;
+        network_settings!(to_config, b, n.config);
     }
     spec
 }
