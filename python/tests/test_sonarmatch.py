@@ -206,9 +206,10 @@ FOUR_VIEWS = {f"{m}-four-views": m for m in ["two-chan-class", "siamese-class"]}
 
 
 @pytest.mark.parametrize(
-    # best: the preset, whose run scores each pair mirrored as well, and so does its graph.
+    # best and best-two-chan: the presets, whose runs score each pair mirrored as well, and so
+    # do their graphs.
     "model", ["two-chan-class", "two-chan-score", "siamese-class", "siamese-score", "siamese-descriptor",
-              "best", *FOUR_VIEWS]
+              "best", "best-two-chan", *FOUR_VIEWS]
 )
 def test_onnx_runtime_runs_the_export_to_the_same_scores(
     pairs_dir: Path, net_dir: Path, model: str
