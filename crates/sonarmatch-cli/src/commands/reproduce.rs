@@ -275,7 +275,10 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
             "{step}: left out of the report, {why}; `--steps {name}` redoes it{members}"
         ));
     }
-    println!("{}", assembled.table);
+    // No table where no step of Table 1 ran (only presets, say).
+    if assembled.table.lines().count() > 1 {
+        println!("{}", assembled.table);
+    }
     if let Some(t) = &assembled.takeaway {
         println!("{t}\n");
     }

@@ -436,6 +436,26 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     assert_eq!(results["d"]["ensemble"]["auc"], checked[1]["auc"]);
     assert_eq!(results["d"]["ensemble"]["members"], 6);
 
+    // A run folder edited after its figures were measured (its config says plain views
+    // now): its preset's step is redone, the run retrained, and the ensemble redone on it.
+    let config_path = dirs[1].join("config.json");
+    let mut config = json(&config_path);
+    config["test_views"] = serde_json::json!("plain");
+    std::fs::write(&config_path, serde_json::to_string(&config).unwrap()).unwrap();
+    let out = reproduce().assert().success();
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    assert!(
+        stderr.contains("best: its run work/runs/best.seed43 changed since its figures were"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("best-ensemble: the pair files or a preset's run changed"),
+        "{stderr}"
+    );
+    assert_eq!(json(&config_path)["test_views"], "mirrored");
+    let results = json(&report.join("results.json"));
+    assert_eq!(results["d"]["ensemble"]["auc"], checked[1]["auc"]);
+
     // A fourth seed trains only that seed, in each preset: the first three runs are the
     // same pairs' and recipe's, so they are resumed (already finished: no epoch trained),
     // not trained again.

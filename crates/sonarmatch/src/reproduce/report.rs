@@ -12,8 +12,8 @@ use sonarmatch_core::{Family, Method};
 
 use super::seeds;
 use super::steps::{
-    read_record, record_state, Plan, RecordState, Step, StepInputs, StepRecord, PRESET_ENSEMBLE,
-    SEEDS_SUFFIX,
+    read_record, record_state, runs_changed, Plan, RecordState, Step, StepInputs, StepRecord,
+    PRESET_ENSEMBLE, SEEDS_SUFFIX,
 };
 use crate::fit::Preset;
 use crate::Result;
@@ -120,7 +120,13 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
                 plan.inputs(step)?
             }
         };
-        match record_state(record.as_ref(), now.as_ref()) {
+        let mut state = record_state(record.as_ref(), now.as_ref());
+        if let (RecordState::Current, Some(r)) = (&state, &record) {
+            if let Some(why) = runs_changed(plan, step, r)? {
+                state = RecordState::Stale(why);
+            }
+        }
+        match state {
             RecordState::Current => records.extend(record),
             RecordState::Stale(why) => stale.push((step.label(), why)),
             RecordState::Missing => {}

@@ -50,7 +50,7 @@ pub struct PresetEnsemble {
 /// Whether a seeds, preset or presets' ensemble record holds what its inputs say it was
 /// made of: every seed's figures (a seeds step's after its network's own seed), or every
 /// member (the networks' ensemble: as many members as its inputs name), and the
-/// ensemble's figures on D. Any other record is. A record cut short or
+/// ensemble's figures on D (and on S, but for the networks' ensemble). Any other record is. A record cut short or
 /// edited by hand that fails this is redone, as a stale one is
 /// ([`super::steps::record_state`]).
 pub fn well_formed(r: &StepRecord) -> bool {
@@ -71,18 +71,29 @@ pub fn well_formed(r: &StepRecord) -> bool {
             _ => false,
         }
     };
+    // Both splits' figures, the ensemble's and every seed's: these steps measure both.
+    let both = r.d.is_some()
+        && r.s.is_some()
+        && r.details
+            .get("seeds")
+            .and_then(Value::as_array)
+            .is_some_and(|runs| {
+                runs.iter()
+                    .all(|s| s.get("s_auc").is_some_and(Value::is_f64))
+            });
     if Preset::from_name(&r.step).is_some() {
-        r.d.is_some() && r.details.get("network").is_some_and(Value::is_string) && seeds(0)
+        both && r.details.get("network").is_some_and(Value::is_string) && seeds(0)
     } else if r.step.ends_with(SEEDS_SUFFIX) {
-        r.d.is_some() && seeds(1)
+        both && seeds(1)
     } else if r.step == NETWORK_ENSEMBLE {
         let count = |v: Option<&Value>| v.and_then(Value::as_array).map(Vec::len);
         let named = count(r.inputs.as_ref().and_then(|i| i.settings.get("members")));
         r.d.is_some() && named.is_some() && named == count(r.details.get("members"))
     } else if r.step == PRESET_ENSEMBLE {
         let named = r.inputs.as_ref().and_then(|i| i.settings.get("members"));
-        preset_ensemble(std::slice::from_ref(r))
-            .is_some_and(|p| named.is_some_and(|n| *n == json!(p.members)))
+        r.s.is_some()
+            && preset_ensemble(std::slice::from_ref(r))
+                .is_some_and(|p| named.is_some_and(|n| *n == json!(p.members)))
     } else {
         true
     }
@@ -664,9 +675,9 @@ mod tests {
         let partner = record(
             "best-two-chan",
             0.99,
-            None,
+            Some(0.9),
             json!({"preset": "best-two-chan", "network": "two-chan-class",
-                   "seeds": [{"seed": 42, "val_auc": 1.0, "d_auc": 0.99}]}),
+                   "seeds": [{"seed": 42, "val_auc": 1.0, "d_auc": 0.99, "s_auc": 0.9}]}),
         );
         let only_partner = collect(&[records[0].clone(), records[1].clone(), partner], 42);
         assert_eq!(only_partner.len(), 2);
@@ -682,6 +693,16 @@ mod tests {
         let mut cut = records[2].clone();
         cut.details["seeds"].as_array_mut().unwrap().pop();
         assert!(!well_formed(&cut));
+        // Nor is one without a split's figures, the ensemble's or a seed's.
+        let mut no_s = records[2].clone();
+        no_s.s = None;
+        assert!(!well_formed(&no_s));
+        let mut no_seed_s = records[2].clone();
+        no_seed_s.details["seeds"][1]
+            .as_object_mut()
+            .unwrap()
+            .remove("s_auc");
+        assert!(!well_formed(&no_seed_s));
         assert!(collect(std::slice::from_ref(&cut), 42).is_empty());
         assert!(records.iter().all(well_formed), "{records:?}");
         let mut emptied = records[1].clone();

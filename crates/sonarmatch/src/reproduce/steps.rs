@@ -54,6 +54,9 @@ pub const SEEDS_SUFFIX: &str = ".seeds";
 /// Fewest training seeds a preset's step trains (issue 13: a quality claim is a mean and
 /// spread over at least three seeds).
 pub const PRESET_SEEDS: usize = 3;
+/// The key under which a network step's record (and each seed's entry of a seeds or preset
+/// step's) holds the fingerprint of its run folder as its figures were measured.
+const RUN_PRINT: &str = "run_print";
 /// The name of the step that averages the presets' runs ([`Step::PresetEnsemble`]).
 pub const PRESET_ENSEMBLE: &str = "best-ensemble";
 
@@ -567,10 +570,7 @@ impl Plan {
                 // Only presets whose step is finished and current: runs left by a killed
                 // or stale step are not this plan's.
                 for p in Preset::ALL {
-                    let step = Step::Preset(p);
-                    let record = self.read_step_record(&step)?;
-                    let current = self.inputs(&step)?;
-                    if record_state(record.as_ref(), current.as_ref()) != RecordState::Current {
+                    if self.step_state(&Step::Preset(p))?.2 != RecordState::Current {
                         return Ok(None);
                     }
                 }
@@ -599,10 +599,7 @@ impl Plan {
                 // Only networks whose own step is finished and current: a run left by a
                 // killed or stale step is not this plan's.
                 for m in Method::of_family(Family::Network) {
-                    let step = Step::Method(m);
-                    let record = self.read_step_record(&step)?;
-                    let current = self.inputs(&step)?;
-                    if record_state(record.as_ref(), current.as_ref()) != RecordState::Current {
+                    if self.step_state(&Step::Method(m))?.2 != RecordState::Current {
                         return Ok(None);
                     }
                 }
@@ -841,7 +838,7 @@ pub fn record_state(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Re
         return RecordState::Stale(if record.step == NETWORK_ENSEMBLE {
             "the pair files or a network's finished step are missing".into()
         } else if record.step == PRESET_ENSEMBLE {
-            "the pair files or a preset's finished step are missing".into()
+            "the pair files, or a preset's finished and current step, are missing".into()
         } else {
             "the files it was made from are missing".into()
         });
@@ -915,14 +912,81 @@ fn kept_seeds(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Vec<u64>
     super::seeds::input_seeds(then).unwrap_or_default()
 }
 
+/// Why `record`, a finished record of `step`, no longer describes the run folders it
+/// measured, if it does not: a folder whose files changed since (retrained, edited, swapped
+/// with another or removed). Only records that keep their runs' fingerprints are checked
+/// (records written before they did name none).
+///
+/// # Errors
+/// None in practice: a folder that cannot be read counts as changed.
+pub fn runs_changed(plan: &Plan, step: &Step, record: &StepRecord) -> Result<Option<String>> {
+    let print = |v: &serde_json::Value| v.get(RUN_PRINT).and_then(|p| p.as_str().map(String::from));
+    let seeds = |dir: &dyn Fn(u64) -> PathBuf| -> Vec<(PathBuf, String)> {
+        record
+            .details
+            .get("seeds")
+            .and_then(serde_json::Value::as_array)
+            .map(|runs| {
+                runs.iter()
+                    .filter_map(|r| Some((dir(r.get("seed")?.as_u64()?), print(r)?)))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let runs = match step {
+        Step::Method(m) if m.family() == Family::Network => print(&record.details)
+            .map(|p| vec![(plan.run_dir(*m), p)])
+            .unwrap_or_default(),
+        Step::Seeds(m) => seeds(&|seed| plan.seed_run_dir(*m, seed)),
+        Step::Preset(p) => seeds(&|seed| plan.preset_run_dir(*p, seed)),
+        _ => Vec::new(),
+    };
+    for (dir, then) in runs {
+        let now = dir
+            .is_dir()
+            .then(|| fingerprint::of_tree(&dir).ok())
+            .flatten();
+        if now.as_deref() != Some(then.as_str()) {
+            return Ok(Some(format!(
+                "its run {} changed since its figures were measured (retrained, edited, swapped \
+                 or removed)",
+                relative_label(plan, &dir)
+            )));
+        }
+    }
+    Ok(None)
+}
+
+impl Plan {
+    /// `step`'s record, the plan's inputs for it, and whether the one is current for the
+    /// other: [`record_state`], and a current record whose run folders changed since
+    /// ([`runs_changed`]) stale.
+    pub fn step_state(
+        &self,
+        step: &Step,
+    ) -> Result<(Option<StepRecord>, Option<StepInputs>, RecordState)> {
+        let inputs = self.inputs(step)?;
+        let record = self.read_step_record(step)?;
+        let mut state = record_state(record.as_ref(), inputs.as_ref());
+        if let (RecordState::Current, Some(r)) = (&state, &record) {
+            if let Some(why) = runs_changed(self, step, r)? {
+                state = RecordState::Stale(why);
+            }
+        }
+        Ok((record, inputs, state))
+    }
+}
+
 /// Runs `step` unless a record made from the same inputs exists; returns its record and
 /// whether it was kept. A record made from other inputs is redone (a network's stale run
 /// directory is removed first, so that it is not resumed).
 pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(StepRecord, bool)> {
     let path = plan.record_path(step);
-    let inputs = plan.inputs(step)?;
-    let record = plan.read_step_record(step)?;
-    match record_state(record.as_ref(), inputs.as_ref()) {
+    let (record, inputs, state) = plan.step_state(step)?;
+    // Runs that changed under a current record are not resumed: retrained.
+    let runs_moved = matches!(&state, RecordState::Stale(_))
+        && record_state(record.as_ref(), inputs.as_ref()) == RecordState::Current;
+    match state {
         RecordState::Current => {
             if let Some(record) = record {
                 return Ok((record, true));
@@ -936,7 +1000,11 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
             // A seed's run stays where only the list of seeds changed (`--seeds 3` then 5):
             // the same pairs and recipe trained it, and the redo resumes it (a finished run
             // is only re-finished) instead of training it again.
-            let kept = kept_seeds(record.as_ref(), inputs.as_ref());
+            let kept = if runs_moved {
+                Vec::new()
+            } else {
+                kept_seeds(record.as_ref(), inputs.as_ref())
+            };
             match step {
                 Step::Method(m) => remove_dir(&plan.run_dir(*m))?,
                 Step::Seeds(m) => {
@@ -972,8 +1040,8 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
                 network_names().join(", ")
             ),
             Step::PresetEnsemble => format!(
-                "{}: the pair files, or a preset's finished step, are missing; run the pairs \
-                 step and every preset's ({}) first",
+                "{}: the pair files, or a preset's finished and current step, are missing; run \
+                 the pairs step and every preset's ({}) first",
                 step.label(),
                 Preset::ALL.map(Preset::name).join(", ")
             ),
@@ -1258,6 +1326,10 @@ fn method_step(plan: &Plan, method: Method, reporter: &dyn Reporter) -> Result<S
     let scorer = crate::load::load_on(&dir, b.device)?;
     let d_test = plan.read_pairs("d", "test", b.max_test_pairs)?;
     let mut details = report.details;
+    // The run folder as its figures were measured ([`runs_changed`] checks it later).
+    if let (Some(print), Some(map)) = (&print, details.as_object_mut()) {
+        map.insert(RUN_PRINT.into(), print.clone().into());
+    }
     if method.family() == Family::Keypoint {
         let matcher = keypoints::fit::load(&dir)?;
         let patches: Vec<&sonarmatch_core::Patch> = d_test.patches.iter().collect();
@@ -1373,6 +1445,7 @@ impl SeedSets {
         );
         runs.trained.push(serde_json::json!({
             "seed": seed,
+            RUN_PRINT: print,
             "val_auc": report.val_auc,
             "d_auc": d.auc,
             "d_auc_ci": d.auc_ci,
@@ -2038,7 +2111,7 @@ mod tests {
         let seeds: Vec<serde_json::Value> = plan
             .preset_seeds()
             .iter()
-            .map(|s| serde_json::json!({"seed": s, "d_auc": 0.9}))
+            .map(|s| serde_json::json!({"seed": s, "d_auc": 0.9, "s_auc": 0.9}))
             .collect();
         StepRecord {
             step: step.label(),
@@ -2046,9 +2119,57 @@ mod tests {
             seconds: 1.0,
             budget: plan.preset_budget(p),
             d: Some(some_evaluation()),
-            s: None,
+            s: Some(some_evaluation()),
             details: serde_json::json!({"preset": p.name(), "network": "x", "seeds": seeds}),
         }
+    }
+
+    #[test]
+    fn a_record_whose_run_folders_changed_is_stale() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = quick_plan(dir.path());
+        for f in plan.pair_files() {
+            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
+            std::fs::write(&f, "pairs").unwrap();
+        }
+        let mut record = preset_record(&plan, Preset::Best);
+        for (entry, seed) in record.details["seeds"]
+            .as_array_mut()
+            .unwrap()
+            .iter_mut()
+            .zip(plan.preset_seeds())
+        {
+            let run = plan.preset_run_dir(Preset::Best, seed);
+            std::fs::create_dir_all(&run).unwrap();
+            std::fs::write(run.join("model.bpk"), format!("weights {seed}")).unwrap();
+            entry[RUN_PRINT] = fingerprint::of_tree(&run).unwrap().into();
+        }
+        let step = Step::Preset(Preset::Best);
+        io::write_json_atomic(&plan.record_path(&step), &record).unwrap();
+        assert_eq!(plan.step_state(&step).unwrap().2, RecordState::Current);
+        let stale = |seed: u64| {
+            RecordState::Stale(format!(
+                "its run work/runs/best.seed{seed} changed since its figures were measured \
+                 (retrained, edited, swapped or removed)"
+            ))
+        };
+        // Another seed's weights copied in: stale, naming the run.
+        let run8 = plan.preset_run_dir(Preset::Best, 8);
+        std::fs::write(run8.join("model.bpk"), "weights 9").unwrap();
+        assert_eq!(plan.step_state(&step).unwrap().2, stale(8));
+        std::fs::write(run8.join("model.bpk"), "weights 8").unwrap();
+        assert_eq!(plan.step_state(&step).unwrap().2, RecordState::Current);
+        // A file added (or a config edited), or the folder removed: stale too.
+        std::fs::write(run8.join("config.json"), "{}").unwrap();
+        assert_eq!(plan.step_state(&step).unwrap().2, stale(8));
+        std::fs::remove_dir_all(plan.preset_run_dir(Preset::Best, 7)).unwrap();
+        assert_eq!(plan.step_state(&step).unwrap().2, stale(7));
+        // A record that names no prints (made before they were kept) is not checked.
+        for entry in record.details["seeds"].as_array_mut().unwrap() {
+            entry.as_object_mut().unwrap().remove(RUN_PRINT);
+        }
+        io::write_json_atomic(&plan.record_path(&step), &record).unwrap();
+        assert_eq!(plan.step_state(&step).unwrap().2, RecordState::Current);
     }
 
     #[test]
@@ -2392,7 +2513,7 @@ mod tests {
             seconds: 1.0,
             budget: plan.budget.clone(),
             d: Some(some_evaluation()),
-            s: None,
+            s: Some(some_evaluation()),
         };
         // A retrained member makes it stale, and says which kind of input changed.
         std::fs::write(
@@ -2411,7 +2532,9 @@ mod tests {
         assert!(now.is_none());
         assert_eq!(
             record_state(Some(&record), now.as_ref()),
-            RecordState::Stale("the pair files or a preset's finished step are missing".into())
+            RecordState::Stale(
+                "the pair files, or a preset's finished and current step, are missing".into()
+            )
         );
         // More seeds are other members: the presets' steps are then stale, so is it.
         let more = Plan {
