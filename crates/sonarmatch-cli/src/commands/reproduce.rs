@@ -228,7 +228,23 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
     for (i, step) in todo.iter().enumerate() {
         let step_started = Instant::now();
         eprintln!("[{}/{}] {} ...", i + 1, todo.len(), step.label());
-        let (record, kept) = reproduce::run_step(plan, step, &Terminal)?;
+        let (record, kept) = match reproduce::run_step(plan, step, &Terminal) {
+            Ok(done) => done,
+            Err(e) => {
+                // The report is rebuilt from the steps that stand, so that it does not go on
+                // showing what a record removed for this redo said; then the error.
+                if plan.out.join(reproduce::STEPS_DIR).is_dir() {
+                    if let Ok(a) = reproduce::assemble(plan, title) {
+                        eprintln!(
+                            "report rebuilt from the finished steps, without {}: {}",
+                            step.label(),
+                            a.readme.display()
+                        );
+                    }
+                }
+                return Err(anyhow::Error::new(e).context(format!("step {}", step.label())));
+            }
+        };
         let result = match (&record.d, step) {
             (Some(d), Step::Seeds(_) | Step::Preset(_)) => {
                 format!("ensemble of the seeds: AUC {:.3} on D", d.auc)

@@ -472,6 +472,51 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     assert_eq!(results["d"]["ensemble"]["members"], 8);
     let per_seed = floats(&results["d"]["best"]["per_seed"]);
     assert_eq!(per_seed[1], checked[0]["auc"].as_f64().unwrap());
+
+    // A member's run removed: the ensemble alone refuses (its preset's step is stale), and
+    // the report is rebuilt from what stands (best's own seeds as the ensemble), not left
+    // showing the removed record's figures; the presets' steps then repair it.
+    std::fs::remove_dir_all(report.join("work/runs/best-two-chan.seed44")).unwrap();
+    let out = sonarmatch()
+        .args([
+            "reproduce",
+            "--quick",
+            "--steps",
+            "best-ensemble",
+            "--seeds",
+            "4",
+        ])
+        .args([
+            "--descriptor-train-pairs",
+            "150",
+            "--max-train-pairs",
+            "150",
+        ])
+        .args(["--max-val-pairs", "100"])
+        .arg("--data")
+        .arg(&data)
+        .arg("--out")
+        .arg(&report)
+        .assert()
+        .failure();
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    assert!(
+        stderr.contains("report rebuilt from the finished steps"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("run the pairs step and every preset's"),
+        "{stderr}"
+    );
+    let results = json(&report.join("results.json"));
+    assert_eq!(results["d"]["ensemble"]["method"], "best");
+    assert_eq!(results["d"]["ensemble"]["members"], 4);
+    reproduce().args(["--seeds", "4"]).assert().success();
+    let results = json(&report.join("results.json"));
+    assert_eq!(results["d"]["ensemble"]["members"], 8);
+    assert!(report
+        .join("work/runs/best-two-chan.seed44/model.bpk")
+        .is_file());
 }
 
 #[test]

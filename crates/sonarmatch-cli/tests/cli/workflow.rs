@@ -372,7 +372,10 @@ fn method_names_come_from_the_registry() {
     let flat = help.split_whitespace().collect::<Vec<_>>().join(" ");
     assert!(flat.contains("[possible values: two-chan-class"), "{help}");
     // The presets follow the networks.
-    assert!(flat.contains("siamese-descriptor, best, best-two-chan]"), "{help}");
+    assert!(
+        flat.contains("siamese-descriptor, best, best-two-chan]"),
+        "{help}"
+    );
     sonarmatch()
         .args([
             "train",
