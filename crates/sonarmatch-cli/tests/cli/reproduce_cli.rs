@@ -85,12 +85,17 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
         "{readme}"
     );
 
-    // A second run keeps the finished steps.
-    reproduce("orb,two-chan-class")
-        .assert()
-        .success()
-        .stderr(predicate::str::contains("orb: AUC"))
-        .stderr(predicate::str::contains("(kept from an earlier run)"));
+    // A second run keeps the finished steps, the network's too (its run folder hashes as
+    // it did when its figures were measured).
+    let out = reproduce("orb,two-chan-class").assert().success();
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    for step in ["orb", "two-chan-class"] {
+        assert!(
+            stderr.lines().any(|l| l.contains(&format!("] {step}: AUC"))
+                && l.ends_with("(kept from an earlier run)")),
+            "{step}: {stderr}"
+        );
+    }
     reproduce("nonsense")
         .assert()
         .failure()
@@ -436,12 +441,10 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     assert_eq!(results["d"]["ensemble"]["auc"], checked[1]["auc"]);
     assert_eq!(results["d"]["ensemble"]["members"], 6);
 
-    // A run folder edited after its figures were measured (its config says plain views
-    // now): its preset's step is redone, the run retrained, and the ensemble redone on it.
-    let config_path = dirs[1].join("config.json");
-    let mut config = json(&config_path);
-    config["test_views"] = serde_json::json!("plain");
-    std::fs::write(&config_path, serde_json::to_string(&config).unwrap()).unwrap();
+    // A run folder changed after its figures were measured (seed 42's weights copied over
+    // seed 43's): its preset's step is redone, that run retrained (no other: the two intact
+    // seeds are resumed without an epoch), and the ensemble redone on it.
+    std::fs::copy(dirs[0].join("model.bpk"), dirs[1].join("model.bpk")).unwrap();
     let out = reproduce().assert().success();
     let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
     assert!(
@@ -452,7 +455,9 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
         stderr.contains("best-ensemble: the pair files or a preset's run changed"),
         "{stderr}"
     );
-    assert_eq!(json(&config_path)["test_views"], "mirrored");
+    let epochs = stderr.lines().filter(|l| l.starts_with("epoch ")).count();
+    let resumed = stderr.lines().filter(|l| l.ends_with(", resuming")).count();
+    assert_eq!((epochs, resumed), (1, 2), "{stderr}");
     let results = json(&report.join("results.json"));
     assert_eq!(results["d"]["ensemble"]["auc"], checked[1]["auc"]);
 

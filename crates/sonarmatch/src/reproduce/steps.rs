@@ -651,7 +651,11 @@ impl Plan {
                 }
             }
             Step::Seeds(m) => {
-                // The ensemble includes the network's own run: a retrained one makes it stale.
+                // The ensemble includes the network's own run: only beside its current
+                // record (its run as measured), and a retrained one makes it stale.
+                if self.step_state(&Step::Method(*m))?.2 != RecordState::Current {
+                    return Ok(None);
+                }
                 let mut files = self.pair_files();
                 files.push(
                     self.run_dir(*m)
@@ -920,41 +924,52 @@ fn kept_seeds(record: Option<&StepRecord>, now: Option<&StepInputs>) -> Vec<u64>
 /// # Errors
 /// None in practice: a folder that cannot be read counts as changed.
 pub fn runs_changed(plan: &Plan, step: &Step, record: &StepRecord) -> Result<Option<String>> {
+    Ok(changed_runs(plan, step, record).first().map(|(_, dir)| {
+        format!(
+            "its run {} changed since its figures were measured (retrained, edited, swapped \
+             or removed)",
+            relative_label(plan, dir)
+        )
+    }))
+}
+
+/// The runs of `record` (with their seeds, for a seeds or preset step) whose folders no
+/// longer hash as they did when it was written; see [`runs_changed`].
+fn changed_runs(plan: &Plan, step: &Step, record: &StepRecord) -> Vec<(Option<u64>, PathBuf)> {
     let print = |v: &serde_json::Value| v.get(RUN_PRINT).and_then(|p| p.as_str().map(String::from));
-    let seeds = |dir: &dyn Fn(u64) -> PathBuf| -> Vec<(PathBuf, String)> {
+    let seeds = |dir: &dyn Fn(u64) -> PathBuf| -> Vec<(Option<u64>, PathBuf, String)> {
         record
             .details
             .get("seeds")
             .and_then(serde_json::Value::as_array)
             .map(|runs| {
                 runs.iter()
-                    .filter_map(|r| Some((dir(r.get("seed")?.as_u64()?), print(r)?)))
+                    .filter_map(|r| {
+                        let seed = r.get("seed")?.as_u64()?;
+                        Some((Some(seed), dir(seed), print(r)?))
+                    })
                     .collect()
             })
             .unwrap_or_default()
     };
     let runs = match step {
         Step::Method(m) if m.family() == Family::Network => print(&record.details)
-            .map(|p| vec![(plan.run_dir(*m), p)])
+            .map(|p| vec![(None, plan.run_dir(*m), p)])
             .unwrap_or_default(),
         Step::Seeds(m) => seeds(&|seed| plan.seed_run_dir(*m, seed)),
         Step::Preset(p) => seeds(&|seed| plan.preset_run_dir(*p, seed)),
         _ => Vec::new(),
     };
-    for (dir, then) in runs {
-        let now = dir
-            .is_dir()
-            .then(|| fingerprint::of_tree(&dir).ok())
-            .flatten();
-        if now.as_deref() != Some(then.as_str()) {
-            return Ok(Some(format!(
-                "its run {} changed since its figures were measured (retrained, edited, swapped \
-                 or removed)",
-                relative_label(plan, &dir)
-            )));
-        }
-    }
-    Ok(None)
+    runs.into_iter()
+        .filter(|(_, dir, then)| {
+            let now = dir
+                .is_dir()
+                .then(|| fingerprint::of_tree(dir).ok())
+                .flatten();
+            now.as_deref() != Some(then.as_str())
+        })
+        .map(|(seed, dir, _)| (seed, dir))
+        .collect()
 }
 
 impl Plan {
@@ -983,9 +998,6 @@ impl Plan {
 pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(StepRecord, bool)> {
     let path = plan.record_path(step);
     let (record, inputs, state) = plan.step_state(step)?;
-    // Runs that changed under a current record are not resumed: retrained.
-    let runs_moved = matches!(&state, RecordState::Stale(_))
-        && record_state(record.as_ref(), inputs.as_ref()) == RecordState::Current;
     match state {
         RecordState::Current => {
             if let Some(record) = record {
@@ -999,12 +1011,21 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
             std::fs::remove_file(&path).map_err(|e| sonarmatch_core::Error::io(&path, e))?;
             // A seed's run stays where only the list of seeds changed (`--seeds 3` then 5):
             // the same pairs and recipe trained it, and the redo resumes it (a finished run
-            // is only re-finished) instead of training it again.
-            let kept = if runs_moved {
-                Vec::new()
-            } else {
-                kept_seeds(record.as_ref(), inputs.as_ref())
-            };
+            // is only re-finished) instead of training it again; one whose folder changed
+            // since it was measured is retrained.
+            let moved: Vec<Option<u64>> = record
+                .as_ref()
+                .map(|r| {
+                    changed_runs(plan, step, r)
+                        .into_iter()
+                        .map(|(s, _)| s)
+                        .collect()
+                })
+                .unwrap_or_default();
+            let kept: Vec<u64> = kept_seeds(record.as_ref(), inputs.as_ref())
+                .into_iter()
+                .filter(|s| !moved.contains(&Some(*s)))
+                .collect();
             match step {
                 Step::Method(m) => remove_dir(&plan.run_dir(*m))?,
                 Step::Seeds(m) => {
