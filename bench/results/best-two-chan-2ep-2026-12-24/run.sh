@@ -1,0 +1,4 @@
+#!/usr/bin/env bash
+# best-two-chan over two epochs (cosine decay over both), seeds 7-9, on the committed pairs:
+bench/train-seeds.sh /work/rep-1223/work/pairs /work/t6 best-two-chan-2ep SONARMATCH "7 8 9" --model best-two-chan --epochs 2
+python3 bench/results/preset-hard-negative-2026-12-24/collect.py /work/t6 /work/ts docs/results/watertank/two-chan-two-epochs.json best-two-chan-2ep two-chan-1ep 7 8 9
