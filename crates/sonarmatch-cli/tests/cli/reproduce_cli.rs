@@ -259,27 +259,23 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
 #[test]
 fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     let (tmp, data, report) = synthetic_report(5);
-    let reproduce = || {
+    let reproduce_steps = |steps: &str| {
         let mut cmd = sonarmatch();
-        cmd.args([
-            "reproduce",
-            "--quick",
-            "--steps",
-            "best,best-two-chan,best-ensemble",
-        ])
-        .args([
-            "--descriptor-train-pairs",
-            "150",
-            "--max-train-pairs",
-            "150",
-        ])
-        .args(["--max-val-pairs", "100"])
-        .arg("--data")
-        .arg(&data)
-        .arg("--out")
-        .arg(&report);
+        cmd.args(["reproduce", "--quick", "--steps", steps])
+            .args([
+                "--descriptor-train-pairs",
+                "150",
+                "--max-train-pairs",
+                "150",
+            ])
+            .args(["--max-val-pairs", "100"])
+            .arg("--data")
+            .arg(&data)
+            .arg("--out")
+            .arg(&report);
         cmd
     };
+    let reproduce = || reproduce_steps("best,best-two-chan,best-ensemble");
     let out = reproduce().assert().success();
     let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
     for line in [
@@ -482,26 +478,8 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     // the report is rebuilt from what stands (best's own seeds as the ensemble), not left
     // showing the removed record's figures; the presets' steps then repair it.
     std::fs::remove_dir_all(report.join("work/runs/best-two-chan.seed44")).unwrap();
-    let out = sonarmatch()
-        .args([
-            "reproduce",
-            "--quick",
-            "--steps",
-            "best-ensemble",
-            "--seeds",
-            "4",
-        ])
-        .args([
-            "--descriptor-train-pairs",
-            "150",
-            "--max-train-pairs",
-            "150",
-        ])
-        .args(["--max-val-pairs", "100"])
-        .arg("--data")
-        .arg(&data)
-        .arg("--out")
-        .arg(&report)
+    let out = reproduce_steps("best-ensemble")
+        .args(["--seeds", "4"])
         .assert()
         .failure();
     let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();

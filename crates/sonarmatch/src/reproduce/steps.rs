@@ -569,10 +569,8 @@ impl Plan {
             Step::PresetEnsemble => {
                 // Only presets whose step is finished and current: runs left by a killed
                 // or stale step are not this plan's.
-                for p in Preset::ALL {
-                    if self.step_state(&Step::Preset(p))?.2 != RecordState::Current {
-                        return Ok(None);
-                    }
+                if !self.all_current(Preset::ALL.map(Step::Preset))? {
+                    return Ok(None);
                 }
                 // A retrained member (its weights, or its step's record) makes it stale.
                 let dirs = self.preset_ensemble_dirs();
@@ -598,10 +596,8 @@ impl Plan {
             Step::Ensemble => {
                 // Only networks whose own step is finished and current: a run left by a
                 // killed or stale step is not this plan's.
-                for m in Method::of_family(Family::Network) {
-                    if self.step_state(&Step::Method(m))?.2 != RecordState::Current {
-                        return Ok(None);
-                    }
+                if !self.all_current(Method::of_family(Family::Network).map(Step::Method))? {
+                    return Ok(None);
                 }
                 // A retrained member (weights, and its record: the descriptor network's
                 // decision distance is written after its weights) makes the ensemble stale.
@@ -653,7 +649,7 @@ impl Plan {
             Step::Seeds(m) => {
                 // The ensemble includes the network's own run: only beside its current
                 // record (its run as measured), and a retrained one makes it stale.
-                if self.step_state(&Step::Method(*m))?.2 != RecordState::Current {
+                if !self.all_current([Step::Method(*m)])? {
                     return Ok(None);
                 }
                 let mut files = self.pair_files();
@@ -989,6 +985,17 @@ impl Plan {
             }
         }
         Ok((record, inputs, state))
+    }
+
+    /// Whether every one of `steps` has a finished, current record ([`Plan::step_state`]):
+    /// what a step built on their runs (an ensemble, a network's other seeds) waits for.
+    fn all_current(&self, steps: impl IntoIterator<Item = Step>) -> Result<bool> {
+        for step in steps {
+            if self.step_state(&step)?.2 != RecordState::Current {
+                return Ok(false);
+            }
+        }
+        Ok(true)
     }
 }
 
