@@ -34,6 +34,9 @@ pub struct Matcher {
     /// The dropout probability it was trained with (`config.json`'s `model.dropout`), which
     /// [`crate::mc_dropout::McDropout`] applies at test time.
     pub(crate) dropout: f64,
+    /// Whether it normalises batches ([`ModelConfig::batch_norm`]): Monte Carlo dropout's
+    /// training mode would normalise with each batch's statistics, so it refuses such a run.
+    pub(crate) batch_norm: bool,
     /// The views its run directory asks to be scored ([`Matcher::test_views`]).
     test_views: TestViews,
 }
@@ -63,6 +66,17 @@ impl Matcher {
                 format!("model.dropout {} is not in [0, 1)", model_config.dropout),
             ));
         }
+        // An edited width would build a network of any size before the weights are read.
+        if crate::model::check_width(model_config.width).is_err() {
+            return Err(Error::run_dir(
+                dir.join(CONFIG_FILE),
+                format!(
+                    "model.width {} is not 1 to {}",
+                    model_config.width,
+                    crate::model::MAX_WIDTH
+                ),
+            ));
+        }
         let test_views = run_dir::test_views_of(&config, dir)?;
         let device: Device = device.device()?;
         let weights = dir.join(WEIGHTS_FILE);
@@ -78,6 +92,7 @@ impl Matcher {
         Ok(Matcher {
             decision,
             dropout: model_config.dropout,
+            batch_norm: model_config.batch_norm,
             architecture,
             dir: dir.to_path_buf(),
             batcher: PairBatcher::new(device),

@@ -52,7 +52,8 @@ impl McDropout {
     ///
     /// # Errors
     /// [`Error::Config`] when `samples` is 0, [`Error::RunDir`] when the network was
-    /// trained without dropout (every pass would give the plain score).
+    /// trained without dropout (every pass would give the plain score) or normalises its
+    /// batches.
     pub fn new(mut matcher: Matcher, samples: usize, seed: u64) -> Result<McDropout> {
         if samples == 0 {
             return Err(Error::Config(
@@ -64,6 +65,14 @@ impl McDropout {
                 &matcher.dir,
                 "was trained without dropout (config.json's model.dropout is 0): \
                  Monte Carlo dropout would give its plain scores; name the run alone",
+            ));
+        }
+        if matcher.batch_norm {
+            return Err(Error::run_dir(
+                &matcher.dir,
+                "normalises batches (config.json's model.batch_norm): in the training mode \
+                 that turns dropout on, batch normalisation would use each batch's own \
+                 statistics, so Monte Carlo dropout is not offered for it; name the run alone",
             ));
         }
         // A clone shares the loaded weights' data; only the copy on the autodiff device

@@ -17,7 +17,9 @@
 use burn::module::Param;
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
-use burn::nn::{Dropout, DropoutConfig, Initializer, Linear, LinearConfig, Relu};
+use burn::nn::{
+    BatchNorm, BatchNormConfig, Dropout, DropoutConfig, Initializer, Linear, LinearConfig, Relu,
+};
 use burn::prelude::*;
 use burn::tensor::activation::{sigmoid, softmax};
 
@@ -46,6 +48,29 @@ pub fn check_dropout(p: f64) -> Result<()> {
     } else {
         Err(Error::Config(format!("dropout must be in [0, 1), got {p}")))
     }
+}
+
+/// The widest [`ModelConfig::width`] accepted: eight times the paper's filters already
+/// takes about 40 times its convolution arithmetic.
+pub const MAX_WIDTH: usize = 8;
+
+/// Checks a width multiplier: 1 (the paper's networks) to [`MAX_WIDTH`].
+///
+/// # Errors
+/// Naming the value.
+pub fn check_width(width: usize) -> Result<()> {
+    if (1..=MAX_WIDTH).contains(&width) {
+        Ok(())
+    } else {
+        Err(Error::Config(format!(
+            "width must be 1 to {MAX_WIDTH} (times the paper's filters), got {width}"
+        )))
+    }
+}
+
+/// `filters` with each stage's count multiplied by `width`.
+fn widened<const N: usize>(filters: [usize; N], width: usize) -> [usize; N] {
+    filters.map(|f| f * width)
 }
 /// The contrastive loss's margin: non-matching descriptors are pushed at least this far
 /// apart (unit descriptors are at most 2 apart), matching ones together.
@@ -304,20 +329,33 @@ impl std::str::FromStr for Architecture {
     }
 }
 
-/// A 'valid' 5x5 convolution followed by ReLU and 2x2 max-pooling.
+/// A 'valid' 5x5 convolution followed by ReLU and 2x2 max-pooling, and, where the network
+/// asks for it ([`ModelConfig::batch_norm`]), batch normalisation of the pooled maps.
+///
+/// The normalisation comes after the pooling, not between convolution and ReLU as usual,
+/// so that the stage's first three operations stay one fused kernel
+/// ([`crate::kernels::conv_relu_pool`]); normalised activations feed the next stage either way.
 #[derive(Module, Debug)]
 pub struct ConvStage {
     conv: Conv2d,
     pool: MaxPool2d,
     activation: Relu,
+    norm: Option<BatchNorm>,
 }
 
 impl ConvStage {
-    fn new(channels_in: usize, channels_out: usize, init: Draw, device: &Device) -> ConvStage {
+    fn new(
+        channels_in: usize,
+        channels_out: usize,
+        batch_norm: bool,
+        init: Draw,
+        device: &Device,
+    ) -> ConvStage {
         ConvStage {
             conv: init.conv(channels_in, channels_out, device),
             pool: MaxPool2dConfig::new([POOL, POOL]).init(),
             activation: Relu::new(),
+            norm: batch_norm.then(|| BatchNormConfig::new(channels_out).init(device)),
         }
     }
 
@@ -326,12 +364,24 @@ impl ConvStage {
         &self.conv
     }
 
+    /// The batch normalisation after the pooling, if any (for the ONNX export).
+    pub(crate) fn norm(&self) -> Option<&BatchNorm> {
+        self.norm.as_ref()
+    }
+
     /// `[B, C_in, H, W]` -> `[B, C_out, (H - 4) / 2, (W - 4) / 2]`.
     fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        crate::kernels::conv_relu_pool(&self.conv, x, |x| {
+        let x = crate::kernels::conv_relu_pool(&self.conv, x, |x| {
             self.pool
                 .forward(self.activation.forward(self.conv.forward(x)))
-        })
+        });
+        match &self.norm {
+            // burn normalises with the batch's statistics on an autodiff device in
+            // training mode (and updates the running ones), with the running ones
+            // elsewhere: validation, inference, the export.
+            Some(norm) => norm.forward(x),
+            None => x,
+        }
     }
 }
 
@@ -343,11 +393,17 @@ pub struct ConvTower {
 
 impl ConvTower {
     /// A tower with `filters[i]` filters in stage `i`, reading `channels_in` channels.
-    fn new(channels_in: usize, filters: &[usize], init: Draw, device: &Device) -> ConvTower {
+    fn new(channels_in: usize, filters: &[usize], build: Build, device: &Device) -> ConvTower {
         let mut stages = Vec::with_capacity(filters.len());
         let mut channels = channels_in;
         for &f in filters {
-            stages.push(ConvStage::new(channels, f, init, device));
+            stages.push(ConvStage::new(
+                channels,
+                f,
+                build.batch_norm,
+                build.init,
+                device,
+            ));
             channels = f;
         }
         ConvTower { stages }
@@ -411,10 +467,12 @@ pub const TWO_CHAN_FILTERS: [usize; 4] = [16, 32, 32, 16];
 pub const TWO_CHAN_FC: [usize; 2] = [64, 32];
 
 impl TwoChannel {
-    fn new(head: Head, dropout: f64, init: Draw, device: &Device) -> TwoChannel {
-        let flat = TWO_CHAN_FILTERS[3] * FINAL_MAP * FINAL_MAP;
+    fn new(head: Head, build: Build, device: &Device) -> TwoChannel {
+        let (dropout, init) = (build.dropout, build.init);
+        let filters = widened(TWO_CHAN_FILTERS, build.width);
+        let flat = filters[3] * FINAL_MAP * FINAL_MAP;
         TwoChannel {
-            tower: ConvTower::new(2, &TWO_CHAN_FILTERS, init, device),
+            tower: ConvTower::new(2, &filters, build, device),
             fc1: HiddenFc::new(flat, TWO_CHAN_FC[0], dropout, init, device),
             fc2: HiddenFc::new(TWO_CHAN_FC[0], TWO_CHAN_FC[1], dropout, init, device),
             output: init.linear(TWO_CHAN_FC[1], head.outputs(), device),
@@ -462,12 +520,13 @@ pub const BRANCH_FEATURES: usize = 96;
 pub const DECISION_HIDDEN: usize = 64;
 
 impl Branch {
-    fn new(dropout: f64, init: Draw, device: &Device) -> Branch {
-        let flat = BRANCH_FILTERS[3] * FINAL_MAP * FINAL_MAP;
+    fn new(build: Build, device: &Device) -> Branch {
+        let filters = widened(BRANCH_FILTERS, build.width);
+        let flat = filters[3] * FINAL_MAP * FINAL_MAP;
         Branch {
-            tower: ConvTower::new(1, &BRANCH_FILTERS, init, device),
-            fc1: HiddenFc::new(flat, BRANCH_FEATURES, dropout, init, device),
-            output: init.linear(BRANCH_FEATURES, BRANCH_FEATURES, device),
+            tower: ConvTower::new(1, &filters, build, device),
+            fc1: HiddenFc::new(flat, BRANCH_FEATURES, build.dropout, build.init, device),
+            output: build.init.linear(BRANCH_FEATURES, BRANCH_FEATURES, device),
         }
     }
 
@@ -519,9 +578,9 @@ pub struct Descriptor {
 }
 
 impl Descriptor {
-    fn new(dropout: f64, init: Draw, device: &Device) -> Descriptor {
+    fn new(build: Build, device: &Device) -> Descriptor {
         Descriptor {
-            branch: Branch::new(dropout, init, device),
+            branch: Branch::new(build, device),
         }
     }
 
@@ -560,9 +619,10 @@ pub struct Siamese {
 }
 
 impl Siamese {
-    fn new(head: Head, dropout: f64, init: Draw, device: &Device) -> Siamese {
+    fn new(head: Head, build: Build, device: &Device) -> Siamese {
+        let (dropout, init) = (build.dropout, build.init);
         Siamese {
-            branch: Branch::new(dropout, init, device),
+            branch: Branch::new(build, device),
             fc1: HiddenFc::new(2 * BRANCH_FEATURES, DECISION_HIDDEN, dropout, init, device),
             output: init.linear(DECISION_HIDDEN, head.outputs(), device),
         }
@@ -631,28 +691,44 @@ pub struct ModelConfig {
     /// How the weights start (runs saved before this option existed read as `Default`).
     #[config(default = "Init::Default")]
     pub init: Init,
+    /// Every conv stage's filters times this (1, the paper's networks, to [`MAX_WIDTH`]);
+    /// the FC layers keep their widths, so a descriptor keeps its 96 dimensions. Runs
+    /// saved before this option existed read as 1.
+    #[config(default = 1)]
+    pub width: usize,
+    /// Batch normalisation after every conv stage's pooling (not in the paper; runs saved
+    /// before this option existed read as without).
+    #[config(default = false)]
+    pub batch_norm: bool,
+}
+
+/// What every layer of one network is built with: [`ModelConfig`]'s settings, the
+/// initialisation resolved for its architecture.
+#[derive(Debug, Clone, Copy)]
+struct Build {
+    init: Draw,
+    dropout: f64,
+    width: usize,
+    batch_norm: bool,
 }
 
 impl ModelConfig {
     /// A freshly initialised network on `device`, its weights drawn as `init` says.
     pub fn init(&self, device: &Device) -> MatchNet {
         let head = self.architecture.head();
-        let init = self.init.draw(self.architecture);
+        let b = Build {
+            init: self.init.draw(self.architecture),
+            dropout: self.dropout,
+            width: self.width,
+            batch_norm: self.batch_norm,
+        };
         match self.architecture {
-            Architecture::TwoChanClass => {
-                MatchNet::TwoChanClass(TwoChannel::new(head, self.dropout, init, device))
-            }
-            Architecture::TwoChanScore => {
-                MatchNet::TwoChanScore(TwoChannel::new(head, self.dropout, init, device))
-            }
-            Architecture::SiameseClass => {
-                MatchNet::SiameseClass(Siamese::new(head, self.dropout, init, device))
-            }
-            Architecture::SiameseScore => {
-                MatchNet::SiameseScore(Siamese::new(head, self.dropout, init, device))
-            }
+            Architecture::TwoChanClass => MatchNet::TwoChanClass(TwoChannel::new(head, b, device)),
+            Architecture::TwoChanScore => MatchNet::TwoChanScore(TwoChannel::new(head, b, device)),
+            Architecture::SiameseClass => MatchNet::SiameseClass(Siamese::new(head, b, device)),
+            Architecture::SiameseScore => MatchNet::SiameseScore(Siamese::new(head, b, device)),
             Architecture::SiameseDescriptor => {
-                MatchNet::SiameseDescriptor(Descriptor::new(self.dropout, init, device))
+                MatchNet::SiameseDescriptor(Descriptor::new(b, device))
             }
         }
     }
@@ -786,6 +862,56 @@ mod tests {
         // Class: 137440+12352+130 = 149922. Score: 137440+12352+65 = 149857.
         assert_eq!(params(Architecture::SiameseClass), 149922);
         assert_eq!(params(Architecture::SiameseScore), 149857);
+    }
+
+    #[test]
+    fn width_multiplies_the_conv_filters_only() {
+        // Width 2: Conv(2->32) 2*32*25+32 = 1632, Conv(32->64) 32*64*25+64 = 51264,
+        // Conv(64->64) 64*64*25+64 = 102464, Conv(64->32) 64*32*25+32 = 51232; flatten
+        // 32*2*2 = 128; FC64 128*64+64 = 8256; FC32 2080; class FC2 66.
+        // 1632+51264+102464+51232+8256+2080+66 = 216994.
+        let net = ModelConfig::new(Architecture::TwoChanClass)
+            .with_width(2)
+            .init(&Device::flex());
+        assert_eq!(net.num_params(), 216994);
+        // The descriptor keeps its 96 dimensions: Conv(1->32) 832, Conv(32->64) 51264,
+        // Conv(64->128) 64*128*25+128 = 204928, Conv(128->64) 128*64*25+64 = 204864;
+        // flatten 64*4 = 256; FC96 256*96+96 = 24672; FC96 9312. Total 495872.
+        let net = ModelConfig::new(Architecture::SiameseDescriptor)
+            .with_width(2)
+            .init(&Device::flex());
+        assert_eq!(net.num_params(), 495872);
+        let x = Tensor::<4>::zeros([3, 1, INPUT_SIZE, INPUT_SIZE], &Device::flex());
+        let embedded = net.embed(x).map(|d| d.dims());
+        assert_eq!(embedded, Some([3, BRANCH_FEATURES]));
+    }
+
+    #[test]
+    fn batch_norm_adds_four_values_a_channel_and_uses_the_running_ones_outside_training() {
+        let net = ModelConfig::new(Architecture::TwoChanClass)
+            .with_batch_norm(true)
+            .init(&Device::flex());
+        // gamma, beta and the running mean and variance, a channel of every stage:
+        // 4 * (16 + 32 + 32 + 16) = 384 values on top of 58402 (burn counts the running
+        // statistics with the parameters).
+        assert_eq!(net.num_params(), 58402 + 384);
+        // Fresh running statistics are mean 0, variance 1, and gamma 1, beta 0: outside
+        // training each stage's normalisation is x / sqrt(1 + 1e-5), so a constant image
+        // gives the same scores in every row of a batch, as without normalisation.
+        let a = Tensor::<4>::ones([2, 1, INPUT_SIZE, INPUT_SIZE], &Device::flex());
+        let rows = net.forward(a.clone(), a).into_data().to_vec::<f32>();
+        let rows = rows.unwrap_or_default();
+        assert_eq!(rows.len(), 4);
+        assert_eq!(rows[0..2], rows[2..4]);
+    }
+
+    #[test]
+    fn widths_outside_one_to_eight_are_refused() {
+        assert!(check_width(1).is_ok() && check_width(MAX_WIDTH).is_ok());
+        for bad in [0, MAX_WIDTH + 1] {
+            let message = check_width(bad).map_err(|e| e.to_string()).err();
+            assert!(message.is_some_and(|m| m.contains(&format!("got {bad}"))));
+        }
     }
 
     #[test]

@@ -3,7 +3,8 @@
 //!
 //! The graph uses only Conv, Relu, MaxPool, Flatten, Gemm, Concat and Sigmoid (opset
 //! [`OPSET`]; the descriptor network also ReduceSumSquare, Add, Sqrt, Div and Sub for its
-//! normalisation and distance, a run scored mirrored also MatMul, Add and Mul) and has the
+//! normalisation and distance, a run scored mirrored also MatMul, Add and Mul, a network
+//! with batch normalisation Mul and Add, its inference form) and has the
 //! same interface for every network:
 //!
 //! - inputs `a` and `b`: `float32 [N, 1, 96, 96]`, grey values **0 to 255** as stored in a
@@ -156,7 +157,7 @@ fn linear_weights(linear: &Linear, what: &str) -> Result<(usize, usize, Vec<f32>
 }
 
 /// Emits the conv tower on `x`: Conv (valid 5x5) -> Relu -> MaxPool (2x2, stride 2) per
-/// stage, then Flatten. `input_scale` multiplies the first stage's weights.
+/// stage, with Mul -> Add after it where the stage normalises its batch, then Flatten. `input_scale` multiplies the first stage's weights.
 fn tower(
     g: &mut Graph,
     t: &ConvTower,
@@ -192,6 +193,32 @@ fn tower(
                 ("strides", Attribute::Ints(vec![p, p])),
             ],
         );
+        if let Some(norm) = stage.norm() {
+            // Batch normalisation at inference is one affine map a channel:
+            // x * scale + shift, scale = gamma / sqrt(var + eps), shift = beta - mean * scale.
+            let what = format!("{prefix}norm{}", i + 1);
+            let gamma = values(norm.gamma.val(), &what)?;
+            let beta = values(norm.beta.val(), &what)?;
+            let mean = values(norm.running_mean.value(), &what)?;
+            let var = values(norm.running_var.value(), &what)?;
+            let eps = norm.epsilon as f32;
+            let scale: Vec<f32> = gamma
+                .iter()
+                .zip(&var)
+                .map(|(g, v)| g / (v + eps).sqrt())
+                .collect();
+            let shift: Vec<f32> = beta
+                .iter()
+                .zip(&mean)
+                .zip(&scale)
+                .map(|((b, m), s)| b - m * s)
+                .collect();
+            let dims = vec![1, scale.len() as i64, 1, 1];
+            let scale = g.initializer(format!("{what}.scale"), dims.clone(), scale);
+            let shift = g.initializer(format!("{what}.shift"), dims, shift);
+            x = g.node("Mul", vec![x, scale], vec![]);
+            x = g.node("Add", vec![x, shift], vec![]);
+        }
     }
     Ok(g.node("Flatten", vec![x], vec![("axis", Attribute::Int(1))]))
 }

@@ -336,6 +336,7 @@ impl TrainingConfig {
         }
         check_hard_negative_weight(self.hard_negative_weight)?;
         crate::model::check_dropout(self.model.dropout)?;
+        crate::model::check_width(self.model.width)?;
         if self.test_views.both_orders() && self.model.architecture.head() == Head::Distance {
             return Err(Error::Config(format!(
                 "test views {}: the {} network's distance is the same in both orders (it \

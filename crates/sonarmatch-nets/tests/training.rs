@@ -827,3 +827,56 @@ fn mc_dropout_scores_are_seeded_means_of_passes_with_dropout_on() {
         "{err}"
     );
 }
+
+#[test]
+fn a_wide_batch_normalised_network_learns_saves_loads_and_refuses_mc_dropout() {
+    let _serial = one_training_at_a_time();
+    std::env::set_var("SONARMATCH_NO_PROGRESS", "1");
+    let train_set = pair_set(400, 1);
+    let val_set = pair_set(100, 2);
+    let dir = temp_dir("batch-norm");
+    let dir = dir.path();
+    let mut config = config(Architecture::TwoChanScore, &train_set, &val_set).with_epochs(2);
+    config.model.width = 2;
+    config.model.batch_norm = true;
+    let summary = train_into(&config, &train_set, &val_set, dir);
+    // The squares are easy: a network whose normalisation used the wrong statistics at
+    // validation (the batch's, or none) would not separate them.
+    assert!(summary.best_val_auc > 0.8, "{summary:?}");
+    let matcher = Matcher::load(dir).unwrap();
+    let scores = val_scores(&matcher, &val_set);
+    let labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
+    let auc = metrics::auc(&scores, &labels).unwrap();
+    assert!(
+        (auc - summary.best_val_auc).abs() < 1e-3,
+        "{auc} {summary:?}"
+    );
+    // Scoring is inference: the running statistics, not the batch's, so a pair's score
+    // does not depend on the pairs scored with it.
+    let three: Vec<_> = (0..3).map(|i| val_set.patches_of(i)).collect();
+    let alone = matcher.score_batch(&three).unwrap();
+    for (a, s) in alone.iter().zip(&scores) {
+        assert!((a - s).abs() < 1e-5, "{alone:?} against {:?}", &scores[..3]);
+    }
+
+    let err = McDropout::new(Matcher::load(dir).unwrap(), 10, 7)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(err.contains("normalises batches"), "{err}");
+
+    let edited = temp_dir("width-edited");
+    let edited = edited.path();
+    copy_run(dir, edited);
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(edited.join("config.json")).unwrap())
+            .unwrap();
+    json["model"]["width"] = serde_json::json!(1_000_000);
+    std::fs::write(edited.join("config.json"), json.to_string()).unwrap();
+    let err = Matcher::load(edited).err().map(|e| e.to_string());
+    let err = err.unwrap_or_default();
+    assert!(
+        err.contains("model.width 1000000") && err.contains("config.json"),
+        "{err}"
+    );
+}

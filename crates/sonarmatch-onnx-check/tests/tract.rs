@@ -58,34 +58,49 @@ fn exports_run_in_tract_to_the_binarys_scores() {
         ],
     );
     let test = p("d/test.pairs");
-    for model in [
-        "two-chan-class",
-        "two-chan-score",
-        "siamese-class",
-        "siamese-score",
-        "siamese-descriptor",
-    ] {
+    // (name, network, extra train flags): the four networks and the descriptor network,
+    // one widened, whose export must follow the wider layers' shapes, and one with batch
+    // normalisation, exported as its running statistics' affine map (in the shared
+    // branch of a siamese network: both patches' passes and the decision layers).
+    let runs: [(&str, &str, &[&str]); 7] = [
+        ("two-chan-class", "two-chan-class", &[]),
+        ("two-chan-score", "two-chan-score", &[]),
+        ("siamese-class", "siamese-class", &[]),
+        ("siamese-score", "siamese-score", &[]),
+        ("siamese-descriptor", "siamese-descriptor", &[]),
+        ("two-chan-class-w2", "two-chan-class", &["--width", "2"]),
+        ("siamese-score-bn", "siamese-score", &["--batch-norm"]),
+    ];
+    let val = p("d/val.pairs");
+    for (model, network, extra) in runs {
         let run_dir = p(model);
         // The validation pairs as training pairs: a few seconds, and trained weights all
-        // the same (a fresh network's scores would all sit near 0.5).
-        run(
-            bin,
-            &[
-                "train",
-                "--model",
-                model,
-                "--train",
-                &p("d/val.pairs"),
-                "--val",
-                &p("d/val.pairs"),
-                "--out",
-                &run_dir,
-                "--epochs",
-                "1",
-                "--batch",
-                "32",
-            ],
-        );
+        // the same (a fresh network's scores would all sit near 0.5). Small batches, no
+        // dropout and He weights for the siamese classifiers (the demo's), because batches
+        // of 32 with dropout left two-chan-class and siamese-score within 1e-4 of a
+        // constant on an AVX-512 CPU (whose sums differ from AVX2's): too flat to show a
+        // wrong export.
+        let mut args = vec![
+            "train",
+            "--model",
+            network,
+            "--train",
+            &val,
+            "--val",
+            &val,
+            "--out",
+            &run_dir,
+            "--epochs",
+            "1",
+            "--dropout",
+            "0",
+            "--init",
+            "siamese-he",
+            "--batch",
+            "8",
+        ];
+        args.extend_from_slice(extra);
+        run(bin, &args);
         let onnx = p(&format!("{model}.onnx"));
         run(bin, &["export", "--model", &run_dir, "--out", &onnx]);
         let csv = p(&format!("{model}.csv"));

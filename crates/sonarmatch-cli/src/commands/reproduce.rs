@@ -228,18 +228,26 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
     for (i, step) in todo.iter().enumerate() {
         let step_started = Instant::now();
         eprintln!("[{}/{}] {} ...", i + 1, todo.len(), step.label());
+        let had_record = plan.record_path(step).is_file();
         let (record, kept) = match reproduce::run_step(plan, step, &Terminal) {
             Ok(done) => done,
             Err(e) => {
-                // The report is rebuilt from the steps that stand, so that it does not go on
-                // showing what a record removed for this redo said; then the error.
-                if plan.out.join(reproduce::STEPS_DIR).is_dir() {
-                    if let Ok(a) = reproduce::assemble(plan, title) {
-                        eprintln!(
+                // Where the step removed its record to redo it, the report is rebuilt from
+                // the steps that stand, so that it does not go on showing what that record
+                // said; then the error. A step refused before it touched anything (another
+                // run holding the folder, say) leaves the report as it was.
+                if had_record && !plan.record_path(step).is_file() {
+                    match reproduce::assemble(plan, title) {
+                        Ok(a) => eprintln!(
                             "report rebuilt from the finished steps, without {}: {}",
                             step.label(),
                             a.readme.display()
-                        );
+                        ),
+                        Err(rebuild) => Terminal.warn(&format!(
+                            "the report still shows {}'s removed record: rebuilding it \
+                             failed: {rebuild}",
+                            step.label()
+                        )),
                     }
                 }
                 return Err(anyhow::Error::new(e).context(format!("step {}", step.label())));

@@ -135,6 +135,15 @@ pub struct Args {
     /// demo's two epochs) it can cost more than it saves.
     #[arg(long, value_name = "P")]
     pub dropout: Option<f64>,
+    /// Every conv stage's filters times N (1 to 8; the FC layers keep their widths): 2
+    /// makes two-chan-class Conv32-Conv64-Conv64-Conv32, about 3.7 times the
+    /// arithmetic. 1, the paper's networks, by default.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub width: usize,
+    /// Batch normalisation after every conv stage's pooling (not in the paper; off by
+    /// default). Refused by `mc-dropout:` scorers.
+    #[arg(long)]
+    pub batch_norm: bool,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
     /// and on the terminal), e.g. the test pairs, to study how well the validation pairs
     /// pick the epoch. Never used to choose the epoch kept or to stop.
@@ -206,6 +215,8 @@ pub fn spec(args: &Args) -> FitSpec {
         if let Some(p) = args.dropout {
             n.config.model.dropout = p;
         }
+        n.config.model.width = args.width;
+        n.config.model.batch_norm = args.batch_norm;
         n.config.device = args.device;
         n.options.resume = args.resume;
     }
