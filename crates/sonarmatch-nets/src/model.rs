@@ -899,7 +899,7 @@ mod tests {
         // training each stage's normalisation is x / sqrt(1 + 1e-5), so a constant image
         // gives the same scores in every row of a batch, as without normalisation.
         let a = Tensor::<4>::ones([2, 1, INPUT_SIZE, INPUT_SIZE], &Device::flex());
-        let rows = net.forward(a.clone(), a).into_data().to_vec::<f32>();
+        let rows = net.forward(a.clone(), a).into_data().try_to_vec::<f32>();
         let rows = rows.unwrap_or_default();
         assert_eq!(rows.len(), 4);
         assert_eq!(rows[0..2], rows[2..4]);
