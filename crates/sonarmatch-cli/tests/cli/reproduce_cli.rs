@@ -125,6 +125,23 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
         "a stale step is not reported"
     );
     assert!(results["d"]["orb"]["auc"].is_number());
+    // The report tells the stale step (run, on the old pairs) from those never run.
+    let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
+    let line = readme
+        .lines()
+        .find(|l| l.starts_with("**Incomplete**"))
+        .unwrap_or_default();
+    let (not_run, out_of_date) = line.split_once("out of date").unwrap_or((line, ""));
+    for stale in ["rf-class", "two-chan-class"] {
+        assert!(
+            out_of_date.contains(stale) && !not_run.contains(stale),
+            "{line}"
+        );
+    }
+    assert!(
+        not_run.contains("not run yet") && not_run.contains("sift"),
+        "{line}"
+    );
 }
 
 #[test]

@@ -203,14 +203,29 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
         })
         .collect();
     if !missing.is_empty() {
-        let labels: Vec<String> = missing.iter().map(|s| s.label()).collect();
+        // A step left out as stale was run, under other inputs or runs: said apart from
+        // the steps never run, and redone by the same command.
+        let (out_of_date, not_run): (Vec<String>, Vec<String>) = missing
+            .iter()
+            .map(|s| s.label())
+            .partition(|label| stale.iter().any(|(l, _)| l == label));
+        let mut parts = Vec::new();
+        if !not_run.is_empty() {
+            parts.push(format!("steps not run yet: {}", not_run.join(", ")));
+        }
+        if !out_of_date.is_empty() {
+            parts.push(format!(
+                "steps out of date (their inputs or runs changed since): {}",
+                out_of_date.join(", ")
+            ));
+        }
         // A seeds step is selected by its network's name.
         let mut names: Vec<&str> = missing.iter().map(|s| s.name()).collect();
         names.dedup();
         let _ = writeln!(
             md,
-            "**Incomplete**: steps not run yet: {}. `sonarmatch reproduce ... --steps {}` adds them.\n",
-            labels.join(", "),
+            "**Incomplete**: {}. `sonarmatch reproduce ... --steps {}` runs them.\n",
+            parts.join("; "),
             names.join(",")
         );
     }
