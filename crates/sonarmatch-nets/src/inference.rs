@@ -56,6 +56,10 @@ impl Matcher {
         let dir = dir.as_ref();
         let config = run_dir::read_config_json(dir)?;
         let architecture = run_dir::architecture_of(&config, dir)?;
+        let mut config = config;
+        if let Some(model) = config.get_mut("model") {
+            *model = ModelConfig::with_saved_defaults(model);
+        }
         let model_config: ModelConfig = run_dir::saved_field(&config, "model", dir)?
             .unwrap_or_else(|| ModelConfig::new(architecture));
         // burn's dropout panics on a probability outside [0, 1) when the model is built:

@@ -702,6 +702,29 @@ pub struct ModelConfig {
     pub batch_norm: bool,
 }
 
+impl ModelConfig {
+    /// A run's saved `"model"` object with the fields added since runs were first saved
+    /// filled in as those runs trained: burn's initialisation, width 1, no batch
+    /// normalisation. burn's `Config` derive gives serde no defaults, so without this a
+    /// run saved before a field existed would not load or resume.
+    pub fn with_saved_defaults(saved: &serde_json::Value) -> serde_json::Value {
+        let mut value = saved.clone();
+        if let serde_json::Value::Object(fields) = &mut value {
+            let defaults = [
+                ("init", serde_json::to_value(Init::Default).ok()),
+                ("width", Some(serde_json::Value::from(1))),
+                ("batch_norm", Some(serde_json::Value::from(false))),
+            ];
+            for (key, default) in defaults {
+                if let (false, Some(default)) = (fields.contains_key(key), default) {
+                    fields.insert(key.into(), default);
+                }
+            }
+        }
+        value
+    }
+}
+
 /// What every layer of one network is built with: [`ModelConfig`]'s settings, the
 /// initialisation resolved for its architecture.
 #[derive(Debug, Clone, Copy)]
@@ -903,6 +926,18 @@ mod tests {
         let rows = rows.unwrap_or_default();
         assert_eq!(rows.len(), 4);
         assert_eq!(rows[0..2], rows[2..4]);
+    }
+
+    #[test]
+    fn a_model_saved_before_init_width_and_batch_norm_reads_as_it_trained() {
+        let old = serde_json::json!({"architecture": "two-chan-score", "dropout": 0.5});
+        let filled = ModelConfig::with_saved_defaults(&old);
+        let config: ModelConfig = serde_json::from_value(filled).unwrap();
+        assert_eq!(config, ModelConfig::new(Architecture::TwoChanScore));
+        // Saved values are kept.
+        let new = serde_json::json!({"architecture": "two-chan-score", "dropout": 0.5,
+            "init": "he", "width": 2, "batch_norm": true});
+        assert_eq!(ModelConfig::with_saved_defaults(&new), new);
     }
 
     #[test]

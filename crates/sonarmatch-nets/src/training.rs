@@ -28,7 +28,7 @@ use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
 use crate::metrics;
 use crate::model::{
-    Architecture, Head, Init, MatchNet, ModelConfig, CONTRASTIVE_MARGIN, DEFAULT_DECISION_DISTANCE,
+    Architecture, Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN, DEFAULT_DECISION_DISTANCE,
 };
 use crate::run_dir::{self, CheckpointState, EpochRecord, PLAIN_FORMAT_VERSION, SCORER_KIND};
 use crate::schedule::LrSchedule;
@@ -715,17 +715,13 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         // Runs written before augmentation, the weight average, the test views, the
         // restarts, the hard-negative weight or the schedule existed had none (and scored
         // pairs as they are, every pair weighing 1, at a constant rate).
-        // Runs written before the initialisation option started from burn's weights.
-        let saved_model_with_init;
+        // Runs written before the initialisation, width or batch-normalisation options
+        // started from burn's weights, at width 1, without normalisation.
+        let saved_model;
         let saved_value = match (saved.pointer(key), key) {
-            (Some(serde_json::Value::Object(model)), "/model") if !model.contains_key("init") => {
-                let mut model = model.clone();
-                model.insert(
-                    "init".into(),
-                    serde_json::to_value(Init::Default).unwrap_or(serde_json::Value::Null),
-                );
-                saved_model_with_init = serde_json::Value::Object(model);
-                Some(&saved_model_with_init)
+            (Some(model), "/model") => {
+                saved_model = ModelConfig::with_saved_defaults(model);
+                Some(&saved_model)
             }
             (None, "/data/augment") => none.as_ref(),
             (None, "/weight_average") => Some(&serde_json::Value::Null),
@@ -1510,7 +1506,7 @@ mod tests {
         let dir = Path::new("run");
         let plain = config(AugmentConfig::none());
         let mut glorot = plain.clone();
-        glorot.model.init = Init::Glorot;
+        glorot.model.init = crate::model::Init::Glorot;
         // A config.json written before `--init` existed has no model.init: it started
         // from burn's weights, so it resumes under the default and not under another.
         let mut old = saved(&plain);
@@ -1519,6 +1515,19 @@ mod tests {
         let e = check_resumable(&old, &glorot, dir).unwrap_err();
         assert!(e.to_string().contains("/model"), "{e}");
         check_resumable(&saved(&glorot), &glorot, dir).unwrap();
+        // Nor had it a width or batch normalisation: width 1, none.
+        for key in ["width", "batch_norm"] {
+            old["model"].as_object_mut().unwrap().remove(key);
+        }
+        check_resumable(&old, &plain, dir).unwrap();
+        let mut wide = plain.clone();
+        wide.model.width = 2;
+        let mut normalised = plain.clone();
+        normalised.model.batch_norm = true;
+        for other in [wide, normalised] {
+            let e = check_resumable(&old, &other, dir).unwrap_err();
+            assert!(e.to_string().contains("/model"), "{e}");
+        }
     }
 
     #[test]
