@@ -15,7 +15,10 @@
 //! - [`distance`]: the squared Euclidean distance of matchers, kernel machines and retrieval.
 //! - [`synth`]: a synthetic forward-looking sonar, the built-in default data.
 
-#![forbid(unsafe_code)]
+// Denied, not forbidden: one block may call an AVX-512 function after detecting the CPU's
+// features (`baselines::keypoints::matching`, with its register loads and stores), allowed
+// there alone.
+#![deny(unsafe_code)]
 
 #[cfg(feature = "baselines")]
 pub mod baselines;

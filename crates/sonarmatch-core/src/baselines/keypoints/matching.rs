@@ -165,7 +165,8 @@ fn passes_ratio<const W: usize>(
 }
 
 /// Good matches of `a` against target blocks.
-fn count_blocks<const W: usize>(
+#[inline(always)]
+fn count_blocks_portable<const W: usize>(
     a: &[[u64; W]],
     blocks: &[[[u64; LANES]; W]],
     last: usize,
@@ -174,6 +175,95 @@ fn count_blocks<const W: usize>(
     a.iter()
         .filter(|q| passes_ratio(q, blocks, last, ratio))
         .count()
+}
+
+/// [`passes_ratio`] with AVX-512's 64-bit popcount (`VPOPCNTQ`): a block's eight lanes
+/// are one 512-bit register, so a word of the query costs an XOR, a popcount and an add for
+/// all eight targets, where LLVM's code for x86-64-v3 takes one scalar popcount a target
+/// and word. The same integer arithmetic and the same merge, so the same decisions.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vpopcntdq")]
+fn passes_ratio_avx512<const W: usize>(
+    q: &[u64; W],
+    blocks: &[[[u64; LANES]; W]],
+    last: usize,
+    ratio: f32,
+) -> bool {
+    use std::arch::x86_64::{
+        _mm512_add_epi64, _mm512_loadu_epi64, _mm512_mask_blend_epi64, _mm512_max_epu64,
+        _mm512_min_epu64, _mm512_popcnt_epi64, _mm512_set1_epi64, _mm512_setzero_si512,
+        _mm512_storeu_epi64, _mm512_xor_si512,
+    };
+    let query = q.map(|w| _mm512_set1_epi64(w as i64));
+    let none = _mm512_set1_epi64(-1); // u64::MAX in every lane
+    let (mut best, mut second) = (none, none);
+    let n = blocks.len();
+    for (i, block) in blocks.iter().enumerate() {
+        let mut d = _mm512_setzero_si512();
+        for (word, lanes) in query.iter().zip(block) {
+            // SAFETY: `lanes` is a `[u64; 8]`, 64 readable bytes, and the load is unaligned.
+            #[allow(unsafe_code)]
+            let t = unsafe { _mm512_loadu_epi64(lanes.as_ptr().cast()) };
+            d = _mm512_add_epi64(d, _mm512_popcnt_epi64(_mm512_xor_si512(*word, t)));
+        }
+        if i + 1 == n {
+            // Lanes past the last target: u64::MAX, above every real distance.
+            let real: u8 = ((1u16 << last) - 1) as u8;
+            d = _mm512_mask_blend_epi64(real, none, d);
+        }
+        second = _mm512_min_epu64(second, _mm512_max_epu64(best, d));
+        best = _mm512_min_epu64(best, d);
+    }
+    let (mut lanes_best, mut lanes_second) = ([0u64; LANES], [0u64; LANES]);
+    // SAFETY: each destination is a `[u64; 8]`, 64 writable bytes; the store is unaligned.
+    #[allow(unsafe_code)]
+    unsafe {
+        _mm512_storeu_epi64(lanes_best.as_mut_ptr().cast(), best);
+        _mm512_storeu_epi64(lanes_second.as_mut_ptr().cast(), second);
+    }
+    let (mut b1, mut b2) = (u64::MAX, u64::MAX);
+    for d in lanes_best.into_iter().chain(lanes_second) {
+        b2 = b2.min(b1.max(d));
+        b1 = b1.min(d);
+    }
+    // As in `passes_ratio`: whole numbers of at most 64 * W bits, exact in f32; a query
+    // against fewer than two targets never gets here (`count_binary` returns first).
+    (b1 as f32) < ratio * b2 as f32
+}
+
+/// [`count_blocks_portable`] on [`passes_ratio_avx512`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vpopcntdq")]
+fn count_blocks_avx512<const W: usize>(
+    a: &[[u64; W]],
+    blocks: &[[[u64; LANES]; W]],
+    last: usize,
+    ratio: f32,
+) -> usize {
+    a.iter()
+        .filter(|q| passes_ratio_avx512(q, blocks, last, ratio))
+        .count()
+}
+
+/// Good matches of `a` against target blocks, on the widest popcount this CPU has.
+fn count_blocks<const W: usize>(
+    a: &[[u64; W]],
+    blocks: &[[[u64; LANES]; W]],
+    last: usize,
+    ratio: f32,
+) -> usize {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx512f")
+        && std::arch::is_x86_feature_detected!("avx512vpopcntdq")
+    {
+        // Calling a function compiled for CPU features that the build's target does not
+        // guarantee (with its loads and stores, the crate's only unsafe code).
+        #[allow(unsafe_code)]
+        // SAFETY: both features `count_blocks_avx512` is compiled for were detected on
+        // this CPU just above; it touches memory only through its safe slice arguments.
+        return unsafe { count_blocks_avx512(a, blocks, last, ratio) };
+    }
+    count_blocks_portable(a, blocks, last, ratio)
 }
 
 /// Good matches of binary descriptors `W` words wide: ORB's patches have hundreds of
@@ -292,6 +382,76 @@ mod tests {
             data: vec![0b0000_0001, 0b1111_1111],
         };
         assert_eq!(count_good_matches(&a, &b, 0.75).unwrap(), 1);
+    }
+
+    /// Bit strings from a fixed xorshift, so that the test needs no RNG crate.
+    fn bits(n: usize, bytes: usize, seed: u64) -> Vec<u8> {
+        let mut x = seed | 1;
+        (0..n * bytes)
+            .map(|_| {
+                x ^= x << 13;
+                x ^= x >> 7;
+                x ^= x << 17;
+                x as u8
+            })
+            .collect()
+    }
+
+    #[test]
+    fn every_popcount_path_counts_the_same_matches() {
+        // Against the byte-by-byte Hamming loop (`hamming_bytes` and `two_nearest`, the
+        // path for other widths), for ORB's 32 bytes and AKAZE's 61, target counts that
+        // fill the last block of eight and leave it 1 to 7 lanes short, and ratios at
+        // which ties and near-ties decide. On an AVX-512 CPU this runs the VPOPCNTQ path.
+        for bytes in [32usize, 61] {
+            for targets in [2usize, 7, 8, 9, 15, 16, 17, 40] {
+                let (qa, qb) = (
+                    bits(50, bytes, 3),
+                    bits(targets, bytes, 11 + targets as u64),
+                );
+                for ratio in [0.6f32, 0.8, 0.9, 1.0] {
+                    let by_bytes = qa
+                        .chunks_exact(bytes)
+                        .filter(|q| {
+                            let d = qb.chunks_exact(bytes).map(|t| hamming_bytes(q, t));
+                            matches!(two_nearest(d), Some((d1, d2)) if d1 < ratio * d2)
+                        })
+                        .count();
+                    let (a, b) = (
+                        Descriptors::Binary {
+                            bytes,
+                            data: qa.clone(),
+                        },
+                        Descriptors::Binary {
+                            bytes,
+                            data: qb.clone(),
+                        },
+                    );
+                    let counted = count_good_matches(&a, &b, ratio).unwrap();
+                    assert_eq!(
+                        counted, by_bytes,
+                        "{bytes} bytes, {targets} targets, {ratio}"
+                    );
+                    // The portable blocks as well, whatever this CPU dispatches to.
+                    let portable = match bytes.div_ceil(WORD) {
+                        4 => {
+                            let (wa, wb) = (to_words::<4>(bytes, &qa), to_words::<4>(bytes, &qb));
+                            let (blocks, last) = to_blocks(&wb);
+                            count_blocks_portable(&wa, &blocks, last, ratio)
+                        }
+                        _ => {
+                            let (wa, wb) = (to_words::<8>(bytes, &qa), to_words::<8>(bytes, &qb));
+                            let (blocks, last) = to_blocks(&wb);
+                            count_blocks_portable(&wa, &blocks, last, ratio)
+                        }
+                    };
+                    assert_eq!(
+                        portable, by_bytes,
+                        "{bytes} bytes, {targets} targets, {ratio}"
+                    );
+                }
+            }
+        }
     }
 
     #[test]
