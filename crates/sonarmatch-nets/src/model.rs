@@ -51,7 +51,7 @@ pub fn check_dropout(p: f64) -> Result<()> {
 }
 
 /// The widest [`ModelConfig::width`] accepted: eight times the paper's filters already
-/// takes about 40 times its convolution arithmetic.
+/// takes about 55 times its convolution arithmetic (64 times in every stage but the first).
 pub const MAX_WIDTH: usize = 8;
 
 /// Checks a width multiplier: 1 (the paper's networks) to [`MAX_WIDTH`].
@@ -910,22 +910,15 @@ mod tests {
     }
 
     #[test]
-    fn batch_norm_adds_four_values_a_channel_and_uses_the_running_ones_outside_training() {
+    fn batch_norm_adds_four_values_a_channel() {
         let net = ModelConfig::new(Architecture::TwoChanClass)
             .with_batch_norm(true)
             .init(&Device::flex());
         // gamma, beta and the running mean and variance, a channel of every stage:
         // 4 * (16 + 32 + 32 + 16) = 384 values on top of 58402 (burn counts the running
-        // statistics with the parameters).
+        // statistics with the parameters). That scoring uses the running statistics is
+        // tests/training.rs's (a pair scores alike alone and in a batch).
         assert_eq!(net.num_params(), 58402 + 384);
-        // Fresh running statistics are mean 0, variance 1, and gamma 1, beta 0: outside
-        // training each stage's normalisation is x / sqrt(1 + 1e-5), so a constant image
-        // gives the same scores in every row of a batch, as without normalisation.
-        let a = Tensor::<4>::ones([2, 1, INPUT_SIZE, INPUT_SIZE], &Device::flex());
-        let rows = net.forward(a.clone(), a).into_data().try_to_vec::<f32>();
-        let rows = rows.unwrap_or_default();
-        assert_eq!(rows.len(), 4);
-        assert_eq!(rows[0..2], rows[2..4]);
     }
 
     #[test]

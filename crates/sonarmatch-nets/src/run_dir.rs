@@ -318,14 +318,20 @@ pub fn load_weights_from(model: MatchNet, bytes: Vec<u8>, path: &Path) -> Result
     let result = model
         .load_from(&mut store)
         .map_err(|e| Error::weights(path, format!("cannot load into {expected}: {e}")))?;
-    if !result.errors.is_empty() || !result.missing.is_empty() {
+    // Tensors the network has no place for are refused too: a batch-normalised run whose
+    // config.json was edited to say it is not would otherwise load without its
+    // normalisation and score as another network.
+    if !result.errors.is_empty() || !result.missing.is_empty() || !result.unused.is_empty() {
         let missing: Vec<&str> = result.missing.iter().map(|(p, _)| p.as_str()).collect();
         return Err(Error::weights(
             path,
             format!(
-                "does not fit {expected}: {} tensors missing {:?}, {} errors {:?}",
+                "does not fit {expected} as its config.json describes it: {} tensors \
+                 missing {:?}, {} unused {:?}, {} errors {:?}",
                 missing.len(),
                 missing,
+                result.unused.len(),
+                result.unused,
                 result.errors.len(),
                 result.errors
             ),

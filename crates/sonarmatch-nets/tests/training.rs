@@ -879,4 +879,12 @@ fn a_wide_batch_normalised_network_learns_saves_loads_and_refuses_mc_dropout() {
         err.contains("model.width 1000000") && err.contains("config.json"),
         "{err}"
     );
+    // Edited to say it has no normalisation: its normalisation's tensors have no place in
+    // the network described, so it is refused rather than scored without them.
+    json["model"]["width"] = serde_json::json!(2);
+    json["model"]["batch_norm"] = serde_json::json!(false);
+    std::fs::write(edited.join("config.json"), json.to_string()).unwrap();
+    let err = Matcher::load(edited).err().map(|e| e.to_string());
+    let err = err.unwrap_or_default();
+    assert!(err.contains("unused") && err.contains("model.bpk"), "{err}");
 }

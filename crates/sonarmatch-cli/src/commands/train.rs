@@ -136,12 +136,14 @@ pub struct Args {
     #[arg(long, value_name = "P")]
     pub dropout: Option<f64>,
     /// Every conv stage's filters times N (1 to 8; the FC layers keep their widths): 2
-    /// makes two-chan-class Conv32-Conv64-Conv64-Conv32, about 3.7 times the
+    /// makes two-chan-class Conv32-Conv64-Conv64-Conv32, about 3.6 times the
     /// arithmetic. 1, the paper's networks, by default.
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub width: usize,
     /// Batch normalisation after every conv stage's pooling (not in the paper; off by
-    /// default). Refused by `mc-dropout:` scorers.
+    /// default). With --weight-average (the presets') the running statistics are averaged
+    /// with the weights, not recomputed for the averaged weights. Refused by `mc-dropout:`
+    /// scorers.
     #[arg(long)]
     pub batch_norm: bool,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv

@@ -131,17 +131,24 @@ fn reproduce_runs_steps_writes_the_report_and_resumes() {
         .lines()
         .find(|l| l.starts_with("**Incomplete**"))
         .unwrap_or_default();
-    let (not_run, out_of_date) = line.split_once("out of date").unwrap_or((line, ""));
+    // "**Incomplete**: steps not run yet: a, b; steps out of date (...): c, d. `...`"
+    let lists = line.split(". `sonarmatch").next().unwrap_or_default();
+    let labels = |kind: &str| -> Vec<String> {
+        lists
+            .split("; ")
+            .find(|part| part.contains(kind))
+            .and_then(|part| part.rsplit(": ").next())
+            .map(|l| l.split(", ").map(str::to_string).collect())
+            .unwrap_or_default()
+    };
+    let (not_run, out_of_date) = (labels("not run yet"), labels("out of date"));
     for stale in ["rf-class", "two-chan-class"] {
         assert!(
-            out_of_date.contains(stale) && !not_run.contains(stale),
+            out_of_date.iter().any(|l| l == stale) && !not_run.iter().any(|l| l == stale),
             "{line}"
         );
     }
-    assert!(
-        not_run.contains("not run yet") && not_run.contains("sift"),
-        "{line}"
-    );
+    assert!(not_run.iter().any(|l| l == "sift"), "{line}");
 }
 
 #[test]

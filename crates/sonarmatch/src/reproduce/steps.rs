@@ -1152,7 +1152,8 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
 
 /// Removes `dir` when it holds a network run made under other epochs, patience, swap
 /// batching, test views, collapse restarts, hard-negative weight, dropout, initialisation,
-/// augmentation, weight average or learning-rate schedule than `spec`'s,
+/// width, batch normalisation, augmentation, weight average or learning-rate schedule
+/// than `spec`'s,
 /// or fed other data than `fingerprint` (the
 /// [`sonarmatch_nets::training::data_fingerprint`] of the pairs it would be fed now,
 /// another training-pair cap's sample for one): a run left by a killed step of another
@@ -1205,6 +1206,15 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         && saved.pointer("/model/init").map_or(Some(Init::Default), |v| {
             serde_json::from_value::<Init>(v.clone()).ok()
         }) == Some(n.config.model.init)
+        // Nor had they a width or batch normalisation: width 1, none.
+        && saved
+            .pointer("/model/width")
+            .map_or(Some(1), serde_json::Value::as_u64)
+            == Some(n.config.model.width as u64)
+        && saved
+            .pointer("/model/batch_norm")
+            .map_or(Some(false), serde_json::Value::as_bool)
+            == Some(n.config.model.batch_norm)
         && saved.pointer("/data/augment").map_or(Some(AugmentConfig::none()), |v| {
             serde_json::from_value::<AugmentConfig>(v.clone()).ok()
         }) == Some(n.config.data.augment.clone())

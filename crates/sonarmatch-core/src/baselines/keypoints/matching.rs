@@ -88,8 +88,9 @@ fn to_words<const W: usize>(bytes: usize, data: &[u8]) -> Vec<[u64; W]> {
 
 /// Targets compared with one query at once: a block of them is stored word by word
 /// (`block[k][l]` is word `k` of target `l`), so the distances to the whole block are a
-/// few vector XORs, popcounts and adds, which the compiler vectorises (eight 64-bit lanes
-/// are one AVX-512 register).
+/// few XORs, popcounts and adds: one instruction each for eight targets on AVX-512
+/// ([`passes_ratio_avx512`]); x86-64-v3 has no vector popcount, so there each popcount
+/// takes a scalar instruction or a table sequence.
 const LANES: usize = 8;
 
 /// The targets as blocks of [`LANES`], word-major, and how many lanes of the last block
@@ -179,8 +180,9 @@ fn count_blocks_portable<const W: usize>(
 
 /// [`passes_ratio`] with AVX-512's 64-bit popcount (`VPOPCNTQ`): a block's eight lanes
 /// are one 512-bit register, so a word of the query costs an XOR, a popcount and an add for
-/// all eight targets, where LLVM's code for x86-64-v3 takes one scalar popcount a target
-/// and word. The same integer arithmetic and the same merge, so the same decisions.
+/// all eight targets (x86-64-v3, the build's target, has no vector popcount). The same
+/// integer arithmetic and the same merge, so the same decisions; measured 1.5-1.9x faster
+/// a pair for ORB on a Zen 5 (BENCHMARKS.md).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f,avx512vpopcntdq")]
 fn passes_ratio_avx512<const W: usize>(
