@@ -447,6 +447,15 @@ fn copy_run(from: &Path, to: &Path) {
     }
 }
 
+/// Sets `model.KEY` in the run's config.json, as a hand edit would.
+fn edit_model_config(dir: &Path, key: &str, value: serde_json::Value) {
+    let path = dir.join("config.json");
+    let mut json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&path).unwrap()).unwrap();
+    json["model"][key] = value;
+    std::fs::write(&path, json.to_string()).unwrap();
+}
+
 #[test]
 fn bad_run_directories_fail_clearly() {
     let _serial = one_training_at_a_time();
@@ -814,11 +823,7 @@ fn mc_dropout_scores_are_seeded_means_of_passes_with_dropout_on() {
     let no_dropout = temp_dir("mc-dropout-0");
     let no_dropout = no_dropout.path();
     copy_run(dir, no_dropout);
-    let mut json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(no_dropout.join("config.json")).unwrap())
-            .unwrap();
-    json["model"]["dropout"] = serde_json::json!(0.0);
-    std::fs::write(no_dropout.join("config.json"), json.to_string()).unwrap();
+    edit_model_config(no_dropout, "dropout", serde_json::json!(0.0));
     let err = McDropout::new(Matcher::load(no_dropout).unwrap(), 10, 7)
         .unwrap_err()
         .to_string();
@@ -868,11 +873,7 @@ fn a_wide_batch_normalised_network_learns_saves_loads_and_refuses_mc_dropout() {
     let edited = temp_dir("width-edited");
     let edited = edited.path();
     copy_run(dir, edited);
-    let mut json: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(edited.join("config.json")).unwrap())
-            .unwrap();
-    json["model"]["width"] = serde_json::json!(1_000_000);
-    std::fs::write(edited.join("config.json"), json.to_string()).unwrap();
+    edit_model_config(edited, "width", serde_json::json!(1_000_000));
     let err = Matcher::load(edited).err().map(|e| e.to_string());
     let err = err.unwrap_or_default();
     assert!(
@@ -881,9 +882,8 @@ fn a_wide_batch_normalised_network_learns_saves_loads_and_refuses_mc_dropout() {
     );
     // Edited to say it has no normalisation: its normalisation's tensors have no place in
     // the network described, so it is refused rather than scored without them.
-    json["model"]["width"] = serde_json::json!(2);
-    json["model"]["batch_norm"] = serde_json::json!(false);
-    std::fs::write(edited.join("config.json"), json.to_string()).unwrap();
+    edit_model_config(edited, "width", serde_json::json!(2));
+    edit_model_config(edited, "batch_norm", serde_json::json!(false));
     let err = Matcher::load(edited).err().map(|e| e.to_string());
     let err = err.unwrap_or_default();
     assert!(err.contains("unused") && err.contains("model.bpk"), "{err}");

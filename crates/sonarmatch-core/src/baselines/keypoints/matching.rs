@@ -156,8 +156,16 @@ fn passes_ratio<const W: usize>(
             *b = (*b).min(dl);
         }
     }
-    let (mut b1, mut b2) = (u32::MAX, u32::MAX);
-    for d in best.into_iter().chain(second) {
+    lanes_pass(best.into_iter().chain(second).map(u64::from), ratio)
+}
+
+/// The ratio test on the lanes' two smallest distances each (the two smallest of all the
+/// targets are among them): merged as [`two_nearest`] merges, then `d1 < ratio * d2`.
+/// Shared by the portable and the AVX-512 path, so both decide alike.
+#[inline(always)]
+fn lanes_pass(lanes: impl Iterator<Item = u64>, ratio: f32) -> bool {
+    let (mut b1, mut b2) = (u64::MAX, u64::MAX);
+    for d in lanes {
         b2 = b2.min(b1.max(d));
         b1 = b1.min(d);
     }
@@ -223,14 +231,8 @@ fn passes_ratio_avx512<const W: usize>(
         _mm512_storeu_epi64(lanes_best.as_mut_ptr().cast(), best);
         _mm512_storeu_epi64(lanes_second.as_mut_ptr().cast(), second);
     }
-    let (mut b1, mut b2) = (u64::MAX, u64::MAX);
-    for d in lanes_best.into_iter().chain(lanes_second) {
-        b2 = b2.min(b1.max(d));
-        b1 = b1.min(d);
-    }
-    // As in `passes_ratio`: whole numbers of at most 64 * W bits, exact in f32; a query
-    // against fewer than two targets never gets here (`count_binary` returns first).
-    (b1 as f32) < ratio * b2 as f32
+    // A query against fewer than two targets never gets here (`count_binary` returns first).
+    lanes_pass(lanes_best.into_iter().chain(lanes_second), ratio)
 }
 
 /// [`count_blocks_portable`] on [`passes_ratio_avx512`].
