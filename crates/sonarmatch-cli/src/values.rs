@@ -8,7 +8,7 @@ use std::ffi::OsStr;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use sonarmatch::core::TestViews;
 use sonarmatch::nets::model::Init;
-use sonarmatch::nets::{DeviceKind, LrSchedule, SwapBatching};
+use sonarmatch::nets::{DeviceKind, LrSchedule, NormStatistics, SwapBatching};
 use sonarmatch::reproduce::Step;
 use sonarmatch::{Family, Method, Preset};
 
@@ -110,6 +110,16 @@ pub fn inits() -> Choice<Init> {
 pub fn lr_schedules() -> Choice<LrSchedule> {
     Choice {
         options: LrSchedule::ALL.into_iter().map(|s| (s.name(), s)).collect(),
+    }
+}
+
+/// The batch-normalisation statistics a network keeps (`train --norm-statistics`).
+pub fn norm_statistics() -> Choice<NormStatistics> {
+    Choice {
+        options: NormStatistics::ALL
+            .into_iter()
+            .map(|s| (s.name(), s))
+            .collect(),
     }
 }
 

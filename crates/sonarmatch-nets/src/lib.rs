@@ -52,4 +52,6 @@ pub use inference::Matcher;
 pub use mc_dropout::McDropout;
 pub use model::{Architecture, MatchNet, ModelConfig};
 pub use schedule::LrSchedule;
-pub use training::{train, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary};
+pub use training::{
+    train, NormStatistics, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary,
+};

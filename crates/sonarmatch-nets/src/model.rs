@@ -14,7 +14,7 @@
 //! descriptor a patch (see [`MatchNet::embed`]) can be searched by distance. Its `forward`
 //! returns the distance of the two descriptors instead of logits.
 
-use burn::module::Param;
+use burn::module::{Param, RunningState};
 use burn::nn::conv::{Conv2d, Conv2dConfig};
 use burn::nn::pool::{MaxPool2d, MaxPool2dConfig};
 use burn::nn::{
@@ -369,18 +369,46 @@ impl ConvStage {
         self.norm.as_ref()
     }
 
-    /// `[B, C_in, H, W]` -> `[B, C_out, (H - 4) / 2, (W - 4) / 2]`.
-    fn forward(&self, x: Tensor<4>) -> Tensor<4> {
-        let x = crate::kernels::conv_relu_pool(&self.conv, x, |x| {
+    /// Convolution, ReLU and pooling: `[B, C_in, H, W]` -> `[B, C_out, (H - 4) / 2, (W - 4) / 2]`.
+    fn pooled(&self, x: Tensor<4>) -> Tensor<4> {
+        crate::kernels::conv_relu_pool(&self.conv, x, |x| {
             self.pool
                 .forward(self.activation.forward(self.conv.forward(x)))
-        });
+        })
+    }
+
+    /// `[B, C_in, H, W]` -> `[B, C_out, (H - 4) / 2, (W - 4) / 2]`.
+    fn forward(&self, x: Tensor<4>) -> Tensor<4> {
+        let x = self.pooled(x);
         match &self.norm {
             // burn normalises with the batch's statistics on an autodiff device in
             // training mode (and updates the running ones), with the running ones
             // elsewhere: validation, inference, the export.
             Some(norm) => norm.forward(x),
             None => x,
+        }
+    }
+
+    /// [`ConvStage::forward`] with training's arithmetic on any device: the pooled maps
+    /// normalised with the batch's own statistics, which come back too (mean and biased
+    /// variance a channel, `[C_out]` each, as burn's running statistics average them);
+    /// `None` for a stage without normalisation.
+    fn forward_batch_statistics(
+        &self,
+        x: Tensor<4>,
+    ) -> (Tensor<4>, Option<(Tensor<1>, Tensor<1>)>) {
+        let x = self.pooled(x);
+        match &self.norm {
+            Some(norm) => {
+                let out = burn::tensor::module::batch_norm_train(
+                    x,
+                    norm.gamma.val(),
+                    norm.beta.val(),
+                    norm.epsilon,
+                );
+                (out.output, Some((out.mean, out.variance)))
+            }
+            None => (x, None),
         }
     }
 }
@@ -418,6 +446,92 @@ impl ConvTower {
     fn forward(&self, x: Tensor<4>) -> Tensor<2> {
         let x = self.stages.iter().fold(x, |x, stage| stage.forward(x));
         x.flatten(1, 3)
+    }
+
+    /// Adds the batch statistics of `x: [B, C, 96, 96]` at each normalised stage (the
+    /// stages normalising with them, as in training) to `stats`.
+    fn add_batch_statistics(&self, x: Tensor<4>, stats: &mut BatchStatistics) -> Result<()> {
+        let mut found = Vec::new();
+        let mut x = x;
+        for stage in &self.stages {
+            let (out, batch) = stage.forward_batch_statistics(x);
+            found.extend(batch);
+            x = out;
+        }
+        stats.add(found)
+    }
+
+    /// The tower with each normalised stage's running statistics replaced by the means of
+    /// `stats`' batches.
+    fn with_batch_statistics(mut self, stats: &BatchStatistics) -> Result<ConvTower> {
+        let mut means = stats.means()?.into_iter();
+        for stage in &mut self.stages {
+            if let Some(norm) = &mut stage.norm {
+                let (mean, variance) = means.next().ok_or_else(BatchStatistics::misfit)?;
+                norm.running_mean = RunningState::new(mean);
+                norm.running_var = RunningState::new(variance);
+            }
+        }
+        match means.next() {
+            Some(_) => Err(BatchStatistics::misfit()),
+            None => Ok(self),
+        }
+    }
+}
+
+/// Per-channel batch statistics of a network's normalised conv stages, summed over the
+/// batches seen ([`MatchNet::add_batch_statistics`]): what replaces the running statistics
+/// of weights they were not gathered under ([`MatchNet::with_batch_statistics`]), as
+/// stochastic weight averaging recomputes them for its averaged weights.
+#[derive(Debug, Default)]
+pub struct BatchStatistics {
+    /// For each normalised stage, first to last: the sums of the batches' means and of
+    /// their variances, `[C]` each.
+    sums: Vec<(Tensor<1>, Tensor<1>)>,
+    batches: usize,
+}
+
+impl BatchStatistics {
+    /// Batches added so far.
+    pub fn batches(&self) -> usize {
+        self.batches
+    }
+
+    fn add(&mut self, batch: Vec<(Tensor<1>, Tensor<1>)>) -> Result<()> {
+        if self.batches == 0 {
+            self.sums = batch;
+        } else {
+            if batch.len() != self.sums.len() {
+                return Err(BatchStatistics::misfit());
+            }
+            let sums = std::mem::take(&mut self.sums);
+            self.sums = sums
+                .into_iter()
+                .zip(batch)
+                .map(|((m, v), (bm, bv))| (m + bm, v + bv))
+                .collect();
+        }
+        self.batches += 1;
+        Ok(())
+    }
+
+    /// The mean a stage of the batches' means and of their variances.
+    fn means(&self) -> Result<Vec<(Tensor<1>, Tensor<1>)>> {
+        if self.batches == 0 {
+            return Err(Error::Config(
+                "no batch was seen to recompute the normalisation's statistics from".into(),
+            ));
+        }
+        let n = self.batches as f64;
+        Ok(self
+            .sums
+            .iter()
+            .map(|(m, v)| (m.clone().div_scalar(n), v.clone().div_scalar(n)))
+            .collect())
+    }
+
+    fn misfit() -> Error {
+        Error::Config("the batch statistics do not fit this network's normalised stages".into())
     }
 }
 
@@ -820,6 +934,61 @@ impl MatchNet {
         }
     }
 
+    /// Adds the batch statistics of the pairs `a, b: [B, 1, 96, 96]` at every normalised
+    /// conv stage to `stats`, each stage normalising with them as in training: the tower
+    /// sees what it sees in `forward`, both patches as two channels (two-channel networks)
+    /// or as one batch of `2B` (the siamese branch). Nothing is added for a network without
+    /// normalisation but the batch's count.
+    pub fn add_batch_statistics(
+        &self,
+        a: Tensor<4>,
+        b: Tensor<4>,
+        stats: &mut BatchStatistics,
+    ) -> Result<()> {
+        match self {
+            MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => net
+                .tower
+                .add_batch_statistics(Tensor::cat(vec![a, b], 1), stats),
+            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => net
+                .branch
+                .tower
+                .add_batch_statistics(Tensor::cat(vec![a, b], 0), stats),
+            MatchNet::SiameseDescriptor(net) => net
+                .branch
+                .tower
+                .add_batch_statistics(Tensor::cat(vec![a, b], 0), stats),
+        }
+    }
+
+    /// This network with every normalised stage's running statistics replaced by the means
+    /// of `stats`' batches (gathered under these weights by
+    /// [`MatchNet::add_batch_statistics`]); an error if no batch was added or the
+    /// statistics are another network's.
+    pub fn with_batch_statistics(self, stats: &BatchStatistics) -> Result<MatchNet> {
+        Ok(match self {
+            MatchNet::TwoChanClass(mut net) => {
+                net.tower = net.tower.with_batch_statistics(stats)?;
+                MatchNet::TwoChanClass(net)
+            }
+            MatchNet::TwoChanScore(mut net) => {
+                net.tower = net.tower.with_batch_statistics(stats)?;
+                MatchNet::TwoChanScore(net)
+            }
+            MatchNet::SiameseClass(mut net) => {
+                net.branch.tower = net.branch.tower.with_batch_statistics(stats)?;
+                MatchNet::SiameseClass(net)
+            }
+            MatchNet::SiameseScore(mut net) => {
+                net.branch.tower = net.branch.tower.with_batch_statistics(stats)?;
+                MatchNet::SiameseScore(net)
+            }
+            MatchNet::SiameseDescriptor(mut net) => {
+                net.branch.tower = net.branch.tower.with_batch_statistics(stats)?;
+                MatchNet::SiameseDescriptor(net)
+            }
+        })
+    }
+
     /// `x: [B, 1, 96, 96]` -> one unit descriptor a patch `[B, 96]`: the descriptor
     /// network's output, or a siamese network's branch features (its sigmoid outputs,
     /// L2-normalised). `None` for the two-channel networks, which see both patches at once
@@ -919,6 +1088,100 @@ mod tests {
         // statistics with the parameters). That scoring uses the running statistics is
         // tests/training.rs's (a pair scores alike alone and in a batch).
         assert_eq!(net.num_params(), 58402 + 384);
+    }
+
+    fn floats(t: Tensor<1>) -> Vec<f32> {
+        t.into_data().iter::<f32>().collect()
+    }
+
+    #[test]
+    fn batch_statistics_average_the_batches_means_and_variances() {
+        let device = Device::flex();
+        let t = |v: [f32; 2]| Tensor::<1>::from_floats(v, &device);
+        let mut stats = BatchStatistics::default();
+        assert!(stats.means().is_err(), "no batch, no statistics");
+        stats.add(vec![(t([1.0, 2.0]), t([3.0, 4.0]))]).unwrap();
+        stats.add(vec![(t([3.0, 6.0]), t([5.0, 8.0]))]).unwrap();
+        assert_eq!(stats.batches(), 2);
+        let means = stats.means().unwrap();
+        let (mean, variance) = means[0].clone();
+        assert_eq!(floats(mean), [2.0, 4.0]);
+        assert_eq!(floats(variance), [4.0, 6.0]);
+        // Another network's batch (two normalised stages, not one) is refused.
+        let two = vec![(t([0.0; 2]), t([1.0; 2])), (t([0.0; 2]), t([1.0; 2]))];
+        assert!(stats.add(two).is_err());
+    }
+
+    /// `[4, 1, 96, 96]` of a fixed ramp, as one batch on `device`.
+    fn patches(offset: f32, device: &Device) -> Tensor<4> {
+        let values: Vec<f32> = (0..4 * 96 * 96)
+            .map(|i| ((i as f32 * 0.37 + offset).sin() + 1.0) / 2.0)
+            .collect();
+        Tensor::from_data(TensorData::new(values, [4, 1, 96, 96]), device)
+    }
+
+    #[test]
+    fn statistics_of_one_batch_make_inference_normalise_it_as_training_does() {
+        let training = Device::flex().autodiff();
+        let plain = Device::flex();
+        for architecture in [
+            Architecture::TwoChanClass,
+            Architecture::SiameseScore,
+            Architecture::SiameseDescriptor,
+        ] {
+            let net = ModelConfig::new(architecture)
+                .with_batch_norm(true)
+                .with_dropout(0.0)
+                .init(&training);
+            // On the autodiff device each stage normalises with the batch's statistics.
+            let expected = net.forward(patches(0.0, &training), patches(1.0, &training));
+            let expected: Vec<f32> = expected.into_data().iter::<f32>().collect();
+            let net = net.valid();
+            let (a, b) = (patches(0.0, &plain), patches(1.0, &plain));
+            let score = |net: &MatchNet| -> Vec<f32> {
+                let out = net.forward(a.clone(), b.clone());
+                out.into_data().iter::<f32>().collect()
+            };
+            let distance = |x: &[f32]| {
+                x.iter()
+                    .zip(&expected)
+                    .map(|(x, e)| (x - e).abs())
+                    .fold(0.0f32, f32::max)
+            };
+            // The running statistics (one update from the initial 0 and 1) are not the
+            // batch's, so inference scores otherwise...
+            let before = distance(&score(&net));
+            let mut stats = BatchStatistics::default();
+            net.add_batch_statistics(a.clone(), b.clone(), &mut stats)
+                .unwrap();
+            assert_eq!(stats.sums.len(), 4, "{architecture:?}: one entry a stage");
+            let net = net.with_batch_statistics(&stats).unwrap();
+            // ...until they are the batch's own.
+            let after = distance(&score(&net));
+            assert!(after < 1e-4, "{architecture:?}: {after}");
+            assert!(
+                before > 100.0 * after.max(1e-6),
+                "{architecture:?}: {before} {after}"
+            );
+        }
+    }
+
+    #[test]
+    fn statistics_fit_only_a_network_with_as_many_normalised_stages() {
+        let plain = Device::flex();
+        let normalised = ModelConfig::new(Architecture::TwoChanScore)
+            .with_batch_norm(true)
+            .init(&plain);
+        let mut stats = BatchStatistics::default();
+        normalised
+            .add_batch_statistics(patches(0.0, &plain), patches(1.0, &plain), &mut stats)
+            .unwrap();
+        let bare = ModelConfig::new(Architecture::TwoChanScore).init(&plain);
+        let err = bare
+            .with_batch_statistics(&stats)
+            .err()
+            .map(|e| e.to_string());
+        assert!(err.unwrap_or_default().contains("do not fit"));
     }
 
     #[test]

@@ -28,7 +28,8 @@ use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
 use crate::metrics;
 use crate::model::{
-    Architecture, Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN, DEFAULT_DECISION_DISTANCE,
+    Architecture, BatchStatistics, Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN,
+    DEFAULT_DECISION_DISTANCE,
 };
 use crate::run_dir::{self, CheckpointState, EpochRecord, PLAIN_FORMAT_VERSION, SCORER_KIND};
 use crate::schedule::LrSchedule;
@@ -165,6 +166,81 @@ impl SwapBatching {
     }
 }
 
+/// Which statistics a batch-normalised network ([`ModelConfig::batch_norm`]) normalises
+/// with once trained: in validation, in the kept epoch's `model.bpk`, wherever the run is
+/// loaded or exported.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum NormStatistics {
+    /// burn's running statistics: each stage's exponential average (momentum 0.1) of the
+    /// training batches' statistics, so mostly those of the last ten or so steps' raw
+    /// weights, even where the weights kept are their moving average
+    /// ([`TrainingConfig::weight_average`]). Runs saved before this option had these.
+    #[default]
+    Running,
+    /// After every epoch, the means of the batch statistics of the epoch's first
+    /// [`NORM_STATISTICS_PAIRS`] training items under the weights validation sees (the
+    /// moving average, where there is one), as stochastic weight averaging recomputes them
+    /// for its averaged weights. The items are as they are, unaugmented, as inference sees
+    /// its pairs.
+    Recomputed,
+}
+
+impl NormStatistics {
+    /// Every choice, in `--help` order.
+    pub const ALL: [NormStatistics; 2] = [NormStatistics::Running, NormStatistics::Recomputed];
+
+    /// The command-line and config.json name.
+    pub fn name(self) -> &'static str {
+        match self {
+            NormStatistics::Running => "running",
+            NormStatistics::Recomputed => "recomputed",
+        }
+    }
+}
+
+/// Training items whose batch statistics replace the running ones under
+/// [`NormStatistics::Recomputed`]: 64 batches of 128, about a tenth of the real data's
+/// 86,720 items an epoch, so the pass costs about a thirtieth of an epoch (a forward pass
+/// alone). Even the last stage's 2x2 maps then give each channel's mean and variance
+/// 32,768 values.
+pub const NORM_STATISTICS_PAIRS: usize = 8192;
+
+/// `model` with its normalised stages' running statistics recomputed under its own weights
+/// from the items of `batches` (pair index, swapped), in order, until
+/// [`NORM_STATISTICS_PAIRS`] items have been seen ([`NormStatistics::Recomputed`]).
+fn recompute_norm_statistics(
+    model: MatchNet,
+    train_set: &PairSet,
+    batches: &[Vec<(usize, bool)>],
+    device: &Device,
+) -> Result<MatchNet> {
+    let batcher = PairBatcher::new(device.clone());
+    let mut stats = BatchStatistics::default();
+    let mut seen = 0usize;
+    for items in batches {
+        if seen >= NORM_STATISTICS_PAIRS {
+            break;
+        }
+        let items: Vec<PairItem<'_>> = items
+            .iter()
+            .map(|&(i, swapped)| {
+                let (a, b) = train_set.patches_of(i);
+                let (a, b) = if swapped { (b, a) } else { (a, b) };
+                PairItem {
+                    a,
+                    b,
+                    label: train_set.pairs[i].label,
+                }
+            })
+            .collect();
+        let batch = batcher.batch(&items);
+        model.add_batch_statistics(batch.a, batch.b, &mut stats)?;
+        seen += items.len();
+    }
+    model.with_batch_statistics(&stats)
+}
+
 /// 64-bit FNV-1a, in two lanes with different offset bases: a fingerprint that changes
 /// with any byte, not a cryptographic hash (it guards against mistakes, not attackers).
 struct Fnv2 {
@@ -287,6 +363,10 @@ pub struct TrainingConfig {
     /// it is not 1, log.csv's train_loss is the weighted mean, val_loss stays unweighted.
     #[config(default = "PAPER_HARD_NEGATIVE_WEIGHT")]
     pub hard_negative_weight: f64,
+    /// The statistics a batch-normalised network keeps ([`NormStatistics`]); recomputing
+    /// them needs a network with batch normalisation.
+    #[config(default = "NormStatistics::Running")]
+    pub norm_statistics: NormStatistics,
 }
 
 impl TrainingConfig {
@@ -335,6 +415,14 @@ impl TrainingConfig {
             }
         }
         check_hard_negative_weight(self.hard_negative_weight)?;
+        if self.norm_statistics == NormStatistics::Recomputed && !self.model.batch_norm {
+            return Err(Error::Config(format!(
+                "norm statistics {}: the {} network has no batch normalisation whose \
+                 statistics could be recomputed (train it with batch normalisation)",
+                self.norm_statistics.name(),
+                self.model.architecture.name()
+            )));
+        }
         crate::model::check_dropout(self.model.dropout)?;
         crate::model::check_width(self.model.width)?;
         if self.test_views.both_orders() && self.model.architecture.head() == Head::Distance {
@@ -697,6 +785,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
     let constant = serde_json::to_value(LrSchedule::Constant).ok();
     let no_restarts = serde_json::Value::from(0);
     let unweighted = serde_json::Value::from(PAPER_HARD_NEGATIVE_WEIGHT);
+    let running = serde_json::to_value(NormStatistics::Running).ok();
     for key in [
         "/model",
         "/optimizer",
@@ -711,10 +800,12 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/test_views",
         "/collapse_restarts",
         "/hard_negative_weight",
+        "/norm_statistics",
     ] {
         // Runs written before augmentation, the weight average, the test views, the
-        // restarts, the hard-negative weight or the schedule existed had none (and scored
-        // pairs as they are, every pair weighing 1, at a constant rate).
+        // restarts, the hard-negative weight, the schedule or recomputed normalisation
+        // statistics existed had none (and scored pairs as they are, every pair weighing 1,
+        // at a constant rate, normalising with burn's running statistics).
         // Runs written before the initialisation, width or batch-normalisation options
         // started from burn's weights, at width 1, without normalisation.
         let saved_model;
@@ -729,6 +820,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
             (None, "/test_views") => plain.as_ref(),
             (None, "/collapse_restarts") => Some(&no_restarts),
             (None, "/hard_negative_weight") => Some(&unweighted),
+            (None, "/norm_statistics") => running.as_ref(),
             (v, _) => v,
         };
         if saved_value != now.pointer(key) {
@@ -1182,6 +1274,12 @@ pub fn train(
         let inference = match &average {
             Some(average) => average.apply(model.valid())?,
             None => model.valid(),
+        };
+        let inference = match config.norm_statistics {
+            NormStatistics::Running => inference,
+            NormStatistics::Recomputed => {
+                recompute_norm_statistics(inference, train_set, &batches, &plain_device)?
+            }
         };
         let val_probs = predict(&inference, val_set, config.batch_size, &plain_device);
         let val_labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();

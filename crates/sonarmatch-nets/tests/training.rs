@@ -14,7 +14,9 @@ use sonarmatch_nets::model::Architecture;
 use sonarmatch_nets::training::{
     DataConfig, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary,
 };
-use sonarmatch_nets::{metrics, run_dir, train, LrSchedule, Matcher, McDropout, ModelConfig};
+use sonarmatch_nets::{
+    metrics, run_dir, train, LrSchedule, Matcher, McDropout, ModelConfig, NormStatistics,
+};
 
 /// Side of the bright square.
 const SQUARE: usize = 24;
@@ -887,4 +889,61 @@ fn a_wide_batch_normalised_network_learns_saves_loads_and_refuses_mc_dropout() {
     let err = Matcher::load(edited).err().map(|e| e.to_string());
     let err = err.unwrap_or_default();
     assert!(err.contains("unused") && err.contains("model.bpk"), "{err}");
+}
+
+#[test]
+fn recomputed_normalisation_statistics_change_validation_only_and_resume_exactly() {
+    let _serial = one_training_at_a_time();
+    let (train_set, val_set, config) = two_epoch_task();
+    let mut running = config.clone().with_weight_average(Some(0.9));
+    running.model.batch_norm = true;
+    let recomputed = running
+        .clone()
+        .with_norm_statistics(NormStatistics::Recomputed);
+    let plain = train_and_discard(&running, &train_set, &val_set, "bn-running");
+    let whole = train_and_discard(&recomputed, &train_set, &val_set, "bn-recomputed");
+    // The same steps (the statistics are recomputed for validation and the published
+    // weights, never fed back into training), other validation figures.
+    for (r, p) in whole.history.iter().zip(&plain.history) {
+        assert_eq!(
+            (r.train_loss, r.train_accuracy),
+            (p.train_loss, p.train_accuracy)
+        );
+        assert_ne!(r.val_loss, p.val_loss);
+    }
+
+    // Killed after epoch 1 and resumed: the same second epoch as unstopped.
+    let cut = temp_dir("bn-recomputed-cut");
+    let cut = cut.path();
+    train_one_epoch(&recomputed, &train_set, &val_set, cut);
+    assert_eq!(
+        run_dir::read_config_json(cut).unwrap()["norm_statistics"],
+        "recomputed"
+    );
+    let resumed = resume(&recomputed, &train_set, &val_set, cut).unwrap();
+    assert_eq!(resumed.history[1].val_loss, whole.history[1].val_loss);
+    assert_eq!(resumed.history[1].val_auc, whole.history[1].val_auc);
+    // The published weights carry the recomputed statistics: they score as validation did.
+    let best = resumed.best_epoch - 1;
+    let matcher = Matcher::load(cut).unwrap();
+    let labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
+    let auc = metrics::auc(&val_scores(&matcher, &val_set), &labels).unwrap();
+    assert!((auc - resumed.history[best].val_auc).abs() < 1e-9);
+    // Resuming with burn's running statistics instead is refused.
+    let err = resume(&running, &train_set, &val_set, cut).unwrap_err();
+    assert!(err.to_string().contains("/norm_statistics"), "{err}");
+
+    // A network without normalisation has no statistics to recompute.
+    let bare = config.with_norm_statistics(NormStatistics::Recomputed);
+    let dir = temp_dir("bn-none");
+    let err = train(
+        &bare,
+        &train_set,
+        &val_set,
+        dir.path(),
+        &TrainOptions::default(),
+        &Silent,
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("no batch normalisation"), "{err}");
 }

@@ -9,7 +9,7 @@ use sonarmatch::core::pairs::format;
 use sonarmatch::core::TestViews;
 use sonarmatch::nets::augment::AugmentConfig;
 use sonarmatch::nets::model::Init;
-use sonarmatch::nets::{DeviceKind, LrSchedule, SwapBatching, TrainingSummary};
+use sonarmatch::nets::{DeviceKind, LrSchedule, NormStatistics, SwapBatching, TrainingSummary};
 use sonarmatch::FitSpec;
 
 use crate::reporter::Terminal;
@@ -142,10 +142,18 @@ pub struct Args {
     pub width: usize,
     /// Batch normalisation after every conv stage's pooling (not in the paper; off by
     /// default). With --weight-average (the presets') the running statistics are averaged
-    /// with the weights, not recomputed for the averaged weights. Refused by `mc-dropout:`
+    /// with the weights, unless --norm-statistics recomputed. Refused by `mc-dropout:`
     /// scorers.
     #[arg(long)]
     pub batch_norm: bool,
+    /// The statistics a --batch-norm network normalises with once trained (validation,
+    /// model.bpk, inference, export): running (burn's moving average of the training
+    /// batches' statistics, mostly the last ten or so steps' raw weights') or recomputed
+    /// (after every epoch, from the epoch's first 8,192 training items, unaugmented, under
+    /// the weights validation sees: the weight average's, where there is one, as stochastic
+    /// weight averaging does) [default: running].
+    #[arg(long, value_parser = values::norm_statistics())]
+    pub norm_statistics: Option<NormStatistics>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
     /// and on the terminal), e.g. the test pairs, to study how well the validation pairs
     /// pick the epoch. Never used to choose the epoch kept or to stop.
@@ -219,6 +227,9 @@ pub fn spec(args: &Args) -> FitSpec {
         }
         n.config.model.width = args.width;
         n.config.model.batch_norm = args.batch_norm;
+        if let Some(statistics) = args.norm_statistics {
+            n.config.norm_statistics = statistics;
+        }
         n.config.device = args.device;
         n.options.resume = args.resume;
     }

@@ -577,3 +577,30 @@ fn a_cosine_schedule_is_recorded_overrides_the_preset_and_an_unknown_one_is_name
         .stderr(predicate::str::contains("cosine"));
     assert!(!fx.path("step").exists());
 }
+
+#[test]
+fn recomputed_normalisation_statistics_are_recorded_and_need_batch_norm() {
+    let fx = Fixture::new(40);
+    let args = [
+        "--model",
+        "best-two-chan",
+        "--batch",
+        "64",
+        "--norm-statistics",
+        "recomputed",
+    ];
+    let run = fx.path("recomputed");
+    fx.train(&args, &run).arg("--batch-norm").assert().success();
+    let config = json(&run.join("config.json"));
+    assert_eq!(config["norm_statistics"], "recomputed");
+    assert_eq!(config["model"]["batch_norm"], true);
+    // Without batch normalisation there is nothing to recompute: refused before training,
+    // and no run directory is left.
+    let bare = fx.path("bare");
+    fx.train(&args, &bare)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("norm statistics recomputed"))
+        .stderr(predicate::str::contains("no batch normalisation"));
+    assert!(!bare.exists());
+}
