@@ -206,6 +206,23 @@ impl NormStatistics {
 /// 32,768 values.
 pub const NORM_STATISTICS_PAIRS: usize = 8192;
 
+/// The pairs of training items (pair index, swapped) as they are, each swapped one with its
+/// patches in the other order.
+fn pair_items<'a>(set: &'a PairSet, items: &[(usize, bool)]) -> Vec<PairItem<'a>> {
+    items
+        .iter()
+        .map(|&(i, swapped)| {
+            let (a, b) = set.patches_of(i);
+            let (a, b) = if swapped { (b, a) } else { (a, b) };
+            PairItem {
+                a,
+                b,
+                label: set.pairs[i].label,
+            }
+        })
+        .collect()
+}
+
 /// `model` with its normalised stages' running statistics recomputed under its own weights
 /// from the items of `batches` (pair index, swapped), in order, until
 /// [`NORM_STATISTICS_PAIRS`] items have been seen ([`NormStatistics::Recomputed`]).
@@ -222,18 +239,7 @@ fn recompute_norm_statistics(
         if seen >= NORM_STATISTICS_PAIRS {
             break;
         }
-        let items: Vec<PairItem<'_>> = items
-            .iter()
-            .map(|&(i, swapped)| {
-                let (a, b) = train_set.patches_of(i);
-                let (a, b) = if swapped { (b, a) } else { (a, b) };
-                PairItem {
-                    a,
-                    b,
-                    label: train_set.pairs[i].label,
-                }
-            })
-            .collect();
+        let items = pair_items(train_set, items);
         let batch = batcher.batch(&items);
         model.add_batch_statistics(batch.a, batch.b, &mut stats)?;
         seen += items.len();
@@ -1174,21 +1180,14 @@ pub fn train(
             } else {
                 &batch_items[..]
             };
-            let pairs: Vec<(&Patch, &Patch, bool)> = given
-                .iter()
-                .map(|&(i, swapped)| {
-                    let (a, b) = train_set.patches_of(i);
-                    let (a, b) = if swapped { (b, a) } else { (a, b) };
-                    (a, b, train_set.pairs[i].label)
-                })
-                .collect();
+            let pairs = pair_items(train_set, given);
             let changed: Vec<(Patch, Patch)> = if augment.is_active() {
                 pairs
                     .iter()
-                    .map(|(a, b, _)| {
+                    .map(|p| {
                         (
-                            augment.apply(a, &mut augment_rng),
-                            augment.apply(b, &mut augment_rng),
+                            augment.apply(p.a, &mut augment_rng),
+                            augment.apply(p.b, &mut augment_rng),
                         )
                     })
                     .collect()
@@ -1198,9 +1197,13 @@ pub fn train(
             let items: Vec<PairItem<'_>> = pairs
                 .iter()
                 .enumerate()
-                .map(|(k, &(a, b, label))| match changed.get(k) {
-                    Some((a, b)) => PairItem { a, b, label },
-                    None => PairItem { a, b, label },
+                .map(|(k, &p)| match changed.get(k) {
+                    Some((a, b)) => PairItem {
+                        a,
+                        b,
+                        label: p.label,
+                    },
+                    None => p,
                 })
                 .collect();
             let batch = batcher.batch(&items);
