@@ -451,6 +451,7 @@ impl ConvTower {
     /// Adds the batch statistics of `x: [B, C, 96, 96]` at each normalised stage (the
     /// stages normalising with them, as in training) to `stats`.
     fn add_batch_statistics(&self, x: Tensor<4>, stats: &mut BatchStatistics) -> Result<()> {
+        let items = x.dims()[0];
         let mut found = Vec::new();
         let mut x = x;
         for stage in &self.stages {
@@ -458,7 +459,7 @@ impl ConvTower {
             found.extend(batch);
             x = out;
         }
-        stats.add(found)
+        stats.add(found, items)
     }
 
     /// The tower with each normalised stage's running statistics replaced by the means of
@@ -468,6 +469,10 @@ impl ConvTower {
         for stage in &mut self.stages {
             if let Some(norm) = &mut stage.norm {
                 let (mean, variance) = means.next().ok_or_else(BatchStatistics::misfit)?;
+                // Another width, or another network's tower with as many stages.
+                if mean.dims() != norm.gamma.dims() || variance.dims() != norm.gamma.dims() {
+                    return Err(BatchStatistics::misfit());
+                }
                 norm.running_mean = RunningState::new(mean);
                 norm.running_var = RunningState::new(variance);
             }
@@ -480,15 +485,17 @@ impl ConvTower {
 }
 
 /// Per-channel batch statistics of a network's normalised conv stages, summed over the
-/// batches seen ([`MatchNet::add_batch_statistics`]): what replaces the running statistics
-/// of weights they were not gathered under ([`MatchNet::with_batch_statistics`]), as
-/// stochastic weight averaging recomputes them for its averaged weights.
+/// batches seen ([`MatchNet::add_batch_statistics`]), each batch weighing its number of
+/// items (so a short last batch counts for what it holds): what replaces the running
+/// statistics of weights they were not gathered under ([`MatchNet::with_batch_statistics`]),
+/// as stochastic weight averaging recomputes them for its averaged weights.
 #[derive(Debug, Default)]
 pub struct BatchStatistics {
     /// For each normalised stage, first to last: the sums of the batches' means and of
-    /// their variances, `[C]` each.
+    /// their variances times the batches' sizes, `[C]` each.
     sums: Vec<(Tensor<1>, Tensor<1>)>,
     batches: usize,
+    items: usize,
 }
 
 impl BatchStatistics {
@@ -497,13 +504,18 @@ impl BatchStatistics {
         self.batches
     }
 
-    fn add(&mut self, batch: Vec<(Tensor<1>, Tensor<1>)>) -> Result<()> {
+    /// Adds one batch of `items` items' statistics (a mean and a variance a stage).
+    fn add(&mut self, batch: Vec<(Tensor<1>, Tensor<1>)>, items: usize) -> Result<()> {
+        if self.batches > 0 && batch.len() != self.sums.len() {
+            return Err(BatchStatistics::misfit());
+        }
+        let weight = items as f64;
+        let batch = batch
+            .into_iter()
+            .map(|(m, v)| (m.mul_scalar(weight), v.mul_scalar(weight)));
         if self.batches == 0 {
-            self.sums = batch;
+            self.sums = batch.collect();
         } else {
-            if batch.len() != self.sums.len() {
-                return Err(BatchStatistics::misfit());
-            }
             let sums = std::mem::take(&mut self.sums);
             self.sums = sums
                 .into_iter()
@@ -512,17 +524,19 @@ impl BatchStatistics {
                 .collect();
         }
         self.batches += 1;
+        self.items += items;
         Ok(())
     }
 
-    /// The mean a stage of the batches' means and of their variances.
+    /// The mean a stage of the batches' means and of their variances, each batch
+    /// weighing its size.
     fn means(&self) -> Result<Vec<(Tensor<1>, Tensor<1>)>> {
-        if self.batches == 0 {
+        if self.items == 0 {
             return Err(Error::Config(
                 "no batch was seen to recompute the normalisation's statistics from".into(),
             ));
         }
-        let n = self.batches as f64;
+        let n = self.items as f64;
         Ok(self
             .sums
             .iter()
@@ -960,6 +974,28 @@ impl MatchNet {
         }
     }
 
+    /// [`MatchNet::add_batch_statistics`] for the pairs `a, b` and their swaps, as
+    /// [`MatchNet::forward_both_orders`] computes them (training with swaps batched
+    /// together): the two-channel tower sees both orders, the siamese branch each patch
+    /// once.
+    pub fn add_batch_statistics_both_orders(
+        &self,
+        a: Tensor<4>,
+        b: Tensor<4>,
+        stats: &mut BatchStatistics,
+    ) -> Result<()> {
+        match self {
+            MatchNet::TwoChanClass(_) | MatchNet::TwoChanScore(_) => self.add_batch_statistics(
+                Tensor::cat(vec![a.clone(), b.clone()], 0),
+                Tensor::cat(vec![b, a], 0),
+                stats,
+            ),
+            MatchNet::SiameseClass(_)
+            | MatchNet::SiameseScore(_)
+            | MatchNet::SiameseDescriptor(_) => self.add_batch_statistics(a, b, stats),
+        }
+    }
+
     /// This network with every normalised stage's running statistics replaced by the means
     /// of `stats`' batches (gathered under these weights by
     /// [`MatchNet::add_batch_statistics`]); an error if no batch was added or the
@@ -1100,16 +1136,18 @@ mod tests {
         let t = |v: [f32; 2]| Tensor::<1>::from_floats(v, &device);
         let mut stats = BatchStatistics::default();
         assert!(stats.means().is_err(), "no batch, no statistics");
-        stats.add(vec![(t([1.0, 2.0]), t([3.0, 4.0]))]).unwrap();
-        stats.add(vec![(t([3.0, 6.0]), t([5.0, 8.0]))]).unwrap();
+        stats.add(vec![(t([1.0, 2.0]), t([3.0, 4.0]))], 3).unwrap();
+        stats.add(vec![(t([3.0, 6.0]), t([5.0, 8.0]))], 1).unwrap();
         assert_eq!(stats.batches(), 2);
+        // Weighted by the batches' sizes, 3 and 1: (3 * 1 + 3) / 4 = 1.5, (3 * 2 + 6) / 4 =
+        // 3; (3 * 3 + 5) / 4 = 3.5, (3 * 4 + 8) / 4 = 5.
         let means = stats.means().unwrap();
         let (mean, variance) = means[0].clone();
-        assert_eq!(floats(mean), [2.0, 4.0]);
-        assert_eq!(floats(variance), [4.0, 6.0]);
+        assert_eq!(floats(mean), [1.5, 3.0]);
+        assert_eq!(floats(variance), [3.5, 5.0]);
         // Another network's batch (two normalised stages, not one) is refused.
         let two = vec![(t([0.0; 2]), t([1.0; 2])), (t([0.0; 2]), t([1.0; 2]))];
-        assert!(stats.add(two).is_err());
+        assert!(stats.add(two, 1).is_err());
     }
 
     /// `[4, 1, 96, 96]` of a fixed ramp, as one batch on `device`.
@@ -1129,40 +1167,49 @@ mod tests {
             Architecture::SiameseScore,
             Architecture::SiameseDescriptor,
         ] {
-            let net = ModelConfig::new(architecture)
-                .with_batch_norm(true)
-                .with_dropout(0.0)
-                .init(&training);
-            // On the autodiff device each stage normalises with the batch's statistics.
-            let expected = net.forward(patches(0.0, &training), patches(1.0, &training));
-            let expected: Vec<f32> = expected.into_data().iter::<f32>().collect();
-            let net = net.valid();
-            let (a, b) = (patches(0.0, &plain), patches(1.0, &plain));
-            let score = |net: &MatchNet| -> Vec<f32> {
-                let out = net.forward(a.clone(), b.clone());
-                out.into_data().iter::<f32>().collect()
-            };
-            let distance = |x: &[f32]| {
-                x.iter()
-                    .zip(&expected)
-                    .map(|(x, e)| (x - e).abs())
-                    .fold(0.0f32, f32::max)
-            };
-            // The running statistics (one update from the initial 0 and 1) are not the
-            // batch's, so inference scores otherwise...
-            let before = distance(&score(&net));
-            let mut stats = BatchStatistics::default();
-            net.add_batch_statistics(a.clone(), b.clone(), &mut stats)
+            // Each pair once, or in both orders as training with swaps batched together.
+            for both in [false, true] {
+                let run = |net: &MatchNet, a: Tensor<4>, b: Tensor<4>| -> Vec<f32> {
+                    let out = match both {
+                        false => net.forward(a, b),
+                        true => net.forward_both_orders(a, b),
+                    };
+                    out.into_data().iter::<f32>().collect()
+                };
+                let net = ModelConfig::new(architecture)
+                    .with_batch_norm(true)
+                    .with_dropout(0.0)
+                    .init(&training);
+                // On the autodiff device each stage normalises with the batch's statistics.
+                let expected = run(&net, patches(0.0, &training), patches(1.0, &training));
+                let net = net.valid();
+                let (a, b) = (patches(0.0, &plain), patches(1.0, &plain));
+                let distance = |net: &MatchNet| {
+                    run(net, a.clone(), b.clone())
+                        .iter()
+                        .zip(&expected)
+                        .map(|(x, e)| (x - e).abs())
+                        .fold(0.0f32, f32::max)
+                };
+                // The running statistics (one update from the initial 0 and 1) are not the
+                // batch's, so inference scores otherwise...
+                let before = distance(&net);
+                let mut stats = BatchStatistics::default();
+                match both {
+                    false => net.add_batch_statistics(a.clone(), b.clone(), &mut stats),
+                    true => net.add_batch_statistics_both_orders(a.clone(), b.clone(), &mut stats),
+                }
                 .unwrap();
-            assert_eq!(stats.sums.len(), 4, "{architecture:?}: one entry a stage");
-            let net = net.with_batch_statistics(&stats).unwrap();
-            // ...until they are the batch's own.
-            let after = distance(&score(&net));
-            assert!(after < 1e-4, "{architecture:?}: {after}");
-            assert!(
-                before > 100.0 * after.max(1e-6),
-                "{architecture:?}: {before} {after}"
-            );
+                assert_eq!(stats.sums.len(), 4, "{architecture:?}: one entry a stage");
+                let net = net.with_batch_statistics(&stats).unwrap();
+                // ...until they are the batch's own.
+                let after = distance(&net);
+                assert!(after < 1e-4, "{architecture:?} {both}: {after}");
+                assert!(
+                    before > 100.0 * after.max(1e-6),
+                    "{architecture:?} {both}: {before} {after}"
+                );
+            }
         }
     }
 
@@ -1182,6 +1229,18 @@ mod tests {
             .err()
             .map(|e| e.to_string());
         assert!(err.unwrap_or_default().contains("do not fit"));
+        // As many stages, other widths: the siamese branch's, or twice the filters.
+        for other in [
+            ModelConfig::new(Architecture::SiameseScore),
+            ModelConfig::new(Architecture::TwoChanScore).with_width(2),
+        ] {
+            let net = other.clone().with_batch_norm(true).init(&plain);
+            let err = net
+                .with_batch_statistics(&stats)
+                .err()
+                .map(|e| e.to_string());
+            assert!(err.unwrap_or_default().contains("do not fit"), "{other:?}");
+        }
     }
 
     #[test]

@@ -174,12 +174,13 @@ impl SwapBatching {
 pub enum NormStatistics {
     /// burn's running statistics: each stage's exponential average (momentum 0.1) of the
     /// training batches' statistics, so mostly those of the last ten or so steps' raw
-    /// weights, even where the weights kept are their moving average
-    /// ([`TrainingConfig::weight_average`]). Runs saved before this option had these.
+    /// weights; under a weight average ([`TrainingConfig::weight_average`]) they are
+    /// averaged with the weights (the average of that average over the steps), not
+    /// gathered under the averaged weights. Runs saved before this option had these.
     #[default]
     Running,
     /// After every epoch, the means of the batch statistics of the epoch's first
-    /// [`NORM_STATISTICS_PAIRS`] training items under the weights validation sees (the
+    /// [`NORM_STATISTICS_ITEMS`] training items under the weights validation sees (the
     /// moving average, where there is one), as stochastic weight averaging recomputes them
     /// for its averaged weights. The items are as they are, unaugmented, as inference sees
     /// its pairs.
@@ -199,12 +200,12 @@ impl NormStatistics {
     }
 }
 
-/// Training items whose batch statistics replace the running ones under
-/// [`NormStatistics::Recomputed`]: 64 batches of 128, about a tenth of the real data's
-/// 86,720 items an epoch, so the pass costs about a thirtieth of an epoch (a forward pass
-/// alone). Even the last stage's 2x2 maps then give each channel's mean and variance
-/// 32,768 values.
-pub const NORM_STATISTICS_PAIRS: usize = 8192;
+/// Training items (a pair in one order) whose batch statistics replace the running ones
+/// under [`NormStatistics::Recomputed`]: 64 batches at the paper's 128, about a tenth of
+/// the real data's 86,720 items an epoch; the pass runs the conv towers forward only, so
+/// it costs at most a thirtieth of the epoch. Even the last stage's 2x2 maps then give
+/// each channel's mean and variance tens of thousands of values.
+pub const NORM_STATISTICS_ITEMS: usize = 8192;
 
 /// The pairs of training items (pair index, swapped) as they are, each swapped one with its
 /// patches in the other order.
@@ -225,24 +226,32 @@ fn pair_items<'a>(set: &'a PairSet, items: &[(usize, bool)]) -> Vec<PairItem<'a>
 
 /// `model` with its normalised stages' running statistics recomputed under its own weights
 /// from the items of `batches` (pair index, swapped), in order, until
-/// [`NORM_STATISTICS_PAIRS`] items have been seen ([`NormStatistics::Recomputed`]).
+/// [`NORM_STATISTICS_ITEMS`] items have been seen ([`NormStatistics::Recomputed`]); with
+/// `together`, each batch is its first half and that half swapped, and the towers see what
+/// training's [`MatchNet::forward_both_orders`] shows them.
 fn recompute_norm_statistics(
     model: MatchNet,
     train_set: &PairSet,
     batches: &[Vec<(usize, bool)>],
+    together: bool,
     device: &Device,
 ) -> Result<MatchNet> {
     let batcher = PairBatcher::new(device.clone());
     let mut stats = BatchStatistics::default();
     let mut seen = 0usize;
     for items in batches {
-        if seen >= NORM_STATISTICS_PAIRS {
+        if seen >= NORM_STATISTICS_ITEMS {
             break;
         }
-        let items = pair_items(train_set, items);
-        let batch = batcher.batch(&items);
-        model.add_batch_statistics(batch.a, batch.b, &mut stats)?;
         seen += items.len();
+        if together {
+            let given = pair_items(train_set, &items[..items.len() / 2]);
+            let batch = batcher.batch(&given);
+            model.add_batch_statistics_both_orders(batch.a, batch.b, &mut stats)?;
+        } else {
+            let batch = batcher.batch(&pair_items(train_set, items));
+            model.add_batch_statistics(batch.a, batch.b, &mut stats)?;
+        }
     }
     model.with_batch_statistics(&stats)
 }
@@ -424,7 +433,7 @@ impl TrainingConfig {
         if self.norm_statistics == NormStatistics::Recomputed && !self.model.batch_norm {
             return Err(Error::Config(format!(
                 "norm statistics {}: the {} network has no batch normalisation whose \
-                 statistics could be recomputed (train it with batch normalisation)",
+                 statistics could be recomputed (model.batch_norm; `train --batch-norm`)",
                 self.norm_statistics.name(),
                 self.model.architecture.name()
             )));
@@ -1281,7 +1290,7 @@ pub fn train(
         let inference = match config.norm_statistics {
             NormStatistics::Running => inference,
             NormStatistics::Recomputed => {
-                recompute_norm_statistics(inference, train_set, &batches, &plain_device)?
+                recompute_norm_statistics(inference, train_set, &batches, together, &plain_device)?
             }
         };
         let val_probs = predict(&inference, val_set, config.batch_size, &plain_device);

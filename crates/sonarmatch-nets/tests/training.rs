@@ -10,9 +10,11 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sonarmatch_core::pairs::{Pair, PairKind, PairSet, PatchInfo};
 use sonarmatch_core::{Patch, Scorer, PATCH_PIXELS, PATCH_SIZE};
+use sonarmatch_nets::data::{PairBatcher, PairItem};
 use sonarmatch_nets::model::Architecture;
+use sonarmatch_nets::model::BatchStatistics;
 use sonarmatch_nets::training::{
-    DataConfig, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary,
+    epoch_batches, predict, DataConfig, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary,
 };
 use sonarmatch_nets::{
     metrics, run_dir, train, LrSchedule, Matcher, McDropout, ModelConfig, NormStatistics,
@@ -923,12 +925,49 @@ fn recomputed_normalisation_statistics_change_validation_only_and_resume_exactly
     let resumed = resume(&recomputed, &train_set, &val_set, cut).unwrap();
     assert_eq!(resumed.history[1].val_loss, whole.history[1].val_loss);
     assert_eq!(resumed.history[1].val_auc, whole.history[1].val_auc);
-    // The published weights carry the recomputed statistics: they score as validation did.
+    // The published weights carry the recomputed statistics: they score as validation did,
+    // probabilities and all (the loss, not only the ranking).
     let best = resumed.best_epoch - 1;
     let matcher = Matcher::load(cut).unwrap();
     let labels: Vec<bool> = val_set.pairs.iter().map(|p| p.label).collect();
-    let auc = metrics::auc(&val_scores(&matcher, &val_set), &labels).unwrap();
+    let scores = val_scores(&matcher, &val_set);
+    let auc = metrics::auc(&scores, &labels).unwrap();
     assert!((auc - resumed.history[best].val_auc).abs() < 1e-9);
+    let loss = metrics::log_loss(&scores, &labels);
+    assert!(
+        (loss - resumed.history[best].val_loss).abs() < 1e-5,
+        "{loss} {:?}",
+        resumed.history[best]
+    );
+    // They were gathered under the kept (averaged) weights: gathered again under
+    // model.bpk's weights from the same epoch's items, they change no score.
+    let device = burn::prelude::Device::flex();
+    let kept = run_dir::load_weights(
+        recomputed.model.init(&device),
+        &cut.join(run_dir::WEIGHTS_FILE),
+    )
+    .unwrap();
+    let batcher = PairBatcher::new(device.clone());
+    let mut stats = BatchStatistics::default();
+    // Seed 3, no restart; every item of the epoch (96 of them, under the 8,192 read).
+    for items in epoch_batches(train_set.len(), true, false, 32, 3, best) {
+        let pairs: Vec<PairItem<'_>> = items
+            .iter()
+            .map(|&(i, swapped)| {
+                let (a, b) = train_set.patches_of(i);
+                let (a, b) = if swapped { (b, a) } else { (a, b) };
+                PairItem { a, b, label: false }
+            })
+            .collect();
+        let batch = batcher.batch(&pairs);
+        kept.add_batch_statistics(batch.a, batch.b, &mut stats)
+            .unwrap();
+    }
+    let before = predict(&kept, &val_set, 32, &device);
+    let again = kept.with_batch_statistics(&stats).unwrap();
+    for (b, a) in before.iter().zip(predict(&again, &val_set, 32, &device)) {
+        assert!((b - a).abs() < 1e-5, "{b} {a}");
+    }
     // Resuming with burn's running statistics instead is refused.
     let err = resume(&running, &train_set, &val_set, cut).unwrap_err();
     assert!(err.to_string().contains("/norm_statistics"), "{err}");

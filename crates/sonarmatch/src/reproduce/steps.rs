@@ -21,7 +21,7 @@ use sonarmatch_core::{Ensemble, Family, Method, Scorer, TestViews};
 use sonarmatch_nets::augment::AugmentConfig;
 use sonarmatch_nets::model::Init;
 use sonarmatch_nets::training::PAPER_HARD_NEGATIVE_WEIGHT;
-use sonarmatch_nets::{DeviceKind, LrSchedule, SwapBatching};
+use sonarmatch_nets::{DeviceKind, LrSchedule, NormStatistics, SwapBatching};
 
 use super::{fingerprint, kept_scores, STEPS_DIR, WORK_DIR};
 use crate::fit::{FitSpec, Preset};
@@ -1225,7 +1225,14 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         // Runs written before the schedule existed trained at a constant rate.
         && saved.get("lr_schedule").map_or(Some(LrSchedule::Constant), |v| {
             serde_json::from_value::<LrSchedule>(v.clone()).ok()
-        }) == Some(n.config.lr_schedule);
+        }) == Some(n.config.lr_schedule)
+        // And kept burn's running normalisation statistics.
+        && saved
+            .get("norm_statistics")
+            .map_or(Some(NormStatistics::Running), |v| {
+                serde_json::from_value::<NormStatistics>(v.clone()).ok()
+            })
+            == Some(n.config.norm_statistics);
     // Runs written before the fingerprint existed have none to compare.
     let saved_print = saved
         .pointer("/data/fingerprint")
@@ -1847,6 +1854,14 @@ mod tests {
         write(serde_json::json!({"epochs": 5, "model": {"dropout": 0.5}, "lr_schedule": "cosine"}));
         remove_other_budget_run(&run, &spec(Init::Default, 0, None), None).unwrap();
         assert!(!run.exists(), "another schedule: redone");
+        // Likewise recomputed normalisation statistics; burn's running ones, written or
+        // not, are the plan's.
+        for (statistics, kept) in [("running", true), ("recomputed", false)] {
+            write(serde_json::json!({"epochs": 5, "model": {"dropout": 0.5},
+                "norm_statistics": statistics}));
+            remove_other_budget_run(&run, &spec(Init::Default, 0, None), None).unwrap();
+            assert_eq!(run.is_dir(), kept, "{statistics}");
+        }
     }
 
     #[test]
