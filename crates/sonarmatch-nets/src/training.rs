@@ -179,11 +179,11 @@ pub enum NormStatistics {
     /// gathered under the averaged weights. Runs saved before this option had these.
     #[default]
     Running,
-    /// After every epoch, the means of the batch statistics of the epoch's first
-    /// [`NORM_STATISTICS_ITEMS`] training items under the weights validation sees (the
-    /// moving average, where there is one), as stochastic weight averaging recomputes them
-    /// for its averaged weights. The items are as they are, unaugmented, as inference sees
-    /// its pairs.
+    /// After every epoch, the means of the batch statistics of the epoch's first batches,
+    /// until [`NORM_STATISTICS_ITEMS`] training items (the batch that reaches it whole),
+    /// under the weights validation sees (the moving average, where there is one), as
+    /// stochastic weight averaging recomputes them for its averaged weights. The items are
+    /// as they are, unaugmented, as inference sees its pairs.
     Recomputed,
 }
 

@@ -147,12 +147,12 @@ pub struct Args {
     #[arg(long)]
     pub batch_norm: bool,
     /// The statistics a --batch-norm network normalises with once trained (validation,
-    /// model.bpk, inference, export; needs --batch-norm): running (burn's moving average of
-    /// the training batches' statistics, mostly the last ten or so steps' raw weights',
-    /// averaged with the weights under --weight-average) or recomputed (after every epoch,
-    /// from the epoch's first 8,192 training items, unaugmented, under the weights
-    /// validation sees: the weight average's, where there is one, as stochastic weight
-    /// averaging does) [default: running].
+    /// model.bpk, inference, export): running (burn's moving average of the training
+    /// batches' statistics, mostly the last ten or so steps' raw weights', averaged with
+    /// the weights under --weight-average) or recomputed (needs --batch-norm: after every
+    /// epoch, from the epoch's first batches, unaugmented, until 8,192 training items (64
+    /// batches of 128), under the weights validation sees: the weight average's, where
+    /// there is one, as stochastic weight averaging does) [default: running].
     #[arg(long, value_parser = values::norm_statistics())]
     pub norm_statistics: Option<NormStatistics>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
