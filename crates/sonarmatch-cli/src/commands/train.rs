@@ -141,9 +141,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub width: usize,
     /// Batch normalisation after every conv stage's pooling (not in the paper; off by
-    /// default). With --weight-average (the presets') the running statistics are averaged
-    /// with the weights, unless --norm-statistics recomputed. Refused by `mc-dropout:`
-    /// scorers.
+    /// default), its statistics recomputed for the kept weights after every epoch unless
+    /// --norm-statistics running. Refused by `mc-dropout:` scorers.
     #[arg(long)]
     pub batch_norm: bool,
     /// The statistics a --batch-norm network normalises with once trained (validation,
@@ -152,7 +151,9 @@ pub struct Args {
     /// the weights under --weight-average) or recomputed (needs --batch-norm: after every
     /// epoch, from the epoch's first batches, unaugmented, until 8,192 training items (64
     /// batches of 128), under the weights validation sees: the weight average's, where
-    /// there is one, as stochastic weight averaging does) [default: running].
+    /// there is one, as stochastic weight averaging does). On best-two-chan's recipe over
+    /// six seeds of the real data's unseen classes recomputed raised AUC on every seed
+    /// (docs/results/ablations.md) [default: recomputed with --batch-norm].
     #[arg(long, value_parser = values::norm_statistics())]
     pub norm_statistics: Option<NormStatistics>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
@@ -228,9 +229,14 @@ pub fn spec(args: &Args) -> FitSpec {
         }
         n.config.model.width = args.width;
         n.config.model.batch_norm = args.batch_norm;
-        if let Some(statistics) = args.norm_statistics {
-            n.config.norm_statistics = statistics;
-        }
+        // The library's default is burn's running statistics, which every run saved before
+        // the option had; a batch-normalised run from the command line recomputes them
+        // unless told otherwise.
+        n.config.norm_statistics = match args.norm_statistics {
+            Some(statistics) => statistics,
+            None if args.batch_norm => NormStatistics::Recomputed,
+            None => n.config.norm_statistics,
+        };
         n.config.device = args.device;
         n.options.resume = args.resume;
     }

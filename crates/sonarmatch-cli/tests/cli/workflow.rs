@@ -579,7 +579,7 @@ fn a_cosine_schedule_is_recorded_overrides_the_preset_and_an_unknown_one_is_name
 }
 
 #[test]
-fn recomputed_normalisation_statistics_are_recorded_and_need_batch_norm() {
+fn batch_norm_recomputes_its_statistics_unless_told_and_recomputing_needs_batch_norm() {
     let fx = Fixture::new(40);
     let args = [
         "--model",
@@ -594,6 +594,21 @@ fn recomputed_normalisation_statistics_are_recorded_and_need_batch_norm() {
     let config = json(&run.join("config.json"));
     assert_eq!(config["norm_statistics"], "recomputed");
     assert_eq!(config["model"]["batch_norm"], true);
+    // --batch-norm alone recomputes them too; running ones are asked for by name, and a
+    // network without normalisation records burn's default.
+    for (extra, statistics) in [
+        (&["--batch-norm"][..], "recomputed"),
+        (
+            &["--batch-norm", "--norm-statistics", "running"][..],
+            "running",
+        ),
+        (&[][..], "running"),
+    ] {
+        let run = fx.path(&format!("stats-{}", extra.len()));
+        fx.train(&args[..4], &run).args(extra).assert().success();
+        let config = json(&run.join("config.json"));
+        assert_eq!(config["norm_statistics"], statistics, "{extra:?}");
+    }
     // Without batch normalisation there is nothing to recompute: refused before training,
     // and no run directory is left.
     let bare = fx.path("bare");
