@@ -151,9 +151,10 @@ pub struct Args {
     /// the weights under --weight-average) or recomputed (needs --batch-norm: after every
     /// epoch, from the epoch's first batches, unaugmented, until 8,192 training items (64
     /// batches of 128), under the weights validation sees: the weight average's, where
-    /// there is one, as stochastic weight averaging does). On best-two-chan's recipe over
-    /// six seeds of the real data's unseen classes recomputed raised AUC on every seed
-    /// (docs/results/ablations.md) [default: recomputed with --batch-norm].
+    /// there is one, as stochastic weight averaging does). On best-two-chan's recipe, six
+    /// seeds, the real data's unseen classes: 0.950 ± 0.008 AUC recomputed, 0.922 ± 0.028
+    /// running, 0.904 ± 0.019 without normalisation (docs/results/ablations.md) [default:
+    /// recomputed with --batch-norm].
     #[arg(long, value_parser = values::norm_statistics())]
     pub norm_statistics: Option<NormStatistics>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
