@@ -2,7 +2,7 @@
 Every run here trained on this CPU (an AMD EPYC Zen 5) with the same pairs; the plain
 best-two-chan's seeds 7 and 8 come from bench/results/two-chan-width-bn-2026-12-24 (same
 WORK folder, same CPU), the batch-normalised runs' from there too.
-Usage: collect.py WORK_DIR OUT.json"""
+Usage: collect.py WORK_DIR OUT.json (run from the repository root)"""
 import json, os, statistics as st, sys
 
 W, OUT = sys.argv[1:3]

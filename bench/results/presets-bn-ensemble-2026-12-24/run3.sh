@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # After run2.sh: batch normalisation, its statistics recomputed, in the other preset,
 # `--model best` (the descriptor network) with --batch-norm --norm-statistics recomputed,
-# seeds 7-9, paired with run.sh's `best` runs of the same seeds.
+# seeds 7-9, paired with run.sh's `best` runs of the same seeds (stopped for time after
+# seed 7: 1,034 s a run).
 set -u
 P=${1:-/work/pairs}; W=${2:-/work/w2}; SM=${3:-target/release/sonarmatch}
 bench/train-seeds.sh "$P" "$W" best-bn-rc "$SM" "7 8 9" --model best --batch-norm --norm-statistics recomputed || exit 1
