@@ -35,7 +35,8 @@ out = {'cpu': 'AMD EPYC family 26 model 2 (Zen 5, AVX-512), 2 cores', 'recipes':
 for name, prefix in (('best', 'best'), ('best_two_chan', 'best-two-chan-w1'),
                      ('best_two_chan_bn', 'best-two-chan-bn'),
                      ('best_two_chan_bn_recomputed', 'best-two-chan-bn-rc'),
-                     ('best_bn_recomputed', 'best-bn-rc')):
+                     ('best_bn_recomputed', 'best-bn-rc'),
+                     ('best_two_chan_bn_recomputed_2_epochs', 'best-two-chan-bn-rc-2ep')):
     runs = [r for r in (run(prefix, s) for s in SEEDS) if r]
     if runs:
         out['recipes'][name] = {'runs': runs, 'd': stats([r['d']['auc'] for r in runs]),
@@ -52,7 +53,8 @@ def by_seed(name):
 
 
 PAIRED = {'best_two_chan_bn_recomputed': ['best_two_chan_bn', 'best_two_chan'],
-          'best_bn_recomputed': ['best'], 'best_two_chan_bn': ['best_two_chan']}
+          'best_bn_recomputed': ['best'], 'best_two_chan_bn': ['best_two_chan'],
+          'best_two_chan_bn_recomputed_2_epochs': ['best_two_chan_bn_recomputed']}
 for name, o in out['recipes'].items():
     line = (f"{name}: seeds {[r['seed'] for r in o['runs']]} D {o['d']['mean']:.3f} ± "
             f"{o['d']['sd'] or 0:.3f} {['%.3f' % v for v in o['d']['values']]} "
