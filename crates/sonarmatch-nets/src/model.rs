@@ -462,9 +462,9 @@ impl ConvTower {
         stats.add(found, items)
     }
 
-    /// The tower with each normalised stage's running statistics replaced by the means of
-    /// `stats`' batches.
-    fn with_batch_statistics(mut self, stats: &BatchStatistics) -> Result<ConvTower> {
+    /// Replaces each normalised stage's running statistics by the means of `stats`'
+    /// batches.
+    fn set_batch_statistics(&mut self, stats: &BatchStatistics) -> Result<()> {
         let mut means = stats.means()?.into_iter();
         for stage in &mut self.stages {
             if let Some(norm) = &mut stage.norm {
@@ -479,7 +479,7 @@ impl ConvTower {
         }
         match means.next() {
             Some(_) => Err(BatchStatistics::misfit()),
-            None => Ok(self),
+            None => Ok(()),
         }
     }
 }
@@ -948,6 +948,24 @@ impl MatchNet {
         }
     }
 
+    /// The conv tower: the two-channel network's, or the siamese branch's.
+    fn tower(&self) -> &ConvTower {
+        match self {
+            MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => &net.tower,
+            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => &net.branch.tower,
+            MatchNet::SiameseDescriptor(net) => &net.branch.tower,
+        }
+    }
+
+    /// [`MatchNet::tower`], to change.
+    fn tower_mut(&mut self) -> &mut ConvTower {
+        match self {
+            MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => &mut net.tower,
+            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => &mut net.branch.tower,
+            MatchNet::SiameseDescriptor(net) => &mut net.branch.tower,
+        }
+    }
+
     /// Adds the batch statistics of the pairs `a, b: [B, 1, 96, 96]` at every normalised
     /// conv stage to `stats`, each stage normalising with them as in training: the tower
     /// sees what it sees in `forward`, both patches as two channels (two-channel networks)
@@ -959,19 +977,14 @@ impl MatchNet {
         b: Tensor<4>,
         stats: &mut BatchStatistics,
     ) -> Result<()> {
-        match self {
-            MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => net
-                .tower
-                .add_batch_statistics(Tensor::cat(vec![a, b], 1), stats),
-            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => net
-                .branch
-                .tower
-                .add_batch_statistics(Tensor::cat(vec![a, b], 0), stats),
-            MatchNet::SiameseDescriptor(net) => net
-                .branch
-                .tower
-                .add_batch_statistics(Tensor::cat(vec![a, b], 0), stats),
-        }
+        let axis = match self {
+            MatchNet::TwoChanClass(_) | MatchNet::TwoChanScore(_) => 1,
+            MatchNet::SiameseClass(_)
+            | MatchNet::SiameseScore(_)
+            | MatchNet::SiameseDescriptor(_) => 0,
+        };
+        self.tower()
+            .add_batch_statistics(Tensor::cat(vec![a, b], axis), stats)
     }
 
     /// [`MatchNet::add_batch_statistics`] for the pairs `a, b` and their swaps, as
@@ -1000,29 +1013,9 @@ impl MatchNet {
     /// of `stats`' batches (gathered under these weights by
     /// [`MatchNet::add_batch_statistics`]); an error if no batch was added or the
     /// statistics are another network's.
-    pub fn with_batch_statistics(self, stats: &BatchStatistics) -> Result<MatchNet> {
-        Ok(match self {
-            MatchNet::TwoChanClass(mut net) => {
-                net.tower = net.tower.with_batch_statistics(stats)?;
-                MatchNet::TwoChanClass(net)
-            }
-            MatchNet::TwoChanScore(mut net) => {
-                net.tower = net.tower.with_batch_statistics(stats)?;
-                MatchNet::TwoChanScore(net)
-            }
-            MatchNet::SiameseClass(mut net) => {
-                net.branch.tower = net.branch.tower.with_batch_statistics(stats)?;
-                MatchNet::SiameseClass(net)
-            }
-            MatchNet::SiameseScore(mut net) => {
-                net.branch.tower = net.branch.tower.with_batch_statistics(stats)?;
-                MatchNet::SiameseScore(net)
-            }
-            MatchNet::SiameseDescriptor(mut net) => {
-                net.branch.tower = net.branch.tower.with_batch_statistics(stats)?;
-                MatchNet::SiameseDescriptor(net)
-            }
-        })
+    pub fn with_batch_statistics(mut self, stats: &BatchStatistics) -> Result<MatchNet> {
+        self.tower_mut().set_batch_statistics(stats)?;
+        Ok(self)
     }
 
     /// `x: [B, 1, 96, 96]` -> one unit descriptor a patch `[B, 96]`: the descriptor

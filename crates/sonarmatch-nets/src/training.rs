@@ -209,7 +209,7 @@ pub const NORM_STATISTICS_ITEMS: usize = 8192;
 
 /// The pairs of training items (pair index, swapped) as they are, each swapped one with its
 /// patches in the other order.
-fn pair_items<'a>(set: &'a PairSet, items: &[(usize, bool)]) -> Vec<PairItem<'a>> {
+pub fn pair_items<'a>(set: &'a PairSet, items: &[(usize, bool)]) -> Vec<PairItem<'a>> {
     items
         .iter()
         .map(|&(i, swapped)| {

@@ -10,11 +10,12 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use sonarmatch_core::pairs::{Pair, PairKind, PairSet, PatchInfo};
 use sonarmatch_core::{Patch, Scorer, PATCH_PIXELS, PATCH_SIZE};
-use sonarmatch_nets::data::{PairBatcher, PairItem};
+use sonarmatch_nets::data::PairBatcher;
 use sonarmatch_nets::model::Architecture;
 use sonarmatch_nets::model::BatchStatistics;
 use sonarmatch_nets::training::{
-    epoch_batches, predict, DataConfig, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary,
+    epoch_batches, pair_items, predict, DataConfig, SwapBatching, TrainOptions, TrainingConfig,
+    TrainingSummary,
 };
 use sonarmatch_nets::{
     metrics, run_dir, train, LrSchedule, Matcher, McDropout, ModelConfig, NormStatistics,
@@ -150,6 +151,17 @@ fn resume(
         ..TrainOptions::default()
     };
     train(config, train_set, val_set, dir, &options, &Silent)
+}
+
+/// Two runs took the same training steps: the same training loss and accuracy every epoch.
+fn assert_same_training_steps(a: &TrainingSummary, b: &TrainingSummary) {
+    assert_eq!(a.history.len(), b.history.len());
+    for (a, b) in a.history.iter().zip(&b.history) {
+        assert_eq!(
+            (a.train_loss, a.train_accuracy),
+            (b.train_loss, b.train_accuracy)
+        );
+    }
 }
 
 /// Each epoch's training loss.
@@ -341,12 +353,7 @@ fn a_weight_averaged_run_validates_the_average_and_resumes_it_exactly() {
     let whole = train_and_discard(&averaged, &train_set, &val_set, "avg-whole");
     // The same steps (the average never feeds back into training): the training figures
     // agree, while validation scores other weights.
-    for (a, p) in whole.history.iter().zip(&plain.history) {
-        assert_eq!(
-            (a.train_loss, a.train_accuracy),
-            (p.train_loss, p.train_accuracy)
-        );
-    }
+    assert_same_training_steps(&whole, &plain);
     assert_ne!(
         whole.history.iter().map(|r| r.val_loss).collect::<Vec<_>>(),
         plain.history.iter().map(|r| r.val_loss).collect::<Vec<_>>()
@@ -906,11 +913,8 @@ fn recomputed_normalisation_statistics_change_validation_only_and_resume_exactly
     let whole = train_and_discard(&recomputed, &train_set, &val_set, "bn-recomputed");
     // The same steps (the statistics are recomputed for validation and the published
     // weights, never fed back into training), other validation figures.
+    assert_same_training_steps(&whole, &plain);
     for (r, p) in whole.history.iter().zip(&plain.history) {
-        assert_eq!(
-            (r.train_loss, r.train_accuracy),
-            (p.train_loss, p.train_accuracy)
-        );
         assert_ne!(r.val_loss, p.val_loss);
     }
 
@@ -951,15 +955,7 @@ fn recomputed_normalisation_statistics_change_validation_only_and_resume_exactly
     let mut stats = BatchStatistics::default();
     // Seed 3, no restart; every item of the epoch (96 of them, under the 8,192 read).
     for items in epoch_batches(train_set.len(), true, false, 32, 3, best) {
-        let pairs: Vec<PairItem<'_>> = items
-            .iter()
-            .map(|&(i, swapped)| {
-                let (a, b) = train_set.patches_of(i);
-                let (a, b) = if swapped { (b, a) } else { (a, b) };
-                PairItem { a, b, label: false }
-            })
-            .collect();
-        let batch = batcher.batch(&pairs);
+        let batch = batcher.batch(&pair_items(&train_set, &items));
         kept.add_batch_statistics(batch.a, batch.b, &mut stats)
             .unwrap();
     }
