@@ -9,6 +9,8 @@
 //! (a 1024^3 product with `gemm`, the crate under the convolution kernels) and reports each
 //! network's inference as a fraction of it. `SONARMATCH_REFERENCE_CONV=1` times burn's own
 //! convolution, ReLU and pooling instead of the fused kernels (the "before").
+//! `SONARMATCH_BENCH_BATCH_NORM=1` times the networks with batch normalisation after each
+//! conv stage (`train --batch-norm`).
 
 use std::time::Instant;
 
@@ -144,6 +146,11 @@ fn latency_runs() -> usize {
         .unwrap_or(LATENCY_RUNS)
 }
 
+/// Whether `SONARMATCH_BENCH_BATCH_NORM=1` asks for batch-normalised networks.
+fn batch_norm() -> bool {
+    std::env::var("SONARMATCH_BENCH_BATCH_NORM").is_ok_and(|v| v == "1")
+}
+
 fn sync(t: Tensor<2>) {
     // Reading the values back waits for any asynchronous backend (wgpu) to finish.
     let _ = t.into_data();
@@ -153,7 +160,8 @@ fn bench(architecture: Architecture, kind: DeviceKind, peak_gflops: f64) -> serd
     let device = kind.training_device().expect("device");
     let plain = kind.device().expect("device");
     device.seed(1);
-    let mut model = ModelConfig::new(architecture).init(&device);
+    let config = ModelConfig::new(architecture).with_batch_norm(batch_norm());
+    let mut model = config.init(&device);
     let mut optim = burn::optim::AdamConfig::new()
         .with_epsilon(ADAM_EPSILON)
         .init();
@@ -227,6 +235,7 @@ fn bench(architecture: Architecture, kind: DeviceKind, peak_gflops: f64) -> serd
         "direct_conv": format!("{:?}", sonarmatch_nets::kernels::direct::isa()),
         // Which backward pass ran: the winners' (AVX2) or im2col's matrix products.
         "conv_backward": if sonarmatch_nets::kernels::winners::available() { "winners" } else { "im2col" },
+        "batch_norm": batch_norm(),
         "backend": if sonarmatch_nets::kernels::is_fast(&kind.device().expect("device")) {
             format!("{} + sonarmatch kernels", kind.name())
         } else {

@@ -381,10 +381,12 @@ impl ConvStage {
     fn forward(&self, x: Tensor<4>) -> Tensor<4> {
         let x = self.pooled(x);
         match &self.norm {
-            // burn normalises with the batch's statistics on an autodiff device in
-            // training mode (and updates the running ones), with the running ones
-            // elsewhere: validation, inference, the export.
-            Some(norm) => norm.forward(x),
+            // Training normalises with the batch's statistics (and updates the running
+            // ones); validation, inference and the export with the running ones.
+            Some(norm) if x.device().is_autodiff() && norm.training.is_enabled() => {
+                normalise_training(norm, x)
+            }
+            Some(norm) => crate::kernels::batch_norm(norm, x),
             None => x,
         }
     }
@@ -400,7 +402,7 @@ impl ConvStage {
         let x = self.pooled(x);
         match &self.norm {
             Some(norm) => {
-                let out = burn::tensor::module::batch_norm_train(
+                let out = crate::kernels::batch_norm_train(
                     x,
                     norm.gamma.val(),
                     norm.beta.val(),
@@ -411,6 +413,26 @@ impl ConvStage {
             None => (x, None),
         }
     }
+}
+
+/// burn's `BatchNorm::forward` in training mode with the normalisation itself in
+/// [`crate::kernels::batch_norm_train`]: the module's forward pass cannot be given another
+/// kernel, so its running-statistics update (momentum-weighted, the biased variance) is
+/// repeated here, as burn-nn 0.22.1 writes it.
+fn normalise_training(norm: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
+    let device = x.device();
+    let out = crate::kernels::batch_norm_train(x, norm.gamma.val(), norm.beta.val(), norm.epsilon);
+    let update = |running: &burn::module::RunningState<Tensor<1>>, batch: Tensor<1>| {
+        let value = running
+            .value_sync()
+            .to_device(&device)
+            .mul_scalar(1.0 - norm.momentum)
+            .add(batch.detach().mul_scalar(norm.momentum));
+        running.update(value.detach());
+    };
+    update(&norm.running_mean, out.mean);
+    update(&norm.running_var, out.variance);
+    out.output
 }
 
 /// Four conv stages and a flatten: `[B, C, 96, 96]` -> `[B, last * 2 * 2]`.
@@ -1105,6 +1127,36 @@ mod tests {
         let x = Tensor::<4>::zeros([3, 1, INPUT_SIZE, INPUT_SIZE], &Device::flex());
         let embedded = net.embed(x).map(|d| d.dims());
         assert_eq!(embedded, Some([3, BRANCH_FEATURES]));
+    }
+
+    /// Training mode's normalisation through the kernel leaves the module as burn's own
+    /// forward pass would: the same output and the same running statistics, twice over
+    /// (the second update starts from the first's).
+    #[test]
+    fn training_normalisation_updates_the_running_statistics_as_burn_does() {
+        let device = Device::flex().autodiff();
+        device.seed(4);
+        let theirs = BatchNormConfig::new(3).init(&device);
+        let ours = theirs.clone();
+        for step in 0..2 {
+            let x = Tensor::<4>::random(
+                [2, 3, 4, 4],
+                burn::tensor::Distribution::Normal(step as f64, 3.0),
+                &device,
+            );
+            let a = normalise_training(&ours, x.clone()).into_data();
+            let b = theirs.forward(x).into_data();
+            a.assert_approx_eq::<f32>(&b, burn::tensor::Tolerance::absolute(1e-5));
+            for (o, t) in [
+                (&ours.running_mean, &theirs.running_mean),
+                (&ours.running_var, &theirs.running_var),
+            ] {
+                o.value().into_data().assert_approx_eq::<f32>(
+                    &t.value().into_data(),
+                    burn::tensor::Tolerance::absolute(1e-5),
+                );
+            }
+        }
     }
 
     #[test]

@@ -16,6 +16,7 @@
 
 pub mod conv;
 pub mod direct;
+pub mod norm;
 pub mod stage;
 #[cfg(test)]
 mod test_data;
@@ -23,7 +24,9 @@ pub mod winners;
 
 use std::sync::Arc;
 
-use burn::backend::{backend_extension, tensor::FloatTensor, Backend, Flex, TensorMetadata};
+use burn::backend::{
+    backend_extension, tensor::FloatTensor, AutodiffBackend, Backend, Flex, TensorMetadata,
+};
 use burn::nn::conv::Conv2d;
 use burn::nn::PaddingConfig2d;
 use burn::tensor::{DType, Device, Shape, Tensor, TensorData};
@@ -71,6 +74,64 @@ pub trait StageGrad: Backend {
         FloatTensor<Self>,
         FloatTensor<Self>,
     );
+}
+
+/// Batch normalisation with the batch's own statistics (training's arithmetic) as one
+/// backend operation: [`norm`]'s passes instead of burn's reductions over copied maps.
+#[backend_extension(Flex, Autodiff)]
+pub trait NormKernels: Backend {
+    /// `x: [n, c, h, w]`, `gamma`, `beta`: `[c]` -> the normalised map `[n, c, h, w]`, and
+    /// the batch's mean and biased variance `[c]` each (untracked under autodiff).
+    fn batch_norm_batch(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>);
+}
+
+/// Batch normalisation with given statistics (the running ones) outside training, where
+/// no gradient is taken: flex only, so [`batch_norm`] sends it nothing from an autodiff
+/// device.
+#[backend_extension(Flex)]
+pub trait NormInference: Backend {
+    /// `x: [n, c, h, w]`, `gamma`, `beta`, `mean`, `variance`: `[c]` -> `[n, c, h, w]`.
+    fn batch_norm_given(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        mean: FloatTensor<Self>,
+        variance: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> FloatTensor<Self>;
+}
+
+/// The backward pass the autodiff wrapper of [`NormKernels`] calls on the inner backend.
+pub trait NormGrad: Backend {
+    /// Gradients of input, gamma and beta from the output gradient and the statistics
+    /// the forward pass returned.
+    fn batch_norm_batch_backward(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        mean: FloatTensor<Self>,
+        variance: FloatTensor<Self>,
+        epsilon: f64,
+        output_grad: FloatTensor<Self>,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>);
+}
+
+/// The shape of a map to normalise, read from the tensor: `[n, c, h, w]` -> `n, c, h * w`
+/// (missing axes read as 0, an empty map).
+fn norm_shape(x: &FloatTensor<Flex>) -> (norm::NormShape, Vec<usize>) {
+    let xs = x.shape();
+    let dims: Vec<usize> = (0..xs.num_dims()).map(|i| xs[i]).collect();
+    let dim = |i: usize| dims.get(i).copied().unwrap_or(0);
+    let shape = norm::NormShape {
+        batch: dim(0),
+        channels: dim(1),
+        plane: dims.iter().skip(2).product::<usize>() * usize::from(dims.len() > 2),
+    };
+    (shape, dims)
 }
 
 /// The shape of the stage, read from the tensors. [`conv_relu_pool`] only sends shapes and
@@ -229,6 +290,143 @@ impl<B: Backend + StageKernels + StageGrad, C: CheckpointStrategy> StageKernels 
     }
 }
 
+impl NormKernels for Flex {
+    fn batch_norm_batch(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        let (s, dims) = norm_shape(&x);
+        let (x, gamma, beta) = (contiguous(x), contiguous(gamma), contiguous(beta));
+        let out = norm::forward(values(&x), values(&gamma), values(&beta), epsilon, &s);
+        (
+            flex_tensor(out.output, dims),
+            flex_tensor(out.mean, vec![s.channels]),
+            flex_tensor(out.variance, vec![s.channels]),
+        )
+    }
+}
+
+impl NormInference for Flex {
+    fn batch_norm_given(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        mean: FloatTensor<Self>,
+        variance: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> FloatTensor<Self> {
+        let (s, dims) = norm_shape(&x);
+        let [x, gamma, beta, mean, variance] = [x, gamma, beta, mean, variance].map(contiguous);
+        let out = norm::normalise(
+            values(&x),
+            values(&gamma),
+            values(&beta),
+            values(&mean),
+            values(&variance),
+            epsilon,
+            &s,
+        );
+        flex_tensor(out, dims)
+    }
+}
+
+impl NormGrad for Flex {
+    fn batch_norm_batch_backward(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        mean: FloatTensor<Self>,
+        variance: FloatTensor<Self>,
+        epsilon: f64,
+        output_grad: FloatTensor<Self>,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        let (s, dims) = norm_shape(&x);
+        let (x, gamma, dy) = (contiguous(x), contiguous(gamma), contiguous(output_grad));
+        let (mean, variance) = (contiguous(mean), contiguous(variance));
+        let g = norm::backward(
+            values(&x),
+            values(&gamma),
+            values(&mean),
+            values(&variance),
+            epsilon,
+            values(&dy),
+            &s,
+        );
+        (
+            flex_tensor(g.input, dims),
+            flex_tensor(g.gamma, vec![s.channels]),
+            flex_tensor(g.beta, vec![s.channels]),
+        )
+    }
+}
+
+impl<B: Backend + NormKernels + NormGrad, C: CheckpointStrategy> NormKernels for Autodiff<B, C> {
+    fn batch_norm_batch(
+        x: FloatTensor<Self>,
+        gamma: FloatTensor<Self>,
+        beta: FloatTensor<Self>,
+        epsilon: f64,
+    ) -> (FloatTensor<Self>, FloatTensor<Self>, FloatTensor<Self>) {
+        #[derive(Debug)]
+        struct BatchNormBatch;
+
+        impl<B: Backend + NormGrad> Backward<B, 3> for BatchNormBatch {
+            // The input and gamma as the forward pass saw them, its statistics, epsilon.
+            type State = (
+                FloatTensor<B>,
+                FloatTensor<B>,
+                FloatTensor<B>,
+                FloatTensor<B>,
+                f64,
+            );
+
+            fn backward(
+                self,
+                ops: Ops<Self::State, 3>,
+                grads: &mut Gradients,
+                _checkpointer: &mut Checkpointer,
+            ) {
+                let [node_x, node_gamma, node_beta] = ops.parents;
+                let grad = grads.consume::<B>(&ops.node);
+                let (x, gamma, mean, variance, epsilon) = ops.state;
+                let (dx, dgamma, dbeta) =
+                    B::batch_norm_batch_backward(x, gamma, mean, variance, epsilon, grad);
+                for (node, g) in [(node_x, dx), (node_gamma, dgamma), (node_beta, dbeta)] {
+                    if let Some(node) = node {
+                        grads.register::<B>(node.id, g);
+                    }
+                }
+            }
+        }
+
+        let prep = BatchNormBatch
+            .prepare::<C>([x.node(), gamma.node(), beta.node()])
+            .compute_bound()
+            .stateful();
+        let (out, mean, variance) = match prep {
+            OpsKind::Tracked(prep) => {
+                let (x, gamma) = (x.into_primitive(), gamma.into_primitive());
+                let (out, mean, variance) =
+                    B::batch_norm_batch(x.clone(), gamma.clone(), beta.into_primitive(), epsilon);
+                let state = (x, gamma, mean.clone(), variance.clone(), epsilon);
+                (prep.finish(state, out), mean, variance)
+            }
+            OpsKind::UnTracked(prep) => {
+                let (out, mean, variance) = B::batch_norm_batch(
+                    x.into_primitive(),
+                    gamma.into_primitive(),
+                    beta.into_primitive(),
+                    epsilon,
+                );
+                (prep.finish(out), mean, variance)
+            }
+        };
+        // The statistics feed the running averages only: detached, as burn's are.
+        (out, Self::from_inner(mean), Self::from_inner(variance))
+    }
+}
+
 /// Environment variable that sends every convolution through burn's own `Conv2d` instead
 /// (set to `1`): the "before" of the benchmarks, and a cross-check when results look wrong.
 pub const REFERENCE_CONV_ENV: &str = "SONARMATCH_REFERENCE_CONV";
@@ -279,6 +477,50 @@ pub fn conv_relu_pool(
     Tensor::from_dispatch(out)
 }
 
+/// Batch normalisation of `x: [B, C, H, W]` with the batch's own statistics, which come
+/// back too (`[C]` each, detached): [`NormKernels`] on flex, burn's own
+/// `batch_norm_train` elsewhere (and under `SONARMATCH_REFERENCE_CONV=1`).
+pub fn batch_norm_train(
+    x: Tensor<4>,
+    gamma: Tensor<1>,
+    beta: Tensor<1>,
+    epsilon: f64,
+) -> burn::tensor::module::BatchNormTrainOutput<4> {
+    if !(is_fast(&x.device()) && x.dtype() == DType::F32) {
+        return burn::tensor::module::batch_norm_train(x, gamma, beta, epsilon);
+    }
+    let (output, mean, variance) = <burn::backend::Dispatch as NormKernels>::batch_norm_batch(
+        x.into_dispatch(),
+        gamma.into_dispatch(),
+        beta.into_dispatch(),
+        epsilon,
+    );
+    burn::tensor::module::BatchNormTrainOutput {
+        output: Tensor::from_dispatch(output),
+        mean: Tensor::from_dispatch(mean),
+        variance: Tensor::from_dispatch(variance),
+    }
+}
+
+/// `norm`'s forward pass outside training: `x: [B, C, H, W]` normalised with its
+/// running statistics, by [`NormInference`] on flex without autodiff, by burn's module
+/// elsewhere.
+pub fn batch_norm(norm: &burn::nn::BatchNorm, x: Tensor<4>) -> Tensor<4> {
+    let device = x.device();
+    if device.is_autodiff() || !is_fast(&device) || x.dtype() != DType::F32 {
+        return norm.forward(x);
+    }
+    let out = <burn::backend::Dispatch as NormInference>::batch_norm_given(
+        x.into_dispatch(),
+        norm.gamma.val().into_dispatch(),
+        norm.beta.val().into_dispatch(),
+        norm.running_mean.value().to_device(&device).into_dispatch(),
+        norm.running_var.value().to_device(&device).into_dispatch(),
+        norm.epsilon,
+    );
+    Tensor::from_dispatch(out)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -287,7 +529,7 @@ mod tests {
     use burn::tensor::activation::relu;
     use burn::tensor::Distribution;
 
-    fn close(a: Tensor<4>, b: Tensor<4>, what: &str) {
+    fn close<const D: usize>(a: Tensor<D>, b: Tensor<D>, what: &str) {
         let a = a.into_data().try_to_vec::<f32>().expect("f32");
         let b = b.into_data().try_to_vec::<f32>().expect("f32");
         assert_eq!(a.len(), b.len(), "{what}: lengths");
@@ -375,6 +617,52 @@ mod tests {
                 bias_grad(&grads_theirs),
                 "bias gradient",
             );
+        }
+    }
+
+    /// The batch normalisation against burn's `batch_norm_train`: output, statistics and
+    /// the three gradients, on an odd little map, on the first stage's maps at batch 2, and
+    /// on a 1x1 plane.
+    #[test]
+    fn batch_norm_agrees_with_burns_forward_and_backward() {
+        for (batch, channels, side) in [(3, 4, 5), (2, 32, 46), (4, 2, 1)] {
+            let device = Device::flex().autodiff();
+            device.seed(5);
+            let shape = [batch, channels, side, side];
+            let x =
+                Tensor::<4>::random(shape, Distribution::Normal(1.0, 2.0), &device).require_grad();
+            let gamma = Tensor::<1>::random([channels], Distribution::Uniform(0.5, 1.5), &device)
+                .require_grad();
+            let beta =
+                Tensor::<1>::random([channels], Distribution::Default, &device).require_grad();
+            let r = Tensor::<4>::random(shape, Distribution::Default, &device);
+
+            let ours = batch_norm_train(x.clone(), gamma.clone(), beta.clone(), 1e-5);
+            let theirs = burn::tensor::module::batch_norm_train(
+                x.clone(),
+                gamma.clone(),
+                beta.clone(),
+                1e-5,
+            );
+            close(ours.output.clone(), theirs.output.clone(), "output");
+            close(ours.mean, theirs.mean, "mean");
+            close(ours.variance, theirs.variance, "variance");
+
+            let grads_ours = (ours.output * r.clone()).sum().backward();
+            let grads_theirs = (theirs.output * r).sum().backward();
+            let grad = |t: &Tensor<4>, g| t.grad(g).expect("a gradient");
+            close(
+                grad(&x, &grads_ours),
+                grad(&x, &grads_theirs),
+                "input gradient",
+            );
+            for (t, what) in [(&gamma, "gamma gradient"), (&beta, "beta gradient")] {
+                close(
+                    t.grad(&grads_ours).expect("ours"),
+                    t.grad(&grads_theirs).expect("theirs"),
+                    what,
+                );
+            }
         }
     }
 }
