@@ -71,7 +71,7 @@ def load_describer(spec: str) -> Describer:
     network's run directory (siamese-class, siamese-score, siamese-descriptor), a tuned keypoint
     run, or a keypoint mean descriptor's name such as "sift-mean" or "orb-mean:20"; any of
     these after "mirrored:" describes each patch with its mirror image (as a run trained with
-    `--model best`, `--test-views mirrored` or `mirrored-both-orders` does by itself)."""
+    `--model best-descriptor`, `--test-views mirrored` or `mirrored-both-orders` does by itself)."""
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(
             f"load_describer takes a run directory or a descriptor name, not {type(spec).__name__}"

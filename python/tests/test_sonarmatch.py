@@ -206,10 +206,10 @@ FOUR_VIEWS = {f"{m}-four-views": m for m in ["two-chan-class", "siamese-class"]}
 
 
 @pytest.mark.parametrize(
-    # best and best-two-chan: the presets, whose runs score each pair mirrored as well, and so
+    # best and best-descriptor: the presets, whose runs score each pair mirrored as well, and so
     # do their graphs.
     "model", ["two-chan-class", "two-chan-score", "siamese-class", "siamese-score", "siamese-descriptor",
-              "best", "best-two-chan", *FOUR_VIEWS]
+              "best", "best-descriptor", *FOUR_VIEWS]
 )
 def test_onnx_runtime_runs_the_export_to_the_same_scores(
     pairs_dir: Path, net_dir: Path, model: str

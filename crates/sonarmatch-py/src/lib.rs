@@ -255,8 +255,8 @@ impl Describer {
 
 /// Loads a descriptor model: a siamese network's run directory, a tuned keypoint run, or
 /// a keypoint mean descriptor's name (`sift-mean`, `orb-mean:20`); any of these after
-/// `mirrored:` describes each patch with its mirror image (a run trained with `--model best`
-/// or `--test-views mirrored` or `mirrored-both-orders` does so by itself).
+/// `mirrored:` describes each patch with its mirror image (a run trained with `--model
+/// best-descriptor` or `--test-views mirrored` or `mirrored-both-orders` does so by itself).
 #[pyfunction]
 fn load_describer(py: Python<'_>, spec: &str) -> PyResult<Describer> {
     let owned = spec.to_string();

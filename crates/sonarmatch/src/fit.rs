@@ -76,32 +76,33 @@ fn network(method: Method) -> Architecture {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Preset {
     /// The best single-model recipe measured on the real data's unseen classes (split D):
-    /// `siamese-descriptor`, one epoch, the learning rate decayed along a half cosine, a
-    /// moving average of the weights with decay 0.998, scored with each pair mirrored as
-    /// well. Over seeds 7-12 on an AMD EPYC Zen 3: D AUC 0.918 ± 0.024, against 0.880 ±
-    /// 0.047 for the same recipe at a constant rate (better on five seeds of six) and 0.846
-    /// ± 0.054 for the plain one-epoch network (six other seeds, a Zen 5); on the training
-    /// classes (split S) 0.939 against 0.949 at a constant rate.
+    /// `two-chan-class` with batch normalisation after each conv stage, its statistics
+    /// recomputed for the kept weights after the epoch, one epoch, the learning rate
+    /// decayed along a half cosine, a moving average of the weights with decay 0.998,
+    /// scored with each pair mirrored as well. Over seeds 7-12 on an AMD EPYC Zen 5: D AUC
+    /// 0.950 ± 0.008 and S 0.938 ± 0.003, against 0.922 ± 0.028 with burn's running
+    /// statistics and 0.904 ± 0.019 without normalisation (the same schedule), and 0.907 ±
+    /// 0.011 for [`Preset::BestDescriptor`] on the same CPU.
     Best,
-    /// [`Preset::Best`]'s schedule on `two-chan-class` (one epoch, cosine decay, weight
-    /// average 0.998, mirrored): over seeds 7-12 D AUC 0.904 ± 0.019, as good as five
-    /// epochs of the paper's schedule, but S only 0.850. Not a single model to pick (that is
-    /// `best`), an ensemble partner: its six seeds and `best`'s six, two architectures,
-    /// gave D 0.950 and S 0.951 as one ensemble, against 0.933 and 0.951 for `best`'s six
-    /// alone (docs/results/ablations.md).
-    BestTwoChan,
+    /// The best recipe measured for the descriptor network, whose runs also give each
+    /// patch a descriptor (`embed`, `index`, `retrieve`): `siamese-descriptor` with
+    /// [`Preset::Best`]'s schedule and no normalisation. Over seeds 7-12, D AUC 0.918 ±
+    /// 0.024 on an AMD EPYC Zen 3 and 0.907 ± 0.011 on a Zen 5, S 0.939 (Zen 3). Its six
+    /// seeds and `best`'s six as one ensemble: D 0.955, S 0.959, against 0.959 and 0.943
+    /// for `best`'s six alone (docs/results/ablations.md).
+    BestDescriptor,
 }
 
 impl Preset {
     /// Every preset, in `--help` order; together their runs make the best ensemble
     /// (`reproduce`'s step `best-ensemble`).
-    pub const ALL: [Preset; 2] = [Preset::Best, Preset::BestTwoChan];
+    pub const ALL: [Preset; 2] = [Preset::Best, Preset::BestDescriptor];
 
     /// The command-line name.
     pub fn name(self) -> &'static str {
         match self {
             Preset::Best => "best",
-            Preset::BestTwoChan => "best-two-chan",
+            Preset::BestDescriptor => "best-descriptor",
         }
     }
 
@@ -113,17 +114,22 @@ impl Preset {
     /// The recipe's fit, seeded with `seed`; unchecked, like [`FitSpec::defaults`], so that
     /// settings can be changed before [`ParamGuard::check`].
     pub fn spec(self, seed: u64) -> FitSpec {
-        let architecture = match self {
-            Preset::Best => Architecture::SiameseDescriptor,
-            Preset::BestTwoChan => Architecture::TwoChanClass,
+        let (architecture, batch_norm) = match self {
+            Preset::Best => (Architecture::TwoChanClass, true),
+            Preset::BestDescriptor => (Architecture::SiameseDescriptor, false),
         };
-        // One schedule for both: the one measured best for the descriptor network.
-        let mut spec = NetworkSpec::paper(ModelConfig::new(architecture));
+        // One schedule for both: the one measured best for the descriptor network, then
+        // for two-chan-class with batch normalisation.
+        let mut spec =
+            NetworkSpec::paper(ModelConfig::new(architecture).with_batch_norm(batch_norm));
         spec.config.seed = seed;
         spec.config.epochs = 1;
         spec.config.weight_average = Some(0.998);
         spec.config.lr_schedule = sonarmatch_nets::LrSchedule::Cosine;
         spec.config.test_views = sonarmatch_core::TestViews::Mirrored;
+        if batch_norm {
+            spec.config.norm_statistics = sonarmatch_nets::NormStatistics::Recomputed;
+        }
         FitSpec::Network(spec)
     }
 }
@@ -185,31 +191,42 @@ mod tests {
     }
 
     #[test]
-    fn the_best_preset_is_the_measured_recipe() {
+    fn the_presets_are_the_measured_recipes() {
         let FitSpec::Network(spec) = Preset::Best.spec(3) else {
             panic!("the best preset is a network")
         };
         let c = &spec.config;
-        assert_eq!(c.model.architecture, Architecture::SiameseDescriptor);
+        assert_eq!(c.model.architecture, Architecture::TwoChanClass);
+        assert!(c.model.batch_norm);
+        assert_eq!(
+            c.norm_statistics,
+            sonarmatch_nets::NormStatistics::Recomputed
+        );
         assert_eq!((c.epochs, c.seed, c.batch_size), (1, 3, 128));
         assert_eq!(c.weight_average, Some(0.998));
         assert_eq!(c.learning_rate, 1e-3);
         assert_eq!(c.lr_schedule, sonarmatch_nets::LrSchedule::Cosine);
         assert_eq!(c.test_views, sonarmatch_core::TestViews::Mirrored);
         assert!(FitSpec::Network(spec.clone()).check().is_ok());
-        // Its ensemble partner: the same schedule on two-chan-class.
-        let FitSpec::Network(two) = Preset::BestTwoChan.spec(3) else {
+        // The descriptor recipe: the same schedule on siamese-descriptor, unnormalised.
+        let FitSpec::Network(desc) = Preset::BestDescriptor.spec(3) else {
             panic!("a network")
         };
-        assert_eq!(two.config.model.architecture, Architecture::TwoChanClass);
-        let mut same = two.config.clone();
+        assert_eq!(
+            desc.config.model.architecture,
+            Architecture::SiameseDescriptor
+        );
+        assert!(!desc.config.model.batch_norm);
+        let mut same = desc.config.clone();
         same.model = c.model.clone();
+        same.norm_statistics = c.norm_statistics;
         assert_eq!(format!("{same:?}"), format!("{c:?}"));
         assert_eq!(
-            Preset::from_name("best-two-chan"),
-            Some(Preset::BestTwoChan)
+            Preset::from_name("best-descriptor"),
+            Some(Preset::BestDescriptor)
         );
-        assert!(FitSpec::Network(two).check().is_ok());
+        assert_eq!(Preset::from_name("best-two-chan"), None);
+        assert!(FitSpec::Network(desc).check().is_ok());
     }
 
     #[test]

@@ -33,7 +33,7 @@ pub struct Args {
     /// `mirrored:` before any of these describes each patch with its mirror image (the two
     /// summed, to unit length): on the real data's unseen classes a higher mAP for the
     /// descriptor network on every seed measured, a lower one on its training classes. A
-    /// run trained with `--model best`, `--test-views mirrored` or `--test-views
+    /// run trained with `--model best-descriptor`, `--test-views mirrored` or `--test-views
     /// mirrored-both-orders` does so by itself (and `mirrored:` before it is refused; one
     /// patch has no order).
     #[arg(long, value_name = "RUN_DIR|NAME-mean")]

@@ -24,8 +24,8 @@ use crate::values;
 /// network (siamese-descriptor, not in the paper), evaluates all on test split D and the
 /// networks also on S (the siamese ones and SIFT's mean descriptor also for retrieval), then
 /// the presets over three training seeds or --seeds, whichever is more (step `best`, the
-/// best single recipe `train --model best`: "sonarmatch best"; step `best-two-chan`, its
-/// schedule on two-chan-class; each its own recipe, of which the budget's flags change only
+/// best single recipe `train --model best`: "sonarmatch best"; step `best-descriptor`, its
+/// schedule on siamese-descriptor; each its own recipe, of which the budget's flags change only
 /// --device and the caps on pairs), the presets' runs as one ensemble (step
 /// `best-ensemble`: "sonarmatch ensemble"; these three steps not with --quick or on
 /// synthetic data unless --steps names them), then the ensemble of the five networks

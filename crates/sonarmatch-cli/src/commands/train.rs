@@ -29,12 +29,13 @@ use crate::values::{self, ModelChoice};
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Network (the paper's section III-B), or `best`: the best recipe measured on the real
-    /// data's unseen classes (siamese-descriptor, --epochs 1, --lr-schedule cosine,
-    /// --weight-average 0.998, --test-views mirrored; 0.918 ± 0.024 AUC over six seeds,
-    /// docs/results/ablations.md), or `best-two-chan`: the same schedule on two-chan-class
-    /// (0.904 ± 0.019 alone; with `best`'s runs as one `ensemble:` scorer 0.950). Options
-    /// given with a preset change its settings (`best` without the weight average is
-    /// --model siamese-descriptor --epochs 1 --lr-schedule cosine --test-views mirrored).
+    /// data's unseen classes (two-chan-class --batch-norm, --epochs 1, --lr-schedule cosine,
+    /// --weight-average 0.998, --test-views mirrored; 0.950 ± 0.008 AUC over six seeds,
+    /// docs/results/ablations.md), or `best-descriptor`: the same schedule on
+    /// siamese-descriptor, whose runs also give descriptors (`embed`, `index`; 0.907 ± 0.011
+    /// alone; with `best`'s runs as one `ensemble:` scorer 0.955). Options given with a
+    /// preset change its settings (`best` without the weight average is --model
+    /// two-chan-class --batch-norm --epochs 1 --lr-schedule cosine --test-views mirrored).
     #[arg(long, value_parser = values::train_models())]
     pub model: ModelChoice,
     /// Training pairs (a `.pairs` file from `sonarmatch pairs`).
@@ -60,8 +61,7 @@ pub struct Args {
     /// --lr at the first step along a half cosine towards zero, reached a step after the
     /// last epoch's last step, whether or not --patience stops the run earlier; a cosine
     /// run resumes only with the same --epochs). On the real data's unseen classes cosine
-    /// raised the best recipe's AUC on five of six seeds (docs/results/ablations.md); a
-    /// --model best run trained before 2026-12-24 resumes with --lr-schedule constant
+    /// raised the descriptor recipe's AUC on five of six seeds (docs/results/ablations.md)
     /// [default: constant; cosine for the presets].
     #[arg(long, value_parser = values::lr_schedules())]
     pub lr_schedule: Option<LrSchedule>,
@@ -141,8 +141,8 @@ pub struct Args {
     #[arg(long, default_value_t = 1, value_name = "N")]
     pub width: usize,
     /// Batch normalisation after every conv stage's pooling (not in the paper; off by
-    /// default), its statistics recomputed for the kept weights after every epoch unless
-    /// --norm-statistics running. Refused by `mc-dropout:` scorers.
+    /// default, on in `best`), its statistics recomputed for the kept weights after every
+    /// epoch unless --norm-statistics running. Refused by `mc-dropout:` scorers.
     #[arg(long)]
     pub batch_norm: bool,
     /// The statistics a --batch-norm network normalises with once trained (validation,
@@ -151,10 +151,10 @@ pub struct Args {
     /// the weights under --weight-average) or recomputed (needs --batch-norm: after every
     /// epoch, from the epoch's first batches, unaugmented, until 8,192 training items (64
     /// batches of 128), under the weights validation sees: the weight average's, where
-    /// there is one, as stochastic weight averaging does). On best-two-chan's recipe, six
+    /// there is one, as stochastic weight averaging does). On `best`'s schedule, six
     /// seeds, the real data's unseen classes: 0.950 ± 0.008 AUC recomputed, 0.922 ± 0.028
     /// running, 0.904 ± 0.019 without normalisation (docs/results/ablations.md) [default:
-    /// recomputed with --batch-norm].
+    /// recomputed with --batch-norm and in `best`].
     #[arg(long, value_parser = values::norm_statistics())]
     pub norm_statistics: Option<NormStatistics>,
     /// Diagnostic: after every epoch also log the AUC on these pairs (watch_auc in log.csv
@@ -229,10 +229,11 @@ pub fn spec(args: &Args) -> FitSpec {
             n.config.model.dropout = p;
         }
         n.config.model.width = args.width;
-        n.config.model.batch_norm = args.batch_norm;
+        // The flag adds normalisation; a preset that has it (`best`) keeps it.
+        n.config.model.batch_norm |= args.batch_norm;
         // The library's default is burn's running statistics, which every run saved before
         // the option had; a batch-normalised run from the command line recomputes them
-        // unless told otherwise.
+        // unless told otherwise (and `best` already does).
         n.config.norm_statistics = match args.norm_statistics {
             Some(statistics) => statistics,
             None if args.batch_norm => NormStatistics::Recomputed,

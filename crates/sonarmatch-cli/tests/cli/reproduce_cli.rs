@@ -299,12 +299,12 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
             .arg(&report);
         cmd
     };
-    let reproduce = || reproduce_steps("best,best-two-chan,best-ensemble");
+    let reproduce = || reproduce_steps("best,best-descriptor,best-ensemble");
     let out = reproduce().assert().success();
     let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
     for line in [
         "best: ensemble of the seeds: AUC",
-        "best-two-chan: ensemble of the seeds: AUC",
+        "best-descriptor: ensemble of the seeds: AUC",
         "best-ensemble: ensemble of the presets' runs: AUC",
     ] {
         assert!(stderr.contains(line), "{line}: {stderr}");
@@ -318,6 +318,8 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     assert_eq!(record["budget"]["batch_size"], 128);
     assert_eq!(record["budget"]["weight_average"], 0.998);
     assert_eq!(record["budget"]["test_views"], "mirrored");
+    assert_eq!(record["budget"]["batch_norm"], true);
+    assert_eq!(record["budget"]["norm_statistics"], "recomputed");
     // Three seeds (the plan's and the next two), each trained with the preset's recipe,
     // not the quick budget's (two epochs, batch 32, a constant rate).
     let dirs: Vec<_> = [42, 43, 44]
@@ -327,7 +329,9 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     for dir in &dirs {
         assert!(dir.join("model.bpk").is_file(), "{}", dir.display());
         let config = json(&dir.join("config.json"));
-        assert_eq!(config["model"]["architecture"], "siamese-descriptor");
+        assert_eq!(config["model"]["architecture"], "two-chan-class");
+        assert_eq!(config["model"]["batch_norm"], true);
+        assert_eq!(config["norm_statistics"], "recomputed");
         assert_eq!(config["epochs"], 1);
         assert_eq!(config["batch_size"], 128);
         assert_eq!(config["lr_schedule"], "cosine");
@@ -335,14 +339,15 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
         assert_eq!(config["test_views"], "mirrored");
         assert_eq!(config["data"]["train_pairs"], 150);
     }
-    // The partner: the same schedule on two-chan-class, its own three seeds.
+    // The partner: the same schedule on siamese-descriptor, its own three seeds.
     let partners: Vec<_> = [42, 43, 44]
         .iter()
-        .map(|s| report.join(format!("work/runs/best-two-chan.seed{s}")))
+        .map(|s| report.join(format!("work/runs/best-descriptor.seed{s}")))
         .collect();
     for dir in &partners {
         let config = json(&dir.join("config.json"));
-        assert_eq!(config["model"]["architecture"], "two-chan-class");
+        assert_eq!(config["model"]["architecture"], "siamese-descriptor");
+        assert_eq!(config["model"]["batch_norm"], false);
         assert_eq!(
             (
                 &config["epochs"],
@@ -360,7 +365,7 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     let results = json(&report.join("results.json"));
     let best = &results["d"]["best"];
     assert_eq!(best["method"], "best");
-    assert_eq!(best["network"], "siamese-descriptor");
+    assert_eq!(best["network"], "two-chan-class");
     assert_eq!(best["seeds"], serde_json::json!([42, 43, 44]));
     assert!(
         best["chosen_by"]
@@ -404,7 +409,7 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
 
     let readme = std::fs::read_to_string(report.join("README.md")).unwrap();
     assert!(
-        readme.contains("| `--model best` (siamese-descriptor) | 42, 43, 44 |"),
+        readme.contains("| `--model best` (two-chan-class) | 42, 43, 44 |"),
         "{readme}"
     );
     assert!(
@@ -416,25 +421,30 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
         "{readme}"
     );
     assert!(
-        readme.contains("| `--model best-two-chan` (two-chan-class) | 42, 43, 44 |"),
+        readme.contains("| `--model best-descriptor` (siamese-descriptor) | 42, 43, 44 |"),
         "{readme}"
     );
     // Not scorers of Table 1: only lines of the steps' times.
     assert_eq!(readme.matches("| best |").count(), 1, "{readme}");
     assert_eq!(readme.matches("| best-ensemble |").count(), 1, "{readme}");
-    assert!(
-        readme.contains(
-            "(1 epoch, batch 128, Adam learning rate 0.001 with a cosine schedule, weights \
-             averaged with decay 0.998, scored mirrored), trained with seeds 42, 43, 44, at \
-             most 150 training pairs"
-        ),
-        "{readme}"
-    );
+    for recipe in [
+        "(batch normalisation with recomputed statistics, 1 epoch, ",
+        "(1 epoch, ",
+    ] {
+        assert!(
+            readme.contains(&format!(
+                "{recipe}batch 128, Adam learning rate 0.001 with a cosine schedule, weights \
+                 averaged with decay 0.998, scored mirrored), trained with seeds 42, 43, 44, at \
+                 most 150 training pairs"
+            )),
+            "{recipe}: {readme}"
+        );
+    }
 
     // Run again: kept.
     let out = reproduce().assert().success();
     let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
-    for step in ["best", "best-two-chan", "best-ensemble"] {
+    for step in ["best", "best-descriptor", "best-ensemble"] {
         assert!(
             stderr
                 .lines()
@@ -501,7 +511,7 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     // A member's run removed: the ensemble alone refuses (its preset's step is stale), and
     // the report is rebuilt from what stands (best's own seeds as the ensemble), not left
     // showing the removed record's figures; the presets' steps then repair it.
-    std::fs::remove_dir_all(report.join("work/runs/best-two-chan.seed44")).unwrap();
+    std::fs::remove_dir_all(report.join("work/runs/best-descriptor.seed44")).unwrap();
     let out = reproduce_steps("best-ensemble")
         .args(["--seeds", "4"])
         .assert()
@@ -522,7 +532,7 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     let results = json(&report.join("results.json"));
     assert_eq!(results["d"]["ensemble"]["members"], 8);
     assert!(report
-        .join("work/runs/best-two-chan.seed44/model.bpk")
+        .join("work/runs/best-descriptor.seed44/model.bpk")
         .is_file());
 }
 

@@ -108,7 +108,7 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 }
 
 #[test]
-fn the_best_preset_trains_its_recipe_and_its_run_scores_mirrored() {
+fn the_best_preset_trains_two_chan_class_with_recomputed_batch_statistics() {
     let fx = Fixture::new(40);
     let run = fx.path("best");
     fx.train(&["--model", "best", "--batch", "64"], &run)
@@ -116,7 +116,46 @@ fn the_best_preset_trains_its_recipe_and_its_run_scores_mirrored() {
         .success()
         .stdout(predicate::str::contains("best epoch 1 of 1"));
     let config = json(&run.join("config.json"));
+    assert_eq!(config["model"]["architecture"], "two-chan-class");
+    assert_eq!(config["model"]["batch_norm"], true);
+    assert_eq!(config["norm_statistics"], "recomputed");
+    assert_eq!(config["epochs"], 1);
+    assert_eq!(config["weight_average"], 0.998);
+    assert_eq!(config["lr_schedule"], "cosine");
+    assert_eq!(config["test_views"], "mirrored");
+    assert_eq!(config["batch_size"], 64);
+    // --batch-norm given as well changes nothing; --norm-statistics replaces the preset's.
+    let running = fx.path("best-running");
+    fx.train(
+        &[
+            "--model",
+            "best",
+            "--batch",
+            "64",
+            "--batch-norm",
+            "--norm-statistics",
+            "running",
+        ],
+        &running,
+    )
+    .assert()
+    .success();
+    let config = json(&running.join("config.json"));
+    assert_eq!(config["model"]["batch_norm"], true);
+    assert_eq!(config["norm_statistics"], "running");
+}
+
+#[test]
+fn the_descriptor_preset_trains_its_recipe_and_its_run_scores_mirrored() {
+    let fx = Fixture::new(40);
+    let run = fx.path("best-descriptor");
+    fx.train(&["--model", "best-descriptor", "--batch", "64"], &run)
+        .assert()
+        .success()
+        .stdout(predicate::str::contains("best epoch 1 of 1"));
+    let config = json(&run.join("config.json"));
     assert_eq!(config["model"]["architecture"], "siamese-descriptor");
+    assert_eq!(config["model"]["batch_norm"], false);
     assert_eq!(config["epochs"], 1);
     assert_eq!(config["weight_average"], 0.998);
     assert_eq!(config["lr_schedule"], "cosine");
@@ -373,7 +412,7 @@ fn method_names_come_from_the_registry() {
     assert!(flat.contains("[possible values: two-chan-class"), "{help}");
     // The presets follow the networks.
     assert!(
-        flat.contains("siamese-descriptor, best, best-two-chan]"),
+        flat.contains("siamese-descriptor, best, best-descriptor]"),
         "{help}"
     );
     sonarmatch()
@@ -583,7 +622,9 @@ fn batch_norm_recomputes_its_statistics_unless_told_and_recomputing_needs_batch_
     let fx = Fixture::new(40);
     let args = [
         "--model",
-        "best-two-chan",
+        "two-chan-class",
+        "--epochs",
+        "1",
         "--batch",
         "64",
         "--norm-statistics",
@@ -605,7 +646,7 @@ fn batch_norm_recomputes_its_statistics_unless_told_and_recomputing_needs_batch_
         (&[][..], "running"),
     ] {
         let run = fx.path(&format!("stats-{}", extra.len()));
-        fx.train(&args[..4], &run).args(extra).assert().success();
+        fx.train(&args[..6], &run).args(extra).assert().success();
         let config = json(&run.join("config.json"));
         assert_eq!(config["norm_statistics"], statistics, "{extra:?}");
     }

@@ -540,9 +540,17 @@ fn step_note(r: &StepRecord) -> String {
                 .unwrap_or("constant");
             return format!(
                 "`train --model {preset}`, its own recipe whatever the budget above says but \
-                 the device and the caps on pairs ({} epoch{}, batch {}, Adam learning rate {} \
+                 the device and the caps on pairs ({}{} epoch{}, batch {}, Adam learning rate {} \
                  with a {schedule} schedule{}{}), trained with seeds {}, {}; the ensemble of the \
                  {} runs",
+                if b.batch_norm {
+                    format!(
+                        "batch normalisation with {} statistics, ",
+                        b.norm_statistics.name()
+                    )
+                } else {
+                    String::new()
+                },
                 b.epochs,
                 if b.epochs == 1 { "" } else { "s" },
                 b.batch_size,

@@ -645,7 +645,7 @@ mod tests {
             PRESET_ENSEMBLE,
             0.96,
             Some(0.98),
-            json!({"members": ["work/runs/best.seed42", "work/runs/best-two-chan.seed42"]}),
+            json!({"members": ["work/runs/best.seed42", "work/runs/best-descriptor.seed42"]}),
         ));
         let presets = preset_ensemble(&records).unwrap();
         assert_eq!(presets.members.len(), 2);
@@ -673,10 +673,10 @@ mod tests {
         assert!(preset_ensemble(&[broken]).is_none());
         // The partner preset alone is not "sonarmatch best", whatever its validation.
         let partner = record(
-            "best-two-chan",
+            "best-descriptor",
             0.99,
             Some(0.9),
-            json!({"preset": "best-two-chan", "network": "two-chan-class",
+            json!({"preset": "best-descriptor", "network": "siamese-descriptor",
                    "seeds": [{"seed": 42, "val_auc": 1.0, "d_auc": 0.99, "s_auc": 0.9}]}),
         );
         let only_partner = collect(&[records[0].clone(), records[1].clone(), partner], 42);

@@ -72,7 +72,7 @@ pub enum Step {
     /// ensemble of all the network's seeds (the mean of their match probabilities). Runs
     /// after the network's own step when the plan has more than one seed.
     Seeds(Method),
-    /// A training preset (`train --model best`, `best-two-chan`) trained with
+    /// A training preset (`train --model best`, `best-descriptor`) trained with
     /// [`Plan::preset_seeds`] (at least [`PRESET_SEEDS`]: the plan's seed, + 1, ...) on the
     /// same pairs, each seed evaluated on D and S, and the ensemble of them. `best`'s is the
     /// report's "sonarmatch best" (its mean and spread over its seeds; issue 13), and its
@@ -206,6 +206,22 @@ pub struct Budget {
     /// when the paper's 0.5.
     #[serde(default = "paper_dropout", skip_serializing_if = "is_paper_dropout")]
     pub dropout: f64,
+    /// Batch normalisation after the networks' conv stages (`train --batch-norm`; preset
+    /// `best`'s); left out of the record when off (the paper's).
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub batch_norm: bool,
+    /// The statistics a batch-normalised network keeps (`train --norm-statistics`); left
+    /// out of the record when burn's running ones (the library's default).
+    #[serde(default, skip_serializing_if = "is_running")]
+    pub norm_statistics: NormStatistics,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+fn is_running(statistics: &NormStatistics) -> bool {
+    *statistics == NormStatistics::Running
 }
 
 fn paper_dropout() -> f64 {
@@ -267,6 +283,8 @@ impl Budget {
             collapse_restarts: 0,
             hard_negative_weight: PAPER_HARD_NEGATIVE_WEIGHT,
             dropout: sonarmatch_nets::model::DROPOUT,
+            batch_norm: false,
+            norm_statistics: NormStatistics::Running,
         }
     }
 
@@ -332,6 +350,8 @@ impl Budget {
             b.collapse_restarts = paper.collapse_restarts;
             b.hard_negative_weight = paper.hard_negative_weight;
             b.dropout = paper.dropout;
+            b.batch_norm = paper.batch_norm;
+            b.norm_statistics = paper.norm_statistics;
         }
         b
     }
@@ -1308,6 +1328,8 @@ macro_rules! network_settings {
         network_settings!(@$dir, $b.collapse_restarts, $c.collapse_restarts);
         network_settings!(@$dir, $b.hard_negative_weight, $c.hard_negative_weight);
         network_settings!(@$dir, $b.dropout, $c.model.dropout);
+        network_settings!(@$dir, $b.batch_norm, $c.model.batch_norm);
+        network_settings!(@$dir, $b.norm_statistics, $c.norm_statistics);
     };
     (@to_config, $b:expr, $c:expr) => {
         #[allow(clippy::clone_on_copy)]
@@ -2068,7 +2090,7 @@ mod tests {
             all[all.len() - 4..],
             [
                 Step::Preset(Preset::Best),
-                Step::Preset(Preset::BestTwoChan),
+                Step::Preset(Preset::BestDescriptor),
                 Step::PresetEnsemble,
                 Step::Ensemble
             ]
@@ -2096,9 +2118,9 @@ mod tests {
                 "out/work/runs/best.seed7",
                 "out/work/runs/best.seed8",
                 "out/work/runs/best.seed9",
-                "out/work/runs/best-two-chan.seed7",
-                "out/work/runs/best-two-chan.seed8",
-                "out/work/runs/best-two-chan.seed9"
+                "out/work/runs/best-descriptor.seed7",
+                "out/work/runs/best-descriptor.seed8",
+                "out/work/runs/best-descriptor.seed9"
             ]
             .map(PathBuf::from)
         );
@@ -2113,7 +2135,7 @@ mod tests {
         // Only a plan that says so runs the presets by default.
         for step in [
             Step::Preset(Preset::Best),
-            Step::Preset(Preset::BestTwoChan),
+            Step::Preset(Preset::BestDescriptor),
             Step::PresetEnsemble,
         ] {
             assert!(!plan(1).default_steps().contains(&step), "{step:?}");
@@ -2263,7 +2285,7 @@ mod tests {
     fn a_presets_record_goes_stale_with_its_seeds_and_caps_not_with_the_budgets_training() {
         let dir = tempfile::tempdir().unwrap();
         let plan = quick_plan(dir.path());
-        let step = Step::Preset(Preset::Best);
+        let step = Step::Preset(Preset::BestDescriptor);
         assert!(plan.inputs(&step).unwrap().is_none(), "no pair files yet");
         for f in plan.pair_files() {
             std::fs::create_dir_all(f.parent().unwrap()).unwrap();
@@ -2275,7 +2297,7 @@ mod tests {
         assert_eq!(then.settings["recipe"]["seed"], 0);
         // The quick budget's share of the descriptor network's training pairs.
         assert_eq!(then.settings["max_train_pairs"], 6000);
-        let record = preset_record(&plan, Preset::Best);
+        let record = preset_record(&plan, Preset::BestDescriptor);
         assert_eq!(record.inputs.as_ref(), Some(&then));
         assert_eq!(
             record_state(Some(&record), Some(&then)),
@@ -2541,12 +2563,12 @@ mod tests {
         finish(Preset::Best);
         // The partner's runs without its step's record (a step killed midway): not yet.
         for seed in plan.preset_seeds() {
-            let d = plan.preset_run_dir(Preset::BestTwoChan, seed);
+            let d = plan.preset_run_dir(Preset::BestDescriptor, seed);
             std::fs::create_dir_all(&d).unwrap();
             std::fs::write(weights(&d), "weights").unwrap();
         }
         assert!(plan.inputs(&Step::PresetEnsemble).unwrap().is_none());
-        finish(Preset::BestTwoChan);
+        finish(Preset::BestDescriptor);
         let then = plan.inputs(&Step::PresetEnsemble).unwrap().unwrap();
         assert_eq!(
             then.settings["members"],
@@ -2554,9 +2576,9 @@ mod tests {
                 "work/runs/best.seed7",
                 "work/runs/best.seed8",
                 "work/runs/best.seed9",
-                "work/runs/best-two-chan.seed7",
-                "work/runs/best-two-chan.seed8",
-                "work/runs/best-two-chan.seed9"
+                "work/runs/best-descriptor.seed7",
+                "work/runs/best-descriptor.seed8",
+                "work/runs/best-descriptor.seed9"
             ])
         );
         let record = StepRecord {
@@ -2570,7 +2592,7 @@ mod tests {
         };
         // A retrained member makes it stale, and says which kind of input changed.
         std::fs::write(
-            weights(&plan.preset_run_dir(Preset::BestTwoChan, 8)),
+            weights(&plan.preset_run_dir(Preset::BestDescriptor, 8)),
             "other weights",
         )
         .unwrap();
