@@ -1004,6 +1004,17 @@ impl Plan {
                 state = RecordState::Stale(why);
             }
         }
+        // The pairs step is made from the data, so its record stays current when what it
+        // wrote is gone (a report folder copied without its work folder, as the committed
+        // one is): every later step would then stop on the missing files. Made again, the
+        // pairs are the same (seeded), and the later steps' records, fingerprinted by the
+        // pair files' contents, stay current.
+        if *step == Step::Pairs
+            && state == RecordState::Current
+            && self.pair_files().iter().any(|f| !f.is_file())
+        {
+            state = RecordState::Stale("its pair files are missing".into());
+        }
         Ok((record, inputs, state))
     }
 
@@ -2370,6 +2381,23 @@ mod tests {
         // later run with its old seed would keep it beside whatever the redo changed.
         assert!(run_step(&plan, &Step::Pairs, &Silent).is_err());
         assert!(!path.exists());
+        // A record made from these very inputs is current only while its pair files are
+        // there: a report folder without its work folder makes its pairs again.
+        let mut record = record;
+        record.inputs = plan.inputs(&Step::Pairs).unwrap();
+        io::write_json_atomic(&path, &record).unwrap();
+        assert_eq!(
+            plan.step_state(&Step::Pairs).unwrap().2,
+            RecordState::Stale("its pair files are missing".into())
+        );
+        for f in plan.pair_files() {
+            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
+            std::fs::write(&f, "pairs").unwrap();
+        }
+        assert_eq!(
+            plan.step_state(&Step::Pairs).unwrap().2,
+            RecordState::Current
+        );
         // A record under another step's name is refused, naming the file.
         let sift = Step::Method(Method::Sift);
         io::write_json_atomic(&plan.record_path(&sift), &record).unwrap();
