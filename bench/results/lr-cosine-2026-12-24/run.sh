@@ -1,4 +1,7 @@
 #!/usr/bin/env bash
+# For the binaries of its date (before 2026-12-25): their `--model best` is today's
+# `--model best-descriptor`, their `--model best-two-chan` today's `--model two-chan-class
+# --epochs 1 --lr-schedule cosine --weight-average 0.998 --test-views mirrored`.
 # Issue 13 section 4: cosine learning-rate decay (`train --lr-schedule cosine`) on the best
 # recipe (`--model best`: siamese-descriptor, 1 epoch, weight average 0.998, scored
 # mirrored), against the same recipe at a constant rate (the preset until this study; the

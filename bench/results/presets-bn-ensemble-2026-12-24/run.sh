@@ -1,4 +1,7 @@
 #!/usr/bin/env bash
+# For the binaries of its date (before 2026-12-25): their `--model best` is today's
+# `--model best-descriptor`, their `--model best-two-chan` today's `--model two-chan-class
+# --epochs 1 --lr-schedule cosine --weight-average 0.998 --test-views mirrored`.
 # Batch normalisation in the presets' ensemble (issue 13, section 4), on the committed
 # report's pairs (`sonarmatch pairs --split d|s --seed 42`), on an AMD EPYC Zen 5:
 # the six batch-normalised best-two-chan runs of seeds 7-12 (bench/results/

@@ -1,4 +1,7 @@
 #!/usr/bin/env bash
+# For the binaries of its date (before 2026-12-25): their `--model best` is today's
+# `--model best-descriptor`, their `--model best-two-chan` today's `--model two-chan-class
+# --epochs 1 --lr-schedule cosine --weight-average 0.998 --test-views mirrored`.
 # After run.sh: the batch-normalised best-two-chan again, seeds 7-12, with its running
 # statistics recomputed for the averaged weights after the epoch (`--norm-statistics
 # recomputed`: the same training steps as best-two-chan-bn's, other statistics), alone and

@@ -1,4 +1,7 @@
 #!/usr/bin/env bash
+# For the binaries of its date (before 2026-12-25): their `--model best` is today's
+# `--model best-descriptor`, their `--model best-two-chan` today's `--model two-chan-class
+# --epochs 1 --lr-schedule cosine --weight-average 0.998 --test-views mirrored`.
 # After run2.sh: batch normalisation, its statistics recomputed, in the other preset,
 # `--model best` (the descriptor network) with --batch-norm --norm-statistics recomputed,
 # seeds 7-9, paired with run.sh's `best` runs of the same seeds (stopped for time after

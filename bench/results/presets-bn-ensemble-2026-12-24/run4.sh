@@ -1,4 +1,7 @@
 #!/usr/bin/env bash
+# For the binaries of its date (before 2026-12-25): their `--model best` is today's
+# `--model best-descriptor`, their `--model best-two-chan` today's `--model two-chan-class
+# --epochs 1 --lr-schedule cosine --weight-average 0.998 --test-views mirrored`.
 # After run3.sh, as time allowed: one probe of the recomputed recipe over two epochs (the
 # cosine decay then spans both), seed 7, the recomputed runs' worst seed: a lead, not a row.
 set -u

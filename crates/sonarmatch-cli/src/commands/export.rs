@@ -9,7 +9,9 @@ use sonarmatch::nets::{onnx, Matcher};
 /// TensorRT on an onboard computer.
 ///
 /// The graph uses only Conv, Relu, MaxPool, Flatten, Gemm, Concat and Sigmoid (opset 13;
-/// the descriptor network adds its normalisation and distance, a run trained with
+/// a --batch-norm run, as `--model best` trains, adds a Mul and an Add a conv stage, its
+/// normalisation folded into a scale and a shift; the descriptor network adds its
+/// normalisation and distance, a run trained with
 /// `--test-views mirrored` or `--model best` a MatMul that mirrors the patches and the mean
 /// of both views' probabilities, one trained with `--test-views mirrored-both-orders` the
 /// mean of four: each view also with `a` and `b` swapped).

@@ -148,7 +148,7 @@ pub struct Args {
     /// The statistics a --batch-norm network normalises with once trained (validation,
     /// model.bpk, inference, export): running (burn's moving average of the training
     /// batches' statistics, mostly the last ten or so steps' raw weights', averaged with
-    /// the weights under --weight-average) or recomputed (needs --batch-norm: after every
+    /// the weights under --weight-average) or recomputed (needs --batch-norm or `best`: after every
     /// epoch, from the epoch's first batches, unaugmented, until 8,192 training items (64
     /// batches of 128), under the weights validation sees: the weight average's, where
     /// there is one, as stochastic weight averaging does). On `best`'s schedule, six

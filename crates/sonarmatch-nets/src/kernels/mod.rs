@@ -665,4 +665,25 @@ mod tests {
             }
         }
     }
+
+    /// Inference with running statistics: the kernel against burn's `BatchNorm::forward`
+    /// off autodiff, with gamma, beta and the running statistics all away from their
+    /// initial 1s and 0s.
+    #[test]
+    fn batch_norm_inference_agrees_with_burns_module() {
+        use burn::module::{Param, RunningState};
+        let device = Device::flex();
+        device.seed(6);
+        let channels = 5;
+        let mut norm = burn::nn::BatchNormConfig::new(channels).init(&device);
+        let random = |low: f64, high: f64| {
+            Tensor::<1>::random([channels], Distribution::Uniform(low, high), &device)
+        };
+        norm.gamma = Param::from_tensor(random(0.5, 2.0));
+        norm.beta = Param::from_tensor(random(-1.0, 1.0));
+        norm.running_mean = RunningState::new(random(-3.0, 3.0));
+        norm.running_var = RunningState::new(random(0.1, 4.0));
+        let x = Tensor::<4>::random([3, channels, 7, 6], Distribution::Normal(0.5, 2.0), &device);
+        close(batch_norm(&norm, x.clone()), norm.forward(x), "inference");
+    }
 }

@@ -62,8 +62,9 @@ pub struct NormGradients {
     pub beta: Vec<f32>,
 }
 
-/// Sums over each channel's values, one thread a channel: `f(channel, plane values)` is
-/// called for every plane of the channel and its results added up.
+/// Sums over each channel's values, one thread a channel: `f(channel, start, sums)` is
+/// called for every plane of the channel (`start`: the plane's first index in the map) and
+/// adds that plane's share to `sums`.
 fn per_channel_sums<const K: usize>(
     s: &NormShape,
     f: impl Fn(usize, usize, &mut [f64; K]) + Sync,

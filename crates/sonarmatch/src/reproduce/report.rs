@@ -120,7 +120,7 @@ pub fn assemble(plan: &Plan, title: &str) -> Result<Assembled> {
                 plan.inputs(step)?
             }
         };
-        let mut state = record_state(record.as_ref(), now.as_ref());
+        let mut state = plan.pairs_written(step, record_state(record.as_ref(), now.as_ref()));
         if let (RecordState::Current, Some(r)) = (&state, &record) {
             if let Some(why) = runs_changed(plan, step, r)? {
                 state = RecordState::Stale(why);

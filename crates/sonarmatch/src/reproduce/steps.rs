@@ -1004,18 +1004,25 @@ impl Plan {
                 state = RecordState::Stale(why);
             }
         }
-        // The pairs step is made from the data, so its record stays current when what it
-        // wrote is gone (a report folder copied without its work folder, as the committed
-        // one is): every later step would then stop on the missing files. Made again, the
-        // pairs are the same (seeded), and the later steps' records, fingerprinted by the
-        // pair files' contents, stay current.
+        state = self.pairs_written(step, state);
+        Ok((record, inputs, state))
+    }
+
+    /// `state` of `step`, or stale for a current pairs record whose pair files are gone.
+    /// The pairs step is made from the data, so its record stays current when what it
+    /// wrote is gone (a report folder copied without its work folder, as the committed one
+    /// is), and every later step would stop on the missing files. Made again, the pairs are
+    /// the same (seeded); the later steps' records, fingerprinted by the pair files'
+    /// contents, are then current again where their own runs are there too.
+    pub(crate) fn pairs_written(&self, step: &Step, state: RecordState) -> RecordState {
         if *step == Step::Pairs
             && state == RecordState::Current
             && self.pair_files().iter().any(|f| !f.is_file())
         {
-            state = RecordState::Stale("its pair files are missing".into());
+            RecordState::Stale("its pair files are missing".into())
+        } else {
+            state
         }
-        Ok((record, inputs, state))
     }
 
     /// Whether every one of `steps` has a finished, current record ([`Plan::step_state`]):
@@ -1030,12 +1037,45 @@ impl Plan {
     }
 }
 
+/// The error of a step that cannot be made now: what is missing, and which steps make it.
+fn missing_inputs(step: &Step) -> Error {
+    Error::Reproduce(match step {
+        Step::Seeds(m) => format!(
+            "{}: the pair files or {m}'s own run are missing; run the pairs and {m} steps \
+             first",
+            step.label()
+        ),
+        Step::Ensemble => format!(
+            "{}: the pair files, or a network's finished step of this budget, are missing; \
+             run the pairs step and every network's ({}) first",
+            step.label(),
+            network_names().join(", ")
+        ),
+        Step::PresetEnsemble => format!(
+            "{}: the pair files, or a preset's finished and current step, are missing; run \
+             the pairs step and every preset's ({}) first",
+            step.label(),
+            Preset::ALL.map(Preset::name).join(", ")
+        ),
+        _ => format!(
+            "{}: the pair files are missing; run the pairs step first",
+            step.label()
+        ),
+    })
+}
+
 /// Runs `step` unless a record made from the same inputs exists; returns its record and
 /// whether it was kept. A record made from other inputs is redone (a network's stale run
 /// directory is removed first, so that it is not resumed).
 pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(StepRecord, bool)> {
     let path = plan.record_path(step);
     let (record, inputs, state) = plan.step_state(step)?;
+    // A step that cannot be made now (its pair files or the runs it builds on are missing)
+    // fails before anything is removed: its record, current or not, stays for the run that
+    // has them (the committed report's ensembles, in a folder without its weights).
+    let Some(inputs) = inputs else {
+        return Err(missing_inputs(step));
+    };
     match state {
         RecordState::Current => {
             if let Some(record) = record {
@@ -1060,7 +1100,7 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
                         .collect()
                 })
                 .unwrap_or_default();
-            let kept: Vec<u64> = kept_seeds(record.as_ref(), inputs.as_ref())
+            let kept: Vec<u64> = kept_seeds(record.as_ref(), Some(&inputs))
                 .into_iter()
                 .filter(|s| !moved.contains(&Some(*s)))
                 .collect();
@@ -1085,31 +1125,6 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
         }
         RecordState::Missing => {}
     }
-    let Some(inputs) = inputs else {
-        return Err(Error::Reproduce(match step {
-            Step::Seeds(m) => format!(
-                "{}: the pair files or {m}'s own run are missing; run the pairs and {m} steps \
-                 first",
-                step.label()
-            ),
-            Step::Ensemble => format!(
-                "{}: the pair files, or a network's finished step of this budget, are missing; \
-                 run the pairs step and every network's ({}) first",
-                step.label(),
-                network_names().join(", ")
-            ),
-            Step::PresetEnsemble => format!(
-                "{}: the pair files, or a preset's finished and current step, are missing; run \
-                 the pairs step and every preset's ({}) first",
-                step.label(),
-                Preset::ALL.map(Preset::name).join(", ")
-            ),
-            _ => format!(
-                "{}: the pair files are missing; run the pairs step first",
-                step.label()
-            ),
-        }));
-    };
     let started = Instant::now();
     let (d, s, details) = match step {
         Step::Pairs => (None, None, make_pairs(plan, reporter)?),
@@ -1183,8 +1198,8 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
 
 /// Removes `dir` when it holds a network run made under other epochs, patience, swap
 /// batching, test views, collapse restarts, hard-negative weight, dropout, initialisation,
-/// width, batch normalisation, augmentation, weight average or learning-rate schedule
-/// than `spec`'s,
+/// width, batch normalisation and its statistics, augmentation, weight average or
+/// learning-rate schedule than `spec`'s,
 /// or fed other data than `fingerprint` (the
 /// [`sonarmatch_nets::training::data_fingerprint`] of the pairs it would be fed now,
 /// another training-pair cap's sample for one): a run left by a killed step of another
@@ -2355,6 +2370,35 @@ mod tests {
             record_state(Some(&record), capped.inputs(&step).unwrap().as_ref()),
             stale
         );
+    }
+
+    #[test]
+    fn a_step_that_cannot_be_made_now_fails_and_keeps_its_record() {
+        use sonarmatch_core::progress::Silent;
+        let dir = tempfile::tempdir().unwrap();
+        let plan = quick_plan(dir.path());
+        // The networks' ensemble of a report folder without its work folder: no pair
+        // files, no runs. Its record (whatever inputs it names) is not this run's to remove.
+        let record = StepRecord {
+            step: Step::Ensemble.label(),
+            inputs: Some(StepInputs {
+                fingerprint: "then".into(),
+                seed: plan.seed,
+                settings: serde_json::json!({}),
+            }),
+            seconds: 1.0,
+            budget: plan.budget.clone(),
+            d: None,
+            s: None,
+            details: serde_json::Value::Null,
+        };
+        let path = plan.record_path(&Step::Ensemble);
+        io::write_json_atomic(&path, &record).unwrap();
+        let e = run_step(&plan, &Step::Ensemble, &Silent)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("run the pairs step and every network's"), "{e}");
+        assert!(path.is_file(), "the record was removed");
     }
 
     #[test]
