@@ -232,11 +232,17 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
         let (record, kept) = match reproduce::run_step(plan, step, &Terminal) {
             Ok(done) => done,
             Err(e) => {
-                // Where the step removed its record to redo it, the report is rebuilt from
-                // the steps that stand, so that it does not go on showing what that record
-                // said; then the error. A step refused before it touched anything (another
-                // run holding the folder, say) leaves the report as it was.
-                if had_record && !plan.record_path(step).is_file() {
+                // Where the step removed its record to redo it, or kept one it could not
+                // redo (what it is made from is missing), the report is rebuilt from the
+                // steps that stand, so that it does not go on showing what that record
+                // said; then the error. A step refused before it touched anything with its
+                // record current (another run holding the folder, say) leaves the report
+                // as it was.
+                let stale = matches!(
+                    plan.step_state(step),
+                    Ok((_, _, reproduce::RecordState::Stale(_)))
+                );
+                if had_record && (stale || !plan.record_path(step).is_file()) {
                     match reproduce::assemble(plan, title) {
                         Ok(a) => eprintln!(
                             "report rebuilt from the finished steps, without {}: {}",
