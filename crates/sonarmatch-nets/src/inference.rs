@@ -82,6 +82,17 @@ impl Matcher {
             ));
         }
         let test_views = run_dir::test_views_of(&config, dir)?;
+        // Which statistics the kept weights normalise with is already in them (model.bpk
+        // holds the recomputed or running ones); the record must still be one of the
+        // choices, or it says something about the run that is not so.
+        let statistics: Option<crate::NormStatistics> =
+            run_dir::saved_field(&config, "norm_statistics", dir)?;
+        if statistics == Some(crate::NormStatistics::Recomputed) && !model_config.batch_norm {
+            return Err(Error::run_dir(
+                dir.join(CONFIG_FILE),
+                "norm_statistics \"recomputed\" on a network without batch normalisation",
+            ));
+        }
         let device: Device = device.device()?;
         let weights = dir.join(WEIGHTS_FILE);
         // One read: the id names exactly the weights that were loaded.

@@ -506,6 +506,7 @@ pub fn architecture_of(config: &serde_json::Value, dir: &Path) -> Result<Archite
         .and_then(|v| v.as_str())
         .ok_or_else(|| Error::run_dir(dir.join(CONFIG_FILE), "no \"model.architecture\" field"))?;
     name.parse()
+        .map_err(|e: Error| Error::run_dir(dir.join(CONFIG_FILE), e.to_string()))
 }
 
 #[cfg(test)]

@@ -143,6 +143,43 @@ fn the_best_preset_trains_two_chan_class_with_recomputed_batch_statistics() {
     let config = json(&running.join("config.json"));
     assert_eq!(config["model"]["batch_norm"], true);
     assert_eq!(config["norm_statistics"], "running");
+
+    // A record that says what is not so is refused by name wherever the run is loaded:
+    // statistics that are no choice, or recomputed ones on a network without
+    // normalisation, and an architecture that is none.
+    let edited = fx.path("edited");
+    copy_run(&run, &edited);
+    let original = json(&run.join("config.json"));
+    for (pointer, value, message) in [
+        (
+            "/norm_statistics",
+            serde_json::json!("bogus"),
+            "malformed \"norm_statistics\"",
+        ),
+        (
+            "/model/batch_norm",
+            serde_json::json!(false),
+            "norm_statistics \"recomputed\" on a network without batch normalisation",
+        ),
+        (
+            "/model/architecture",
+            serde_json::json!("bogus"),
+            "unknown network \"bogus\"",
+        ),
+    ] {
+        let mut config = original.clone();
+        *config.pointer_mut(pointer).unwrap() = value;
+        std::fs::write(edited.join("config.json"), config.to_string()).unwrap();
+        sonarmatch()
+            .args(["evaluate", "--scorer"])
+            .arg(&edited)
+            .arg("--pairs")
+            .arg(fx.side("test"))
+            .assert()
+            .failure()
+            .stderr(predicate::str::contains("config.json"))
+            .stderr(predicate::str::contains(message));
+    }
 }
 
 #[test]
