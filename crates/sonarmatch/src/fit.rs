@@ -82,14 +82,16 @@ pub enum Preset {
     /// scored with each pair mirrored as well. Over seeds 7-12 on an AMD EPYC Zen 5: D AUC
     /// 0.950 ± 0.008 and S 0.938 ± 0.003, against 0.922 ± 0.028 with burn's running
     /// statistics and 0.904 ± 0.019 without normalisation (the same schedule), and 0.907 ±
-    /// 0.011 for [`Preset::BestDescriptor`] on the same CPU.
+    /// 0.011 for [`Preset::BestDescriptor`] on the same CPU; with the normalisation's own
+    /// kernel (other sums) 0.949 ± 0.006 over the same seeds and 0.944 ± 0.010 over nine.
     Best,
     /// The best recipe measured for the descriptor network, whose runs also give each
     /// patch a descriptor (`embed`, `index`, `retrieve`): `siamese-descriptor` with
     /// [`Preset::Best`]'s schedule and no normalisation. Over seeds 7-12, D AUC 0.918 ±
     /// 0.024 on an AMD EPYC Zen 3 and 0.907 ± 0.011 on a Zen 5, S 0.939 (Zen 3). Its six
     /// seeds and `best`'s six as one ensemble: D 0.955, S 0.959, against 0.959 and 0.943
-    /// for `best`'s six alone (docs/results/ablations.md).
+    /// for `best`'s six alone; three of each in the committed report 0.942, S 0.957
+    /// (docs/results/ablations.md).
     BestDescriptor,
 }
 

@@ -30,10 +30,10 @@ use crate::values::{self, ModelChoice};
 pub struct Args {
     /// Network (the paper's section III-B), or `best`: the best recipe measured on the real
     /// data's unseen classes (two-chan-class --batch-norm, --epochs 1, --lr-schedule cosine,
-    /// --weight-average 0.998, --test-views mirrored; 0.950 ± 0.008 AUC over six seeds,
+    /// --weight-average 0.998, --test-views mirrored; 0.944 ± 0.010 AUC over nine seeds,
     /// docs/results/ablations.md), or `best-descriptor`: the same schedule on
-    /// siamese-descriptor, whose runs also give descriptors (`embed`, `index`; 0.907 ± 0.011
-    /// alone; with `best`'s runs as one `ensemble:` scorer 0.955). Options given with a
+    /// siamese-descriptor, whose runs also give descriptors (`embed`, `index`; 0.888-0.907
+    /// alone; three runs of each as one `ensemble:` scorer 0.942). Options given with a
     /// preset change its settings (`best` without the weight average is --model
     /// two-chan-class --batch-norm --epochs 1 --lr-schedule cosine --test-views mirrored).
     #[arg(long, value_parser = values::train_models())]
