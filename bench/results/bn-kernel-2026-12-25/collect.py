@@ -1,4 +1,4 @@
-"""Collects run.sh's runs (and their six-seed ensemble) into one JSON file and prints the rows.
+"""Collects run.sh's and run2.sh's runs and ensembles into one JSON file and prints the rows.
 Every run trained on an AMD EPYC Zen 5 with the committed report's pairs.
 Usage: collect.py WORK_DIR OUT.json (run from the repository root)"""
 import json, os, statistics as st, sys
@@ -28,7 +28,8 @@ def stats(values):
 
 
 out = {'cpu': 'AMD EPYC family 26 model 2 (Zen 5, AVX-512), 2 cores', 'recipes': {}, 'ensembles': {}}
-for name, prefix in (('best', 'bnk'), ('best_width_2', 'bnk-w2'), ('best_flip', 'bnk-flip')):
+for name, prefix in (('best', 'bnk'), ('best_width_2', 'bnk-w2'), ('best_flip', 'bnk-flip'),
+                     ('two_chan_score_bn_recomputed', 'bnk-score')):
     runs = [r for r in (run(prefix, s) for s in range(7, 13)) if r]
     if not runs:
         continue
@@ -39,7 +40,7 @@ for name, prefix in (('best', 'bnk'), ('best_width_2', 'bnk-w2'), ('best_flip', 
     print(f"{name:14} seeds {[x['seed'] for x in runs]}: D {r['d']['mean']:.3f} ± {r['d']['sd'] or 0:.3f} "
           f"{[round(v, 3) for v in r['d']['values']]}, S {r['s']['mean']:.3f} ± {r['s']['sd'] or 0:.3f}, "
           f"{min(x['seconds'] for x in runs):.0f}-{max(x['seconds'] for x in runs):.0f} s")
-for name in ('best-six',):
+for name in ('best-six', 'best-nine', 'best-nine-descriptor-three', 'best-six-score-three'):
     base = f'{W}/{name}'
     if os.path.exists(f'{base}.s.json'):
         out['ensembles'][name] = {'members': open(f'{base}.members').read().strip().split(','), **evaluation(base)}
