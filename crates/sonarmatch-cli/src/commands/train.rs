@@ -32,10 +32,11 @@ pub struct Args {
     /// data's unseen classes (two-chan-class --batch-norm, --epochs 1, --lr-schedule cosine,
     /// --weight-average 0.998, --test-views mirrored; 0.944 ± 0.010 AUC over nine seeds,
     /// docs/results/ablations.md), or `best-descriptor`: the same schedule on
-    /// siamese-descriptor, whose runs also give descriptors (`embed`, `index`; 0.888-0.907
-    /// alone; three runs of each as one `ensemble:` scorer 0.942). Options given with a
-    /// preset change its settings (`best` without the weight average is --model
-    /// two-chan-class --batch-norm --epochs 1 --lr-schedule cosine --test-views mirrored).
+    /// siamese-descriptor, whose runs also give descriptors (`embed`, `index`; 0.888 and
+    /// 0.907 over three and six seeds; three runs of each as one `ensemble:` scorer 0.942).
+    /// Options given with a preset change its settings (`best` without the weight average
+    /// is --model two-chan-class --batch-norm --epochs 1 --lr-schedule cosine --test-views
+    /// mirrored).
     #[arg(long, value_parser = values::train_models())]
     pub model: ModelChoice,
     /// Training pairs (a `.pairs` file from `sonarmatch pairs`).
