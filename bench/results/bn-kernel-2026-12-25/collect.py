@@ -1,4 +1,4 @@
-"""Collects run.sh's and run2.sh's runs and ensembles into one JSON file and prints the rows.
+"""Collects run.sh's, run2.sh's and run3.sh's runs and ensembles into one JSON file and prints the rows.
 Every run trained on an AMD EPYC Zen 5 with the committed report's pairs.
 Usage: collect.py WORK_DIR OUT.json (run from the repository root)"""
 import json, os, statistics as st, sys
@@ -29,7 +29,8 @@ def stats(values):
 
 out = {'cpu': 'AMD EPYC family 26 model 2 (Zen 5, AVX-512), 2 cores', 'recipes': {}, 'ensembles': {}}
 for name, prefix in (('best', 'bnk'), ('best_width_2', 'bnk-w2'), ('best_flip', 'bnk-flip'),
-                     ('two_chan_score_bn_recomputed', 'bnk-score')):
+                     ('two_chan_score_bn_recomputed', 'bnk-score'), ('best_lr_2e-3', 'bnk-lr2e-3'),
+                     ('best_lr_5e-4', 'bnk-lr5e-4'), ('best_batch_64', 'bnk-b64')):
     runs = [r for r in (run(prefix, s) for s in range(7, 13)) if r]
     if not runs:
         continue
