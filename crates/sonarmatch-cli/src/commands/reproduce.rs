@@ -225,6 +225,9 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
     // The pairs step first (every method step reads its files), each network's seeds
     // step after it, the ensembles last.
     let todo = plan.expand(steps);
+    // Whether a step of this run wrote a new record: the report on disk then no longer
+    // shows the steps as they stand.
+    let mut redone = false;
     for (i, step) in todo.iter().enumerate() {
         let step_started = Instant::now();
         eprintln!("[{}/{}] {} ...", i + 1, todo.len(), step.label());
@@ -232,17 +235,19 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
         let (record, kept) = match reproduce::run_step(plan, step, &Terminal) {
             Ok(done) => done,
             Err(e) => {
-                // Where the step removed its record to redo it, or kept one it could not
-                // redo (what it is made from is missing), the report is rebuilt from the
-                // steps that stand, so that it does not go on showing what that record
-                // said; then the error. A step refused before it touched anything with its
-                // record current (another run holding the folder, say) leaves the report
-                // as it was.
-                let stale = matches!(
-                    plan.step_state(step),
-                    Ok((_, _, reproduce::RecordState::Stale(_)))
-                );
-                if had_record && (stale || !plan.record_path(step).is_file()) {
+                // The report is rebuilt from the steps that stand, so that it does not go on
+                // showing what they no longer say, where an earlier step of this run wrote
+                // a new record, where this one removed its record to redo it, or where it
+                // kept a record it could not redo (what it is made from is missing: its
+                // record is stale, left for a run that has those files); then the error.
+                let stale = || {
+                    matches!(
+                        plan.step_state(step),
+                        Ok((_, _, reproduce::RecordState::Stale(_)))
+                    )
+                };
+                let removed = had_record && !plan.record_path(step).is_file();
+                if redone || removed || (had_record && stale()) {
                     match reproduce::assemble(plan, title) {
                         Ok(a) => eprintln!(
                             "report rebuilt from the finished steps, without {}: {}",
@@ -250,8 +255,8 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
                             a.readme.display()
                         ),
                         Err(rebuild) => Terminal.warn(&format!(
-                            "the report still shows {}'s removed record: rebuilding it \
-                             failed: {rebuild}",
+                            "the report may still show figures of steps that changed or of \
+                             {}'s record: rebuilding it failed: {rebuild}",
                             step.label()
                         )),
                     }
@@ -259,6 +264,7 @@ pub fn execute(plan: &Plan, steps: &[Step], title: &str) -> anyhow::Result<()> {
                 return Err(anyhow::Error::new(e).context(format!("step {}", step.label())));
             }
         };
+        redone |= !kept;
         let result = match (&record.d, step) {
             (Some(d), Step::Seeds(_) | Step::Preset(_)) => {
                 format!("ensemble of the seeds: AUC {:.3} on D", d.auc)

@@ -25,6 +25,39 @@ fn floats(v: &serde_json::Value) -> Vec<f64> {
         .collect()
 }
 
+/// A step that fails after earlier steps of the same run wrote their records: the report
+/// is rebuilt from what stands before the error, not left as the run before it wrote it.
+#[test]
+fn a_failed_step_after_new_records_leaves_a_report_of_them() {
+    let (_tmp, data, report) = synthetic_report(6);
+    let out = sonarmatch()
+        .args([
+            "reproduce",
+            "--quick",
+            "--max-val-pairs",
+            "60",
+            "--max-test-pairs",
+            "100",
+        ])
+        .args(["--steps", "orb,network-ensemble", "--data"])
+        .arg(&data)
+        .arg("--out")
+        .arg(&report)
+        .assert()
+        .failure();
+    let stderr = String::from_utf8_lossy(&out.get_output().stderr).to_string();
+    assert!(
+        stderr.contains("report rebuilt from the finished steps, without network-ensemble"),
+        "{stderr}"
+    );
+    assert!(
+        stderr.contains("run the pairs step and every network's"),
+        "{stderr}"
+    );
+    let results = json(&report.join("results.json"));
+    assert!(results["d"]["orb"]["auc"].is_number(), "{results}");
+}
+
 #[test]
 fn reproduce_runs_steps_writes_the_report_and_resumes() {
     let (tmp, data, report) = synthetic_report(5);

@@ -1071,8 +1071,9 @@ pub fn run_step(plan: &Plan, step: &Step, reporter: &dyn Reporter) -> Result<(St
     let path = plan.record_path(step);
     let (record, inputs, state) = plan.step_state(step)?;
     // A step that cannot be made now (its pair files or the runs it builds on are missing)
-    // fails before anything is removed: its record, current or not, stays for the run that
-    // has them (the committed report's ensembles, in a folder without its weights).
+    // fails before anything is removed: its record (stale, then, where there is one) stays
+    // for the run that has them (the committed report's ensembles, in a folder without its
+    // weights).
     let Some(inputs) = inputs else {
         return Err(missing_inputs(step));
     };
