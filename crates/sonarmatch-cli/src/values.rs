@@ -7,7 +7,7 @@ use std::ffi::OsStr;
 
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use sonarmatch::core::TestViews;
-use sonarmatch::nets::model::Init;
+use sonarmatch::nets::model::{Init, Input};
 use sonarmatch::nets::{DeviceKind, LrSchedule, NormStatistics, SwapBatching};
 use sonarmatch::reproduce::Step;
 use sonarmatch::{Family, Method, Preset};
@@ -103,6 +103,13 @@ pub fn devices() -> Choice<DeviceKind> {
 pub fn inits() -> Choice<Init> {
     Choice {
         options: Init::ALL.into_iter().map(|i| (i.name(), i)).collect(),
+    }
+}
+
+/// What a two-channel network's conv layers see (`train --input`).
+pub fn inputs() -> Choice<Input> {
+    Choice {
+        options: Input::ALL.into_iter().map(|i| (i.name(), i)).collect(),
     }
 }
 

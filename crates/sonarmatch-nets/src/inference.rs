@@ -81,6 +81,18 @@ impl Matcher {
                 ),
             ));
         }
+        // A siamese network saved as reading the central-surround streams would be built
+        // without them and score as if it did.
+        if crate::model::check_input(model_config.architecture, model_config.input).is_err() {
+            return Err(Error::run_dir(
+                dir.join(CONFIG_FILE),
+                format!(
+                    "model.input {:?} on {}: only the two-channel networks read it",
+                    model_config.input.name(),
+                    model_config.architecture
+                ),
+            ));
+        }
         let test_views = run_dir::test_views_of(&config, dir)?;
         // Which statistics the kept weights normalise with is already in them (model.bpk
         // holds the recomputed or running ones); the record must still be one of the

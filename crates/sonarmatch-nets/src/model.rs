@@ -72,6 +72,72 @@ pub fn check_width(width: usize) -> Result<()> {
 fn widened<const N: usize>(filters: [usize; N], width: usize) -> [usize; N] {
     filters.map(|f| f * width)
 }
+
+/// What a two-channel network's conv layers see of the pair.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Input {
+    /// The two whole 96x96 patches as two channels: the paper's networks.
+    #[default]
+    Whole,
+    /// Two streams of two channels each (Zagoruyko and Komodakis's central-surround
+    /// two-stream network): the central 48x48 of both patches at full resolution, and both
+    /// whole patches averaged 2x2 down to 48x48, each through a tower of three conv stages
+    /// ([`STREAM_FILTERS`]: 48 -conv-> 44 -pool-> 22 -conv-> 18 -pool-> 9 -conv-> 5 -pool->
+    /// 2), their features concatenated for the FC layers. About a third of the whole
+    /// input's convolution arithmetic. Two-channel networks only: a siamese branch sees one
+    /// patch, and its descriptor would change meaning.
+    CentralSurround,
+}
+
+/// Filters of each central-surround stream's conv stages ([`Input::CentralSurround`]).
+pub const STREAM_FILTERS: [usize; 3] = [16, 32, 32];
+
+impl Input {
+    /// Every input, the default first.
+    pub const ALL: [Input; 2] = [Input::Whole, Input::CentralSurround];
+
+    /// The `train --input` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Input::Whole => "whole",
+            Input::CentralSurround => "central-surround",
+        }
+    }
+}
+
+/// Checks that `architecture` can read `input`: the central-surround streams are for the
+/// two-channel networks.
+///
+/// # Errors
+/// Naming both.
+pub fn check_input(architecture: Architecture, input: Input) -> Result<()> {
+    match (input, architecture.descriptor_dim()) {
+        (Input::Whole, _) | (Input::CentralSurround, None) => Ok(()),
+        (Input::CentralSurround, Some(_)) => Err(Error::Config(format!(
+            "input {}: only the two-channel networks have it (two-chan-class, \
+             two-chan-score); {architecture} sees each patch through its own branch",
+            input.name()
+        ))),
+    }
+}
+
+/// The central half of `x: [B, C, H, W]` in both directions, `[B, C, H / 2, W / 2]`:
+/// the central-surround network's fovea, at full resolution.
+fn fovea(x: Tensor<4>) -> Tensor<4> {
+    let [_, _, h, w] = x.dims();
+    x.narrow(2, h / 4, h / 2).narrow(3, w / 4, w / 2)
+}
+
+/// `x: [B, C, H, W]` (even sides) as the means of its 2x2 blocks, `[B, C, H / 2, W / 2]`:
+/// the central-surround network's surround, the whole patch at half resolution.
+fn surround(x: Tensor<4>) -> Tensor<4> {
+    let [b, c, h, w] = x.dims();
+    x.reshape([b, c, h / 2, 2, w / 2, 2])
+        .mean_dim(5)
+        .mean_dim(3)
+        .reshape([b, c, h / 2, w / 2])
+}
 /// The contrastive loss's margin: non-matching descriptors are pushed at least this far
 /// apart (unit descriptors are at most 2 apart), matching ones together.
 pub const CONTRASTIVE_MARGIN: f32 = 1.0;
@@ -435,7 +501,8 @@ fn normalise_training(norm: &BatchNorm, x: Tensor<4>) -> Tensor<4> {
     out.output
 }
 
-/// Four conv stages and a flatten: `[B, C, 96, 96]` -> `[B, last * 2 * 2]`.
+/// Conv stages and a flatten: `[B, C, 96, 96]` through four stages, or `[B, C, 48, 48]`
+/// through three (a central-surround stream), -> `[B, last * 2 * 2]`.
 #[derive(Module, Debug)]
 pub struct ConvTower {
     stages: Vec<ConvStage>,
@@ -464,16 +531,16 @@ impl ConvTower {
         &self.stages
     }
 
-    /// `[B, C, 96, 96]` -> `[B, F * 2 * 2]` with F the last stage's filters.
+    /// `[B, C, 96, 96]` (four stages) or `[B, C, 48, 48]` (three) -> `[B, F * 2 * 2]`
+    /// with F the last stage's filters.
     fn forward(&self, x: Tensor<4>) -> Tensor<2> {
         let x = self.stages.iter().fold(x, |x, stage| stage.forward(x));
         x.flatten(1, 3)
     }
 
-    /// Adds the batch statistics of `x: [B, C, 96, 96]` at each normalised stage (the
-    /// stages normalising with them, as in training) to `stats`.
-    fn add_batch_statistics(&self, x: Tensor<4>, stats: &mut BatchStatistics) -> Result<()> {
-        let items = x.dims()[0];
+    /// The batch statistics of `x: [B, C, H, W]` at each normalised stage, first to last
+    /// (the stages normalising with them, as in training).
+    fn batch_statistics(&self, x: Tensor<4>) -> Vec<(Tensor<1>, Tensor<1>)> {
         let mut found = Vec::new();
         let mut x = x;
         for stage in &self.stages {
@@ -481,13 +548,33 @@ impl ConvTower {
             found.extend(batch);
             x = out;
         }
-        stats.add(found, items)
+        found
+    }
+
+    /// Adds the batch statistics of `x: [B, C, 96, 96]` at each normalised stage to
+    /// `stats`, as one batch.
+    fn add_batch_statistics(&self, x: Tensor<4>, stats: &mut BatchStatistics) -> Result<()> {
+        let items = x.dims()[0];
+        stats.add(self.batch_statistics(x), items)
     }
 
     /// Replaces each normalised stage's running statistics by the means of `stats`'
     /// batches.
     fn set_batch_statistics(&mut self, stats: &BatchStatistics) -> Result<()> {
         let mut means = stats.means()?.into_iter();
+        self.take_batch_statistics(&mut means)?;
+        match means.next() {
+            Some(_) => Err(BatchStatistics::misfit()),
+            None => Ok(()),
+        }
+    }
+
+    /// Replaces each normalised stage's running statistics by the next of `means`
+    /// (a mean and a variance a stage), leaving the rest for another tower.
+    fn take_batch_statistics(
+        &mut self,
+        means: &mut impl Iterator<Item = (Tensor<1>, Tensor<1>)>,
+    ) -> Result<()> {
         for stage in &mut self.stages {
             if let Some(norm) = &mut stage.norm {
                 let (mean, variance) = means.next().ok_or_else(BatchStatistics::misfit)?;
@@ -499,10 +586,7 @@ impl ConvTower {
                 norm.running_var = RunningState::new(variance);
             }
         }
-        match means.next() {
-            Some(_) => Err(BatchStatistics::misfit()),
-            None => Ok(()),
-        }
+        Ok(())
     }
 }
 
@@ -602,10 +686,13 @@ impl HiddenFc {
 }
 
 /// Conv16-MP-Conv32-MP-Conv32-MP-Conv16-MP-FC64-FC32-FC(2|1) on the two patches stacked as
-/// two channels.
+/// two channels; or, reading [`Input::CentralSurround`], two streams of
+/// Conv16-MP-Conv32-MP-Conv32-MP (the fovea's `tower`, the `surround`'s) into the same FC
+/// layers.
 #[derive(Module, Debug)]
 pub struct TwoChannel {
     tower: ConvTower,
+    surround: Option<ConvTower>,
     fc1: HiddenFc,
     fc2: HiddenFc,
     output: Linear,
@@ -619,10 +706,26 @@ pub const TWO_CHAN_FC: [usize; 2] = [64, 32];
 impl TwoChannel {
     fn new(head: Head, build: Build, device: &Device) -> TwoChannel {
         let (dropout, init) = (build.dropout, build.init);
-        let filters = widened(TWO_CHAN_FILTERS, build.width);
-        let flat = filters[3] * FINAL_MAP * FINAL_MAP;
+        let (tower, surround, flat) = match build.input {
+            Input::Whole => {
+                let filters = widened(TWO_CHAN_FILTERS, build.width);
+                let tower = ConvTower::new(2, &filters, build, device);
+                (tower, None, filters[3] * FINAL_MAP * FINAL_MAP)
+            }
+            Input::CentralSurround => {
+                let filters = widened(STREAM_FILTERS, build.width);
+                let fovea = ConvTower::new(2, &filters, build, device);
+                let surround = ConvTower::new(2, &filters, build, device);
+                (
+                    fovea,
+                    Some(surround),
+                    2 * filters[2] * FINAL_MAP * FINAL_MAP,
+                )
+            }
+        };
         TwoChannel {
-            tower: ConvTower::new(2, &filters, build, device),
+            tower,
+            surround,
             fc1: HiddenFc::new(flat, TWO_CHAN_FC[0], dropout, init, device),
             fc2: HiddenFc::new(TWO_CHAN_FC[0], TWO_CHAN_FC[1], dropout, init, device),
             output: init.linear(TWO_CHAN_FC[1], head.outputs(), device),
@@ -642,12 +745,59 @@ impl TwoChannel {
     pub(crate) fn output(&self) -> &Linear {
         &self.output
     }
+    /// The surround's stream of a central-surround network (whose `tower` is the fovea's).
+    pub(crate) fn surround(&self) -> Option<&ConvTower> {
+        self.surround.as_ref()
+    }
+
+    /// `x: [B, 2, 96, 96]` (the pair as two channels) -> the FC layers' input `[B, flat]`:
+    /// the tower's features, or the fovea's and the surround's side by side.
+    fn features(&self, x: Tensor<4>) -> Tensor<2> {
+        match &self.surround {
+            None => self.tower.forward(x),
+            Some(stream) => Tensor::cat(
+                vec![
+                    self.tower.forward(fovea(x.clone())),
+                    stream.forward(surround(x)),
+                ],
+                1,
+            ),
+        }
+    }
 
     /// `a, b: [B, 1, 96, 96]` -> logits `[B, 2|1]`.
     fn forward(&self, a: Tensor<4>, b: Tensor<4>) -> Tensor<2> {
-        let x = Tensor::cat(vec![a, b], 1);
-        let x = self.tower.forward(x);
+        let x = self.features(Tensor::cat(vec![a, b], 1));
         self.output.forward(self.fc2.forward(self.fc1.forward(x)))
+    }
+
+    /// Adds the batch statistics of `x: [B, 2, 96, 96]` at every normalised stage of its
+    /// towers (the fovea's, then the surround's) to `stats`, as one batch.
+    fn add_batch_statistics(&self, x: Tensor<4>, stats: &mut BatchStatistics) -> Result<()> {
+        let items = x.dims()[0];
+        let found = match &self.surround {
+            None => self.tower.batch_statistics(x),
+            Some(stream) => {
+                let mut found = self.tower.batch_statistics(fovea(x.clone()));
+                found.extend(stream.batch_statistics(surround(x)));
+                found
+            }
+        };
+        stats.add(found, items)
+    }
+
+    /// [`ConvTower::set_batch_statistics`] for each tower, in
+    /// [`TwoChannel::add_batch_statistics`]' order.
+    fn set_batch_statistics(&mut self, stats: &BatchStatistics) -> Result<()> {
+        let mut means = stats.means()?.into_iter();
+        self.tower.take_batch_statistics(&mut means)?;
+        if let Some(stream) = &mut self.surround {
+            stream.take_batch_statistics(&mut means)?;
+        }
+        match means.next() {
+            Some(_) => Err(BatchStatistics::misfit()),
+            None => Ok(()),
+        }
     }
 }
 
@@ -850,6 +1000,10 @@ pub struct ModelConfig {
     /// before this option existed read as without).
     #[config(default = false)]
     pub batch_norm: bool,
+    /// What a two-channel network's conv layers see (runs saved before this option
+    /// existed read as the whole patches).
+    #[config(default = "Input::Whole")]
+    pub input: Input,
 }
 
 impl ModelConfig {
@@ -864,6 +1018,7 @@ impl ModelConfig {
                 ("init", serde_json::to_value(Init::Default).ok()),
                 ("width", Some(serde_json::Value::from(1))),
                 ("batch_norm", Some(serde_json::Value::from(false))),
+                ("input", serde_json::to_value(Input::Whole).ok()),
             ];
             for (key, default) in defaults {
                 if let (false, Some(default)) = (fields.contains_key(key), default) {
@@ -883,6 +1038,7 @@ struct Build {
     dropout: f64,
     width: usize,
     batch_norm: bool,
+    input: Input,
 }
 
 impl ModelConfig {
@@ -894,6 +1050,7 @@ impl ModelConfig {
             dropout: self.dropout,
             width: self.width,
             batch_norm: self.batch_norm,
+            input: self.input,
         };
         match self.architecture {
             Architecture::TwoChanClass => MatchNet::TwoChanClass(TwoChannel::new(head, b, device)),
@@ -970,24 +1127,6 @@ impl MatchNet {
         }
     }
 
-    /// The conv tower: the two-channel network's, or the siamese branch's.
-    fn tower(&self) -> &ConvTower {
-        match self {
-            MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => &net.tower,
-            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => &net.branch.tower,
-            MatchNet::SiameseDescriptor(net) => &net.branch.tower,
-        }
-    }
-
-    /// [`MatchNet::tower`], to change.
-    fn tower_mut(&mut self) -> &mut ConvTower {
-        match self {
-            MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => &mut net.tower,
-            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => &mut net.branch.tower,
-            MatchNet::SiameseDescriptor(net) => &mut net.branch.tower,
-        }
-    }
-
     /// Adds the batch statistics of the pairs `a, b: [B, 1, 96, 96]` at every normalised
     /// conv stage to `stats`, each stage normalising with them as in training: the tower
     /// sees what it sees in `forward`, both patches as two channels (two-channel networks)
@@ -999,14 +1138,19 @@ impl MatchNet {
         b: Tensor<4>,
         stats: &mut BatchStatistics,
     ) -> Result<()> {
-        let axis = match self {
-            MatchNet::TwoChanClass(_) | MatchNet::TwoChanScore(_) => 1,
-            MatchNet::SiameseClass(_)
-            | MatchNet::SiameseScore(_)
-            | MatchNet::SiameseDescriptor(_) => 0,
-        };
-        self.tower()
-            .add_batch_statistics(Tensor::cat(vec![a, b], axis), stats)
+        match self {
+            MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => {
+                net.add_batch_statistics(Tensor::cat(vec![a, b], 1), stats)
+            }
+            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => net
+                .branch
+                .tower
+                .add_batch_statistics(Tensor::cat(vec![a, b], 0), stats),
+            MatchNet::SiameseDescriptor(net) => net
+                .branch
+                .tower
+                .add_batch_statistics(Tensor::cat(vec![a, b], 0), stats),
+        }
     }
 
     /// [`MatchNet::add_batch_statistics`] for the pairs `a, b` and their swaps, as
@@ -1036,7 +1180,15 @@ impl MatchNet {
     /// [`MatchNet::add_batch_statistics`]); an error if no batch was added or the
     /// statistics are another network's.
     pub fn with_batch_statistics(mut self, stats: &BatchStatistics) -> Result<MatchNet> {
-        self.tower_mut().set_batch_statistics(stats)?;
+        match &mut self {
+            MatchNet::TwoChanClass(net) | MatchNet::TwoChanScore(net) => {
+                net.set_batch_statistics(stats)?
+            }
+            MatchNet::SiameseClass(net) | MatchNet::SiameseScore(net) => {
+                net.branch.tower.set_batch_statistics(stats)?
+            }
+            MatchNet::SiameseDescriptor(net) => net.branch.tower.set_batch_statistics(stats)?,
+        }
         Ok(self)
     }
 
@@ -1160,6 +1312,65 @@ mod tests {
     }
 
     #[test]
+    fn central_surround_has_two_three_stage_streams() {
+        // Each stream: Conv(2->16) 816, Conv(16->32) 12832, Conv(32->32) 25632 = 39280, so
+        // 78560 for two; flatten 2 * 32 * 2 * 2 = 256; FC64 256*64+64 = 16448; FC32 2080;
+        // class FC2 66. 78560+16448+2080+66 = 97154.
+        assert_eq!(
+            2 * (conv(2, 16) + conv(16, 32) + conv(32, 32)) + fc(256, 64) + fc(64, 32) + fc(32, 2),
+            97154
+        );
+        let device = Device::flex();
+        let net = ModelConfig::new(Architecture::TwoChanClass)
+            .with_input(Input::CentralSurround)
+            .init(&device);
+        assert_eq!(net.num_params(), 97154);
+        let x = Tensor::<4>::zeros([3, 1, INPUT_SIZE, INPUT_SIZE], &device);
+        assert_eq!(net.forward(x.clone(), x).dims(), [3, 2]);
+    }
+
+    #[test]
+    fn fovea_and_surround_are_the_centre_and_the_2x2_means() {
+        // x[r][c] = 96 r + c on one 96x96 plane.
+        let values: Vec<f32> = (0..96 * 96).map(|i| i as f32).collect();
+        let x = Tensor::<4>::from_data(TensorData::new(values, [1, 1, 96, 96]), &Device::flex());
+        let at = |t: &Tensor<4>, r: usize, c: usize| -> f32 {
+            t.clone()
+                .narrow(2, r, 1)
+                .narrow(3, c, 1)
+                .into_data()
+                .iter::<f32>()
+                .next()
+                .unwrap_or(f32::NAN)
+        };
+        let f = fovea(x.clone());
+        assert_eq!(f.dims(), [1, 1, 48, 48]);
+        // Rows and columns 24 to 71: (0, 0) is 96 * 24 + 24 = 2328, (47, 47) 96 * 71 + 71
+        // = 6887.
+        assert_eq!(at(&f, 0, 0), 2328.0);
+        assert_eq!(at(&f, 47, 47), 6887.0);
+        let s = surround(x);
+        assert_eq!(s.dims(), [1, 1, 48, 48]);
+        // The mean of (2i, 2j), (2i, 2j+1), (2i+1, 2j), (2i+1, 2j+1) is
+        // 96 (2i + 0.5) + 2j + 0.5 = 192 i + 2 j + 48.5: 48.5 at (0, 0), 244.5 at (1, 2).
+        assert_eq!(at(&s, 0, 0), 48.5);
+        assert_eq!(at(&s, 1, 2), 244.5);
+    }
+
+    #[test]
+    fn only_the_two_channel_networks_read_central_surround() {
+        for a in Architecture::ALL {
+            assert!(check_input(a, Input::Whole).is_ok());
+            let two_channel = matches!(a, Architecture::TwoChanClass | Architecture::TwoChanScore);
+            let err = check_input(a, Input::CentralSurround).err();
+            assert_eq!(err.is_none(), two_channel, "{a}");
+            if let Some(e) = err {
+                assert!(e.to_string().contains(a.name()), "{e}");
+            }
+        }
+    }
+
+    #[test]
     fn batch_norm_adds_four_values_a_channel() {
         let net = ModelConfig::new(Architecture::TwoChanClass)
             .with_batch_norm(true)
@@ -1207,10 +1418,11 @@ mod tests {
     fn statistics_of_one_batch_make_inference_normalise_it_as_training_does() {
         let training = Device::flex().autodiff();
         let plain = Device::flex();
-        for architecture in [
-            Architecture::TwoChanClass,
-            Architecture::SiameseScore,
-            Architecture::SiameseDescriptor,
+        for (architecture, input, stages) in [
+            (Architecture::TwoChanClass, Input::Whole, 4),
+            (Architecture::TwoChanScore, Input::CentralSurround, 6),
+            (Architecture::SiameseScore, Input::Whole, 4),
+            (Architecture::SiameseDescriptor, Input::Whole, 4),
         ] {
             // Each pair once, or in both orders as training with swaps batched together.
             for both in [false, true] {
@@ -1224,6 +1436,7 @@ mod tests {
                 let net = ModelConfig::new(architecture)
                     .with_batch_norm(true)
                     .with_dropout(0.0)
+                    .with_input(input)
                     .init(&training);
                 // On the autodiff device each stage normalises with the batch's statistics.
                 let expected = run(&net, patches(0.0, &training), patches(1.0, &training));
@@ -1245,7 +1458,11 @@ mod tests {
                     true => net.add_batch_statistics_both_orders(a.clone(), b.clone(), &mut stats),
                 }
                 .unwrap();
-                assert_eq!(stats.sums.len(), 4, "{architecture:?}: one entry a stage");
+                assert_eq!(
+                    stats.sums.len(),
+                    stages,
+                    "{architecture:?}: one entry a stage"
+                );
                 let net = net.with_batch_statistics(&stats).unwrap();
                 // ...until they are the batch's own.
                 let after = distance(&net);
@@ -1278,6 +1495,8 @@ mod tests {
         for other in [
             ModelConfig::new(Architecture::SiameseScore),
             ModelConfig::new(Architecture::TwoChanScore).with_width(2),
+            // Six stages whose first four have the whole input's widths.
+            ModelConfig::new(Architecture::TwoChanScore).with_input(Input::CentralSurround),
         ] {
             let net = other.clone().with_batch_norm(true).init(&plain);
             let err = net
@@ -1296,7 +1515,7 @@ mod tests {
         assert_eq!(config, ModelConfig::new(Architecture::TwoChanScore));
         // Saved values are kept.
         let new = serde_json::json!({"architecture": "two-chan-score", "dropout": 0.5,
-            "init": "he", "width": 2, "batch_norm": true});
+            "init": "he", "width": 2, "batch_norm": true, "input": "central-surround"});
         assert_eq!(ModelConfig::with_saved_defaults(&new), new);
     }
 

@@ -272,12 +272,55 @@ fn two_channel(g: &mut Graph, net: &TwoChannel, class: bool, (a, b): Inputs) -> 
         vec![a.into(), b.into()],
         vec![("axis", Attribute::Int(1))],
     );
-    let x = tower(g, net.tower(), x, "", 1.0 / INPUT_SCALE)?;
+    let x = match net.surround() {
+        None => tower(g, net.tower(), x, "", 1.0 / INPUT_SCALE)?,
+        Some(stream) => {
+            let centre = fovea(g, x.clone());
+            let p = POOL as i64;
+            let whole = g.node(
+                "AveragePool",
+                vec![x],
+                vec![
+                    ("kernel_shape", Attribute::Ints(vec![p, p])),
+                    ("strides", Attribute::Ints(vec![p, p])),
+                ],
+            );
+            let centre = tower(g, net.tower(), centre, "", 1.0 / INPUT_SCALE)?;
+            let whole = tower(g, stream, whole, "surround.", 1.0 / INPUT_SCALE)?;
+            g.node(
+                "Concat",
+                vec![centre, whole],
+                vec![("axis", Attribute::Int(1))],
+            )
+        }
+    };
     let x = gemm(g, net.fc1().linear(), x, "fc1")?;
     let x = g.node("Relu", vec![x], vec![]);
     let x = gemm(g, net.fc2().linear(), x, "fc2")?;
     let x = g.node("Relu", vec![x], vec![]);
     output_logit(g, net.output(), x, class)
+}
+
+/// The central half of `x: [N, C, 96, 96]` in both directions, `[N, C, 48, 48]` (the
+/// central-surround network's fovea): `R x K` with `R` `[48, 96]` and `K` `[96, 48]`
+/// picking rows and columns 24 to 71, as [`mirrored`] picks with a matrix.
+fn fovea(g: &mut Graph, x: String) -> String {
+    let side = crate::model::INPUT_SIZE;
+    let (half, start) = (side / 2, side / 4);
+    let mut rows = vec![0.0f32; half * side];
+    let mut columns = vec![0.0f32; side * half];
+    for i in 0..half {
+        rows[i * side + start + i] = 1.0;
+        columns[(start + i) * half + i] = 1.0;
+    }
+    let rows = g.initializer("fovea_rows".into(), vec![half as i64, side as i64], rows);
+    let columns = g.initializer(
+        "fovea_columns".into(),
+        vec![side as i64, half as i64],
+        columns,
+    );
+    let x = g.node("MatMul", vec![rows, x], vec![]);
+    g.node("MatMul", vec![x, columns], vec![])
 }
 
 /// One branch on `input`, ending in the sigmoid (siamese) or in its linear output layer

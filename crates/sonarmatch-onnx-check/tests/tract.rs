@@ -61,8 +61,10 @@ fn exports_run_in_tract_to_the_binarys_scores() {
     // (name, network, extra train flags): the four networks and the descriptor network,
     // one widened, whose export must follow the wider layers' shapes, and one with batch
     // normalisation, exported as its running statistics' affine map (in the shared
-    // branch of a siamese network: both patches' passes and the decision layers).
-    let runs: [(&str, &str, &[&str]); 7] = [
+    // branch of a siamese network: both patches' passes and the decision layers), and
+    // the central-surround streams (the fovea's crop and the surround's 2x2 means in the
+    // graph, each stream normalised).
+    let runs: [(&str, &str, &[&str]); 8] = [
         ("two-chan-class", "two-chan-class", &[]),
         ("two-chan-score", "two-chan-score", &[]),
         ("siamese-class", "siamese-class", &[]),
@@ -70,6 +72,11 @@ fn exports_run_in_tract_to_the_binarys_scores() {
         ("siamese-descriptor", "siamese-descriptor", &[]),
         ("two-chan-class-w2", "two-chan-class", &["--width", "2"]),
         ("siamese-score-bn", "siamese-score", &["--batch-norm"]),
+        (
+            "two-chan-score-cs",
+            "two-chan-score",
+            &["--input", "central-surround", "--batch-norm"],
+        ),
     ];
     let val = p("d/val.pairs");
     for (model, network, extra) in runs {

@@ -8,7 +8,7 @@ use sonarmatch::core::fit::{Fit, FitData, ParamGuard};
 use sonarmatch::core::pairs::format;
 use sonarmatch::core::TestViews;
 use sonarmatch::nets::augment::AugmentConfig;
-use sonarmatch::nets::model::Init;
+use sonarmatch::nets::model::{Init, Input};
 use sonarmatch::nets::{DeviceKind, LrSchedule, NormStatistics, SwapBatching, TrainingSummary};
 use sonarmatch::FitSpec;
 
@@ -146,6 +146,13 @@ pub struct Args {
     /// epoch unless --norm-statistics running. Refused by `mc-dropout:` scorers.
     #[arg(long)]
     pub batch_norm: bool,
+    /// What a two-channel network's conv layers see: whole (both 96x96 patches as two
+    /// channels, the paper's) or central-surround (two streams of three conv stages: both
+    /// patches' central 48x48, and both whole patches averaged down to 48x48, as Zagoruyko
+    /// and Komodakis's two-stream network; about a third of the convolutions). Refused for
+    /// the siamese networks [default: whole].
+    #[arg(long, value_parser = values::inputs())]
+    pub input: Option<Input>,
     /// The statistics a --batch-norm network normalises with once trained (validation,
     /// model.bpk, inference, export): running (burn's moving average of the training
     /// batches' statistics, mostly the last ten or so steps' raw weights', averaged with
@@ -230,6 +237,9 @@ pub fn spec(args: &Args) -> FitSpec {
             n.config.model.dropout = p;
         }
         n.config.model.width = args.width;
+        if let Some(input) = args.input {
+            n.config.model.input = input;
+        }
         // The flag adds normalisation; a preset that has it (`best`) keeps it.
         n.config.model.batch_norm |= args.batch_norm;
         // The library's default is burn's running statistics, which every run saved before

@@ -697,3 +697,63 @@ fn batch_norm_recomputes_its_statistics_unless_told_and_recomputing_needs_batch_
         .stderr(predicate::str::contains("no batch normalisation"));
     assert!(!bare.exists());
 }
+
+#[test]
+fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
+    let fx = Fixture::new(40);
+    let args = [
+        "--epochs",
+        "1",
+        "--batch",
+        "64",
+        "--input",
+        "central-surround",
+    ];
+    let run = fx.path("cs");
+    fx.train(&args, &run)
+        .args(["--model", "two-chan-score"])
+        .assert()
+        .success();
+    let config = json(&run.join("config.json"));
+    assert_eq!(config["model"]["input"], "central-surround");
+    // The run loads as what it trained: two streams, scored like any run.
+    let report = fx.path("cs.json");
+    sonarmatch()
+        .args(["evaluate", "--scorer"])
+        .arg(&run)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .arg("--json")
+        .arg(&report)
+        .assert()
+        .success();
+    assert!(json(&report)["auc"].as_f64().is_some());
+    // A siamese branch sees one patch: refused before training, no run directory left.
+    let siamese = fx.path("siamese-cs");
+    fx.train(&args, &siamese)
+        .args(["--model", "siamese-score"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("input central-surround"))
+        .stderr(predicate::str::contains("siamese-score"));
+    assert!(!siamese.exists());
+    // So is an edited config.json that says a siamese run reads it.
+    let plain = fx.path("siamese");
+    fx.train(&args[..4], &plain)
+        .args(["--model", "siamese-score"])
+        .assert()
+        .success();
+    let path = plain.join("config.json");
+    let mut config = json(&path);
+    config["model"]["input"] = "central-surround".into();
+    std::fs::write(&path, config.to_string()).unwrap();
+    sonarmatch()
+        .args(["evaluate", "--scorer"])
+        .arg(&plain)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("config.json"))
+        .stderr(predicate::str::contains("model.input"));
+}

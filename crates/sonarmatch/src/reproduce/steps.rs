@@ -19,7 +19,7 @@ use sonarmatch_core::pairs::{format, PairSet};
 use sonarmatch_core::progress::Reporter;
 use sonarmatch_core::{Ensemble, Family, Method, Scorer, TestViews};
 use sonarmatch_nets::augment::AugmentConfig;
-use sonarmatch_nets::model::Init;
+use sonarmatch_nets::model::{Init, Input};
 use sonarmatch_nets::training::PAPER_HARD_NEGATIVE_WEIGHT;
 use sonarmatch_nets::{DeviceKind, LrSchedule, NormStatistics, SwapBatching};
 
@@ -1199,7 +1199,7 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
 
 /// Removes `dir` when it holds a network run made under other epochs, patience, swap
 /// batching, test views, collapse restarts, hard-negative weight, dropout, initialisation,
-/// width, batch normalisation and its statistics, augmentation, weight average or
+/// width, batch normalisation and its statistics, input, augmentation, weight average or
 /// learning-rate schedule than `spec`'s,
 /// or fed other data than `fingerprint` (the
 /// [`sonarmatch_nets::training::data_fingerprint`] of the pairs it would be fed now,
@@ -1262,6 +1262,10 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
             .pointer("/model/batch_norm")
             .map_or(Some(false), serde_json::Value::as_bool)
             == Some(n.config.model.batch_norm)
+        // Nor another input than the whole patches.
+        && saved.pointer("/model/input").map_or(Some(Input::Whole), |v| {
+            serde_json::from_value::<Input>(v.clone()).ok()
+        }) == Some(n.config.model.input)
         && saved.pointer("/data/augment").map_or(Some(AugmentConfig::none()), |v| {
             serde_json::from_value::<AugmentConfig>(v.clone()).ok()
         }) == Some(n.config.data.augment.clone())
@@ -1898,6 +1902,13 @@ mod tests {
         assert!(run.is_dir(), "the same recipe is kept");
         remove_other_budget_run(&run, &spec(Init::Glorot, 4, Some(0.99)), None).unwrap();
         assert!(!run.exists(), "another decay: redone");
+        // A central-surround run is another network's; one that records the whole input
+        // is the plan's.
+        for (input, kept) in [("whole", true), ("central-surround", false)] {
+            write(serde_json::json!({"epochs": 5, "model": {"dropout": 0.5, "input": input}}));
+            remove_other_budget_run(&run, &spec(Init::Default, 0, None), None).unwrap();
+            assert_eq!(run.is_dir(), kept, "input {input}");
+        }
         // A cosine run (one trained by hand into the folder) is another schedule's; a run
         // without the key trained at a constant rate, the plan's.
         write(serde_json::json!({"epochs": 5, "model": {"dropout": 0.5}, "lr_schedule": "cosine"}));
