@@ -652,13 +652,13 @@ impl Plan {
                         p.name()
                     )));
                 };
-                let recipe = spec.config;
+                let recipe = recipe_json(&spec.config)?;
                 StepInputs {
                     fingerprint,
                     seed: self.seed,
                     settings: serde_json::json!({
                         "preset": p.name(),
-                        "recipe": to_json(&recipe)?,
+                        "recipe": recipe,
                         "max_train_pairs": b.max_train_pairs,
                         "max_val_pairs": b.max_val_pairs,
                         "max_test_pairs": b.max_test_pairs,
@@ -700,6 +700,19 @@ fn fingerprint_present(files: &[PathBuf]) -> Result<Option<String>> {
     }
     let refs: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
     Ok(Some(fingerprint::of_files(&refs)?))
+}
+
+/// A preset's training config as its step records it: the model's input left out while
+/// it is the whole patches, as records written before the setting existed have it (burn's
+/// `Config` derive writes every field), so that they stay current.
+fn recipe_json(config: &sonarmatch_nets::TrainingConfig) -> Result<serde_json::Value> {
+    let mut recipe = to_json(config)?;
+    if config.model.input == Input::Whole {
+        if let Some(serde_json::Value::Object(model)) = recipe.get_mut("model") {
+            model.remove("input");
+        }
+    }
+    Ok(recipe)
 }
 
 fn to_json<T: Serialize>(value: &T) -> Result<serde_json::Value> {
@@ -2333,6 +2346,13 @@ mod tests {
         assert_eq!(then.settings["seeds"], serde_json::json!([7, 8, 9]));
         assert_eq!(then.settings["recipe"]["epochs"], 1);
         assert_eq!(then.settings["recipe"]["seed"], 0);
+        // The whole patches, the only input the presets take, are left out of the record
+        // (records written before the setting lack it, and stay current).
+        assert_eq!(
+            then.settings["recipe"]["model"]["architecture"],
+            "siamese-descriptor"
+        );
+        assert!(then.settings["recipe"]["model"].get("input").is_none());
         // The quick budget's share of the descriptor network's training pairs.
         assert_eq!(then.settings["max_train_pairs"], 6000);
         let record = preset_record(&plan, Preset::BestDescriptor);
