@@ -31,7 +31,7 @@ def evaluation(base):
 def run(work, prefix, seed):
     """One run's figures, or None while its evaluations are not both written."""
     base = f'{work}/{prefix}-{seed}'
-    if not os.path.exists(f'{base}.s.json'):
+    if not all(os.path.exists(f'{base}.{split}.json') for split in ('d', 's')):
         return None
     with open(f'{base}/log.csv') as f:
         rows = [r for r in f.read().split('\n') if r]
@@ -75,14 +75,15 @@ def main():
                   's': stats([r['s']['auc'] for r in runs])}
         out['recipes'][name] = recipe
         d, s = recipe['d'], recipe['s']
-        print(f"{name:24} seeds {[r['seed'] for r in runs]}: D {d['mean']:.3f} ± {d['sd'] or 0:.3f} "
-              f"{[round(v, 3) for v in d['values']]}, S {s['mean']:.3f} ± {s['sd'] or 0:.3f}, "
+        spread = lambda x: 'one seed' if x['sd'] is None else f"± {x['sd']:.3f}"
+        print(f"{name:24} seeds {[r['seed'] for r in runs]}: D {d['mean']:.3f} {spread(d)} "
+              f"{[round(v, 3) for v in d['values']]}, S {s['mean']:.3f} {spread(s)}, "
               f"validation {[round(r['val_auc'], 3) for r in runs]}, "
               f"{min(r['seconds'] for r in runs):.0f}-{max(r['seconds'] for r in runs):.0f} s"
               + (f'; seeds {missing} missing' if missing else ''))
     for name in args.ensemble:
         base = f'{args.work}/{name}'
-        if not os.path.exists(f'{base}.s.json'):
+        if not all(os.path.exists(f'{base}.{split}.json') for split in ('d', 's')):
             print(f'{name}: not evaluated yet')
             continue
         with open(f'{base}.members') as f:

@@ -203,13 +203,15 @@ def test_errors_name_the_file(tmp_path: Path) -> None:
 
 # Runs recorded in four views (mirrored, each in both orders): their graphs average four passes.
 FOUR_VIEWS = {f"{m}-four-views": m for m in ["two-chan-class", "siamese-class"]}
+# A central-surround run: its graph crops the fovea (MatMul) and averages the surround (AveragePool).
+CENTRAL_SURROUND = {"two-chan-class-central-surround": "two-chan-class"}
 
 
 @pytest.mark.parametrize(
     # best and best-descriptor: the presets, whose runs score each pair mirrored as well, and so
     # do their graphs.
     "model", ["two-chan-class", "two-chan-score", "siamese-class", "siamese-score", "siamese-descriptor",
-              "best", "best-descriptor", *FOUR_VIEWS]
+              "best", "best-descriptor", *FOUR_VIEWS, *CENTRAL_SURROUND]
 )
 def test_onnx_runtime_runs_the_export_to_the_same_scores(
     pairs_dir: Path, net_dir: Path, model: str
@@ -220,7 +222,10 @@ def test_onnx_runtime_runs_the_export_to_the_same_scores(
     if model != "two-chan-score":
         run_dir = pairs_dir / model
         views = ["--test-views", "mirrored-both-orders"] if model in FOUR_VIEWS else []
-        run("train", "--model", FOUR_VIEWS.get(model, model), *views, "--train", str(d / "val.pairs"),
+        if model in CENTRAL_SURROUND:
+            views = ["--input", "central-surround", "--batch-norm"]
+        network = FOUR_VIEWS.get(model, CENTRAL_SURROUND.get(model, model))
+        run("train", "--model", network, *views, "--train", str(d / "val.pairs"),
             "--val", str(d / "val.pairs"), "--out", str(run_dir), "--epochs", "1", "--batch", "32")
     onnx = pairs_dir / f"{model}.onnx"
     run("export", "--model", str(run_dir), "--out", str(onnx), "--force")

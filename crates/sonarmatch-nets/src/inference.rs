@@ -50,7 +50,8 @@ impl Matcher {
     /// Loads `dir` onto the given backend.
     ///
     /// Fails with an error naming the file when `config.json` is missing, foreign or of a
-    /// newer format, when it names no known network, or when `model.bpk` is missing,
+    /// newer format, when it names no known network or gives a siamese network the
+    /// central-surround input, or when `model.bpk` is missing,
     /// truncated or holds another architecture's weights.
     pub fn load_on(dir: impl AsRef<Path>, device: DeviceKind) -> Result<Matcher> {
         let dir = dir.as_ref();

@@ -33,7 +33,8 @@ pub const INPUT_SIZE: usize = sonarmatch_core::PATCH_SIZE;
 pub const KERNEL: usize = 5;
 /// Side (and stride) of every max-pooling window.
 pub const POOL: usize = 2;
-/// Side of the feature map after the four conv+pool stages (see the module docs).
+/// Side of the feature map after the four conv+pool stages (see the module docs), and
+/// after a central-surround stream's three on 48x48 ([`Input::CentralSurround`]).
 pub const FINAL_MAP: usize = 2;
 /// The paper's dropout probability.
 pub const DROPOUT: f64 = 0.5;
@@ -112,9 +113,17 @@ impl Input {
 /// # Errors
 /// Naming both.
 pub fn check_input(architecture: Architecture, input: Input) -> Result<()> {
-    match (input, architecture.descriptor_dim()) {
-        (Input::Whole, _) | (Input::CentralSurround, None) => Ok(()),
-        (Input::CentralSurround, Some(_)) => Err(Error::Config(format!(
+    match (input, architecture) {
+        (Input::Whole, _)
+        | (Input::CentralSurround, Architecture::TwoChanClass | Architecture::TwoChanScore) => {
+            Ok(())
+        }
+        (
+            Input::CentralSurround,
+            Architecture::SiameseClass
+            | Architecture::SiameseScore
+            | Architecture::SiameseDescriptor,
+        ) => Err(Error::Config(format!(
             "input {}: only the two-channel networks have it (two-chan-class, \
              two-chan-score); {architecture} sees each patch through its own branch",
             input.name()
@@ -1009,7 +1018,7 @@ pub struct ModelConfig {
 impl ModelConfig {
     /// A run's saved `"model"` object with the fields added since runs were first saved
     /// filled in as those runs trained: burn's initialisation, width 1, no batch
-    /// normalisation. burn's `Config` derive gives serde no defaults, so without this a
+    /// normalisation, the whole patches. burn's `Config` derive gives serde no defaults, so without this a
     /// run saved before a field existed would not load or resume.
     pub fn with_saved_defaults(saved: &serde_json::Value) -> serde_json::Value {
         let mut value = saved.clone();
@@ -1129,8 +1138,9 @@ impl MatchNet {
 
     /// Adds the batch statistics of the pairs `a, b: [B, 1, 96, 96]` at every normalised
     /// conv stage to `stats`, each stage normalising with them as in training: the tower
-    /// sees what it sees in `forward`, both patches as two channels (two-channel networks)
-    /// or as one batch of `2B` (the siamese branch). Nothing is added for a network without
+    /// sees what it sees in `forward`, both patches as two channels (two-channel networks;
+    /// their fovea and surround for the central-surround towers, in that order) or as one
+    /// batch of `2B` (the siamese branch). Nothing is added for a network without
     /// normalisation but the batch's count.
     pub fn add_batch_statistics(
         &self,
@@ -1491,7 +1501,8 @@ mod tests {
             .err()
             .map(|e| e.to_string());
         assert!(err.unwrap_or_default().contains("do not fit"));
-        // As many stages, other widths: the siamese branch's, or twice the filters.
+        // As many stages, other widths (the siamese branch's, or twice the filters), and
+        // more stages.
         for other in [
             ModelConfig::new(Architecture::SiameseScore),
             ModelConfig::new(Architecture::TwoChanScore).with_width(2),

@@ -4,7 +4,8 @@
 //! The graph uses only Conv, Relu, MaxPool, Flatten, Gemm, Concat and Sigmoid (opset
 //! [`OPSET`]; the descriptor network also ReduceSumSquare, Add, Sqrt, Div and Sub for its
 //! normalisation and distance, a run scored mirrored also MatMul, Add and Mul, a network
-//! with batch normalisation Mul and Add, its inference form) and has the
+//! with batch normalisation Mul and Add, its inference form, a central-surround network
+//! MatMul for its fovea's crop and AveragePool for its surround) and has the
 //! same interface for every network:
 //!
 //! - inputs `a` and `b`: `float32 [N, 1, 96, 96]`, grey values **0 to 255** as stored in a
@@ -612,6 +613,43 @@ fn encode_model(g: &Graph, architecture: Architecture) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_fovea_matrices_pick_rows_and_columns_24_to_71() {
+        let mut g = Graph::default();
+        fovea(&mut g, "x".into());
+        let find = |name: &str| g.initializers.iter().find(|t| t.name == name);
+        let (Some(rows), Some(columns)) = (find("fovea_rows"), find("fovea_columns")) else {
+            panic!("both matrices are stored");
+        };
+        assert_eq!(
+            (rows.dims.clone(), columns.dims.clone()),
+            (vec![48, 96], vec![96, 48])
+        );
+        // R [48, 96] has its ones at (i, 24 + i), K [96, 48] at (24 + i, i): 48 each.
+        let ones = |t: &Initializer| -> Vec<usize> {
+            (0..t.values.len())
+                .filter(|&i| t.values[i] == 1.0)
+                .collect()
+        };
+        assert_eq!(
+            ones(rows),
+            (0..48).map(|i| i * 96 + 24 + i).collect::<Vec<_>>()
+        );
+        assert_eq!(
+            ones(columns),
+            (0..48).map(|i| (24 + i) * 48 + i).collect::<Vec<_>>()
+        );
+        assert_eq!(rows.values.iter().sum::<f32>(), 48.0);
+        assert_eq!(columns.values.iter().sum::<f32>(), 48.0);
+        // Rows first, then columns: R x, then (R x) K.
+        let ops: Vec<_> = g.nodes.iter().map(|n| (n.op, n.inputs.clone())).collect();
+        assert_eq!(
+            ops[0],
+            ("MatMul", vec!["fovea_rows".to_string(), "x".to_string()])
+        );
+        assert_eq!(ops[1].1[1], "fovea_columns");
+    }
 
     #[test]
     fn a_four_view_export_adds_passes_not_weights() {

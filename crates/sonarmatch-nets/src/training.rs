@@ -822,8 +822,9 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         // restarts, the hard-negative weight, the schedule or recomputed normalisation
         // statistics existed had none (and scored pairs as they are, every pair weighing 1,
         // at a constant rate, normalising with burn's running statistics).
-        // Runs written before the initialisation, width or batch-normalisation options
-        // started from burn's weights, at width 1, without normalisation.
+        // Runs written before the initialisation, width, batch-normalisation or input
+        // options started from burn's weights, at width 1, without normalisation, on the
+        // whole patches.
         let saved_model;
         let saved_value = match (saved.pointer(key), key) {
             (Some(model), "/model") => {

@@ -728,6 +728,22 @@ fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
         .assert()
         .success();
     assert!(json(&report)["auc"].as_f64().is_some());
+    // Its config.json edited to the whole input names a network whose weights model.bpk
+    // does not hold: refused by name, not scored.
+    let path = run.join("config.json");
+    let saved = std::fs::read(&path).unwrap();
+    let mut config = json(&path);
+    config["model"]["input"] = "whole".into();
+    std::fs::write(&path, config.to_string()).unwrap();
+    sonarmatch()
+        .args(["evaluate", "--scorer"])
+        .arg(&run)
+        .arg("--pairs")
+        .arg(fx.side("test"))
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("model.bpk"));
+    std::fs::write(&path, saved).unwrap();
     // A siamese branch sees one patch: refused before training, no run directory left.
     let siamese = fx.path("siamese-cs");
     fx.train(&args, &siamese)
