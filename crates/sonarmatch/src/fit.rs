@@ -11,6 +11,7 @@ use sonarmatch_core::baselines::learned::{LearnedFit, LearnedMethod, LearnedPara
 use sonarmatch_core::fit::{Fit, FitData, FitReport, ParamGuard};
 use sonarmatch_core::progress::Reporter;
 use sonarmatch_core::{Family, Method};
+use sonarmatch_nets::model::DROPOUT;
 use sonarmatch_nets::{Architecture, ModelConfig, NetworkFit, NetworkSpec};
 
 use crate::{Error, Result};
@@ -87,11 +88,9 @@ pub enum Preset {
     Best,
     /// The best recipe measured for the descriptor network, whose runs also give each
     /// patch a descriptor (`embed`, `index`, `retrieve`): `siamese-descriptor` with
-    /// [`Preset::Best`]'s schedule and no normalisation. Over seeds 7-12, D AUC 0.918 ±
-    /// 0.024 on an AMD EPYC Zen 3 and 0.907 ± 0.011 on a Zen 5, S 0.939 (Zen 3). Its six
-    /// seeds and `best`'s six as one ensemble: D 0.955, S 0.959, against 0.959 and 0.943
-    /// for `best`'s six alone; three of each in the committed report 0.942, S 0.957
-    /// (docs/results/ablations.md).
+    /// [`Preset::Best`]'s schedule, no normalisation and no dropout. On an AMD EPYC Zen 5,
+    /// seeds 7-9: D AUC 0.944 ± 0.007 and S 0.979 without dropout, against 0.904 and 0.936
+    /// with the paper's 0.5 (docs/results/ablations.md, 2026-12-25).
     BestDescriptor,
 }
 
@@ -116,14 +115,19 @@ impl Preset {
     /// The recipe's fit, seeded with `seed`; unchecked, like [`FitSpec::defaults`], so that
     /// settings can be changed before [`ParamGuard::check`].
     pub fn spec(self, seed: u64) -> FitSpec {
-        let (architecture, batch_norm) = match self {
-            Preset::Best => (Architecture::TwoChanClass, true),
-            Preset::BestDescriptor => (Architecture::SiameseDescriptor, false),
+        // Without dropout the descriptor network did better on the unseen classes on three
+        // seeds of three, and on the seen ones too; `best` lost with less of it.
+        let (architecture, batch_norm, dropout) = match self {
+            Preset::Best => (Architecture::TwoChanClass, true, DROPOUT),
+            Preset::BestDescriptor => (Architecture::SiameseDescriptor, false, 0.0),
         };
         // One schedule for both: the one measured best for the descriptor network, then
         // for two-chan-class with batch normalisation.
-        let mut spec =
-            NetworkSpec::paper(ModelConfig::new(architecture).with_batch_norm(batch_norm));
+        let mut spec = NetworkSpec::paper(
+            ModelConfig::new(architecture)
+                .with_batch_norm(batch_norm)
+                .with_dropout(dropout),
+        );
         spec.config.seed = seed;
         spec.config.epochs = 1;
         spec.config.weight_average = Some(0.998);
@@ -219,6 +223,7 @@ mod tests {
             Architecture::SiameseDescriptor
         );
         assert!(!desc.config.model.batch_norm);
+        assert_eq!((c.model.dropout, desc.config.model.dropout), (0.5, 0.0));
         let mut same = desc.config.clone();
         same.model = c.model.clone();
         same.norm_statistics = c.norm_statistics;
