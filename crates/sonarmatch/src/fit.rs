@@ -83,14 +83,16 @@ pub enum Preset {
     /// scored with each pair mirrored as well. Over seeds 7-12 on an AMD EPYC Zen 5: D AUC
     /// 0.950 ± 0.008 and S 0.938 ± 0.003, against 0.922 ± 0.028 with burn's running
     /// statistics and 0.904 ± 0.019 without normalisation (the same schedule), and 0.907 ±
-    /// 0.011 for [`Preset::BestDescriptor`] on the same CPU; with the normalisation's own
+    /// 0.011 for [`Preset::BestDescriptor`] as it was then (with dropout) on the same CPU;
+    /// with the normalisation's own
     /// kernel (other sums) 0.949 ± 0.006 over the same seeds and 0.944 ± 0.010 over nine.
     Best,
     /// The best recipe measured for the descriptor network, whose runs also give each
     /// patch a descriptor (`embed`, `index`, `retrieve`): `siamese-descriptor` with
     /// [`Preset::Best`]'s schedule, no normalisation and no dropout. On an AMD EPYC Zen 5,
     /// seeds 7-9: D AUC 0.944 ± 0.007 and S 0.979 without dropout, against 0.904 and 0.936
-    /// with the paper's 0.5 (docs/results/ablations.md, 2026-12-25).
+    /// with the paper's 0.5 (docs/results/ablations.md, 2026-12-25); seeds 42-44 in the
+    /// committed report 0.935 ± 0.018, S 0.975, their ensemble with `best`'s three 0.952.
     BestDescriptor,
 }
 

@@ -460,15 +460,19 @@ fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
     // Not scorers of Table 1: only lines of the steps' times.
     assert_eq!(readme.matches("| best |").count(), 1, "{readme}");
     assert_eq!(readme.matches("| best-ensemble |").count(), 1, "{readme}");
-    for recipe in [
-        "(batch normalisation with recomputed statistics, 1 epoch, ",
-        "(1 epoch, ",
+    // The descriptor recipe names its dropout, not the paper's.
+    for (recipe, dropout) in [
+        (
+            "(batch normalisation with recomputed statistics, 1 epoch, ",
+            "",
+        ),
+        ("(1 epoch, ", ", dropout 0"),
     ] {
         assert!(
             readme.contains(&format!(
                 "{recipe}batch 128, Adam learning rate 0.001 with a cosine schedule, weights \
-                 averaged with decay 0.998, scored mirrored), trained with seeds 42, 43, 44, at \
-                 most 150 training pairs"
+                 averaged with decay 0.998{dropout}, scored mirrored), trained with seeds 42, \
+                 43, 44, at most 150 training pairs"
             )),
             "{recipe}: {readme}"
         );

@@ -541,8 +541,8 @@ fn step_note(r: &StepRecord) -> String {
             return format!(
                 "`train --model {preset}`, its own recipe whatever the budget above says but \
                  the device and the caps on pairs ({}{} epoch{}, batch {}, Adam learning rate {} \
-                 with a {schedule} schedule{}{}), trained with seeds {}, {}; the ensemble of the \
-                 {} runs",
+                 with a {schedule} schedule{}{}{}), trained with seeds {}, {}; the ensemble of \
+                 the {} runs",
                 if b.batch_norm {
                     format!(
                         "batch normalisation with {} statistics, ",
@@ -558,6 +558,12 @@ fn step_note(r: &StepRecord) -> String {
                 b.weight_average.map_or(String::new(), |d| format!(
                     ", weights averaged with decay {d}"
                 )),
+                // The paper's dropout goes unsaid, as in the budget line above.
+                if b.dropout == sonarmatch_nets::model::DROPOUT {
+                    String::new()
+                } else {
+                    format!(", dropout {}", b.dropout)
+                },
                 match b.test_views {
                     sonarmatch_core::TestViews::Plain => String::new(),
                     v => format!(", scored {}", v.name()),
@@ -587,6 +593,31 @@ fn step_note(r: &StepRecord) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_presets_note_names_its_dropout_where_it_is_not_the_papers() {
+        use super::super::steps::Budget;
+        let note = |dropout: f64| {
+            let mut budget = Budget::full();
+            budget.epochs = 1;
+            budget.dropout = dropout;
+            step_note(&StepRecord {
+                step: "best-descriptor".into(),
+                inputs: None,
+                seconds: 1.0,
+                budget,
+                d: None,
+                s: None,
+                details: serde_json::json!({"preset": "best-descriptor",
+                    "seeds": [{"seed": 42}, {"seed": 43}]}),
+            })
+        };
+        let without = note(0.0);
+        assert!(without.contains("1 epoch, batch 128"), "{without}");
+        assert!(without.contains(", dropout 0)"), "{without}");
+        assert!(without.contains("seeds 42, 43"), "{without}");
+        assert!(!note(sonarmatch_nets::model::DROPOUT).contains("dropout"));
+    }
 
     #[test]
     fn the_budget_line_says_which_networks_score_mirrored() {
