@@ -25,3 +25,4 @@ here=$(cd "$(dirname "$0")/../.." && pwd)
 # By class: the three best runs' ensemble on D (docs/results/watertank/by-class-best-7-9.json).
 "$SM" evaluate --scorer "ensemble:$W/bnk-7,$W/bnk-8,$W/bnk-9" --pairs "$P/d/test.pairs" \
   --by-class --seed 42 --json "$W/ens-best789-byclass.d.json"
+# (committed without its ROC points: a few lines of Python dropped every "roc" key)
