@@ -90,7 +90,7 @@ pub enum Preset {
     /// The best recipe measured for the descriptor network, whose runs also give each
     /// patch a descriptor (`embed`, `index`, `retrieve`): `siamese-descriptor` with
     /// [`Preset::Best`]'s schedule, no normalisation and no dropout. On an AMD EPYC Zen 5,
-    /// seeds 7-9: D AUC 0.944 ± 0.007 and S 0.979 without dropout, against 0.904 and 0.936
+    /// seeds 7-9: D AUC 0.944 ± 0.007 and S 0.979 without dropout, against 0.904 and 0.942
     /// with the paper's 0.5 (docs/results/ablations.md, 2026-12-25); seeds 42-44 in the
     /// committed report 0.935 ± 0.018, S 0.975, their ensemble with `best`'s three 0.952.
     BestDescriptor,

@@ -33,7 +33,7 @@ pub struct Args {
     /// --weight-average 0.998, --test-views mirrored; 0.944 ± 0.010 AUC over nine seeds,
     /// docs/results/ablations.md), or `best-descriptor`: the same schedule on
     /// siamese-descriptor without dropout, whose runs also give descriptors (`embed`,
-    /// `index`; 0.940 ± 0.013 over six seeds, S 0.975-0.979; three runs of each as one
+    /// `index`; 0.939 ± 0.013 over six seeds, S 0.975-0.979; three runs of each as one
     /// `ensemble:` scorer 0.952).
     /// Options given with a preset change its settings (`best` without the weight average
     /// is --model two-chan-class --batch-norm --epochs 1 --lr-schedule cosine --test-views
