@@ -2383,7 +2383,8 @@ mod tests {
             RecordState::Current
         );
         assert_eq!(record.budget.epochs, 1);
-        assert_eq!(record.budget.dropout, sonarmatch_nets::model::DROPOUT);
+        // The preset's own dropout (none for the descriptor recipe), not the budget's.
+        assert_eq!(record.budget.dropout, 0.0);
         // More seeds, or another cap on pairs, make it stale, and say what changed.
         let stale = RecordState::Stale(
             "the preset's recipe, the caps on pairs or the seeds changed".into(),
