@@ -94,6 +94,17 @@ impl Fixture {
             .arg(out);
         cmd
     }
+
+    /// `sonarmatch evaluate --scorer SCORER` on this fixture's test pairs; more options
+    /// may be added before it runs.
+    pub fn evaluate(&self, scorer: &Path) -> Command {
+        let mut cmd = sonarmatch();
+        cmd.args(["evaluate", "--scorer"])
+            .arg(scorer)
+            .arg("--pairs")
+            .arg(self.side("test"));
+        cmd
+    }
 }
 
 /// Reads a JSON file.

@@ -73,15 +73,7 @@ fn train_score_and_evaluate_a_network() {
 
     // The same scores give the same AUC through `evaluate`.
     let out = fx.path("eval.json");
-    sonarmatch()
-        .args(["evaluate", "--scorer"])
-        .arg(&run)
-        .arg("--pairs")
-        .arg(fx.side("test"))
-        .arg("--json")
-        .arg(&out)
-        .assert()
-        .success();
+    fx.evaluate(&run).arg("--json").arg(&out).assert().success();
     assert_eq!(json(&out)["pairs"].as_u64().unwrap() as usize, scores.len());
 }
 
@@ -718,11 +710,7 @@ fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
     assert_eq!(config["model"]["input"], "central-surround");
     // The run loads as what it trained: two streams, scored like any run.
     let report = fx.path("cs.json");
-    sonarmatch()
-        .args(["evaluate", "--scorer"])
-        .arg(&run)
-        .arg("--pairs")
-        .arg(fx.side("test"))
+    fx.evaluate(&run)
         .arg("--json")
         .arg(&report)
         .assert()
@@ -735,11 +723,7 @@ fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
     let mut config = json(&path);
     config["model"]["input"] = "whole".into();
     std::fs::write(&path, config.to_string()).unwrap();
-    sonarmatch()
-        .args(["evaluate", "--scorer"])
-        .arg(&run)
-        .arg("--pairs")
-        .arg(fx.side("test"))
+    fx.evaluate(&run)
         .assert()
         .failure()
         .stderr(predicate::str::contains("model.bpk"));
@@ -763,11 +747,7 @@ fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
     let mut config = json(&path);
     config["model"]["input"] = "central-surround".into();
     std::fs::write(&path, config.to_string()).unwrap();
-    sonarmatch()
-        .args(["evaluate", "--scorer"])
-        .arg(&plain)
-        .arg("--pairs")
-        .arg(fx.side("test"))
+    fx.evaluate(&plain)
         .assert()
         .failure()
         .stderr(predicate::str::contains("config.json"))
