@@ -8,6 +8,8 @@
 # for sonarmatch without its kernels (burn's own conv, ReLU and pooling: the "before").
 #
 # Usage: bench/compare-pytorch.sh [THREADS (default 2)] [sonarmatch device: cpu|ndarray]
+# BEFORE=1 also times burn's own convolution (the "before" column): off by default, since
+# it trained two-chan-class at 23 pairs/s on the Zen 5 of 2026-12-25 (minutes a network).
 # Creates bench/.venv with PyTorch from PyPI on first use (a large download).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -32,8 +34,11 @@ TARGET_DIR="${CARGO_TARGET_DIR:-target}"
 
 echo "sonarmatch ($DEVICE, $THREADS threads):" >&2
 RAYON_NUM_THREADS="$THREADS" "$TARGET_DIR/release/examples/bench_nets" "$OUT/sonarmatch.json" "$DEVICE"
-echo "sonarmatch before its kernels: burn's own conv, ReLU, pooling ($DEVICE, $THREADS threads):" >&2
-SONARMATCH_REFERENCE_CONV=1 RAYON_NUM_THREADS="$THREADS" "$TARGET_DIR/release/examples/bench_nets" "$OUT/sonarmatch-burn-conv.json" "$DEVICE"
+rm -f "$OUT/sonarmatch-burn-conv.json"
+if [ "${BEFORE:-0}" = 1 ]; then
+    echo "sonarmatch before its kernels: burn's own conv, ReLU, pooling ($DEVICE, $THREADS threads):" >&2
+    SONARMATCH_REFERENCE_CONV=1 RAYON_NUM_THREADS="$THREADS" "$TARGET_DIR/release/examples/bench_nets" "$OUT/sonarmatch-burn-conv.json" "$DEVICE"
+fi
 echo "pytorch ($THREADS threads):" >&2
 OMP_NUM_THREADS="$THREADS" MKL_NUM_THREADS="$THREADS" \
     "$VENV/bin/python" bench/bench_pytorch.py "$OUT/pytorch.json" "$THREADS"
@@ -43,11 +48,15 @@ import json, os, sys
 out, threads = sys.argv[1], int(sys.argv[2])
 sm = json.load(open(os.path.join(out, "sonarmatch.json")))
 pt = json.load(open(os.path.join(out, "pytorch.json")))
-before = json.load(open(os.path.join(out, "sonarmatch-burn-conv.json")))
+before_path = os.path.join(out, "sonarmatch-burn-conv.json")
+before = json.load(open(before_path)) if os.path.exists(before_path) else {}
 # bench_pytorch.py has the paper's four networks; bench_nets also times siamese-descriptor,
 # which has no PyTorch side here (bench/descriptors-vs-pytorch.sh compares its branch).
-compare = {name: {"sonarmatch": sm[name], "pytorch": pt[name], "sonarmatch_burn_conv": before[name],
-                  "threads": threads} for name in sm if name in pt}
+compare = {name: {"sonarmatch": sm[name], "pytorch": pt[name], "threads": threads}
+           for name in sm if name in pt}
+for name, c in compare.items():
+    if name in before:
+        c["sonarmatch_burn_conv"] = before[name]
 tmp = os.path.join(out, "compare.json.tmp")
 json.dump(compare, open(tmp, "w"), indent=2)
 os.replace(tmp, os.path.join(out, "compare.json"))
@@ -58,8 +67,11 @@ for name, c in compare.items():
     print(f"{name:>15} | {s['train_pairs_s']:6.0f} {p['train_pairs_s']:6.0f} {s['train_pairs_s']/p['train_pairs_s']:6.2f}x"
           f" | {s['infer_pairs_s']:6.0f} {p['infer_pairs_s']:6.0f} {s['infer_pairs_s']/p['infer_pairs_s']:6.2f}x"
           f" | {s['latency_b1_ms']:6.2f} {p['latency_b1_ms']:6.2f} {p['latency_b1_ms']/s['latency_b1_ms']:6.2f}x")
-print("before the kernels (burn's conv/ReLU/pool on the same backend), ratio to PyTorch:")
+if before:
+    print("before the kernels (burn's conv/ReLU/pool on the same backend), ratio to PyTorch:")
 for name, c in compare.items():
+    if "sonarmatch_burn_conv" not in c:
+        continue
     b, p = c["sonarmatch_burn_conv"], c["pytorch"]
     print(f"{name:>15} | train {b['train_pairs_s']:6.0f} ({b['train_pairs_s']/p['train_pairs_s']:.2f}x)"
           f" | infer {b['infer_pairs_s']:6.0f} ({b['infer_pairs_s']/p['infer_pairs_s']:.2f}x)"

@@ -92,6 +92,12 @@ pub struct Args {
     /// siamese-score, apart for the others: the demo's).
     #[arg(long, default_value = "apart", value_parser = values::swap_batchings())]
     pub swap_batching: SwapBatching,
+    /// Train on each pair as given only, without its swapped copy (B, A): half the items
+    /// an epoch. The paper swaps every pair so that an order-sensitive network learns both
+    /// orders; siamese-descriptor's distance is symmetric, so without augmentation or
+    /// dropout a swapped copy repeats its pair's loss to the last bit.
+    #[arg(long, conflicts_with = "swap_batching")]
+    pub no_swap: bool,
     #[command(flatten)]
     pub augment: AugmentArgs,
     /// Validate, keep and publish a moving average of the weights rather than the last
@@ -213,6 +219,9 @@ pub fn spec(args: &Args) -> FitSpec {
         n.config.model.init = args.init;
         n.config.data.augment = args.augment.config();
         n.config.data.swap_batching = args.swap_batching;
+        if args.no_swap {
+            n.config.data.swap_pairs = false;
+        }
         if let Some(epochs) = args.epochs {
             n.config.epochs = epochs;
         }

@@ -753,3 +753,37 @@ fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
         .stderr(predicate::str::contains("config.json"))
         .stderr(predicate::str::contains("model.input"));
 }
+
+#[test]
+fn no_swap_trains_each_pair_once_and_refuses_a_swap_batching() {
+    let fx = Fixture::new(40);
+    let args = ["--model", "siamese-descriptor", "--epochs", "1", "--batch", "64"];
+    let items = |run: &std::path::Path| -> (u64, u64) {
+        let config = json(&run.join("config.json"));
+        let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
+        let mut lines = log.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = header.iter().position(|h| *h == "train_items").unwrap();
+        (
+            config["data"]["train_pairs"].as_u64().unwrap(),
+            row[col].parse().unwrap(),
+        )
+    };
+    let swapped = fx.path("swapped");
+    fx.train(&args, &swapped).assert().success();
+    let (pairs, seen) = items(&swapped);
+    assert_eq!(seen, 2 * pairs);
+    let once = fx.path("once");
+    fx.train(&args, &once).arg("--no-swap").assert().success();
+    assert_eq!(json(&once.join("config.json"))["data"]["swap_pairs"], false);
+    assert_eq!(items(&once), (pairs, pairs));
+    // Without swapped copies there is nothing to batch together.
+    let together = fx.path("together");
+    fx.train(&args, &together)
+        .args(["--no-swap", "--swap-batching", "together"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("--no-swap"));
+    assert!(!together.exists());
+}
