@@ -8,7 +8,7 @@ use std::ffi::OsStr;
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use sonarmatch::core::TestViews;
 use sonarmatch::nets::model::{Init, Input};
-use sonarmatch::nets::{DeviceKind, LrSchedule, NormStatistics, SwapBatching};
+use sonarmatch::nets::{DeviceKind, Loss, LrSchedule, NormStatistics, SwapBatching};
 use sonarmatch::reproduce::Step;
 use sonarmatch::{Family, Method, Preset};
 
@@ -167,5 +167,12 @@ pub fn swap_batchings() -> Choice<SwapBatching> {
             .into_iter()
             .map(|b| (b.name(), b))
             .collect(),
+    }
+}
+
+/// What training minimises (`--loss`).
+pub fn losses() -> Choice<Loss> {
+    Choice {
+        options: Loss::ALL.into_iter().map(|l| (l.name(), l)).collect(),
     }
 }

@@ -53,5 +53,5 @@ pub use mc_dropout::McDropout;
 pub use model::{Architecture, MatchNet, ModelConfig};
 pub use schedule::LrSchedule;
 pub use training::{
-    train, NormStatistics, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary,
+    train, Loss, NormStatistics, SwapBatching, TrainOptions, TrainingConfig, TrainingSummary,
 };

@@ -88,6 +88,37 @@ pub struct DataConfig {
     pub fingerprint: Option<String>,
 }
 
+/// What a network is trained to minimise.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Loss {
+    /// The paper's: softmax cross-entropy for the class heads, sigmoid binary cross-entropy
+    /// for the score heads ([`loss`]); the descriptor network's contrastive loss. Runs
+    /// saved before the option trained with it.
+    #[default]
+    Paper,
+    /// The hinge loss `max(0, 1 - y m)` with `y` +1 for a match and -1 for none, on the
+    /// margin `m`: the score head's logit, or the class head's match logit less its
+    /// no-match logit ([`hinge_loss`]). Pairs beyond the margin cost nothing, where
+    /// cross-entropy keeps pushing every pair. The match probability is still the
+    /// logits' sigmoid or softmax, which ranks pairs by the margin. Not for the descriptor
+    /// network: its contrastive loss is a hinge on the non-matches already.
+    Hinge,
+}
+
+impl Loss {
+    /// Every loss, in `--help` order.
+    pub const ALL: [Loss; 2] = [Loss::Paper, Loss::Hinge];
+
+    /// The command-line and config.json name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Loss::Paper => "paper",
+            Loss::Hinge => "hinge",
+        }
+    }
+}
+
 /// Where the swapped copy (B, A) of a training pair (A, B) is batched.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -382,6 +413,9 @@ pub struct TrainingConfig {
     /// them needs a network with batch normalisation.
     #[config(default = "NormStatistics::Running")]
     pub norm_statistics: NormStatistics,
+    /// What training minimises ([`Loss`]); the paper's by default.
+    #[config(default = "Loss::Paper")]
+    pub loss: Loss,
 }
 
 impl TrainingConfig {
@@ -435,6 +469,15 @@ impl TrainingConfig {
                 "norm statistics {}: the {} network has no batch normalisation whose \
                  statistics could be recomputed (model.batch_norm; `train --batch-norm`)",
                 self.norm_statistics.name(),
+                self.model.architecture.name()
+            )));
+        }
+        if self.loss == Loss::Hinge && self.model.architecture.head() == Head::Distance {
+            return Err(Error::Config(format!(
+                "loss {}: the {} network is trained on its descriptors' distance with the \
+                 contrastive loss, a hinge on the non-matches already; the hinge loss is for \
+                 the class and score heads",
+                self.loss.name(),
                 self.model.architecture.name()
             )));
         }
@@ -727,6 +770,48 @@ pub fn loss(
     (per_pair * weights.clone()).sum() / weights.sum()
 }
 
+/// The training loss of a batch under `objective`: the paper's ([`loss`]) or the hinge
+/// loss ([`hinge_loss`]), weighted as [`loss`] weighs.
+pub fn objective_loss(
+    objective: Loss,
+    head: Head,
+    logits: Tensor<2>,
+    labels: Tensor<1, Int>,
+    weights: Option<Tensor<1>>,
+    device: &Device,
+) -> Tensor<1> {
+    match objective {
+        Loss::Paper => loss(head, logits, labels, weights, device),
+        Loss::Hinge => hinge_loss(head, logits, labels, weights),
+    }
+}
+
+/// `logits: [B, 2|1]`, `labels: [B]` -> the mean hinge loss `[1]`, `max(0, 1 - y m)` with
+/// `y = 2 label - 1` and `m` the score logit or the class head's `logit[1] - logit[0]`;
+/// with `weights`, their weighted mean as in [`loss`]. For the distance head (refused by
+/// [`TrainingConfig`]'s check) `m` is minus the distance, so a short distance is a match.
+pub fn hinge_loss(
+    head: Head,
+    logits: Tensor<2>,
+    labels: Tensor<1, Int>,
+    weights: Option<Tensor<1>>,
+) -> Tensor<1> {
+    let [batch, _] = logits.dims();
+    let margin = match head {
+        Head::Class => {
+            (logits.clone().slice([0..batch, 1..2]) - logits.slice([0..batch, 0..1])).flatten(0, 1)
+        }
+        Head::Score => logits.flatten(0, 1),
+        Head::Distance => logits.flatten(0, 1).neg(),
+    };
+    let sign = labels.float().mul_scalar(2.0).sub_scalar(1.0);
+    let per_pair = (sign * margin).neg().add_scalar(1.0).clamp_min(0.0);
+    match weights {
+        None => per_pair.mean(),
+        Some(w) => (per_pair * w.clone()).sum() / w.sum(),
+    }
+}
+
 /// The weight of each item of a batch in the loss: `weight` for an `obj-obj-` pair, 1 for
 /// every other (see [`TrainingConfig::hard_negative_weight`]).
 pub fn hard_negative_weights(kinds: &[PairKind], weight: f64) -> Vec<f32> {
@@ -802,6 +887,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
     let no_restarts = serde_json::Value::from(0);
     let unweighted = serde_json::Value::from(PAPER_HARD_NEGATIVE_WEIGHT);
     let running = serde_json::to_value(NormStatistics::Running).ok();
+    let paper_loss = serde_json::to_value(Loss::Paper).ok();
     for key in [
         "/model",
         "/optimizer",
@@ -817,11 +903,13 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         "/collapse_restarts",
         "/hard_negative_weight",
         "/norm_statistics",
+        "/loss",
     ] {
         // Runs written before augmentation, the weight average, the test views, the
-        // restarts, the hard-negative weight, the schedule or recomputed normalisation
-        // statistics existed had none (and scored pairs as they are, every pair weighing 1,
-        // at a constant rate, normalising with burn's running statistics).
+        // restarts, the hard-negative weight, the schedule, recomputed normalisation
+        // statistics or the loss option existed had none (and scored pairs as they are,
+        // every pair weighing 1, at a constant rate, normalising with burn's running
+        // statistics, with the paper's loss).
         // Runs written before the initialisation, width, batch-normalisation or input
         // options started from burn's weights, at width 1, without normalisation, on the
         // whole patches.
@@ -838,6 +926,7 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
             (None, "/collapse_restarts") => Some(&no_restarts),
             (None, "/hard_negative_weight") => Some(&unweighted),
             (None, "/norm_statistics") => running.as_ref(),
+            (None, "/loss") => paper_loss.as_ref(),
             (v, _) => v,
         };
         if saved_value != now.pointer(key) {
@@ -1244,7 +1333,7 @@ pub fn train(
                 let n = w.len();
                 Tensor::<1>::from_data(TensorData::new(w, [n]), &device)
             });
-            let batch_loss = loss(head, logits, labels, weights, &device);
+            let batch_loss = objective_loss(config.loss, head, logits, labels, weights, &device);
             let grads = GradientsParams::from_grads(batch_loss.backward(), &model);
             let rate = config
                 .lr_schedule
@@ -1530,6 +1619,51 @@ mod tests {
             &device,
         );
         assert!((value(distance) - (0.25 + 0.25 + 2.0 * 0.64) / 8.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn hinge_losses_cost_pairs_inside_the_margin_only() {
+        let device = Device::flex();
+        // Score: a match at logit 2 is beyond the margin (0), one at 0.5 costs 0.5; a
+        // non-match at -3 costs 0, one at 0.5 costs 1.5: mean 0.5, weights 1, 1, 1, 2
+        // give (0.5 + 2 * 1.5) / 5 = 0.7.
+        let logits = [2.0f32, 0.5, -3.0, 0.5];
+        let labels = [1i64, 1, 0, 0];
+        let plain = hinge_loss(
+            Head::Score,
+            column(&logits, &device),
+            ints(&labels, &device),
+            None,
+        );
+        assert!((value(plain) - 0.5).abs() < 1e-6);
+        let weighted = hinge_loss(
+            Head::Score,
+            column(&logits, &device),
+            ints(&labels, &device),
+            Some(floats(&[1.0, 1.0, 1.0, 2.0], &device)),
+        );
+        assert!((value(weighted) - 0.7).abs() < 1e-6);
+        // Class: the margin is logit 1 less logit 0. (1, 3) is +2: a match costs 0, a
+        // non-match 3; (0.25, 0) is -0.25: a match costs 1.25. Mean (0 + 3 + 1.25) / 3.
+        let class = objective_loss(
+            Loss::Hinge,
+            Head::Class,
+            tensor2(&[[1.0, 3.0], [1.0, 3.0], [0.25, 0.0]], &device),
+            ints(&[1, 0, 1], &device),
+            None,
+            &device,
+        );
+        assert!((value(class) - 4.25 / 3.0).abs() < 1e-6);
+        // The paper's objective is `loss` itself.
+        let paper = objective_loss(
+            Loss::Paper,
+            Head::Score,
+            column(&[2.0], &device),
+            ints(&[0], &device),
+            None,
+            &device,
+        );
+        assert!((value(paper) - 2.126_928).abs() < 1e-5);
     }
 
     #[test]

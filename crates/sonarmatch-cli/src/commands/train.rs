@@ -9,7 +9,9 @@ use sonarmatch::core::pairs::format;
 use sonarmatch::core::TestViews;
 use sonarmatch::nets::augment::AugmentConfig;
 use sonarmatch::nets::model::{Init, Input};
-use sonarmatch::nets::{DeviceKind, LrSchedule, NormStatistics, SwapBatching, TrainingSummary};
+use sonarmatch::nets::{
+    DeviceKind, Loss, LrSchedule, NormStatistics, SwapBatching, TrainingSummary,
+};
 use sonarmatch::FitSpec;
 
 use crate::reporter::Terminal;
@@ -138,6 +140,13 @@ pub struct Args {
     /// 1 by default, as in the paper.
     #[arg(long, value_name = "W")]
     pub hard_negative_weight: Option<f64>,
+    /// What training minimises: paper (cross-entropy for the class and score networks, as
+    /// the paper; the descriptor network's contrastive loss) or hinge (max(0, 1 - y m) on
+    /// the margin m, the score logit or the class head's match logit less its no-match
+    /// logit, y = +1 for a match and -1 for none: pairs beyond the margin cost nothing;
+    /// refused for siamese-descriptor) [default: paper].
+    #[arg(long, value_parser = values::losses())]
+    pub loss: Option<Loss>,
     /// Dropout probability after every hidden FC layer, in [0, 1): the paper's 0.5 by
     /// default. Dropout slows learning for regularisation's sake; on a short budget (the
     /// demo's two epochs) it can cost more than it saves.
@@ -242,6 +251,9 @@ pub fn spec(args: &Args) -> FitSpec {
         }
         if let Some(weight) = args.hard_negative_weight {
             n.config.hard_negative_weight = weight;
+        }
+        if let Some(objective) = args.loss {
+            n.config.loss = objective;
         }
         if let Some(p) = args.dropout {
             n.config.model.dropout = p;

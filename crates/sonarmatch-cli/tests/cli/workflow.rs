@@ -757,7 +757,14 @@ fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
 #[test]
 fn no_swap_trains_each_pair_once_and_refuses_a_swap_batching() {
     let fx = Fixture::new(40);
-    let args = ["--model", "siamese-descriptor", "--epochs", "1", "--batch", "64"];
+    let args = [
+        "--model",
+        "siamese-descriptor",
+        "--epochs",
+        "1",
+        "--batch",
+        "64",
+    ];
     let items = |run: &std::path::Path| -> (u64, u64) {
         let config = json(&run.join("config.json"));
         let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
@@ -786,4 +793,33 @@ fn no_swap_trains_each_pair_once_and_refuses_a_swap_batching() {
         .failure()
         .stderr(predicate::str::contains("--no-swap"));
     assert!(!together.exists());
+}
+
+#[test]
+fn the_hinge_loss_trains_the_score_and_class_heads_and_is_refused_for_the_descriptor() {
+    let fx = Fixture::new(40);
+    let args = ["--epochs", "1", "--batch", "64", "--loss", "hinge"];
+    for model in ["two-chan-score", "siamese-class"] {
+        let run = fx.path(model);
+        fx.train(&args, &run)
+            .args(["--model", model])
+            .assert()
+            .success();
+        assert_eq!(json(&run.join("config.json"))["loss"], "hinge", "{model}");
+        let report = fx.path(&format!("{model}.json"));
+        fx.evaluate(&run)
+            .arg("--json")
+            .arg(&report)
+            .assert()
+            .success();
+        assert!(json(&report)["auc"].as_f64().is_some(), "{model}");
+    }
+    let descriptor = fx.path("descriptor");
+    fx.train(&args, &descriptor)
+        .args(["--model", "siamese-descriptor"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("loss hinge"))
+        .stderr(predicate::str::contains("siamese-descriptor"));
+    assert!(!descriptor.exists());
 }

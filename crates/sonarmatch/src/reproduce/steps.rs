@@ -21,7 +21,7 @@ use sonarmatch_core::{Ensemble, Family, Method, Scorer, TestViews};
 use sonarmatch_nets::augment::AugmentConfig;
 use sonarmatch_nets::model::{Init, Input};
 use sonarmatch_nets::training::PAPER_HARD_NEGATIVE_WEIGHT;
-use sonarmatch_nets::{DeviceKind, LrSchedule, NormStatistics, SwapBatching};
+use sonarmatch_nets::{DeviceKind, Loss, LrSchedule, NormStatistics, SwapBatching};
 
 use super::{fingerprint, kept_scores, STEPS_DIR, WORK_DIR};
 use crate::fit::{FitSpec, Preset};
@@ -712,6 +712,12 @@ fn recipe_json(config: &sonarmatch_nets::TrainingConfig) -> Result<serde_json::V
             model.remove("input");
         }
     }
+    // Likewise the loss, which records written before the option lack.
+    if config.loss == Loss::Paper {
+        if let serde_json::Value::Object(fields) = &mut recipe {
+            fields.remove("loss");
+        }
+    }
     Ok(recipe)
 }
 
@@ -1290,13 +1296,21 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         && saved.get("lr_schedule").map_or(Some(LrSchedule::Constant), |v| {
             serde_json::from_value::<LrSchedule>(v.clone()).ok()
         }) == Some(n.config.lr_schedule)
-        // And kept burn's running normalisation statistics.
+        // And kept burn's running normalisation statistics, with the paper's loss, on
+        // every pair and its swapped copy.
         && saved
             .get("norm_statistics")
             .map_or(Some(NormStatistics::Running), |v| {
                 serde_json::from_value::<NormStatistics>(v.clone()).ok()
             })
-            == Some(n.config.norm_statistics);
+            == Some(n.config.norm_statistics)
+        && saved.get("loss").map_or(Some(Loss::Paper), |v| {
+            serde_json::from_value::<Loss>(v.clone()).ok()
+        }) == Some(n.config.loss)
+        && saved
+            .pointer("/data/swap_pairs")
+            .map_or(Some(true), serde_json::Value::as_bool)
+            == Some(n.config.data.swap_pairs);
     // Runs written before the fingerprint existed have none to compare.
     let saved_print = saved
         .pointer("/data/fingerprint")
