@@ -759,19 +759,28 @@ impl TwoChannel {
         self.surround.as_ref()
     }
 
-    /// `x: [B, 2, 96, 96]` (the pair as two channels) -> the FC layers' input `[B, flat]`:
-    /// the tower's features, or the fovea's and the surround's side by side.
-    fn features(&self, x: Tensor<4>) -> Tensor<2> {
+    /// Each tower with what it reads of `x: [B, 2, 96, 96]` (the pair as two channels), in
+    /// the one order the features and the batch statistics follow: the whole pair for
+    /// the one tower, or the fovea `[B, 2, 48, 48]` for `tower` and then the surround for
+    /// `surround`.
+    fn streams(&self, x: Tensor<4>) -> Vec<(&ConvTower, Tensor<4>)> {
         match &self.surround {
-            None => self.tower.forward(x),
-            Some(stream) => Tensor::cat(
-                vec![
-                    self.tower.forward(fovea(x.clone())),
-                    stream.forward(surround(x)),
-                ],
-                1,
-            ),
+            None => vec![(&self.tower, x)],
+            Some(stream) => vec![(&self.tower, fovea(x.clone())), (stream, surround(x))],
         }
+    }
+
+    /// `x: [B, 2, 96, 96]` -> the FC layers' input `[B, flat]`: the tower's features, or
+    /// the fovea's and the surround's side by side.
+    fn features(&self, x: Tensor<4>) -> Tensor<2> {
+        // One tower's features come out of the concatenation as they went in (a [B, 64]
+        // copy beside the convolutions).
+        let parts = self
+            .streams(x)
+            .into_iter()
+            .map(|(tower, x)| tower.forward(x))
+            .collect();
+        Tensor::cat(parts, 1)
     }
 
     /// `a, b: [B, 1, 96, 96]` -> logits `[B, 2|1]`.
@@ -784,14 +793,11 @@ impl TwoChannel {
     /// towers (the fovea's, then the surround's) to `stats`, as one batch.
     fn add_batch_statistics(&self, x: Tensor<4>, stats: &mut BatchStatistics) -> Result<()> {
         let items = x.dims()[0];
-        let found = match &self.surround {
-            None => self.tower.batch_statistics(x),
-            Some(stream) => {
-                let mut found = self.tower.batch_statistics(fovea(x.clone()));
-                found.extend(stream.batch_statistics(surround(x)));
-                found
-            }
-        };
+        let found = self
+            .streams(x)
+            .into_iter()
+            .flat_map(|(tower, x)| tower.batch_statistics(x))
+            .collect();
         stats.add(found, items)
     }
 

@@ -97,7 +97,7 @@ impl Fixture {
 
     /// `sonarmatch evaluate --scorer SCORER` on this fixture's test pairs; more options
     /// may be added before it runs.
-    pub fn evaluate(&self, scorer: &Path) -> Command {
+    pub fn evaluate(&self, scorer: impl AsRef<std::ffi::OsStr>) -> Command {
         let mut cmd = sonarmatch();
         cmd.args(["evaluate", "--scorer"])
             .arg(scorer)

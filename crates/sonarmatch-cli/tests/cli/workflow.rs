@@ -37,12 +37,7 @@ fn evaluate_with_prefix(
 ) -> assert_cmd::assert::Assert {
     let mut spec = std::ffi::OsString::from(prefix);
     spec.push(run);
-    sonarmatch()
-        .args(["evaluate", "--scorer"])
-        .arg(&spec)
-        .arg("--pairs")
-        .arg(fx.side("test"))
-        .assert()
+    fx.evaluate(&spec).assert()
 }
 
 #[test]
@@ -162,11 +157,7 @@ fn the_best_preset_trains_two_chan_class_with_recomputed_batch_statistics() {
         let mut config = original.clone();
         *config.pointer_mut(pointer).unwrap() = value;
         std::fs::write(edited.join("config.json"), config.to_string()).unwrap();
-        sonarmatch()
-            .args(["evaluate", "--scorer"])
-            .arg(&edited)
-            .arg("--pairs")
-            .arg(fx.side("test"))
+        fx.evaluate(&edited)
             .assert()
             .failure()
             .stderr(predicate::str::contains("config.json"))
@@ -239,11 +230,7 @@ fn the_descriptor_preset_trains_its_recipe_and_its_run_scores_mirrored() {
     // A test_views that names no view is an error naming config.json.
     edited["test_views"] = "sideways".into();
     std::fs::write(plain.join("config.json"), edited.to_string()).unwrap();
-    sonarmatch()
-        .args(["evaluate", "--scorer"])
-        .arg(&plain)
-        .arg("--pairs")
-        .arg(fx.side("test"))
+    fx.evaluate(&plain)
         .assert()
         .failure()
         .stderr(predicate::str::contains("config.json"))
@@ -363,11 +350,7 @@ fn baseline_train_fits_a_forest_and_tunes_a_keypoint_matcher() {
         let auc = json(&report)["test_auc"].as_f64().unwrap();
         assert!((0.0..=1.0).contains(&auc), "{method}: {auc}");
         // The run directory is a scorer wherever one is taken.
-        sonarmatch()
-            .args(["evaluate", "--scorer"])
-            .arg(&run)
-            .arg("--pairs")
-            .arg(fx.side("test"))
+        fx.evaluate(&run)
             .assert()
             .success()
             .stdout(predicate::str::contains(method));
