@@ -205,13 +205,15 @@ def test_errors_name_the_file(tmp_path: Path) -> None:
 FOUR_VIEWS = {f"{m}-four-views": m for m in ["two-chan-class", "siamese-class"]}
 # A central-surround run: its graph crops the fovea (MatMul) and averages the surround (AveragePool).
 CENTRAL_SURROUND = {"two-chan-class-central-surround": "two-chan-class"}
+# A run of the five-stage tower: its graph's convolutions are 3x3.
+DEEP = {"two-chan-score-five-3x3": "two-chan-score"}
 
 
 @pytest.mark.parametrize(
     # best and best-descriptor: the presets, whose runs score each pair mirrored as well, and so
     # do their graphs.
     "model", ["two-chan-class", "two-chan-score", "siamese-class", "siamese-score", "siamese-descriptor",
-              "best", "best-descriptor", *FOUR_VIEWS, *CENTRAL_SURROUND]
+              "best", "best-descriptor", *FOUR_VIEWS, *CENTRAL_SURROUND, *DEEP]
 )
 def test_onnx_runtime_runs_the_export_to_the_same_scores(
     pairs_dir: Path, net_dir: Path, model: str
@@ -224,7 +226,9 @@ def test_onnx_runtime_runs_the_export_to_the_same_scores(
         views = ["--test-views", "mirrored-both-orders"] if model in FOUR_VIEWS else []
         if model in CENTRAL_SURROUND:
             views = ["--input", "central-surround", "--batch-norm"]
-        network = FOUR_VIEWS.get(model, CENTRAL_SURROUND.get(model, model))
+        if model in DEEP:
+            views = ["--stages", "five-3x3"]
+        network = {**FOUR_VIEWS, **CENTRAL_SURROUND, **DEEP}.get(model, model)
         run("train", "--model", network, *views, "--train", str(d / "val.pairs"),
             "--val", str(d / "val.pairs"), "--out", str(run_dir), "--epochs", "1", "--batch", "32")
     onnx = pairs_dir / f"{model}.onnx"

@@ -7,7 +7,7 @@ use std::ffi::OsStr;
 
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use sonarmatch::core::TestViews;
-use sonarmatch::nets::model::{Init, Input};
+use sonarmatch::nets::model::{Init, Input, Stages};
 use sonarmatch::nets::{DeviceKind, Loss, LrSchedule, NormStatistics, SwapBatching};
 use sonarmatch::reproduce::Step;
 use sonarmatch::{Family, Method, Preset};
@@ -174,5 +174,12 @@ pub fn swap_batchings() -> Choice<SwapBatching> {
 pub fn losses() -> Choice<Loss> {
     Choice {
         options: Loss::ALL.into_iter().map(|l| (l.name(), l)).collect(),
+    }
+}
+
+/// A two-channel network's conv tower (`train --stages`).
+pub fn stages() -> Choice<Stages> {
+    Choice {
+        options: Stages::ALL.into_iter().map(|t| (t.name(), t)).collect(),
     }
 }

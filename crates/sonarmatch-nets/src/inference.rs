@@ -94,6 +94,25 @@ impl Matcher {
                 ),
             ));
         }
+        // Nor may one saved as five conv stages load as the paper's four.
+        if crate::model::check_stages(
+            model_config.architecture,
+            model_config.input,
+            model_config.stages,
+        )
+        .is_err()
+        {
+            return Err(Error::run_dir(
+                dir.join(CONFIG_FILE),
+                format!(
+                    "model.stages {:?} on {} reading {:?}: only the two-channel networks on \
+                     the whole patches have it",
+                    model_config.stages.name(),
+                    model_config.architecture,
+                    model_config.input.name()
+                ),
+            ));
+        }
         let test_views = run_dir::test_views_of(&config, dir)?;
         // Which statistics the kept weights normalise with is already in them (model.bpk
         // holds the recomputed or running ones); the record must still be one of the

@@ -147,6 +147,74 @@ fn surround(x: Tensor<4>) -> Tensor<4> {
         .mean_dim(3)
         .reshape([b, c, h / 2, w / 2])
 }
+/// How deep a two-channel network's conv tower is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stages {
+    /// Four stages of 5x5 convolutions ([`TWO_CHAN_FILTERS`]): the paper's networks.
+    #[default]
+    #[serde(rename = "four-5x5")]
+    Four5x5,
+    /// Five stages of 3x3 convolutions ([`DEEP_FILTERS`], the widths growing to 64): 96
+    /// -conv-> 94 -pool-> 47 -conv-> 45 -pool-> 22 -conv-> 20 -pool-> 10 -conv-> 8 -pool->
+    /// 4 -conv-> 2 -pool-> 1, so the FC layers read 64 features as the paper's do. A
+    /// deeper tower of smaller kernels (as VGG's), each stage still one fused
+    /// conv-ReLU-pool kernel; about 60% of the paper tower's multiply-adds. Two-channel
+    /// networks on the whole patches only.
+    #[serde(rename = "five-3x3")]
+    Five3x3,
+}
+
+/// Filters of the five-stage tower's conv stages ([`Stages::Five3x3`]).
+pub const DEEP_FILTERS: [usize; 5] = [16, 32, 64, 64, 64];
+/// Side of the five-stage tower's kernels.
+pub const DEEP_KERNEL: usize = 3;
+
+impl Stages {
+    /// Every tower, the default first.
+    pub const ALL: [Stages; 2] = [Stages::Four5x5, Stages::Five3x3];
+
+    /// The `train --stages` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stages::Four5x5 => "four-5x5",
+            Stages::Five3x3 => "five-3x3",
+        }
+    }
+}
+
+/// Checks that a network of `architecture` reading `input` can have the tower `stages`:
+/// the five-stage tower is for the two-channel networks on the whole patches.
+///
+/// # Errors
+/// Naming them.
+pub fn check_stages(architecture: Architecture, input: Input, stages: Stages) -> Result<()> {
+    match (stages, architecture, input) {
+        (Stages::Four5x5, _, _)
+        | (
+            Stages::Five3x3,
+            Architecture::TwoChanClass | Architecture::TwoChanScore,
+            Input::Whole,
+        ) => Ok(()),
+        (Stages::Five3x3, _, Input::CentralSurround) => Err(Error::Config(format!(
+            "stages {}: the central-surround streams have three stages of their own; use it \
+             with input whole",
+            stages.name()
+        ))),
+        (
+            Stages::Five3x3,
+            Architecture::SiameseClass
+            | Architecture::SiameseScore
+            | Architecture::SiameseDescriptor,
+            Input::Whole,
+        ) => Err(Error::Config(format!(
+            "stages {}: only the two-channel networks have it (two-chan-class, \
+             two-chan-score); {architecture}'s branch keeps the paper's tower",
+            stages.name()
+        ))),
+    }
+}
+
 /// The contrastive loss's margin: non-matching descriptors are pushed at least this far
 /// apart (unit descriptors are at most 2 apart), matching ones together.
 pub const CONTRASTIVE_MARGIN: f32 = 1.0;
@@ -265,8 +333,14 @@ impl Draw {
         }
     }
 
-    fn conv(self, channels_in: usize, channels_out: usize, device: &Device) -> Conv2d {
-        let config = Conv2dConfig::new([channels_in, channels_out], [KERNEL, KERNEL]);
+    fn conv(
+        self,
+        channels_in: usize,
+        channels_out: usize,
+        kernel: usize,
+        device: &Device,
+    ) -> Conv2d {
+        let config = Conv2dConfig::new([channels_in, channels_out], [kernel, kernel]);
         match self.initializer() {
             None => config.init(device),
             Some(initializer) => {
@@ -422,12 +496,13 @@ impl ConvStage {
     fn new(
         channels_in: usize,
         channels_out: usize,
+        kernel: usize,
         batch_norm: bool,
         init: Draw,
         device: &Device,
     ) -> ConvStage {
         ConvStage {
-            conv: init.conv(channels_in, channels_out, device),
+            conv: init.conv(channels_in, channels_out, kernel, device),
             pool: MaxPool2dConfig::new([POOL, POOL]).init(),
             activation: Relu::new(),
             norm: batch_norm.then(|| BatchNormConfig::new(channels_out).init(device)),
@@ -518,14 +593,22 @@ pub struct ConvTower {
 }
 
 impl ConvTower {
-    /// A tower with `filters[i]` filters in stage `i`, reading `channels_in` channels.
-    fn new(channels_in: usize, filters: &[usize], build: Build, device: &Device) -> ConvTower {
+    /// A tower of `kernel` x `kernel` convolutions with `filters[i]` filters in stage `i`,
+    /// reading `channels_in` channels.
+    fn new(
+        channels_in: usize,
+        filters: &[usize],
+        kernel: usize,
+        build: Build,
+        device: &Device,
+    ) -> ConvTower {
         let mut stages = Vec::with_capacity(filters.len());
         let mut channels = channels_in;
         for &f in filters {
             stages.push(ConvStage::new(
                 channels,
                 f,
+                kernel,
                 build.batch_norm,
                 build.init,
                 device,
@@ -715,16 +798,23 @@ pub const TWO_CHAN_FC: [usize; 2] = [64, 32];
 impl TwoChannel {
     fn new(head: Head, build: Build, device: &Device) -> TwoChannel {
         let (dropout, init) = (build.dropout, build.init);
-        let (tower, surround, flat) = match build.input {
-            Input::Whole => {
+        let (tower, surround, flat) = match (build.input, build.stages) {
+            (Input::Whole, Stages::Four5x5) => {
                 let filters = widened(TWO_CHAN_FILTERS, build.width);
-                let tower = ConvTower::new(2, &filters, build, device);
+                let tower = ConvTower::new(2, &filters, KERNEL, build, device);
                 (tower, None, filters[3] * FINAL_MAP * FINAL_MAP)
             }
-            Input::CentralSurround => {
+            // A 1x1 final map (see `Stages::Five3x3`).
+            (Input::Whole, Stages::Five3x3) => {
+                let filters = widened(DEEP_FILTERS, build.width);
+                let tower = ConvTower::new(2, &filters, DEEP_KERNEL, build, device);
+                (tower, None, filters[4])
+            }
+            // `check_stages` refuses five stages here; the streams keep their three.
+            (Input::CentralSurround, _) => {
                 let filters = widened(STREAM_FILTERS, build.width);
-                let fovea = ConvTower::new(2, &filters, build, device);
-                let surround = ConvTower::new(2, &filters, build, device);
+                let fovea = ConvTower::new(2, &filters, KERNEL, build, device);
+                let surround = ConvTower::new(2, &filters, KERNEL, build, device);
                 (
                     fovea,
                     Some(surround),
@@ -839,7 +929,7 @@ impl Branch {
         let filters = widened(BRANCH_FILTERS, build.width);
         let flat = filters[3] * FINAL_MAP * FINAL_MAP;
         Branch {
-            tower: ConvTower::new(1, &filters, build, device),
+            tower: ConvTower::new(1, &filters, KERNEL, build, device),
             fc1: HiddenFc::new(flat, BRANCH_FEATURES, build.dropout, build.init, device),
             output: build.init.linear(BRANCH_FEATURES, BRANCH_FEATURES, device),
         }
@@ -1019,12 +1109,16 @@ pub struct ModelConfig {
     /// existed read as the whole patches).
     #[config(default = "Input::Whole")]
     pub input: Input,
+    /// A two-channel network's conv tower (runs saved before this option existed read
+    /// as the paper's four stages of 5x5).
+    #[config(default = "Stages::Four5x5")]
+    pub stages: Stages,
 }
 
 impl ModelConfig {
     /// A run's saved `"model"` object with the fields added since runs were first saved
     /// filled in as those runs trained: burn's initialisation, width 1, no batch
-    /// normalisation, the whole patches. burn's `Config` derive gives serde no defaults, so without this a
+    /// normalisation, the whole patches, the paper's four conv stages. burn's `Config` derive gives serde no defaults, so without this a
     /// run saved before a field existed would not load or resume.
     pub fn with_saved_defaults(saved: &serde_json::Value) -> serde_json::Value {
         let mut value = saved.clone();
@@ -1034,6 +1128,7 @@ impl ModelConfig {
                 ("width", Some(serde_json::Value::from(1))),
                 ("batch_norm", Some(serde_json::Value::from(false))),
                 ("input", serde_json::to_value(Input::Whole).ok()),
+                ("stages", serde_json::to_value(Stages::Four5x5).ok()),
             ];
             for (key, default) in defaults {
                 if let (false, Some(default)) = (fields.contains_key(key), default) {
@@ -1054,6 +1149,7 @@ struct Build {
     width: usize,
     batch_norm: bool,
     input: Input,
+    stages: Stages,
 }
 
 impl ModelConfig {
@@ -1066,6 +1162,7 @@ impl ModelConfig {
             width: self.width,
             batch_norm: self.batch_norm,
             input: self.input,
+            stages: self.stages,
         };
         match self.architecture {
             Architecture::TwoChanClass => MatchNet::TwoChanClass(TwoChannel::new(head, b, device)),
@@ -1374,6 +1471,51 @@ mod tests {
     }
 
     #[test]
+    fn the_five_stage_tower_has_five_3x3_stages_down_to_one_pixel() {
+        // 3x3 convs: Conv(2->16) 2*16*9+16 = 304, Conv(16->32) 4640, Conv(32->64) 18496,
+        // Conv(64->64) 36928 twice = 97296; flatten 64 * 1 * 1 = 64; FC64 4160; FC32 2080;
+        // class FC2 66. 97296 + 4160 + 2080 + 66 = 103602.
+        let conv3 = |cin: usize, cout: usize| cin * cout * 9 + cout;
+        assert_eq!(
+            conv3(2, 16) + conv3(16, 32) + conv3(32, 64) + 2 * conv3(64, 64),
+            97296
+        );
+        assert_eq!(97296 + fc(64, 64) + fc(64, 32) + fc(32, 2), 103602);
+        let device = Device::flex();
+        let net = ModelConfig::new(Architecture::TwoChanClass)
+            .with_stages(Stages::Five3x3)
+            .init(&device);
+        assert_eq!(net.num_params(), 103602);
+        let x = Tensor::<4>::zeros([3, 1, INPUT_SIZE, INPUT_SIZE], &device);
+        assert_eq!(net.forward(x.clone(), x).dims(), [3, 2]);
+    }
+
+    #[test]
+    fn towers_are_saved_by_their_names() {
+        for t in Stages::ALL {
+            let saved = serde_json::to_value(t).ok();
+            assert_eq!(saved, Some(serde_json::Value::from(t.name())));
+            assert_eq!(saved.and_then(|v| serde_json::from_value(v).ok()), Some(t));
+        }
+    }
+
+    #[test]
+    fn only_the_two_channel_networks_on_whole_patches_have_five_stages() {
+        for a in Architecture::ALL {
+            assert!(check_stages(a, Input::Whole, Stages::Four5x5).is_ok());
+            assert!(check_stages(a, Input::CentralSurround, Stages::Four5x5).is_ok());
+            let two_channel = matches!(a, Architecture::TwoChanClass | Architecture::TwoChanScore);
+            let err = check_stages(a, Input::Whole, Stages::Five3x3).err();
+            assert_eq!(err.is_none(), two_channel, "{a}");
+            if let Some(e) = err {
+                assert!(e.to_string().contains(a.name()), "{e}");
+            }
+            let e = check_stages(a, Input::CentralSurround, Stages::Five3x3).err();
+            assert!(e.is_some_and(|e| e.to_string().contains("central-surround")), "{a}");
+        }
+    }
+
+    #[test]
     fn only_the_two_channel_networks_read_central_surround() {
         for a in Architecture::ALL {
             assert!(check_input(a, Input::Whole).is_ok());
@@ -1678,7 +1820,7 @@ mod tests {
         // Conv 1->16, 5x5: fan_in 25, bound sqrt(2) * sqrt(3 / 25) = sqrt(6) / 5 = 0.48990.
         // FC 192->64: fan_in 192, bound sqrt(6 / 192) = 0.17678. Uniform draws of 400 and
         // 12,288 weights come within a few percent of their bound.
-        let conv = Draw::He.conv(1, 16, &device);
+        let conv = Draw::He.conv(1, 16, KERNEL, &device);
         let linear = Draw::He.linear(192, 64, &device);
         for (weights, bias, bound) in [
             (
@@ -1712,7 +1854,7 @@ mod tests {
             assert!(bias.unwrap().iter().all(|&b| b == 0.0));
         }
         // The default's bound is 1 / sqrt(fan_in): 0.2 for the conv, sqrt(6) = 2.449 x less.
-        let default = Draw::Burn.conv(1, 16, &device);
+        let default = Draw::Burn.conv(1, 16, KERNEL, &device);
         let max = default
             .weight
             .val()

@@ -38,7 +38,7 @@ use burn::prelude::*;
 use crate::data::INPUT_SCALE;
 use crate::model::{
     Architecture, Branch, ConvTower, Descriptor, MatchNet, Siamese, TwoChannel, DISTANCE_SHARPNESS,
-    KERNEL, NORM_EPSILON, POOL,
+    NORM_EPSILON, POOL,
 };
 use crate::{Error, Result};
 use sonarmatch_core::TestViews;
@@ -157,7 +157,7 @@ fn linear_weights(linear: &Linear, what: &str) -> Result<(usize, usize, Vec<f32>
     ))
 }
 
-/// Emits the conv tower on `x`: Conv (valid 5x5) -> Relu -> MaxPool (2x2, stride 2) per
+/// Emits the conv tower on `x`: Conv (valid, the stage's kernel) -> Relu -> MaxPool (2x2, stride 2) per
 /// stage, with Mul -> Add after it where the stage normalises its batch, then Flatten. `input_scale` multiplies the first stage's weights.
 fn tower(
     g: &mut Graph,
@@ -171,10 +171,10 @@ fn tower(
         let scale = if i == 0 { input_scale } else { 1.0 };
         let what = format!("{prefix}conv{}", i + 1);
         let (dims, w, b) = conv_weights(stage.conv(), scale, &what)?;
-        let out = dims[0];
+        // [out, in, k, k]: the paper's 5x5, or the five-stage tower's 3x3.
+        let (out, k) = (dims[0], dims[3]);
         let w = g.initializer(format!("{what}.weight"), dims, w);
         let b = g.initializer(format!("{what}.bias"), vec![out], b);
-        let k = KERNEL as i64;
         x = g.node(
             "Conv",
             vec![x, w, b],

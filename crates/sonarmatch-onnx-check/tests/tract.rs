@@ -63,8 +63,8 @@ fn exports_run_in_tract_to_the_binarys_scores() {
     // normalisation, exported as its running statistics' affine map (in the shared
     // branch of a siamese network: both patches' passes and the decision layers), and
     // the central-surround streams (the fovea's crop and the surround's 2x2 means in the
-    // graph, each stream normalised).
-    let runs: [(&str, &str, &[&str]); 8] = [
+    // graph, each stream normalised), and the five-stage tower of 3x3 kernels.
+    let runs: [(&str, &str, &[&str]); 9] = [
         ("two-chan-class", "two-chan-class", &[]),
         ("two-chan-score", "two-chan-score", &[]),
         ("siamese-class", "siamese-class", &[]),
@@ -76,6 +76,11 @@ fn exports_run_in_tract_to_the_binarys_scores() {
             "two-chan-score-cs",
             "two-chan-score",
             &["--input", "central-surround", "--batch-norm"],
+        ),
+        (
+            "two-chan-class-deep",
+            "two-chan-class",
+            &["--stages", "five-3x3", "--batch-norm"],
         ),
     ];
     let val = p("d/val.pairs");

@@ -8,7 +8,7 @@ use sonarmatch::core::fit::{Fit, FitData, ParamGuard};
 use sonarmatch::core::pairs::format;
 use sonarmatch::core::TestViews;
 use sonarmatch::nets::augment::AugmentConfig;
-use sonarmatch::nets::model::{Init, Input};
+use sonarmatch::nets::model::{Init, Input, Stages};
 use sonarmatch::nets::{
     DeviceKind, Loss, LrSchedule, NormStatistics, SwapBatching, TrainingSummary,
 };
@@ -169,6 +169,13 @@ pub struct Args {
     /// the siamese networks [default: whole].
     #[arg(long, value_parser = values::inputs())]
     pub input: Option<Input>,
+    /// A two-channel network's conv tower: four-5x5 (the paper's four stages of 5x5
+    /// convolutions) or five-3x3 (five stages of 3x3, Conv16-Conv32-Conv64-Conv64-Conv64,
+    /// each followed by ReLU and 2x2 max-pooling down to a 1x1 map: deeper, with smaller
+    /// kernels, about 60% of the arithmetic). Two-channel networks on the whole patches
+    /// only [default: four-5x5].
+    #[arg(long, value_parser = values::stages())]
+    pub stages: Option<Stages>,
     /// The statistics a --batch-norm network normalises with once trained (validation,
     /// model.bpk, inference, export): running (burn's moving average of the training
     /// batches' statistics, mostly the last ten or so steps' raw weights', averaged with
@@ -261,6 +268,9 @@ pub fn spec(args: &Args) -> FitSpec {
         n.config.model.width = args.width;
         if let Some(input) = args.input {
             n.config.model.input = input;
+        }
+        if let Some(stages) = args.stages {
+            n.config.model.stages = stages;
         }
         // The flag adds normalisation; a preset that has it (`best`) keeps it.
         n.config.model.batch_norm |= args.batch_norm;

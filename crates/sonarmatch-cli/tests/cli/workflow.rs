@@ -806,3 +806,50 @@ fn the_hinge_loss_trains_the_score_and_class_heads_and_is_refused_for_the_descri
         .stderr(predicate::str::contains("siamese-descriptor"));
     assert!(!descriptor.exists());
 }
+
+#[test]
+fn the_five_stage_tower_trains_two_channel_networks_only() {
+    let fx = Fixture::new(40);
+    let args = ["--epochs", "1", "--batch", "64", "--stages", "five-3x3"];
+    let run = fx.path("deep");
+    fx.train(&args, &run)
+        .args(["--model", "two-chan-class"])
+        .assert()
+        .success();
+    let config = json(&run.join("config.json"));
+    assert_eq!(config["model"]["stages"], "five-3x3");
+    fx.evaluate(&run).assert().success();
+    // Its config.json edited to the paper's tower names a network model.bpk does not hold.
+    let path = run.join("config.json");
+    let mut edited = config.clone();
+    edited["model"]["stages"] = "four-5x5".into();
+    std::fs::write(&path, edited.to_string()).unwrap();
+    fx.evaluate(&run)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("model.bpk"));
+    // A siamese branch keeps the paper's tower: refused before training...
+    let siamese = fx.path("siamese-deep");
+    fx.train(&args, &siamese)
+        .args(["--model", "siamese-class"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("stages five-3x3"))
+        .stderr(predicate::str::contains("siamese-class"));
+    assert!(!siamese.exists());
+    // ...and, edited into a siamese run's config.json, at load.
+    let plain = fx.path("siamese");
+    fx.train(&args[..4], &plain)
+        .args(["--model", "siamese-class"])
+        .assert()
+        .success();
+    let path = plain.join("config.json");
+    let mut config = json(&path);
+    config["model"]["stages"] = "five-3x3".into();
+    std::fs::write(&path, config.to_string()).unwrap();
+    fx.evaluate(&plain)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("config.json"))
+        .stderr(predicate::str::contains("model.stages"));
+}

@@ -546,10 +546,18 @@ mod tests {
     /// modules, at batch 1 and at a batch, on shapes that take the direct kernel.
     #[test]
     fn inference_agrees_with_burns_conv_relu_pool() {
-        for (batch, channels, filters, side) in [(1, 2, 16, 96), (3, 16, 32, 46), (2, 32, 16, 8)] {
+        // (batch, channels, filters, side, kernel): the paper's 5x5 stages and the
+        // five-stage tower's 3x3 ones (47 -> 45 -> 22 drops a row and a column; 4 -> 1).
+        for (batch, channels, filters, side, k) in [
+            (1, 2, 16, 96, 5),
+            (3, 16, 32, 46, 5),
+            (2, 32, 16, 8, 5),
+            (2, 16, 32, 47, 3),
+            (3, 64, 64, 4, 3),
+        ] {
             let device = Device::flex();
             device.seed(9);
-            let conv = Conv2dConfig::new([channels, filters], [5, 5]).init(&device);
+            let conv = Conv2dConfig::new([channels, filters], [k, k]).init(&device);
             let pool = MaxPool2dConfig::new([2, 2]).init();
             let x = Tensor::<4>::random(
                 [batch, channels, side, side],
@@ -567,15 +575,19 @@ mod tests {
     /// product itself is threaded), and on the first two stages of two-chan at full size.
     #[test]
     fn agrees_with_burns_conv_relu_pool_forward_and_backward() {
-        for (batch, channels, filters, side) in [
-            (3, 3, 4, 13),
-            (1, 3, 4, 13),
-            (2, 2, 16, 96),
-            (2, 16, 32, 46),
+        // (batch, channels, filters, side, kernel), as above, with the five-stage tower's
+        // 3x3 stages on an odd map (47) and on its last 4x4 map.
+        for (batch, channels, filters, side, k) in [
+            (3, 3, 4, 13, 5),
+            (1, 3, 4, 13, 5),
+            (2, 2, 16, 96, 5),
+            (2, 16, 32, 46, 5),
+            (2, 16, 32, 47, 3),
+            (2, 64, 64, 4, 3),
         ] {
             let device = Device::flex().autodiff();
             device.seed(7);
-            let conv = Conv2dConfig::new([channels, filters], [5, 5]).init(&device);
+            let conv = Conv2dConfig::new([channels, filters], [k, k]).init(&device);
             let pool = MaxPool2dConfig::new([2, 2]).init();
             let width = if side == 13 { 11 } else { side };
             let x = Tensor::<4>::random(
@@ -584,7 +596,7 @@ mod tests {
                 &device,
             )
             .require_grad();
-            let out = [batch, filters, (side - 4) / 2, (width - 4) / 2];
+            let out = [batch, filters, (side - k + 1) / 2, (width - k + 1) / 2];
             let r = Tensor::<4>::random(out, Distribution::Default, &device);
 
             let reference = |x: Tensor<4>| pool.forward(relu(conv.forward(x)));

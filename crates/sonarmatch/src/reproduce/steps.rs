@@ -19,7 +19,7 @@ use sonarmatch_core::pairs::{format, PairSet};
 use sonarmatch_core::progress::Reporter;
 use sonarmatch_core::{Ensemble, Family, Method, Scorer, TestViews};
 use sonarmatch_nets::augment::AugmentConfig;
-use sonarmatch_nets::model::{Init, Input};
+use sonarmatch_nets::model::{Init, Input, Stages};
 use sonarmatch_nets::training::PAPER_HARD_NEGATIVE_WEIGHT;
 use sonarmatch_nets::{DeviceKind, Loss, LrSchedule, NormStatistics, SwapBatching};
 
@@ -702,17 +702,20 @@ fn fingerprint_present(files: &[PathBuf]) -> Result<Option<String>> {
     Ok(Some(fingerprint::of_files(&refs)?))
 }
 
-/// A preset's training config as its step records it: the model's input left out while
-/// it is the whole patches, as records written before the setting existed have it (burn's
-/// `Config` derive writes every field), so that they stay current.
+/// A preset's training config as its step records it: the model's input, tower and loss
+/// left out while they are the whole patches, the paper's four stages and the paper's
+/// loss, as records written before the settings existed have it (burn's `Config` derive
+/// writes every field), so that they stay current.
 fn recipe_json(config: &sonarmatch_nets::TrainingConfig) -> Result<serde_json::Value> {
     let mut recipe = to_json(config)?;
-    if config.model.input == Input::Whole {
-        if let Some(serde_json::Value::Object(model)) = recipe.get_mut("model") {
+    if let Some(serde_json::Value::Object(model)) = recipe.get_mut("model") {
+        if config.model.input == Input::Whole {
             model.remove("input");
         }
+        if config.model.stages == Stages::Four5x5 {
+            model.remove("stages");
+        }
     }
-    // Likewise the loss, which records written before the option lack.
     if config.loss == Loss::Paper {
         if let serde_json::Value::Object(fields) = &mut recipe {
             fields.remove("loss");
@@ -1285,6 +1288,10 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         && saved.pointer("/model/input").map_or(Some(Input::Whole), |v| {
             serde_json::from_value::<Input>(v.clone()).ok()
         }) == Some(n.config.model.input)
+        // Nor another tower than the paper's four stages.
+        && saved.pointer("/model/stages").map_or(Some(Stages::Four5x5), |v| {
+            serde_json::from_value::<Stages>(v.clone()).ok()
+        }) == Some(n.config.model.stages)
         && saved.pointer("/data/augment").map_or(Some(AugmentConfig::none()), |v| {
             serde_json::from_value::<AugmentConfig>(v.clone()).ok()
         }) == Some(n.config.data.augment.clone())
