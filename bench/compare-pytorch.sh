@@ -5,7 +5,8 @@
 #                         "pytorch":    {...} }, ... }
 # then prints the sonarmatch/PyTorch ratios (above 1 is sonarmatch faster; for latency,
 # the ratio is PyTorch's latency over sonarmatch's, so above 1 is better too), and the same
-# for sonarmatch without its kernels (burn's own conv, ReLU and pooling: the "before").
+# for sonarmatch without its kernels (burn's own conv, ReLU and pooling: the "before"),
+# with BEFORE=1.
 #
 # Usage: bench/compare-pytorch.sh [THREADS (default 2)] [sonarmatch device: cpu|ndarray]
 # BEFORE=1 also times burn's own convolution (the "before" column): off by default, since

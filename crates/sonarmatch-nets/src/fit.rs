@@ -79,12 +79,12 @@ impl Fit for NetworkFit {
         };
         let arch = config.model.architecture;
         reporter.info(&format!(
-            "{arch}: training on {} pairs ({} with swaps), validating on {}, {} epochs on {}{}",
+            "{arch}: training on {} pairs ({}), validating on {}, {} epochs on {}{}",
             data.train.len(),
             if config.data.swap_pairs {
-                2 * data.train.len()
+                format!("{} with swaps", 2 * data.train.len())
             } else {
-                data.train.len()
+                "without swaps".to_string()
             },
             val.len(),
             config.epochs,

@@ -51,7 +51,8 @@ impl Matcher {
     ///
     /// Fails with an error naming the file when `config.json` is missing, foreign or of a
     /// newer format, when it names no known network or gives a siamese network the
-    /// central-surround input, or when `model.bpk` is missing,
+    /// central-surround input or the five-stage tower (or gives both to a two-channel
+    /// one), or when `model.bpk` is missing,
     /// truncated or holds another architecture's weights.
     pub fn load_on(dir: impl AsRef<Path>, device: DeviceKind) -> Result<Matcher> {
         let dir = dir.as_ref();

@@ -4,6 +4,8 @@
 //! 2x2 max-pooling with stride 2, ReLU after every layer but an output, dropout 0.5 after
 //! every hidden fully connected layer. A 96x96 input shrinks 96 -conv-> 92 -pool-> 46 -conv->
 //! 42 -pool-> 21 -conv-> 17 -pool-> 8 -conv-> 4 -pool-> 2, so the last feature map is 2x2.
+//! Options not in the paper change some of this for the two-channel networks: the
+//! central-surround streams ([`Input`]) and a tower of five 3x3 stages ([`Stages`]).
 //!
 //! `forward` returns the output layer's *pre-activation* values (logits); the softmax or
 //! sigmoid the paper puts at the output is applied by [`MatchNet::match_probability`] and,
@@ -160,7 +162,8 @@ pub enum Stages {
     /// 4 -conv-> 2 -pool-> 1, so the FC layers read 64 features as the paper's do. A
     /// deeper tower of smaller kernels (as VGG's), each stage still one fused
     /// conv-ReLU-pool kernel; about 60% of the paper tower's multiply-adds. Two-channel
-    /// networks on the whole patches only.
+    /// networks on the whole patches only. With batch normalisation the last stage
+    /// normalises a 1x1 map, its statistics a channel from the batch's items alone.
     #[serde(rename = "five-3x3")]
     Five3x3,
 }
@@ -478,7 +481,8 @@ impl std::str::FromStr for Architecture {
     }
 }
 
-/// A 'valid' 5x5 convolution followed by ReLU and 2x2 max-pooling, and, where the network
+/// A 'valid' convolution (5x5, or 3x3 in [`Stages::Five3x3`]) followed by ReLU and 2x2
+/// max-pooling, and, where the network
 /// asks for it ([`ModelConfig::batch_norm`]), batch normalisation of the pooled maps.
 ///
 /// The normalisation comes after the pooling, not between convolution and ReLU as usual,
@@ -780,7 +784,8 @@ impl HiddenFc {
 /// Conv16-MP-Conv32-MP-Conv32-MP-Conv16-MP-FC64-FC32-FC(2|1) on the two patches stacked as
 /// two channels; or, reading [`Input::CentralSurround`], two streams of
 /// Conv16-MP-Conv32-MP-Conv32-MP (the fovea's `tower`, the `surround`'s) into the same FC
-/// layers.
+/// layers; or, with [`Stages::Five3x3`], five 3x3 stages Conv16-Conv32-Conv64-Conv64-Conv64
+/// (each followed by max-pooling) into them.
 #[derive(Module, Debug)]
 pub struct TwoChannel {
     tower: ConvTower,
@@ -1110,7 +1115,9 @@ pub struct ModelConfig {
     #[config(default = "Input::Whole")]
     pub input: Input,
     /// A two-channel network's conv tower (runs saved before this option existed read
-    /// as the paper's four stages of 5x5).
+    /// as the paper's four stages of 5x5). Only the two-channel networks on the whole
+    /// patches build [`Stages::Five3x3`]; the others keep their towers whatever this says,
+    /// which is why training and loading refuse that combination ([`check_stages`]).
     #[config(default = "Stages::Four5x5")]
     pub stages: Stages,
 }
@@ -1475,12 +1482,6 @@ mod tests {
         // 3x3 convs: Conv(2->16) 2*16*9+16 = 304, Conv(16->32) 4640, Conv(32->64) 18496,
         // Conv(64->64) 36928 twice = 97296; flatten 64 * 1 * 1 = 64; FC64 4160; FC32 2080;
         // class FC2 66. 97296 + 4160 + 2080 + 66 = 103602.
-        let conv3 = |cin: usize, cout: usize| cin * cout * 9 + cout;
-        assert_eq!(
-            conv3(2, 16) + conv3(16, 32) + conv3(32, 64) + 2 * conv3(64, 64),
-            97296
-        );
-        assert_eq!(97296 + fc(64, 64) + fc(64, 32) + fc(32, 2), 103602);
         let device = Device::flex();
         let net = ModelConfig::new(Architecture::TwoChanClass)
             .with_stages(Stages::Five3x3)
@@ -1511,7 +1512,10 @@ mod tests {
                 assert!(e.to_string().contains(a.name()), "{e}");
             }
             let e = check_stages(a, Input::CentralSurround, Stages::Five3x3).err();
-            assert!(e.is_some_and(|e| e.to_string().contains("central-surround")), "{a}");
+            assert!(
+                e.is_some_and(|e| e.to_string().contains("central-surround")),
+                "{a}"
+            );
         }
     }
 
@@ -1674,7 +1678,8 @@ mod tests {
         assert_eq!(config, ModelConfig::new(Architecture::TwoChanScore));
         // Saved values are kept.
         let new = serde_json::json!({"architecture": "two-chan-score", "dropout": 0.5,
-            "init": "he", "width": 2, "batch_norm": true, "input": "central-surround"});
+            "init": "he", "width": 2, "batch_norm": true, "input": "central-surround",
+            "stages": "five-3x3"});
         assert_eq!(ModelConfig::with_saved_defaults(&new), new);
     }
 

@@ -138,9 +138,10 @@ pub struct EpochRecord {
     pub val_loss: f64,
     pub val_accuracy: f64,
     pub val_auc: f64,
-    /// Training items this epoch: every pair, and every pair swapped.
+    /// Training items this epoch: every pair, and every pair swapped unless the run
+    /// trained without swaps (`data.swap_pairs`).
     pub train_items: usize,
-    /// Training pairs (swapped ones included) a second.
+    /// Training items (swapped pairs included) a second.
     pub train_pairs_per_s: f64,
     /// Wall time of the epoch, validation included.
     pub seconds: f64,

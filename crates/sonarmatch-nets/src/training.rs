@@ -101,8 +101,10 @@ pub enum Loss {
     /// margin `m`: the score head's logit, or the class head's match logit less its
     /// no-match logit ([`hinge_loss`]). Pairs beyond the margin cost nothing, where
     /// cross-entropy keeps pushing every pair. The match probability is still the
-    /// logits' sigmoid or softmax, which ranks pairs by the margin. Not for the descriptor
-    /// network: its contrastive loss is a hinge on the non-matches already.
+    /// logits' sigmoid or softmax, which ranks pairs by the margin. log.csv's train_loss
+    /// (and loss.png's training curve) is then the hinge loss while val_loss stays the
+    /// log-loss of the match probabilities. Not for the descriptor network: its
+    /// contrastive loss is a hinge on the non-matches already.
     Hinge,
 }
 
@@ -772,7 +774,10 @@ pub fn loss(
 }
 
 /// The training loss of a batch under `objective`: the paper's ([`loss`]) or the hinge
-/// loss ([`hinge_loss`]), weighted as [`loss`] weighs.
+/// loss ([`hinge_loss`]) on the class head's logit difference or the score head's logit,
+/// weighted as [`loss`] weighs. The distance head keeps its contrastive loss under either
+/// (a hinge on the non-matches already; [`TrainingConfig`]'s check refuses
+/// [`Loss::Hinge`] for it).
 pub fn objective_loss(
     objective: Loss,
     head: Head,
@@ -781,30 +786,27 @@ pub fn objective_loss(
     weights: Option<Tensor<1>>,
     device: &Device,
 ) -> Tensor<1> {
-    match objective {
-        Loss::Paper => loss(head, logits, labels, weights, device),
-        Loss::Hinge => hinge_loss(head, logits, labels, weights),
+    match (objective, head) {
+        (Loss::Paper, _) | (Loss::Hinge, Head::Distance) => {
+            loss(head, logits, labels, weights, device)
+        }
+        (Loss::Hinge, Head::Class) => {
+            let [batch, _] = logits.dims();
+            let margin = logits.clone().slice([0..batch, 1..2]) - logits.slice([0..batch, 0..1]);
+            hinge_loss(margin.flatten(0, 1), labels, weights)
+        }
+        (Loss::Hinge, Head::Score) => hinge_loss(logits.flatten(0, 1), labels, weights),
     }
 }
 
-/// `logits: [B, 2|1]`, `labels: [B]` -> the mean hinge loss `[1]`, `max(0, 1 - y m)` with
-/// `y = 2 label - 1` and `m` the score logit or the class head's `logit[1] - logit[0]`;
-/// with `weights`, their weighted mean as in [`loss`]. For the distance head (refused by
-/// [`TrainingConfig`]'s check) `m` is minus the distance, so a short distance is a match.
+/// `margin, labels: [B]` -> the mean hinge loss `[1]`, `max(0, 1 - y m)` with `y = 2 label
+/// - 1`, so that a match costs nothing from margin 1 up and a non-match from -1 down;
+/// with `weights`, their weighted mean as in [`loss`].
 pub fn hinge_loss(
-    head: Head,
-    logits: Tensor<2>,
+    margin: Tensor<1>,
     labels: Tensor<1, Int>,
     weights: Option<Tensor<1>>,
 ) -> Tensor<1> {
-    let [batch, _] = logits.dims();
-    let margin = match head {
-        Head::Class => {
-            (logits.clone().slice([0..batch, 1..2]) - logits.slice([0..batch, 0..1])).flatten(0, 1)
-        }
-        Head::Score => logits.flatten(0, 1),
-        Head::Distance => logits.flatten(0, 1).neg(),
-    };
     let sign = labels.float().mul_scalar(2.0).sub_scalar(1.0);
     let per_pair = (sign * margin).neg().add_scalar(1.0).clamp_min(0.0);
     match weights {
@@ -1630,18 +1632,22 @@ mod tests {
         // give (0.5 + 2 * 1.5) / 5 = 0.7.
         let logits = [2.0f32, 0.5, -3.0, 0.5];
         let labels = [1i64, 1, 0, 0];
-        let plain = hinge_loss(
+        let plain = objective_loss(
+            Loss::Hinge,
             Head::Score,
             column(&logits, &device),
             ints(&labels, &device),
             None,
+            &device,
         );
         assert!((value(plain) - 0.5).abs() < 1e-6);
-        let weighted = hinge_loss(
+        let weighted = objective_loss(
+            Loss::Hinge,
             Head::Score,
             column(&logits, &device),
             ints(&labels, &device),
             Some(floats(&[1.0, 1.0, 1.0, 2.0], &device)),
+            &device,
         );
         assert!((value(weighted) - 0.7).abs() < 1e-6);
         // Class: the margin is logit 1 less logit 0. (1, 3) is +2: a match costs 0, a
@@ -1775,6 +1781,18 @@ mod tests {
             let e = check_resumable(&old, &other, dir).unwrap_err();
             assert!(e.to_string().contains("/model"), "{e}");
         }
+        // Nor the tower or loss options: the paper's four stages and its loss.
+        old["model"].as_object_mut().unwrap().remove("stages");
+        old.as_object_mut().unwrap().remove("loss");
+        check_resumable(&old, &plain, dir).unwrap();
+        let mut deep = plain.clone();
+        deep.model.stages = crate::model::Stages::Five3x3;
+        let e = check_resumable(&old, &deep, dir).unwrap_err();
+        assert!(e.to_string().contains("/model"), "{e}");
+        let hinge = plain.clone().with_loss(Loss::Hinge);
+        let e = check_resumable(&old, &hinge, dir).unwrap_err();
+        assert!(e.to_string().contains("/loss"), "{e}");
+        check_resumable(&saved(&hinge), &hinge, dir).unwrap();
     }
 
     #[test]

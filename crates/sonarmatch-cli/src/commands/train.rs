@@ -17,8 +17,8 @@ use sonarmatch::FitSpec;
 use crate::reporter::Terminal;
 use crate::values::{self, ModelChoice};
 
-/// Train a matching network (Adam, every pair also swapped, early stopping on validation
-/// AUC) and write a run directory that `score`, `evaluate` and `--scorer` accept.
+/// Train a matching network (Adam, every pair also swapped unless --no-swap, early stopping
+/// on validation AUC) and write a run directory that `score`, `evaluate` and `--scorer` accept.
 ///
 /// Input patches are scaled to [0, 1] (grey value / 255). The run directory receives
 /// config.json, model.bpk (weights of the epoch with the best validation AUC), log.csv
@@ -96,10 +96,15 @@ pub struct Args {
     pub swap_batching: SwapBatching,
     /// Train on each pair as given only, without its swapped copy (B, A): half the items
     /// an epoch. The paper swaps every pair so that an order-sensitive network learns both
-    /// orders; siamese-descriptor's distance is symmetric, so without augmentation or
-    /// dropout a swapped copy repeats its pair's loss to the last bit.
-    #[arg(long, conflicts_with = "swap_batching")]
+    /// orders; siamese-descriptor's distance is symmetric, so without augmentation, dropout
+    /// or batch normalisation a swapped copy repeats its pair's loss to the last bit.
+    /// There is then nothing for a --swap-batching that batches swaps together.
+    #[arg(long, overrides_with = "swap")]
     pub no_swap: bool,
+    /// Train on each pair and its swapped copy (the paper's, and the default): undoes a
+    /// --no-swap given before it.
+    #[arg(long, overrides_with = "no_swap")]
+    pub swap: bool,
     #[command(flatten)]
     pub augment: AugmentArgs,
     /// Validate, keep and publish a moving average of the weights rather than the last
@@ -237,6 +242,8 @@ pub fn spec(args: &Args) -> FitSpec {
         n.config.data.swap_batching = args.swap_batching;
         if args.no_swap {
             n.config.data.swap_pairs = false;
+        } else if args.swap {
+            n.config.data.swap_pairs = true;
         }
         if let Some(epochs) = args.epochs {
             n.config.epochs = epochs;

@@ -768,13 +768,20 @@ fn no_swap_trains_each_pair_once_and_refuses_a_swap_batching() {
     fx.train(&args, &once).arg("--no-swap").assert().success();
     assert_eq!(json(&once.join("config.json"))["data"]["swap_pairs"], false);
     assert_eq!(items(&once), (pairs, pairs));
+    // The last of --no-swap and --swap wins.
+    let again = fx.path("again");
+    fx.train(&args, &again)
+        .args(["--no-swap", "--swap"])
+        .assert()
+        .success();
+    assert_eq!(items(&again), (pairs, 2 * pairs));
     // Without swapped copies there is nothing to batch together.
     let together = fx.path("together");
     fx.train(&args, &together)
         .args(["--no-swap", "--swap-batching", "together"])
         .assert()
         .failure()
-        .stderr(predicate::str::contains("--no-swap"));
+        .stderr(predicate::str::contains("needs swapped pairs"));
     assert!(!together.exists());
 }
 
@@ -782,6 +789,14 @@ fn no_swap_trains_each_pair_once_and_refuses_a_swap_batching() {
 fn the_hinge_loss_trains_the_score_and_class_heads_and_is_refused_for_the_descriptor() {
     let fx = Fixture::new(40);
     let args = ["--epochs", "1", "--batch", "64", "--loss", "hinge"];
+    let train_loss = |run: &std::path::Path| -> f64 {
+        let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
+        let mut lines = log.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let row: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let col = header.iter().position(|h| *h == "train_loss").unwrap();
+        row[col].parse().unwrap()
+    };
     for model in ["two-chan-score", "siamese-class"] {
         let run = fx.path(model);
         fx.train(&args, &run)
@@ -789,6 +804,13 @@ fn the_hinge_loss_trains_the_score_and_class_heads_and_is_refused_for_the_descri
             .assert()
             .success();
         assert_eq!(json(&run.join("config.json"))["loss"], "hinge", "{model}");
+        // The same run with the paper's loss minimised another function.
+        let paper = fx.path(&format!("{model}-paper"));
+        fx.train(&args[..4], &paper)
+            .args(["--model", model])
+            .assert()
+            .success();
+        assert_ne!(train_loss(&run), train_loss(&paper), "{model}");
         let report = fx.path(&format!("{model}.json"));
         fx.evaluate(&run)
             .arg("--json")

@@ -1,7 +1,7 @@
 //! Hand-written CPU kernels behind burn's backend-extension mechanism.
 //!
-//! The networks' time goes almost all into their conv stages (5x5 valid convolution, ReLU,
-//! 2x2 max-pooling): 73.9 MFLOP of two-chan-class's forward pass, the FC layers well under 1%.
+//! The networks' time goes almost all into their conv stages (5x5 valid convolution, or
+//! 3x3 in the five-stage tower, ReLU, 2x2 max-pooling): 73.9 MFLOP of two-chan-class's forward pass, the FC layers well under 1%.
 //! [`stage`] computes a whole stage in one pass, forward and backward: the forward pass with
 //! [`direct`]'s AVX-512 or AVX2 micro-tiles that read the image itself, the backward pass
 //! with [`winners`]' AVX2 walk over the pooling's winners (a quarter of the conv outputs at

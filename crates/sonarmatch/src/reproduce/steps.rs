@@ -1221,8 +1221,8 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
 
 /// Removes `dir` when it holds a network run made under other epochs, patience, swap
 /// batching, test views, collapse restarts, hard-negative weight, dropout, initialisation,
-/// width, batch normalisation and its statistics, input, augmentation, weight average or
-/// learning-rate schedule than `spec`'s,
+/// width, batch normalisation and its statistics, input, tower, augmentation, weight
+/// average, learning-rate schedule, loss or swapped pairs than `spec`'s,
 /// or fed other data than `fingerprint` (the
 /// [`sonarmatch_nets::training::data_fingerprint`] of the pairs it would be fed now,
 /// another training-pair cap's sample for one): a run left by a killed step of another
@@ -1943,6 +1943,29 @@ mod tests {
             remove_other_budget_run(&run, &spec(Init::Default, 0, None), None).unwrap();
             assert_eq!(run.is_dir(), kept, "input {input}");
         }
+        // So are a run of the five-stage tower, one trained with the hinge loss and one
+        // trained without swapped pairs; each recording the paper's is the plan's.
+        for (config, kept) in [
+            (serde_json::json!({"model": {"stages": "four-5x5"}}), true),
+            (serde_json::json!({"model": {"stages": "five-3x3"}}), false),
+            (serde_json::json!({"loss": "paper"}), true),
+            (serde_json::json!({"loss": "hinge"}), false),
+            (serde_json::json!({"data": {"swap_pairs": true}}), true),
+            (serde_json::json!({"data": {"swap_pairs": false}}), false),
+        ] {
+            let mut saved = serde_json::json!({"epochs": 5, "model": {"dropout": 0.5}});
+            for (key, value) in config.as_object().unwrap() {
+                match (saved.get_mut(key), value) {
+                    (Some(serde_json::Value::Object(m)), serde_json::Value::Object(v)) => {
+                        m.extend(v.clone())
+                    }
+                    _ => saved[key] = value.clone(),
+                }
+            }
+            write(saved);
+            remove_other_budget_run(&run, &spec(Init::Default, 0, None), None).unwrap();
+            assert_eq!(run.is_dir(), kept, "{config}");
+        }
         // A cosine run (one trained by hand into the folder) is another schedule's; a run
         // without the key trained at a constant rate, the plan's.
         write(serde_json::json!({"epochs": 5, "model": {"dropout": 0.5}, "lr_schedule": "cosine"}));
@@ -2374,6 +2397,9 @@ mod tests {
             "siamese-descriptor"
         );
         assert!(then.settings["recipe"]["model"].get("input").is_none());
+        // Nor the paper's tower and loss, for the same reason.
+        assert!(then.settings["recipe"]["model"].get("stages").is_none());
+        assert!(then.settings["recipe"].get("loss").is_none());
         // The quick budget's share of the descriptor network's training pairs.
         assert_eq!(then.settings["max_train_pairs"], 6000);
         let record = preset_record(&plan, Preset::BestDescriptor);
