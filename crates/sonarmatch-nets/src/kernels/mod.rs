@@ -596,7 +596,7 @@ mod tests {
                 &device,
             )
             .require_grad();
-            let out = [batch, filters, (side - k + 1) / 2, (width - k + 1) / 2];
+            let out = [batch, filters, (side - (k - 1)) / 2, (width - (k - 1)) / 2];
             let r = Tensor::<4>::random(out, Distribution::Default, &device);
 
             let reference = |x: Tensor<4>| pool.forward(relu(conv.forward(x)));
