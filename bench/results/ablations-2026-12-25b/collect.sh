@@ -9,4 +9,4 @@ python3 bench/collect_runs.py "$1" docs/results/watertank/ablations-2026-12-25b.
   --recipe best_descriptor_no_swap_2_epochs=bdesc-ns2:7,8,9,42,43,44 \
   --recipe best_hinge=bnk-hinge:7,8,9 --recipe best_five_3x3=bnk-deep:7,8,9 \
   --recipe siamese_score_1_epoch=ss1-bce:7,8,9 --recipe siamese_score_1_epoch_hinge=ss1-hinge:7,8,9 \
-  --ensemble ens-best789-d0-789 --ensemble ens-best789-ns789
+  --ensemble ens-best789-d0-789 --ensemble ens-best789-ns789 --ensemble ens-best9-desc6

@@ -26,3 +26,6 @@ SCHED="--epochs 1 --lr-schedule cosine --weight-average 0.998 --test-views mirro
 "$here/ensemble.sh" "$P" "$W/ens-best789-ns789" "$SM" "$W"/bnk-{7,8,9} "$W"/bdesc-ns-{7,8,9}
 "$T" "$P" "$W" bnk-deep "$SM" "7 8 9" --model best --stages five-3x3
 "$T" "$P" "$W" bdesc-ns2 "$SM" "42 43 44" --model best-descriptor --no-swap --epochs 2
+# All fifteen runs of the two preset recipes (the committed report's runs in R,
+# docs/results/watertank/work/runs; bnk-10..12 of bench/results/bn-kernel-2026-12-25):
+#   ensemble.sh P W/ens-best9-desc6 SM W/bnk-{7..12} R/best.seed4{2,3,4} W/bdesc-d0-{7,8,9} R/best-descriptor.seed4{2,3,4}
