@@ -29,3 +29,6 @@ SCHED="--epochs 1 --lr-schedule cosine --weight-average 0.998 --test-views mirro
 # All fifteen runs of the two preset recipes (the committed report's runs in R,
 # docs/results/watertank/work/runs; bnk-10..12 of bench/results/bn-kernel-2026-12-25):
 #   ensemble.sh P W/ens-best9-desc6 SM W/bnk-{7..12} R/best.seed4{2,3,4} W/bdesc-d0-{7,8,9} R/best-descriptor.seed4{2,3,4}
+# One draw of the descriptor network without swapped pairs at the paper's budget (BENCHMARKS.md,
+# "What the whole reproduction takes on the Zen 5"):
+"$T" "$P" "$W" sdesc-ns "$SM" "42" --model siamese-descriptor --no-swap
