@@ -107,6 +107,23 @@ impl Fixture {
     }
 }
 
+/// The first epoch's `column` in `run`'s log.csv, parsed.
+pub fn first_epoch<T: std::str::FromStr>(run: &Path, column: &str) -> T
+where
+    T::Err: std::fmt::Debug,
+{
+    let path = run.join("log.csv");
+    let log = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+    let mut lines = log.lines();
+    let header: Vec<&str> = lines.next().expect("a header").split(',').collect();
+    let row: Vec<&str> = lines.next().expect("an epoch").split(',').collect();
+    let col = header
+        .iter()
+        .position(|h| *h == column)
+        .unwrap_or_else(|| panic!("{}: no column {column}", path.display()));
+    row[col].parse().expect("a number")
+}
+
 /// Reads a JSON file.
 pub fn json(path: &Path) -> serde_json::Value {
     let bytes = std::fs::read(path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));

@@ -2,7 +2,7 @@
 //! family fits into a run directory that the others load, and the registry's names are
 //! what `--help` lists and a typo is answered with.
 
-use crate::common::{json, sonarmatch, Fixture};
+use crate::common::{first_epoch, json, sonarmatch, Fixture};
 use predicates::prelude::*;
 
 /// `sonarmatch score --model MODEL` on the fixture's test pairs: the CSV's header checked,
@@ -27,6 +27,17 @@ fn test_scores(fx: &Fixture, model: &std::ffi::OsStr) -> Vec<f64> {
         .records()
         .map(|r| r.unwrap()[4].parse().unwrap())
         .collect()
+}
+
+/// Sets `pointer` (which must exist) to `value` in `run`'s config.json, as a user editing
+/// the file by hand would.
+fn set_in_config(run: &std::path::Path, pointer: &str, value: &str) {
+    let path = run.join("config.json");
+    let mut config = json(&path);
+    *config
+        .pointer_mut(pointer)
+        .unwrap_or_else(|| panic!("{}: no {pointer}", path.display())) = value.into();
+    std::fs::write(&path, config.to_string()).unwrap();
 }
 
 /// `sonarmatch evaluate --scorer PREFIX RUN` on the fixture's test pairs.
@@ -701,16 +712,13 @@ fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
     assert!(json(&report)["auc"].as_f64().is_some());
     // Its config.json edited to the whole input names a network whose weights model.bpk
     // does not hold: refused by name, not scored.
-    let path = run.join("config.json");
-    let saved = std::fs::read(&path).unwrap();
-    let mut config = json(&path);
-    config["model"]["input"] = "whole".into();
-    std::fs::write(&path, config.to_string()).unwrap();
+    let saved = std::fs::read(run.join("config.json")).unwrap();
+    set_in_config(&run, "/model/input", "whole");
     fx.evaluate(&run)
         .assert()
         .failure()
         .stderr(predicate::str::contains("model.bpk"));
-    std::fs::write(&path, saved).unwrap();
+    std::fs::write(run.join("config.json"), saved).unwrap();
     // A siamese branch sees one patch: refused before training, no run directory left.
     let siamese = fx.path("siamese-cs");
     fx.train(&args, &siamese)
@@ -726,10 +734,7 @@ fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
         .args(["--model", "siamese-score"])
         .assert()
         .success();
-    let path = plain.join("config.json");
-    let mut config = json(&path);
-    config["model"]["input"] = "central-surround".into();
-    std::fs::write(&path, config.to_string()).unwrap();
+    set_in_config(&plain, "/model/input", "central-surround");
     fx.evaluate(&plain)
         .assert()
         .failure()
@@ -750,14 +755,9 @@ fn no_swap_trains_each_pair_once_and_refuses_a_swap_batching() {
     ];
     let items = |run: &std::path::Path| -> (u64, u64) {
         let config = json(&run.join("config.json"));
-        let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
-        let mut lines = log.lines();
-        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let row: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let col = header.iter().position(|h| *h == "train_items").unwrap();
         (
             config["data"]["train_pairs"].as_u64().unwrap(),
-            row[col].parse().unwrap(),
+            first_epoch(run, "train_items"),
         )
     };
     let swapped = fx.path("swapped");
@@ -789,14 +789,7 @@ fn no_swap_trains_each_pair_once_and_refuses_a_swap_batching() {
 fn the_hinge_loss_trains_the_score_and_class_heads_and_is_refused_for_the_descriptor() {
     let fx = Fixture::new(40);
     let args = ["--epochs", "1", "--batch", "64", "--loss", "hinge"];
-    let train_loss = |run: &std::path::Path| -> f64 {
-        let log = std::fs::read_to_string(run.join("log.csv")).unwrap();
-        let mut lines = log.lines();
-        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let row: Vec<&str> = lines.next().unwrap().split(',').collect();
-        let col = header.iter().position(|h| *h == "train_loss").unwrap();
-        row[col].parse().unwrap()
-    };
+    let train_loss = |run: &std::path::Path| -> f64 { first_epoch(run, "train_loss") };
     for model in ["two-chan-score", "siamese-class"] {
         let run = fx.path(model);
         fx.train(&args, &run)
@@ -838,14 +831,13 @@ fn the_five_stage_tower_trains_two_channel_networks_only() {
         .args(["--model", "two-chan-class"])
         .assert()
         .success();
-    let config = json(&run.join("config.json"));
-    assert_eq!(config["model"]["stages"], "five-3x3");
+    assert_eq!(
+        json(&run.join("config.json"))["model"]["stages"],
+        "five-3x3"
+    );
     fx.evaluate(&run).assert().success();
     // Its config.json edited to the paper's tower names a network model.bpk does not hold.
-    let path = run.join("config.json");
-    let mut edited = config.clone();
-    edited["model"]["stages"] = "four-5x5".into();
-    std::fs::write(&path, edited.to_string()).unwrap();
+    set_in_config(&run, "/model/stages", "four-5x5");
     fx.evaluate(&run)
         .assert()
         .failure()
@@ -865,10 +857,7 @@ fn the_five_stage_tower_trains_two_channel_networks_only() {
         .args(["--model", "siamese-class"])
         .assert()
         .success();
-    let path = plain.join("config.json");
-    let mut config = json(&path);
-    config["model"]["stages"] = "five-3x3".into();
-    std::fs::write(&path, config.to_string()).unwrap();
+    set_in_config(&plain, "/model/stages", "five-3x3");
     fx.evaluate(&plain)
         .assert()
         .failure()
