@@ -18,6 +18,15 @@ pub struct Choice<T: Clone + Send + Sync + 'static> {
     options: Vec<(&'static str, T)>,
 }
 
+impl<T: Clone + Send + Sync + 'static> Choice<T> {
+    /// Every value of `all`, in its order, under the name `name` gives it.
+    fn named(all: impl IntoIterator<Item = T>, name: impl Fn(&T) -> &'static str) -> Choice<T> {
+        Choice {
+            options: all.into_iter().map(|v| (name(&v), v)).collect(),
+        }
+    }
+}
+
 impl<T: Clone + Send + Sync + 'static> TypedValueParser for Choice<T> {
     type Value = T;
 
@@ -80,54 +89,37 @@ pub fn train_models() -> Choice<ModelChoice> {
 
 /// The views a trained network scores (`train --test-views`).
 pub fn test_views() -> Choice<TestViews> {
-    Choice {
-        options: TestViews::ALL.into_iter().map(|v| (v.name(), v)).collect(),
-    }
+    Choice::named(TestViews::ALL, |v| v.name())
 }
 
 /// The steps of `reproduce --steps`, in the order a full run takes them.
 pub fn steps() -> Choice<Step> {
-    Choice {
-        options: Step::all().into_iter().map(|s| (s.name(), s)).collect(),
-    }
+    Choice::named(Step::all(), |v| v.name())
 }
 
 /// The backends (`--device`).
 pub fn devices() -> Choice<DeviceKind> {
-    Choice {
-        options: DeviceKind::ALL.into_iter().map(|d| (d.name(), d)).collect(),
-    }
+    Choice::named(DeviceKind::ALL, |v| v.name())
 }
 
 /// The weight initialisations (`--init`).
 pub fn inits() -> Choice<Init> {
-    Choice {
-        options: Init::ALL.into_iter().map(|i| (i.name(), i)).collect(),
-    }
+    Choice::named(Init::ALL, |v| v.name())
 }
 
 /// What a two-channel network's conv layers see (`train --input`).
 pub fn inputs() -> Choice<Input> {
-    Choice {
-        options: Input::ALL.into_iter().map(|i| (i.name(), i)).collect(),
-    }
+    Choice::named(Input::ALL, |v| v.name())
 }
 
 /// The learning-rate schedules (`train --lr-schedule`).
 pub fn lr_schedules() -> Choice<LrSchedule> {
-    Choice {
-        options: LrSchedule::ALL.into_iter().map(|s| (s.name(), s)).collect(),
-    }
+    Choice::named(LrSchedule::ALL, |v| v.name())
 }
 
 /// The batch-normalisation statistics a network keeps (`train --norm-statistics`).
 pub fn norm_statistics() -> Choice<NormStatistics> {
-    Choice {
-        options: NormStatistics::ALL
-            .into_iter()
-            .map(|s| (s.name(), s))
-            .collect(),
-    }
+    Choice::named(NormStatistics::ALL, |v| v.name())
 }
 
 /// Help text naming every built-in matcher, from the registry.
@@ -162,24 +154,15 @@ pub fn scorer_help() -> String {
 
 /// Where swapped training pairs are batched (`--swap-batching`).
 pub fn swap_batchings() -> Choice<SwapBatching> {
-    Choice {
-        options: SwapBatching::ALL
-            .into_iter()
-            .map(|b| (b.name(), b))
-            .collect(),
-    }
+    Choice::named(SwapBatching::ALL, |v| v.name())
 }
 
 /// What training minimises (`--loss`).
 pub fn losses() -> Choice<Loss> {
-    Choice {
-        options: Loss::ALL.into_iter().map(|l| (l.name(), l)).collect(),
-    }
+    Choice::named(Loss::ALL, |v| v.name())
 }
 
 /// A two-channel network's conv tower (`train --stages`).
 pub fn stages() -> Choice<Stages> {
-    Choice {
-        options: Stages::ALL.into_iter().map(|t| (t.name(), t)).collect(),
-    }
+    Choice::named(Stages::ALL, |v| v.name())
 }

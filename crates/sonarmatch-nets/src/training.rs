@@ -770,6 +770,11 @@ pub fn loss(
         }
         Head::Distance => contrastive_per_pair(logits.flatten(0, 1), labels.float()),
     };
+    weighted_mean(per_pair, weights)
+}
+
+/// `per_pair, weights: [B]` -> `sum(w l) / sum(w)`, `[1]`.
+fn weighted_mean(per_pair: Tensor<1>, weights: Tensor<1>) -> Tensor<1> {
     (per_pair * weights.clone()).sum() / weights.sum()
 }
 
@@ -811,7 +816,7 @@ pub fn hinge_loss(
     let per_pair = (sign * margin).neg().add_scalar(1.0).clamp_min(0.0);
     match weights {
         None => per_pair.mean(),
-        Some(w) => (per_pair * w.clone()).sum() / w.sum(),
+        Some(w) => weighted_mean(per_pair, w),
     }
 }
 

@@ -1219,6 +1219,19 @@ fn make_pairs(plan: &Plan, reporter: &dyn Reporter) -> Result<serde_json::Value>
     }))
 }
 
+/// The value at `pointer` in a run's saved config as a `T`: `absent` where the config has
+/// none (a run written before the setting existed), `None` where it holds something that
+/// is not a `T`.
+fn saved_or<T: serde::de::DeserializeOwned>(
+    saved: &serde_json::Value,
+    pointer: &str,
+    absent: T,
+) -> Option<T> {
+    saved
+        .pointer(pointer)
+        .map_or(Some(absent), |v| serde_json::from_value(v.clone()).ok())
+}
+
 /// Removes `dir` when it holds a network run made under other epochs, patience, swap
 /// batching, test views, collapse restarts, hard-negative weight, dropout, initialisation,
 /// width, batch normalisation and its statistics, input, tower, augmentation, weight
@@ -1250,74 +1263,38 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         && saved_together == Some(n.config.data.swap_batching.together_for(architecture))
         // Runs written before the setting existed scored plain; an unknown value is another
         // budget's too.
-        && saved.get("test_views").map_or(Some(TestViews::Plain), |v| {
-            serde_json::from_value::<TestViews>(v.clone()).ok()
-        }) == Some(n.config.test_views)
+        && saved_or(&saved, "/test_views", TestViews::Plain) == Some(n.config.test_views)
         // Runs written before restarts existed allowed none.
-        && saved
-            .get("collapse_restarts")
-            .map_or(Some(0), serde_json::Value::as_u64)
-            == Some(u64::from(n.config.collapse_restarts))
+        && saved_or(&saved, "/collapse_restarts", 0u32) == Some(n.config.collapse_restarts)
         // Runs written before the weight existed weighed every pair 1.
-        && saved
-            .get("hard_negative_weight")
-            .map_or(Some(PAPER_HARD_NEGATIVE_WEIGHT), serde_json::Value::as_f64)
+        && saved_or(&saved, "/hard_negative_weight", PAPER_HARD_NEGATIVE_WEIGHT)
             == Some(n.config.hard_negative_weight)
         // (Every run's model records its dropout; a record without one is read as the
         // paper's, as a run's config is.)
-        && saved
-            .pointer("/model/dropout")
-            .map_or(Some(sonarmatch_nets::model::DROPOUT), serde_json::Value::as_f64)
+        && saved_or(&saved, "/model/dropout", sonarmatch_nets::model::DROPOUT)
             == Some(n.config.model.dropout)
         // Runs written before these settings existed started from burn's weights, saw
         // their patches as they are and kept their last weights; an unknown value is
         // another budget's too.
-        && saved.pointer("/model/init").map_or(Some(Init::Default), |v| {
-            serde_json::from_value::<Init>(v.clone()).ok()
-        }) == Some(n.config.model.init)
+        && saved_or(&saved, "/model/init", Init::Default) == Some(n.config.model.init)
         // Nor had they a width or batch normalisation: width 1, none.
-        && saved
-            .pointer("/model/width")
-            .map_or(Some(1), serde_json::Value::as_u64)
-            == Some(n.config.model.width as u64)
-        && saved
-            .pointer("/model/batch_norm")
-            .map_or(Some(false), serde_json::Value::as_bool)
-            == Some(n.config.model.batch_norm)
+        && saved_or(&saved, "/model/width", 1usize) == Some(n.config.model.width)
+        && saved_or(&saved, "/model/batch_norm", false) == Some(n.config.model.batch_norm)
         // Nor another input than the whole patches.
-        && saved.pointer("/model/input").map_or(Some(Input::Whole), |v| {
-            serde_json::from_value::<Input>(v.clone()).ok()
-        }) == Some(n.config.model.input)
+        && saved_or(&saved, "/model/input", Input::Whole) == Some(n.config.model.input)
         // Nor another tower than the paper's four stages.
-        && saved.pointer("/model/stages").map_or(Some(Stages::Four5x5), |v| {
-            serde_json::from_value::<Stages>(v.clone()).ok()
-        }) == Some(n.config.model.stages)
-        && saved.pointer("/data/augment").map_or(Some(AugmentConfig::none()), |v| {
-            serde_json::from_value::<AugmentConfig>(v.clone()).ok()
-        }) == Some(n.config.data.augment.clone())
-        && saved
-            .get("weight_average")
-            .map_or(Some(None), |v| serde_json::from_value::<Option<f64>>(v.clone()).ok())
-            == Some(n.config.weight_average)
+        && saved_or(&saved, "/model/stages", Stages::Four5x5) == Some(n.config.model.stages)
+        && saved_or(&saved, "/data/augment", AugmentConfig::none())
+            == Some(n.config.data.augment.clone())
+        && saved_or(&saved, "/weight_average", None) == Some(n.config.weight_average)
         // Runs written before the schedule existed trained at a constant rate.
-        && saved.get("lr_schedule").map_or(Some(LrSchedule::Constant), |v| {
-            serde_json::from_value::<LrSchedule>(v.clone()).ok()
-        }) == Some(n.config.lr_schedule)
+        && saved_or(&saved, "/lr_schedule", LrSchedule::Constant) == Some(n.config.lr_schedule)
         // And kept burn's running normalisation statistics, with the paper's loss, on
         // every pair and its swapped copy.
-        && saved
-            .get("norm_statistics")
-            .map_or(Some(NormStatistics::Running), |v| {
-                serde_json::from_value::<NormStatistics>(v.clone()).ok()
-            })
+        && saved_or(&saved, "/norm_statistics", NormStatistics::Running)
             == Some(n.config.norm_statistics)
-        && saved.get("loss").map_or(Some(Loss::Paper), |v| {
-            serde_json::from_value::<Loss>(v.clone()).ok()
-        }) == Some(n.config.loss)
-        && saved
-            .pointer("/data/swap_pairs")
-            .map_or(Some(true), serde_json::Value::as_bool)
-            == Some(n.config.data.swap_pairs);
+        && saved_or(&saved, "/loss", Loss::Paper) == Some(n.config.loss)
+        && saved_or(&saved, "/data/swap_pairs", true) == Some(n.config.data.swap_pairs);
     // Runs written before the fingerprint existed have none to compare.
     let saved_print = saved
         .pointer("/data/fingerprint")
