@@ -4,8 +4,10 @@
 //! a match must survive a flip or shift of one side): a horizontal mirror (the fan is
 //! symmetric about its centre line, and an object seen from the other side mirrors; a
 //! vertical flip would put the near range at the far end, so it is not offered), a shift by
-//! a few pixels (boxes are not drawn to the pixel), and a gain (echo strength varies with
-//! range and the sonar's gain setting). Validation and test patches are never changed.
+//! a few pixels (boxes are not drawn to the pixel), a gain (echo strength varies with
+//! range and the sonar's gain setting) and speckle (each pixel times its own factor: the
+//! grain of a coherent image differs from look to look). Validation and test patches are
+//! never changed.
 //! The changes are drawn from a ChaCha8 stream per epoch, so a run is repeatable and a
 //! resumed one continues exactly.
 
@@ -27,10 +29,20 @@ pub struct AugmentConfig {
     /// Multiply grey values by a factor uniform in [1 - gain, 1 + gain] (clamped to 255).
     #[config(default = 0.0)]
     pub gain: f32,
+    /// Multiply each pixel by its own factor, uniform with mean 1 and this standard
+    /// deviation (clamped to 255). An `Option` because burn's `Config` gives serde no
+    /// defaults: a config.json saved before speckle existed has no such field, and serde
+    /// reads a missing `Option` as `None` (none).
+    pub speckle: Option<f32>,
 }
 
 /// The most shift allowed: a quarter of the patch.
 pub const MAX_SHIFT: usize = PATCH_SIZE / 4;
+
+/// The largest speckle standard deviation allowed: at 0.5 the factors span
+/// [1 - 0.5 sqrt 3, 1 + 0.5 sqrt 3] = [0.13, 1.87]; beyond 1 / sqrt 3 they would turn
+/// negative.
+pub const MAX_SPECKLE: f32 = 0.5;
 
 impl AugmentConfig {
     /// No augmentation.
@@ -40,10 +52,16 @@ impl AugmentConfig {
 
     /// Whether any change is applied.
     pub fn is_active(&self) -> bool {
-        self.flip || self.shift > 0 || self.gain > 0.0
+        self.flip || self.shift > 0 || self.gain > 0.0 || self.speckle_sd() > 0.0
     }
 
-    /// Refuses a shift beyond [`MAX_SHIFT`] or a gain outside [0, 1), naming the value.
+    /// The speckle standard deviation, 0 when none.
+    pub fn speckle_sd(&self) -> f32 {
+        self.speckle.unwrap_or(0.0)
+    }
+
+    /// Refuses a shift beyond [`MAX_SHIFT`], a gain outside [0, 1) or a speckle outside
+    /// [0, [`MAX_SPECKLE`]], naming the value.
     pub fn validate(&self) -> Result<()> {
         if self.shift > MAX_SHIFT {
             return Err(Error::Config(format!(
@@ -57,10 +75,17 @@ impl AugmentConfig {
                 self.gain
             )));
         }
+        let speckle = self.speckle_sd();
+        if !(speckle.is_finite() && (0.0..=MAX_SPECKLE).contains(&speckle)) {
+            return Err(Error::Config(format!(
+                "augmentation speckle must be in [0, {MAX_SPECKLE}], got {speckle}"
+            )));
+        }
         Ok(())
     }
 
-    /// `patch` changed as drawn from `rng`: the mirror, then the shift, then the gain.
+    /// `patch` changed as drawn from `rng`: the mirror, then the shift, then the gain, then
+    /// the speckle (drawn last, so that runs without it keep their streams).
     pub fn apply(&self, patch: &Patch, rng: &mut impl Rng) -> Patch {
         let flip = self.flip && rng.random_bool(0.5);
         let s = self.shift as i64;
@@ -74,8 +99,44 @@ impl AugmentConfig {
         } else {
             1.0
         };
-        transform(patch, flip, dx, dy, gain)
+        let moved = transform(patch, flip, dx, dy, gain);
+        let sd = self.speckle_sd();
+        if sd > 0.0 {
+            // One random byte a pixel picks its factor: 256 levels are far finer than the
+            // grey values' own rounding, and a byte costs an eighth of a u64 draw.
+            let mut bytes = vec![0u8; PATCH_SIZE * PATCH_SIZE];
+            rng.fill(&mut bytes[..]);
+            speckled(&moved, sd, &bytes)
+        } else {
+            moved
+        }
     }
+}
+
+/// The factor random byte `k` stands for at speckle standard deviation `sd`: the
+/// midpoints of 256 equal steps of the uniform distribution on [1 - sd sqrt 3,
+/// 1 + sd sqrt 3] (mean 1, standard deviation `sd`).
+pub fn speckle_factor(k: u8, sd: f32) -> f32 {
+    let unit = (2.0 * f32::from(k) + 1.0) / 256.0 - 1.0;
+    1.0 + sd * 3f32.sqrt() * unit
+}
+
+/// `patch` with pixel `i` multiplied by `speckle_factor(bytes[i], sd)`, rounded and
+/// clamped to [0, 255].
+pub fn speckled(patch: &Patch, sd: f32, bytes: &[u8]) -> Patch {
+    let factors: Vec<f32> = (0..=255u8).map(|k| speckle_factor(k, sd)).collect();
+    let out = patch
+        .pixels()
+        .iter()
+        .zip(bytes)
+        .map(|(&v, &k)| {
+            (f32::from(v) * factors[usize::from(k)])
+                .round()
+                .clamp(0.0, 255.0) as u8
+        })
+        .collect();
+    // The length is the patch's: `bytes` has one byte a pixel by construction.
+    Patch::from_pixels(out).unwrap_or_else(|_| patch.clone())
 }
 
 /// The patch mirrored (when `flip`), moved by (`dx`, `dy`) pixels (output pixel (x, y)
@@ -133,6 +194,73 @@ mod tests {
     }
 
     #[test]
+    fn speckle_by_hand() {
+        // Byte 0 at sd 0.2: 1 + 0.2 sqrt 3 (1/256 - 1) = 0.65494; byte 255: 1.34506.
+        assert!((speckle_factor(0, 0.2) - 0.654_94).abs() < 1e-5);
+        assert!((speckle_factor(255, 0.2) - 1.345_06).abs() < 1e-5);
+        // The 256 factors have mean 1 and standard deviation sd (to 1e-4).
+        let f: Vec<f64> = (0..=255u8)
+            .map(|k| f64::from(speckle_factor(k, 0.3)))
+            .collect();
+        let mean = f.iter().sum::<f64>() / 256.0;
+        let sd = (f.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / 256.0).sqrt();
+        assert!((mean - 1.0).abs() < 1e-6, "{mean}");
+        assert!((sd - 0.3).abs() < 1e-4, "{sd}");
+        // A patch of 100s: byte 0 gives 65.494 -> 65, byte 255 gives 134.506 -> 135; 250
+        // at byte 255 gives 336 and clamps to 255.
+        let flat = Patch::from_pixels(vec![100; PATCH_SIZE * PATCH_SIZE]).unwrap();
+        let mut bytes = vec![128u8; PATCH_SIZE * PATCH_SIZE];
+        bytes[0] = 0;
+        bytes[1] = 255;
+        let s = speckled(&flat, 0.2, &bytes);
+        assert_eq!((s.get(0, 0), s.get(1, 0)), (65, 135));
+        // Byte 128: 1 + 0.2 sqrt 3 / 256 = 1.00135: 100 stays 100.
+        assert_eq!(s.get(2, 0), 100);
+        let bright = Patch::from_pixels(vec![250; PATCH_SIZE * PATCH_SIZE]).unwrap();
+        assert_eq!(speckled(&bright, 0.2, &bytes).get(1, 0), 255);
+    }
+
+    #[test]
+    fn speckle_changes_pixels_apart_and_leaves_the_other_draws_alone() {
+        let p = ramp();
+        let plain = AugmentConfig::new().with_shift(2).with_gain(0.1);
+        let speckled_too = plain.clone().with_speckle(Some(0.2));
+        let mut r1 = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut r2 = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let a = plain.apply(&p, &mut r1);
+        let b = speckled_too.apply(&p, &mut r2);
+        // Same mirror, shift and gain drawn first; then the speckle moves some pixels
+        // up and some down.
+        let ups = a
+            .pixels()
+            .iter()
+            .zip(b.pixels())
+            .filter(|(x, y)| y > x)
+            .count();
+        let downs = a
+            .pixels()
+            .iter()
+            .zip(b.pixels())
+            .filter(|(x, y)| y < x)
+            .count();
+        assert!(ups > 1000 && downs > 1000, "{ups} up, {downs} down");
+    }
+
+    #[test]
+    fn a_config_saved_before_speckle_reads_as_none() {
+        let old = r#"{"flip": true, "shift": 4, "gain": 0.2}"#;
+        let c: AugmentConfig = serde_json::from_str(old).unwrap();
+        assert_eq!(
+            c,
+            AugmentConfig::new()
+                .with_flip(true)
+                .with_shift(4)
+                .with_gain(0.2)
+        );
+        assert_eq!(c.speckle, None);
+    }
+
+    #[test]
     fn no_augmentation_leaves_the_patch_and_draws_nothing() {
         let p = ramp();
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
@@ -167,10 +295,21 @@ mod tests {
         let e = AugmentConfig::new().with_gain(1.5).validate().unwrap_err();
         assert!(e.to_string().contains("1.5"), "{e}");
         assert!(AugmentConfig::new().with_gain(f32::NAN).validate().is_err());
+        let e = AugmentConfig::new()
+            .with_speckle(Some(0.7))
+            .validate()
+            .unwrap_err();
+        assert!(e.to_string().contains("0.7"), "{e}");
+        let e = AugmentConfig::new()
+            .with_speckle(Some(-0.1))
+            .validate()
+            .unwrap_err();
+        assert!(e.to_string().contains("-0.1"), "{e}");
         AugmentConfig::new()
             .with_flip(true)
             .with_shift(MAX_SHIFT)
             .with_gain(0.3)
+            .with_speckle(Some(MAX_SPECKLE))
             .validate()
             .unwrap();
     }

@@ -217,6 +217,11 @@ pub struct AugmentArgs {
     /// Scale each training patch's grey values by a factor in [1 - G, 1 + G].
     #[arg(long, default_value_t = 0.0, value_name = "G")]
     pub augment_gain: f32,
+    /// Multiply each pixel of each training patch by its own factor, uniform with mean 1
+    /// and standard deviation S (at most 0.5): speckle, the grain of a coherent image,
+    /// which differs from look to look.
+    #[arg(long, default_value_t = 0.0, value_name = "S")]
+    pub augment_speckle: f32,
 }
 
 impl AugmentArgs {
@@ -226,6 +231,7 @@ impl AugmentArgs {
             .with_flip(self.augment_flip)
             .with_shift(self.augment_shift)
             .with_gain(self.augment_gain)
+            .with_speckle((self.augment_speckle != 0.0).then_some(self.augment_speckle))
     }
 }
 
