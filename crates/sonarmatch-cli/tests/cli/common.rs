@@ -70,6 +70,22 @@ impl Fixture {
         Fixture { tmp, pairs }
     }
 
+    /// `frames` synthetic frames (seed 5) and a fifth of the pairs of [`Fixture::new`] (4
+    /// an object: [`small_pairs_args`], seed 1): for tests of what a run records, refuses
+    /// or computes the same two ways, not of what it learns; each of their trainings and
+    /// scorings takes a fifth of the time.
+    pub fn small(frames: usize) -> Fixture {
+        let tmp = tempfile::tempdir().expect("a temporary folder");
+        let data = tmp.path().join("data");
+        let pairs = tmp.path().join("pairs");
+        synth(&data, frames, 5);
+        sonarmatch()
+            .args(small_pairs_args(&data, &pairs, 1))
+            .assert()
+            .success();
+        Fixture { tmp, pairs }
+    }
+
     /// A path inside the temporary folder.
     pub fn path(&self, name: &str) -> PathBuf {
         self.tmp.path().join(name)

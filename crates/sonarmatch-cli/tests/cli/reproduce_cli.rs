@@ -9,10 +9,16 @@ use predicates::prelude::*;
 /// A temporary folder with 40 synthetic frames of `seed` in `data/`, and the path of a
 /// report beside them (not created).
 fn synthetic_report(seed: u64) -> (tempfile::TempDir, PathBuf, PathBuf) {
+    synthetic_report_of(seed, 40)
+}
+
+/// [`synthetic_report`] of `frames` frames: 20 give a third of 40's test pairs, so a test
+/// that scores its runs many times takes half as long.
+fn synthetic_report_of(seed: u64, frames: usize) -> (tempfile::TempDir, PathBuf, PathBuf) {
     let tmp = tempfile::tempdir().unwrap();
     let data = tmp.path().join("data");
     let report = tmp.path().join("report");
-    synth(&data, 40, seed);
+    synth(&data, frames, seed);
     (tmp, data, report)
 }
 
@@ -315,7 +321,7 @@ fn seeds_give_each_network_its_spread_the_best_and_the_ensemble() {
 
 #[test]
 fn the_presets_train_three_seeds_each_and_are_sonarmatch_best_and_ensemble() {
-    let (tmp, data, report) = synthetic_report(5);
+    let (tmp, data, report) = synthetic_report_of(5, 20);
     let reproduce_steps = |steps: &str| {
         let mut cmd = sonarmatch();
         cmd.args(["reproduce", "--quick", "--steps", steps])

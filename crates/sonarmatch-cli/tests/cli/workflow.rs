@@ -107,7 +107,7 @@ fn walk(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
 
 #[test]
 fn the_best_preset_trains_two_chan_class_with_recomputed_batch_statistics() {
-    let fx = Fixture::new(40);
+    let fx = Fixture::small(40);
     let run = fx.path("best");
     fx.train(&["--model", "best", "--batch", "64"], &run)
         .assert()
@@ -178,7 +178,7 @@ fn the_best_preset_trains_two_chan_class_with_recomputed_batch_statistics() {
 
 #[test]
 fn the_descriptor_preset_trains_its_recipe_and_its_run_scores_mirrored() {
-    let fx = Fixture::new(40);
+    let fx = Fixture::small(40);
     let run = fx.path("best-descriptor");
     fx.train(&["--model", "best-descriptor", "--batch", "64"], &run)
         .assert()
@@ -250,7 +250,7 @@ fn the_descriptor_preset_trains_its_recipe_and_its_run_scores_mirrored() {
 
 #[test]
 fn a_run_recorded_in_four_views_scores_as_the_spec_does_and_refuses_them_twice() {
-    let fx = Fixture::new(40);
+    let fx = Fixture::small(40);
     let run = fx.path("four");
     let train = |model: &str, out: &std::path::Path| {
         fx.train(&["--model", model, "--epochs", "1", "--batch", "64"], out)
@@ -551,7 +551,7 @@ fn demo_runs_end_to_end_on_a_tiny_budget() {
 
 #[test]
 fn watching_test_pairs_logs_their_auc_and_changes_nothing_else() {
-    let fx = Fixture::new(40);
+    let fx = Fixture::small(40);
     let train = |run: &std::path::Path, watch: bool| {
         let mut cmd = fx.train(
             &[
@@ -594,7 +594,7 @@ fn watching_test_pairs_logs_their_auc_and_changes_nothing_else() {
 
 #[test]
 fn a_cosine_schedule_is_recorded_overrides_the_preset_and_an_unknown_one_is_named() {
-    let fx = Fixture::new(40);
+    let fx = Fixture::small(40);
     let train = |run: &std::path::Path, schedule: &str| {
         fx.train(
             &[
@@ -642,7 +642,7 @@ fn a_cosine_schedule_is_recorded_overrides_the_preset_and_an_unknown_one_is_name
 
 #[test]
 fn batch_norm_recomputes_its_statistics_unless_told_and_recomputing_needs_batch_norm() {
-    let fx = Fixture::new(40);
+    let fx = Fixture::small(40);
     let args = [
         "--model",
         "two-chan-class",
@@ -686,7 +686,7 @@ fn batch_norm_recomputes_its_statistics_unless_told_and_recomputing_needs_batch_
 
 #[test]
 fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
-    let fx = Fixture::new(40);
+    let fx = Fixture::small(40);
     let args = [
         "--epochs",
         "1",
@@ -744,7 +744,7 @@ fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
 
 #[test]
 fn no_swap_trains_each_pair_once_and_refuses_a_swap_batching() {
-    let fx = Fixture::new(40);
+    let fx = Fixture::small(40);
     let args = [
         "--model",
         "siamese-descriptor",
@@ -787,7 +787,7 @@ fn no_swap_trains_each_pair_once_and_refuses_a_swap_batching() {
 
 #[test]
 fn the_hinge_loss_trains_the_score_and_class_heads_and_is_refused_for_the_descriptor() {
-    let fx = Fixture::new(40);
+    let fx = Fixture::small(40);
     let args = ["--epochs", "1", "--batch", "64", "--loss", "hinge"];
     let train_loss = |run: &std::path::Path| -> f64 { first_epoch(run, "train_loss") };
     for model in ["two-chan-score", "siamese-class"] {
@@ -823,8 +823,48 @@ fn the_hinge_loss_trains_the_score_and_class_heads_and_is_refused_for_the_descri
 }
 
 #[test]
+fn speckle_is_recorded_changes_training_and_is_refused_out_of_range() {
+    let fx = Fixture::small(40);
+    let args = [
+        "--model",
+        "two-chan-score",
+        "--epochs",
+        "1",
+        "--batch",
+        "64",
+    ];
+    let plain = fx.path("plain");
+    fx.train(&args, &plain).assert().success();
+    let speckled = fx.path("speckled");
+    fx.train(&args, &speckled)
+        .args(["--augment-speckle", "0.2"])
+        .assert()
+        .success();
+    let augment = &json(&speckled.join("config.json"))["data"]["augment"];
+    assert!(
+        (augment["speckle"].as_f64().unwrap() - 0.2).abs() < 1e-6,
+        "{augment}"
+    );
+    // Without the flag none is recorded, and the speckled run saw other pixels.
+    assert!(json(&plain.join("config.json"))["data"]["augment"]["speckle"].is_null());
+    assert_ne!(
+        first_epoch::<f64>(&speckled, "train_loss"),
+        first_epoch::<f64>(&plain, "train_loss")
+    );
+    let refused = fx.path("refused");
+    fx.train(&args, &refused)
+        .args(["--augment-speckle", "0.9"])
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains(
+            "speckle must be in [0, 0.5], got 0.9",
+        ));
+    assert!(!refused.exists());
+}
+
+#[test]
 fn the_five_stage_tower_trains_two_channel_networks_only() {
-    let fx = Fixture::new(40);
+    let fx = Fixture::small(40);
     let args = ["--epochs", "1", "--batch", "64", "--stages", "five-3x3"];
     let run = fx.path("deep");
     fx.train(&args, &run)
