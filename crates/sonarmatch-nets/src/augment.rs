@@ -11,29 +11,37 @@
 //! The changes are drawn from a ChaCha8 stream per epoch, so a run is repeatable and a
 //! resumed one continues exactly.
 
-use burn::config::Config;
 use rand::Rng;
 use sonarmatch_core::{Patch, PATCH_SIZE};
 
 use crate::{Error, Result};
 
 /// Which changes training applies to each patch; the default is none (the paper's).
-#[derive(Config, Debug, PartialEq)]
+///
+/// A plain serde struct, not burn's `Config` derive, which writes and requires every
+/// field: speckle came later, and a config.json or a `reproduce` record saved before it
+/// must read, resume and compare as today's. So `speckle` is left out of the JSON while
+/// none and read as none where it is missing, and an unaugmented run records
+/// `{"flip": false, "shift": 0, "gain": 0.0}` as it always did.
+#[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct AugmentConfig {
     /// Mirror left-right with probability 1/2.
-    #[config(default = false)]
     pub flip: bool,
     /// Shift by up to this many pixels in x and in y (uniform, edges repeated).
-    #[config(default = 0)]
     pub shift: usize,
     /// Multiply grey values by a factor uniform in [1 - gain, 1 + gain] (clamped to 255).
-    #[config(default = 0.0)]
     pub gain: f32,
     /// Multiply each pixel by its own factor, uniform with mean 1 and this standard
-    /// deviation (clamped to 255). An `Option` because burn's `Config` gives serde no
-    /// defaults: a config.json saved before speckle existed has no such field, and serde
-    /// reads a missing `Option` as `None` (none).
+    /// deviation (clamped to 255); `None` is none (`Some(0.0)` is refused by
+    /// [`AugmentConfig::validate`], so that one setting has one spelling).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub speckle: Option<f32>,
+}
+
+impl Default for AugmentConfig {
+    fn default() -> Self {
+        AugmentConfig::new()
+    }
 }
 
 /// The most shift allowed: a quarter of the patch.
@@ -45,9 +53,43 @@ pub const MAX_SHIFT: usize = PATCH_SIZE / 4;
 pub const MAX_SPECKLE: f32 = 0.5;
 
 impl AugmentConfig {
+    /// No augmentation (the builder's start).
+    pub fn new() -> AugmentConfig {
+        AugmentConfig {
+            flip: false,
+            shift: 0,
+            gain: 0.0,
+            speckle: None,
+        }
+    }
+
     /// No augmentation.
     pub fn none() -> AugmentConfig {
         AugmentConfig::new()
+    }
+
+    /// With the mirror on or off.
+    pub fn with_flip(mut self, flip: bool) -> AugmentConfig {
+        self.flip = flip;
+        self
+    }
+
+    /// With a shift of up to `shift` pixels.
+    pub fn with_shift(mut self, shift: usize) -> AugmentConfig {
+        self.shift = shift;
+        self
+    }
+
+    /// With a gain factor in [1 - `gain`, 1 + `gain`].
+    pub fn with_gain(mut self, gain: f32) -> AugmentConfig {
+        self.gain = gain;
+        self
+    }
+
+    /// With speckle of standard deviation `speckle` (`None`: none).
+    pub fn with_speckle(mut self, speckle: Option<f32>) -> AugmentConfig {
+        self.speckle = speckle;
+        self
     }
 
     /// Whether any change is applied.
@@ -61,7 +103,7 @@ impl AugmentConfig {
     }
 
     /// Refuses a shift beyond [`MAX_SHIFT`], a gain outside [0, 1) or a speckle outside
-    /// [0, [`MAX_SPECKLE`]], naming the value.
+    /// (0, [`MAX_SPECKLE`]], naming the value.
     pub fn validate(&self) -> Result<()> {
         if self.shift > MAX_SHIFT {
             return Err(Error::Config(format!(
@@ -75,11 +117,13 @@ impl AugmentConfig {
                 self.gain
             )));
         }
-        let speckle = self.speckle_sd();
-        if !(speckle.is_finite() && (0.0..=MAX_SPECKLE).contains(&speckle)) {
-            return Err(Error::Config(format!(
-                "augmentation speckle must be in [0, {MAX_SPECKLE}], got {speckle}"
-            )));
+        if let Some(speckle) = self.speckle {
+            if !(speckle.is_finite() && speckle > 0.0 && speckle <= MAX_SPECKLE) {
+                return Err(Error::Config(format!(
+                    "augmentation speckle must be in (0, {MAX_SPECKLE}] (none: leave it out), \
+                     got {speckle}"
+                )));
+            }
         }
         Ok(())
     }
@@ -124,6 +168,7 @@ pub fn speckle_factor(k: u8, sd: f32) -> f32 {
 /// `patch` with pixel `i` multiplied by `speckle_factor(bytes[i], sd)`, rounded and
 /// clamped to [0, 255].
 pub fn speckled(patch: &Patch, sd: f32, bytes: &[u8]) -> Patch {
+    debug_assert_eq!(bytes.len(), patch.pixels().len(), "one byte a pixel");
     let factors: Vec<f32> = (0..=255u8).map(|k| speckle_factor(k, sd)).collect();
     let out = patch
         .pixels()
@@ -221,7 +266,7 @@ mod tests {
     }
 
     #[test]
-    fn speckle_changes_pixels_apart_and_leaves_the_other_draws_alone() {
+    fn speckle_is_drawn_after_the_other_changes_and_leaves_their_draws_alone() {
         let p = ramp();
         let plain = AugmentConfig::new().with_shift(2).with_gain(0.1);
         let speckled_too = plain.clone().with_speckle(Some(0.2));
@@ -229,8 +274,14 @@ mod tests {
         let mut r2 = rand_chacha::ChaCha8Rng::seed_from_u64(3);
         let a = plain.apply(&p, &mut r1);
         let b = speckled_too.apply(&p, &mut r2);
-        // Same mirror, shift and gain drawn first; then the speckle moves some pixels
-        // up and some down.
+        // The same mirror, shift and gain drawn first, then one byte a pixel from where
+        // they left the stream.
+        let mut bytes = vec![0u8; PATCH_SIZE * PATCH_SIZE];
+        r1.fill(&mut bytes[..]);
+        assert_eq!(b, speckled(&a, 0.2, &bytes));
+        // Both streams are now at the same place.
+        assert_eq!(r1.random::<u64>(), r2.random::<u64>());
+        // The speckle moved pixels both ways.
         let ups = a
             .pixels()
             .iter()
@@ -247,8 +298,8 @@ mod tests {
     }
 
     #[test]
-    fn a_config_saved_before_speckle_reads_as_none() {
-        let old = r#"{"flip": true, "shift": 4, "gain": 0.2}"#;
+    fn a_config_without_speckle_is_written_and_read_as_before_it_existed() {
+        let old = r#"{"flip":true,"shift":4,"gain":0.2}"#;
         let c: AugmentConfig = serde_json::from_str(old).unwrap();
         assert_eq!(
             c,
@@ -258,6 +309,12 @@ mod tests {
                 .with_gain(0.2)
         );
         assert_eq!(c.speckle, None);
+        assert_eq!(serde_json::to_string(&c).unwrap(), old);
+        let with = c.with_speckle(Some(0.25));
+        assert_eq!(
+            serde_json::to_string(&with).unwrap(),
+            r#"{"flip":true,"shift":4,"gain":0.2,"speckle":0.25}"#
+        );
     }
 
     #[test]
@@ -305,6 +362,12 @@ mod tests {
             .validate()
             .unwrap_err();
         assert!(e.to_string().contains("-0.1"), "{e}");
+        // None is spelled None, not Some(0).
+        let e = AugmentConfig::new()
+            .with_speckle(Some(0.0))
+            .validate()
+            .unwrap_err();
+        assert!(e.to_string().contains("leave it out"), "{e}");
         AugmentConfig::new()
             .with_flip(true)
             .with_shift(MAX_SHIFT)

@@ -922,21 +922,10 @@ fn check_resumable(saved: &serde_json::Value, config: &TrainingConfig, dir: &Pat
         // options started from burn's weights, at width 1, without normalisation, on the
         // whole patches.
         let saved_model;
-        let saved_augment;
         let saved_value = match (saved.pointer(key), key) {
             (Some(model), "/model") => {
                 saved_model = ModelConfig::with_saved_defaults(model);
                 Some(&saved_model)
-            }
-            // Runs written before speckle have no such field: read and written again as
-            // today's config (through text, as `now`), they compare with its `null`.
-            (Some(augment), "/data/augment") => {
-                saved_augment = serde_json::from_value::<AugmentConfig>(augment.clone())
-                    .ok()
-                    .and_then(|a| serde_json::to_string(&a).ok())
-                    .and_then(|text| serde_json::from_str::<serde_json::Value>(&text).ok())
-                    .unwrap_or_else(|| augment.clone());
-                Some(&saved_augment)
             }
             (None, "/data/augment") => none.as_ref(),
             (None, "/weight_average") => Some(&serde_json::Value::Null),
@@ -1842,15 +1831,11 @@ mod tests {
         old["data"].as_object_mut().unwrap().remove("augment");
         check_resumable(&old, &plain, dir).unwrap();
         assert!(check_resumable(&old, &flip, dir).is_err());
-        // One written before speckle existed has no speckle field: it had none. A shift
-        // and gain saved that way resume as the same shift and gain, and not with speckle.
+        // A shift and gain are saved without a speckle field, as before speckle existed:
+        // they resume as the same shift and gain, and not with speckle.
         let shifted = AugmentConfig::new().with_shift(4).with_gain(0.2);
-        let mut old = saved(&config(shifted.clone()));
-        old["data"]["augment"]
-            .as_object_mut()
-            .unwrap()
-            .remove("speckle")
-            .unwrap();
+        let old = saved(&config(shifted.clone()));
+        assert!(old["data"]["augment"].get("speckle").is_none());
         check_resumable(&old, &config(shifted.clone()), dir).unwrap();
         let e = check_resumable(&old, &config(shifted.with_speckle(Some(0.1))), dir).unwrap_err();
         assert!(e.to_string().contains("/data/augment"), "{e}");

@@ -845,8 +845,10 @@ fn speckle_is_recorded_changes_training_and_is_refused_out_of_range() {
         (augment["speckle"].as_f64().unwrap() - 0.2).abs() < 1e-6,
         "{augment}"
     );
-    // Without the flag none is recorded, and the speckled run saw other pixels.
-    assert!(json(&plain.join("config.json"))["data"]["augment"]["speckle"].is_null());
+    // Without the flag none is recorded (no field, as before the option existed), and
+    // the speckled run saw other pixels.
+    let plain_augment = &json(&plain.join("config.json"))["data"]["augment"];
+    assert!(plain_augment.get("speckle").is_none(), "{plain_augment}");
     assert_ne!(
         first_epoch::<f64>(&speckled, "train_loss"),
         first_epoch::<f64>(&plain, "train_loss")
@@ -856,9 +858,8 @@ fn speckle_is_recorded_changes_training_and_is_refused_out_of_range() {
         .args(["--augment-speckle", "0.9"])
         .assert()
         .failure()
-        .stderr(predicate::str::contains(
-            "speckle must be in [0, 0.5], got 0.9",
-        ));
+        .stderr(predicate::str::contains("speckle must be in (0, 0.5]"))
+        .stderr(predicate::str::contains("got 0.9"));
     assert!(!refused.exists());
 }
 

@@ -2353,6 +2353,33 @@ mod tests {
         assert!(kept_seeds(Some(&then), None).is_empty());
     }
 
+    /// The committed report's preset records hold the recipes the code trains today: a
+    /// field added to a training config (written by default) would make both stale and
+    /// retrain them (about 21 minutes on 2 cores) though nothing in them changed.
+    #[test]
+    fn the_committed_reports_preset_recipes_are_todays() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = quick_plan(dir.path());
+        for f in plan.pair_files() {
+            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
+            std::fs::write(&f, "pairs").unwrap();
+        }
+        for p in [Preset::Best, Preset::BestDescriptor] {
+            let path = format!(
+                "{}/../../docs/results/watertank/steps/{}.json",
+                env!("CARGO_MANIFEST_DIR"),
+                p.name()
+            );
+            let text = std::fs::read_to_string(&path).unwrap();
+            let committed: serde_json::Value = serde_json::from_str(&text).unwrap();
+            let now = plan.inputs(&Step::Preset(p)).unwrap().unwrap();
+            assert_eq!(
+                now.settings["recipe"], committed["inputs"]["settings"]["recipe"],
+                "{path}"
+            );
+        }
+    }
+
     #[test]
     fn a_presets_record_goes_stale_with_its_seeds_and_caps_not_with_the_budgets_training() {
         let dir = tempfile::tempdir().unwrap();
