@@ -10,4 +10,4 @@ set -eu
 P=$1; W=$2; SM=$3
 T="$(cd "$(dirname "$0")/../.." && pwd)/train-seeds.sh"
 "$T" "$P" "$W" bnk-speckle "$SM" "7 8 9" --model best --augment-speckle 0.2
-"$T" "$P" "$W" bdesc-speckle "$SM" "7 8 9" --model best-descriptor --augment-speckle 0.2
+"$T" "$P" "$W" bdesc-speckle "$SM" "7 8 9 42 43 44" --model best-descriptor --augment-speckle 0.2
