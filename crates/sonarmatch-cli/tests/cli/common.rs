@@ -56,18 +56,14 @@ pub struct Fixture {
 impl Fixture {
     /// `frames` synthetic frames (seed 5) and split D pairs of them (seed 1).
     pub fn new(frames: usize) -> Fixture {
-        let tmp = tempfile::tempdir().expect("a temporary folder");
-        let data = tmp.path().join("data");
-        let pairs = tmp.path().join("pairs");
-        synth(&data, frames, 5);
-        sonarmatch()
-            .args(["pairs", "--split", "d", "--seed", "1", "--data"])
-            .arg(&data)
-            .arg("--out")
-            .arg(&pairs)
-            .assert()
-            .success();
-        Fixture { tmp, pairs }
+        Fixture::made(frames, |data, pairs| {
+            let mut args: Vec<std::ffi::OsString> = ["pairs", "--split", "d", "--seed", "1"]
+                .iter()
+                .map(Into::into)
+                .collect();
+            args.extend(["--data".into(), data.into(), "--out".into(), pairs.into()]);
+            args
+        })
     }
 
     /// `frames` synthetic frames (seed 5) and a fifth of the pairs of [`Fixture::new`] (4
@@ -75,12 +71,21 @@ impl Fixture {
     /// or computes the same two ways, not of what it learns; each of their trainings and
     /// scorings takes a fifth of the time.
     pub fn small(frames: usize) -> Fixture {
+        Fixture::made(frames, |data, pairs| small_pairs_args(data, pairs, 1))
+    }
+
+    /// The synthetic frames in `data/` and the pairs that `pairs_args(data, pairs)` (a
+    /// `pairs` command line) makes of them in `pairs/`.
+    fn made(
+        frames: usize,
+        pairs_args: impl Fn(&Path, &Path) -> Vec<std::ffi::OsString>,
+    ) -> Fixture {
         let tmp = tempfile::tempdir().expect("a temporary folder");
         let data = tmp.path().join("data");
         let pairs = tmp.path().join("pairs");
         synth(&data, frames, 5);
         sonarmatch()
-            .args(small_pairs_args(&data, &pairs, 1))
+            .args(pairs_args(&data, &pairs))
             .assert()
             .success();
         Fixture { tmp, pairs }
