@@ -116,6 +116,17 @@ impl Fixture {
         cmd
     }
 
+    /// `sonarmatch train ARGS EXTRA` into a new folder `name`, which must be refused with
+    /// each of `messages` on stderr, leaving no run folder behind.
+    pub fn refuses_training(&self, args: &[&str], extra: &[&str], name: &str, messages: &[&str]) {
+        let out = self.path(name);
+        let mut assert = self.train(args, &out).args(extra).assert().failure();
+        for m in messages {
+            assert = assert.stderr(predicates::str::contains(*m));
+        }
+        assert!(!out.exists(), "{} left behind", out.display());
+    }
+
     /// `sonarmatch evaluate --scorer SCORER` on this fixture's test pairs; more options
     /// may be added before it runs.
     pub fn evaluate(&self, scorer: impl AsRef<std::ffi::OsStr>) -> Command {

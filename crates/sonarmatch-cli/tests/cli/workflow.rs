@@ -720,14 +720,12 @@ fn central_surround_trains_scores_and_is_refused_for_a_siamese_network() {
         .stderr(predicate::str::contains("model.bpk"));
     std::fs::write(run.join("config.json"), saved).unwrap();
     // A siamese branch sees one patch: refused before training, no run directory left.
-    let siamese = fx.path("siamese-cs");
-    fx.train(&args, &siamese)
-        .args(["--model", "siamese-score"])
-        .assert()
-        .failure()
-        .stderr(predicate::str::contains("input central-surround"))
-        .stderr(predicate::str::contains("siamese-score"));
-    assert!(!siamese.exists());
+    fx.refuses_training(
+        &args,
+        &["--model", "siamese-score"],
+        "siamese-cs",
+        &["input central-surround", "siamese-score"],
+    );
     // So is an edited config.json that says a siamese run reads it.
     let plain = fx.path("siamese");
     fx.train(&args[..4], &plain)
@@ -776,13 +774,12 @@ fn no_swap_trains_each_pair_once_and_refuses_a_swap_batching() {
         .success();
     assert_eq!(items(&again), (pairs, 2 * pairs));
     // Without swapped copies there is nothing to batch together.
-    let together = fx.path("together");
-    fx.train(&args, &together)
-        .args(["--no-swap", "--swap-batching", "together"])
-        .assert()
-        .failure()
-        .stderr(predicate::str::contains("needs swapped pairs"));
-    assert!(!together.exists());
+    fx.refuses_training(
+        &args,
+        &["--no-swap", "--swap-batching", "together"],
+        "together",
+        &["needs swapped pairs"],
+    );
 }
 
 #[test]
@@ -812,14 +809,12 @@ fn the_hinge_loss_trains_the_score_and_class_heads_and_is_refused_for_the_descri
             .success();
         assert!(json(&report)["auc"].as_f64().is_some(), "{model}");
     }
-    let descriptor = fx.path("descriptor");
-    fx.train(&args, &descriptor)
-        .args(["--model", "siamese-descriptor"])
-        .assert()
-        .failure()
-        .stderr(predicate::str::contains("loss hinge"))
-        .stderr(predicate::str::contains("siamese-descriptor"));
-    assert!(!descriptor.exists());
+    fx.refuses_training(
+        &args,
+        &["--model", "siamese-descriptor"],
+        "descriptor",
+        &["loss hinge", "siamese-descriptor"],
+    );
 }
 
 #[test]
@@ -853,14 +848,12 @@ fn speckle_is_recorded_changes_training_and_is_refused_out_of_range() {
         first_epoch::<f64>(&speckled, "train_loss"),
         first_epoch::<f64>(&plain, "train_loss")
     );
-    let refused = fx.path("refused");
-    fx.train(&args, &refused)
-        .args(["--augment-speckle", "0.9"])
-        .assert()
-        .failure()
-        .stderr(predicate::str::contains("speckle must be in (0, 0.5]"))
-        .stderr(predicate::str::contains("got 0.9"));
-    assert!(!refused.exists());
+    fx.refuses_training(
+        &args,
+        &["--augment-speckle", "0.9"],
+        "refused",
+        &["speckle must be in (0, 0.5]", "got 0.9"],
+    );
 }
 
 #[test]
@@ -884,14 +877,12 @@ fn the_five_stage_tower_trains_two_channel_networks_only() {
         .failure()
         .stderr(predicate::str::contains("model.bpk"));
     // A siamese branch keeps the paper's tower: refused before training...
-    let siamese = fx.path("siamese-deep");
-    fx.train(&args, &siamese)
-        .args(["--model", "siamese-class"])
-        .assert()
-        .failure()
-        .stderr(predicate::str::contains("stages five-3x3"))
-        .stderr(predicate::str::contains("siamese-class"));
-    assert!(!siamese.exists());
+    fx.refuses_training(
+        &args,
+        &["--model", "siamese-class"],
+        "siamese-deep",
+        &["stages five-3x3", "siamese-class"],
+    );
     // ...and, edited into a siamese run's config.json, at load.
     let plain = fx.path("siamese");
     fx.train(&args[..4], &plain)

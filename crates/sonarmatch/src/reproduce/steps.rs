@@ -2271,14 +2271,20 @@ mod tests {
         }
     }
 
-    #[test]
-    fn a_record_whose_run_folders_changed_is_stale() {
-        let dir = tempfile::tempdir().unwrap();
-        let plan = quick_plan(dir.path());
+    /// Stands a file in for each of `plan`'s pair files: enough for the steps' inputs to
+    /// exist (their fingerprints), not to be read as pairs.
+    fn write_placeholder_pairs(plan: &Plan) {
         for f in plan.pair_files() {
             std::fs::create_dir_all(f.parent().unwrap()).unwrap();
             std::fs::write(&f, "pairs").unwrap();
         }
+    }
+
+    #[test]
+    fn a_record_whose_run_folders_changed_is_stale() {
+        let dir = tempfile::tempdir().unwrap();
+        let plan = quick_plan(dir.path());
+        write_placeholder_pairs(&plan);
         let mut record = preset_record(&plan, Preset::Best);
         for (entry, seed) in record.details["seeds"]
             .as_array_mut()
@@ -2360,10 +2366,7 @@ mod tests {
     fn the_committed_reports_preset_recipes_are_todays() {
         let dir = tempfile::tempdir().unwrap();
         let plan = quick_plan(dir.path());
-        for f in plan.pair_files() {
-            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
-            std::fs::write(&f, "pairs").unwrap();
-        }
+        write_placeholder_pairs(&plan);
         for p in [Preset::Best, Preset::BestDescriptor] {
             let path = format!(
                 "{}/../../docs/results/watertank/steps/{}.json",
@@ -2386,10 +2389,7 @@ mod tests {
         let plan = quick_plan(dir.path());
         let step = Step::Preset(Preset::BestDescriptor);
         assert!(plan.inputs(&step).unwrap().is_none(), "no pair files yet");
-        for f in plan.pair_files() {
-            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
-            std::fs::write(&f, "pairs").unwrap();
-        }
+        write_placeholder_pairs(&plan);
         let then = plan.inputs(&step).unwrap().unwrap();
         assert_eq!(then.settings["seeds"], serde_json::json!([7, 8, 9]));
         assert_eq!(then.settings["recipe"]["epochs"], 1);
@@ -2518,10 +2518,7 @@ mod tests {
             plan.step_state(&Step::Pairs).unwrap().2,
             RecordState::Stale("its pair files are missing".into())
         );
-        for f in plan.pair_files() {
-            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
-            std::fs::write(&f, "pairs").unwrap();
-        }
+        write_placeholder_pairs(&plan);
         assert_eq!(
             plan.step_state(&Step::Pairs).unwrap().2,
             RecordState::Current
@@ -2701,10 +2698,7 @@ mod tests {
     fn the_presets_ensemble_waits_for_every_presets_current_step_and_goes_stale_with_a_member() {
         let dir = tempfile::tempdir().unwrap();
         let plan = quick_plan(dir.path());
-        for f in plan.pair_files() {
-            std::fs::create_dir_all(f.parent().unwrap()).unwrap();
-            std::fs::write(&f, "pairs").unwrap();
-        }
+        write_placeholder_pairs(&plan);
         let weights = |d: &Path| d.join(sonarmatch_nets::run_dir::WEIGHTS_FILE);
         // A preset's finished step: its seeds' weights and a record of the plan's inputs.
         let finish = |p: Preset| {
