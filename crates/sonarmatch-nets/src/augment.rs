@@ -160,14 +160,15 @@ impl AugmentConfig {
 /// The factor random byte `k` stands for at speckle standard deviation `sd`: the
 /// midpoints of 256 equal steps of the uniform distribution on [1 - sd sqrt 3,
 /// 1 + sd sqrt 3] (mean 1, standard deviation `sd`).
-pub fn speckle_factor(k: u8, sd: f32) -> f32 {
+fn speckle_factor(k: u8, sd: f32) -> f32 {
     let unit = (2.0 * f32::from(k) + 1.0) / 256.0 - 1.0;
     1.0 + sd * 3f32.sqrt() * unit
 }
 
 /// `patch` with pixel `i` multiplied by `speckle_factor(bytes[i], sd)`, rounded and
-/// clamped to [0, 255].
-pub fn speckled(patch: &Patch, sd: f32, bytes: &[u8]) -> Patch {
+/// clamped to [0, 255]. Private: its one caller, [`AugmentConfig::apply`], draws one byte a
+/// pixel, the length the fallback below relies on.
+fn speckled(patch: &Patch, sd: f32, bytes: &[u8]) -> Patch {
     debug_assert_eq!(bytes.len(), patch.pixels().len(), "one byte a pixel");
     let factors: Vec<f32> = (0..=255u8).map(|k| speckle_factor(k, sd)).collect();
     let out = patch
