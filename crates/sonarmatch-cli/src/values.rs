@@ -7,7 +7,7 @@ use std::ffi::OsStr;
 
 use clap::builder::{PossibleValue, PossibleValuesParser, TypedValueParser};
 use sonarmatch::core::TestViews;
-use sonarmatch::nets::model::{Init, Input, Stages};
+use sonarmatch::nets::model::{Init, Input, PairFeatures, Stages};
 use sonarmatch::nets::{DeviceKind, Loss, LrSchedule, NormStatistics, SwapBatching};
 use sonarmatch::reproduce::Step;
 use sonarmatch::{Family, Method, Preset};
@@ -165,4 +165,9 @@ pub fn losses() -> Choice<Loss> {
 /// A two-channel network's conv tower (`train --stages`).
 pub fn stages() -> Choice<Stages> {
     Choice::named(Stages::ALL, |v| v.name())
+}
+
+/// What a siamese classifier's FC layers read of its branch outputs (`train --pair-features`).
+pub fn pair_features() -> Choice<PairFeatures> {
+    Choice::named(PairFeatures::ALL, |v| v.name())
 }

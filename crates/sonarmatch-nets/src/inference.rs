@@ -114,6 +114,19 @@ impl Matcher {
                 ),
             ));
         }
+        // Nor may a network without a pair of branch outputs be saved as combining them.
+        if crate::model::check_pair_features(model_config.architecture, model_config.pair_features)
+            .is_err()
+        {
+            return Err(Error::run_dir(
+                dir.join(CONFIG_FILE),
+                format!(
+                    "model.pair_features {:?} on {}: only the siamese classifiers have it",
+                    model_config.pair_features.name(),
+                    model_config.architecture
+                ),
+            ));
+        }
         let test_views = run_dir::test_views_of(&config, dir)?;
         // Which statistics the kept weights normalise with is already in them (model.bpk
         // holds the recomputed or running ones); the record must still be one of the

@@ -218,6 +218,72 @@ pub fn check_stages(architecture: Architecture, input: Input, stages: Stages) ->
     }
 }
 
+/// What a siamese classifier's FC layers read of its two branch outputs `fa, fb` (each
+/// [`BRANCH_FEATURES`] wide); either way [`BRANCH_FEATURES`] times two numbers, so fc1 has
+/// the same shape.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PairFeatures {
+    /// `[fa, fb]`, concatenated: the paper's networks. fc1 sees which patch came first.
+    #[default]
+    Concat,
+    /// `[|fa - fb|, fa * fb]` (element-wise): the same for `(a, b)` and `(b, a)` by
+    /// construction, and a difference and a correlation that fc1 reads directly instead of
+    /// having to learn to subtract two halves of its input. Why that might matter:
+    /// docs/results/ablations.md, "The siamese classifiers with their swaps batched
+    /// together". Not in the paper; the siamese classifiers only.
+    DiffProduct,
+}
+
+impl PairFeatures {
+    /// Every choice, the default first.
+    pub const ALL: [PairFeatures; 2] = [PairFeatures::Concat, PairFeatures::DiffProduct];
+
+    /// The `train --pair-features` name.
+    pub fn name(self) -> &'static str {
+        match self {
+            PairFeatures::Concat => "concat",
+            PairFeatures::DiffProduct => "diff-product",
+        }
+    }
+
+    /// `fa, fb: [B, F]` -> fc1's input `[B, 2F]`.
+    fn combine(self, fa: Tensor<2>, fb: Tensor<2>) -> Tensor<2> {
+        match self {
+            PairFeatures::Concat => Tensor::cat(vec![fa, fb], 1),
+            PairFeatures::DiffProduct => {
+                let diff = (fa.clone() - fb.clone()).abs();
+                Tensor::cat(vec![diff, fa * fb], 1)
+            }
+        }
+    }
+}
+
+/// Checks that `architecture` can combine its branch outputs as `features`: only the
+/// siamese classifiers have a branch output pair for FC layers (the two-channel networks
+/// see the pair as channels, the descriptor network compares its descriptors' distance).
+///
+/// # Errors
+/// Naming both.
+pub fn check_pair_features(architecture: Architecture, features: PairFeatures) -> Result<()> {
+    match (features, architecture) {
+        (PairFeatures::Concat, _)
+        | (PairFeatures::DiffProduct, Architecture::SiameseClass | Architecture::SiameseScore) => {
+            Ok(())
+        }
+        (
+            PairFeatures::DiffProduct,
+            Architecture::TwoChanClass
+            | Architecture::TwoChanScore
+            | Architecture::SiameseDescriptor,
+        ) => Err(Error::Config(format!(
+            "pair features {}: only the siamese classifiers have it (siamese-class, \
+             siamese-score); {architecture} has no pair of branch outputs for FC layers",
+            features.name()
+        ))),
+    }
+}
+
 /// The contrastive loss's margin: non-matching descriptors are pushed at least this far
 /// apart (unit descriptors are at most 2 apart), matching ones together.
 pub const CONTRASTIVE_MARGIN: f32 = 1.0;
@@ -1026,6 +1092,10 @@ pub struct Siamese {
     branch: Branch,
     fc1: HiddenFc,
     output: Linear,
+    /// Not a parameter (nor in model.bpk: config.json's model.pair_features says it): how
+    /// fc1's input is made of the two branch outputs.
+    #[module(skip)]
+    pair_features: PairFeatures,
 }
 
 impl Siamese {
@@ -1035,7 +1105,13 @@ impl Siamese {
             branch: Branch::new(build, device),
             fc1: HiddenFc::new(2 * BRANCH_FEATURES, DECISION_HIDDEN, dropout, init, device),
             output: init.linear(DECISION_HIDDEN, head.outputs(), device),
+            pair_features: build.pair_features,
         }
+    }
+
+    /// How fc1's input is made of the two branch outputs.
+    pub(crate) fn pair_features(&self) -> PairFeatures {
+        self.pair_features
     }
 
     // The layers, for the ONNX export.
@@ -1057,7 +1133,7 @@ impl Siamese {
         let features = self.branch.forward(Tensor::cat(vec![a, b], 0));
         let fa = features.clone().narrow(0, 0, batch);
         let fb = features.narrow(0, batch, batch);
-        let x = Tensor::cat(vec![fa, fb], 1);
+        let x = self.pair_features().combine(fa, fb);
         self.output.forward(self.fc1.forward(x))
     }
 
@@ -1068,10 +1144,11 @@ impl Siamese {
         let features = self.branch.forward(Tensor::cat(vec![a, b], 0));
         let fa = features.clone().narrow(0, 0, batch);
         let fb = features.narrow(0, batch, batch);
+        let features = self.pair_features();
         let x = Tensor::cat(
             vec![
-                Tensor::cat(vec![fa.clone(), fb.clone()], 1),
-                Tensor::cat(vec![fb, fa], 1),
+                features.combine(fa.clone(), fb.clone()),
+                features.combine(fb, fa),
             ],
             0,
         );
@@ -1120,12 +1197,19 @@ pub struct ModelConfig {
     /// which is why training and loading refuse that combination ([`check_stages`]).
     #[config(default = "Stages::Four5x5")]
     pub stages: Stages,
+    /// What a siamese classifier's FC layers read of its two branch outputs (runs saved
+    /// before this option existed read as the paper's concatenation). Only the siamese
+    /// classifiers build [`PairFeatures::DiffProduct`]; training and loading refuse it on
+    /// the other networks ([`check_pair_features`]).
+    #[config(default = "PairFeatures::Concat")]
+    pub pair_features: PairFeatures,
 }
 
 impl ModelConfig {
     /// A run's saved `"model"` object with the fields added since runs were first saved
     /// filled in as those runs trained: burn's initialisation, width 1, no batch
-    /// normalisation, the whole patches, the paper's four conv stages. burn's `Config` derive gives serde no defaults, so without this a
+    /// normalisation, the whole patches, the paper's four conv stages, the branch outputs
+    /// concatenated. burn's `Config` derive gives serde no defaults, so without this a
     /// run saved before a field existed would not load or resume.
     pub fn with_saved_defaults(saved: &serde_json::Value) -> serde_json::Value {
         let mut value = saved.clone();
@@ -1136,6 +1220,10 @@ impl ModelConfig {
                 ("batch_norm", Some(serde_json::Value::from(false))),
                 ("input", serde_json::to_value(Input::Whole).ok()),
                 ("stages", serde_json::to_value(Stages::Four5x5).ok()),
+                (
+                    "pair_features",
+                    serde_json::to_value(PairFeatures::Concat).ok(),
+                ),
             ];
             for (key, default) in defaults {
                 if let (false, Some(default)) = (fields.contains_key(key), default) {
@@ -1157,6 +1245,7 @@ struct Build {
     batch_norm: bool,
     input: Input,
     stages: Stages,
+    pair_features: PairFeatures,
 }
 
 impl ModelConfig {
@@ -1170,6 +1259,7 @@ impl ModelConfig {
             batch_norm: self.batch_norm,
             input: self.input,
             stages: self.stages,
+            pair_features: self.pair_features,
         };
         match self.architecture {
             Architecture::TwoChanClass => MatchNet::TwoChanClass(TwoChannel::new(head, b, device)),
@@ -1533,6 +1623,76 @@ mod tests {
     }
 
     #[test]
+    fn pair_features_combine_as_written() {
+        let device = Device::flex();
+        let row = |v: [f32; 2]| Tensor::<2>::from_floats([v], &device);
+        let (fa, fb) = (row([1.0, -2.0]), row([3.0, 1.0]));
+        let of = |f: PairFeatures| -> Vec<f32> {
+            f.combine(fa.clone(), fb.clone())
+                .into_data()
+                .try_to_vec()
+                .unwrap()
+        };
+        // [fa, fb]; [|1 - 3|, |-2 - 1|, 1 * 3, -2 * 1].
+        assert_eq!(of(PairFeatures::Concat), vec![1.0, -2.0, 3.0, 1.0]);
+        assert_eq!(of(PairFeatures::DiffProduct), vec![2.0, 3.0, 3.0, -2.0]);
+        for f in PairFeatures::ALL {
+            let saved = serde_json::to_value(f).ok();
+            assert_eq!(saved, Some(serde_json::Value::from(f.name())));
+            assert_eq!(saved.and_then(|v| serde_json::from_value(v).ok()), Some(f));
+        }
+    }
+
+    #[test]
+    fn a_diff_product_siamese_classifier_scores_both_orders_alike() {
+        let device = Device::flex();
+        let patches = |seed: u64| {
+            device.seed(seed);
+            Tensor::<4>::random(
+                [3, 1, INPUT_SIZE, INPUT_SIZE],
+                burn::tensor::Distribution::Uniform(0.0, 1.0),
+                &device,
+            )
+        };
+        let (a, b) = (patches(1), patches(2));
+        for architecture in [Architecture::SiameseClass, Architecture::SiameseScore] {
+            for features in PairFeatures::ALL {
+                let mut config = ModelConfig::new(architecture);
+                config.pair_features = features;
+                let net = config.init(&device);
+                let score = |x: &Tensor<4>, y: &Tensor<4>| -> Vec<f32> {
+                    net.forward(x.clone(), y.clone())
+                        .into_data()
+                        .try_to_vec()
+                        .unwrap()
+                };
+                // |fa - fb| and fa * fb are the same numbers in either order (float
+                // subtraction's magnitude and multiplication commute exactly); the
+                // concatenation is not, which is what the check would miss if it were empty.
+                assert_eq!(
+                    score(&a, &b) == score(&b, &a),
+                    features == PairFeatures::DiffProduct,
+                    "{architecture} {features:?}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn only_the_siamese_classifiers_combine_branch_outputs_otherwise() {
+        for a in Architecture::ALL {
+            assert!(check_pair_features(a, PairFeatures::Concat).is_ok());
+            let classifier = matches!(a, Architecture::SiameseClass | Architecture::SiameseScore);
+            let err = check_pair_features(a, PairFeatures::DiffProduct).err();
+            assert_eq!(err.is_none(), classifier, "{a}");
+            if let Some(e) = err {
+                assert!(e.to_string().contains(a.name()), "{e}");
+                assert!(e.to_string().contains("diff-product"), "{e}");
+            }
+        }
+    }
+
+    #[test]
     fn batch_norm_adds_four_values_a_channel() {
         let net = ModelConfig::new(Architecture::TwoChanClass)
             .with_batch_norm(true)
@@ -1679,7 +1839,7 @@ mod tests {
         // Saved values are kept.
         let new = serde_json::json!({"architecture": "two-chan-score", "dropout": 0.5,
             "init": "he", "width": 2, "batch_norm": true, "input": "central-surround",
-            "stages": "five-3x3"});
+            "stages": "five-3x3", "pair_features": "diff-product"});
         assert_eq!(ModelConfig::with_saved_defaults(&new), new);
     }
 

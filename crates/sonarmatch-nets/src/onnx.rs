@@ -5,7 +5,8 @@
 //! [`OPSET`]; the descriptor network also ReduceSumSquare, Add, Sqrt, Div and Sub for its
 //! normalisation and distance, a run scored mirrored also MatMul, Add and Mul, a network
 //! with batch normalisation Mul and Add, its inference form, a central-surround network
-//! MatMul for its fovea's crop and AveragePool for its surround) and has the
+//! MatMul for its fovea's crop and AveragePool for its surround, a siamese classifier
+//! with `diff-product` pair features Sub, Abs and Mul) and has the
 //! same interface for every network:
 //!
 //! - inputs `a` and `b`: `float32 [N, 1, 96, 96]`, grey values **0 to 255** as stored in a
@@ -37,8 +38,8 @@ use burn::prelude::*;
 
 use crate::data::INPUT_SCALE;
 use crate::model::{
-    Architecture, Branch, ConvTower, Descriptor, MatchNet, Siamese, TwoChannel, DISTANCE_SHARPNESS,
-    NORM_EPSILON, POOL,
+    Architecture, Branch, ConvTower, Descriptor, MatchNet, PairFeatures, Siamese, TwoChannel,
+    DISTANCE_SHARPNESS, NORM_EPSILON, POOL,
 };
 use crate::{Error, Result};
 use sonarmatch_core::TestViews;
@@ -342,7 +343,19 @@ fn branch(g: &mut Graph, b: &Branch, input: &str, sigmoid: bool) -> Result<Strin
 fn siamese(g: &mut Graph, net: &Siamese, class: bool, (a, b): Inputs) -> Result<String> {
     let fa = branch(g, net.branch(), a, true)?;
     let fb = branch(g, net.branch(), b, true)?;
-    let x = g.node("Concat", vec![fa, fb], vec![("axis", Attribute::Int(1))]);
+    let (first, second) = match net.pair_features() {
+        PairFeatures::Concat => (fa, fb),
+        PairFeatures::DiffProduct => {
+            let diff = g.node("Sub", vec![fa.clone(), fb.clone()], vec![]);
+            let diff = g.node("Abs", vec![diff], vec![]);
+            (diff, g.node("Mul", vec![fa, fb], vec![]))
+        }
+    };
+    let x = g.node(
+        "Concat",
+        vec![first, second],
+        vec![("axis", Attribute::Int(1))],
+    );
     let x = gemm(g, net.fc1().linear(), x, "fc1")?;
     let x = g.node("Relu", vec![x], vec![]);
     output_logit(g, net.output(), x, class)

@@ -487,6 +487,7 @@ impl TrainingConfig {
         crate::model::check_width(self.model.width)?;
         crate::model::check_input(self.model.architecture, self.model.input)?;
         crate::model::check_stages(self.model.architecture, self.model.input, self.model.stages)?;
+        crate::model::check_pair_features(self.model.architecture, self.model.pair_features)?;
         if self.test_views.both_orders() && self.model.architecture.head() == Head::Distance {
             return Err(Error::Config(format!(
                 "test views {}: the {} network's distance is the same in both orders (it \

@@ -63,8 +63,9 @@ fn exports_run_in_tract_to_the_binarys_scores() {
     // normalisation, exported as its running statistics' affine map (in the shared
     // branch of a siamese network: both patches' passes and the decision layers), and
     // the central-surround streams (the fovea's crop and the surround's 2x2 means in the
-    // graph, each stream normalised), and the five-stage tower of 3x3 kernels.
-    let runs: [(&str, &str, &[&str]); 9] = [
+    // graph, each stream normalised), the five-stage tower of 3x3 kernels, and a siamese
+    // classifier reading |fa - fb| and fa * fb (Sub, Abs and Mul in the graph).
+    let runs: [(&str, &str, &[&str]); 10] = [
         ("two-chan-class", "two-chan-class", &[]),
         ("two-chan-score", "two-chan-score", &[]),
         ("siamese-class", "siamese-class", &[]),
@@ -81,6 +82,11 @@ fn exports_run_in_tract_to_the_binarys_scores() {
             "two-chan-class-deep",
             "two-chan-class",
             &["--stages", "five-3x3", "--batch-norm"],
+        ),
+        (
+            "siamese-class-dp",
+            "siamese-class",
+            &["--pair-features", "diff-product"],
         ),
     ];
     let val = p("d/val.pairs");

@@ -8,7 +8,7 @@ use sonarmatch::core::fit::{Fit, FitData, ParamGuard};
 use sonarmatch::core::pairs::format;
 use sonarmatch::core::TestViews;
 use sonarmatch::nets::augment::AugmentConfig;
-use sonarmatch::nets::model::{Init, Input, Stages};
+use sonarmatch::nets::model::{Init, Input, PairFeatures, Stages};
 use sonarmatch::nets::{
     DeviceKind, Loss, LrSchedule, NormStatistics, SwapBatching, TrainingSummary,
 };
@@ -181,6 +181,12 @@ pub struct Args {
     /// only [default: four-5x5].
     #[arg(long, value_parser = values::stages())]
     pub stages: Option<Stages>,
+    /// What a siamese classifier's FC layers read of its two branch outputs fa and fb:
+    /// concat ([fa, fb], the paper's) or diff-product ([|fa - fb|, fa * fb], element-wise:
+    /// the same for a pair in either order, so its swapped copy trains on the same input
+    /// again; not in the paper). siamese-class and siamese-score only [default: concat].
+    #[arg(long, value_parser = values::pair_features())]
+    pub pair_features: Option<PairFeatures>,
     /// The statistics a --batch-norm network normalises with once trained (validation,
     /// model.bpk, inference, export): running (burn's moving average of the training
     /// batches' statistics, mostly the last ten or so steps' raw weights', averaged with
@@ -284,6 +290,9 @@ pub fn spec(args: &Args) -> FitSpec {
         }
         if let Some(stages) = args.stages {
             n.config.model.stages = stages;
+        }
+        if let Some(features) = args.pair_features {
+            n.config.model.pair_features = features;
         }
         // The flag adds normalisation; a preset that has it (`best`) keeps it.
         n.config.model.batch_norm |= args.batch_norm;

@@ -857,6 +857,62 @@ fn speckle_is_recorded_changes_training_and_is_refused_out_of_range() {
 }
 
 #[test]
+fn diff_product_pair_features_train_a_siamese_classifier_that_ignores_the_order() {
+    let fx = Fixture::small(41);
+    let args = [
+        "--epochs",
+        "1",
+        "--batch",
+        "64",
+        "--pair-features",
+        "diff-product",
+    ];
+    let run = fx.path("dp");
+    fx.train(&args, &run)
+        .args(["--model", "siamese-score"])
+        .assert()
+        .success();
+    assert_eq!(
+        json(&run.join("config.json"))["model"]["pair_features"],
+        "diff-product"
+    );
+    // Each pair's score averaged with that of (b, a) is its score: the same AUC to the bit.
+    let out = fx.path("dp.json");
+    let mut both = std::ffi::OsString::from("both-orders:");
+    both.push(&run);
+    fx.evaluate(&run)
+        .arg("--scorer")
+        .arg(&both)
+        .arg("--json")
+        .arg(&out)
+        .assert()
+        .success();
+    let figures = json(&out);
+    assert_eq!(figures[0]["auc"], figures[1]["auc"], "{figures}");
+    // The networks without a pair of branch outputs for FC layers: refused before training.
+    for network in ["two-chan-class", "siamese-descriptor"] {
+        fx.refuses_training(
+            &args,
+            &["--model", network],
+            &format!("{network}-dp"),
+            &["pair features diff-product", network],
+        );
+    }
+    // Edited into a two-channel run's config.json, refused at load.
+    let plain = fx.path("two-chan");
+    fx.train(&args[..4], &plain)
+        .args(["--model", "two-chan-class"])
+        .assert()
+        .success();
+    set_in_config(&plain, "/model/pair_features", "diff-product");
+    fx.evaluate(&plain)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("config.json"))
+        .stderr(predicate::str::contains("model.pair_features"));
+}
+
+#[test]
 fn the_five_stage_tower_trains_two_channel_networks_only() {
     let fx = Fixture::small(40);
     let args = ["--epochs", "1", "--batch", "64", "--stages", "five-3x3"];

@@ -19,7 +19,7 @@ use sonarmatch_core::pairs::{format, PairSet};
 use sonarmatch_core::progress::Reporter;
 use sonarmatch_core::{Ensemble, Family, Method, Scorer, TestViews};
 use sonarmatch_nets::augment::AugmentConfig;
-use sonarmatch_nets::model::{Init, Input, Stages};
+use sonarmatch_nets::model::{Init, Input, PairFeatures, Stages};
 use sonarmatch_nets::training::PAPER_HARD_NEGATIVE_WEIGHT;
 use sonarmatch_nets::{DeviceKind, Loss, LrSchedule, NormStatistics, SwapBatching};
 
@@ -702,9 +702,9 @@ fn fingerprint_present(files: &[PathBuf]) -> Result<Option<String>> {
     Ok(Some(fingerprint::of_files(&refs)?))
 }
 
-/// A preset's training config as its step records it: the model's input, tower and loss
-/// left out while they are the whole patches, the paper's four stages and the paper's
-/// loss, as records written before the settings existed have it (burn's `Config` derive
+/// A preset's training config as its step records it: the model's input, tower, pair
+/// features and loss left out while they are the whole patches, the paper's four stages,
+/// the concatenation and the paper's loss, as records written before the settings existed have it (burn's `Config` derive
 /// writes every field), so that they stay current.
 fn recipe_json(config: &sonarmatch_nets::TrainingConfig) -> Result<serde_json::Value> {
     let mut recipe = to_json(config)?;
@@ -714,6 +714,9 @@ fn recipe_json(config: &sonarmatch_nets::TrainingConfig) -> Result<serde_json::V
         }
         if config.model.stages == Stages::Four5x5 {
             model.remove("stages");
+        }
+        if config.model.pair_features == PairFeatures::Concat {
+            model.remove("pair_features");
         }
     }
     if config.loss == Loss::Paper {
@@ -1284,6 +1287,9 @@ fn remove_other_budget_run(dir: &Path, spec: &FitSpec, fingerprint: Option<&str>
         && saved_or(&saved, "/model/input", Input::Whole) == Some(n.config.model.input)
         // Nor another tower than the paper's four stages.
         && saved_or(&saved, "/model/stages", Stages::Four5x5) == Some(n.config.model.stages)
+        // Nor another combination of the branch outputs than the paper's concatenation.
+        && saved_or(&saved, "/model/pair_features", PairFeatures::Concat)
+            == Some(n.config.model.pair_features)
         && saved_or(&saved, "/data/augment", AugmentConfig::none())
             == Some(n.config.data.augment.clone())
         && saved_or(&saved, "/weight_average", None) == Some(n.config.weight_average)
