@@ -228,8 +228,8 @@ pub enum PairFeatures {
     #[default]
     Concat,
     /// `[|fa - fb|, fa * fb]` (element-wise): the same for `(a, b)` and `(b, a)` by
-    /// construction, and a difference and a correlation that fc1 reads directly instead of
-    /// having to learn to subtract two halves of its input. Why that might matter:
+    /// construction, and each feature's difference and product, which fc1 reads directly
+    /// instead of having to learn to subtract two halves of its input. Why that might matter:
     /// docs/results/ablations.md, "The siamese classifiers with their swaps batched
     /// together". Not in the paper; the siamese classifiers only.
     DiffProduct,
@@ -1285,6 +1285,17 @@ impl MatchNet {
         }
     }
 
+    /// How a siamese classifier's fc1 reads its branch outputs; the concatenation for the
+    /// networks without such a head (which [`check_pair_features`] holds them to).
+    pub fn pair_features(&self) -> PairFeatures {
+        match self {
+            MatchNet::SiameseClass(n) | MatchNet::SiameseScore(n) => n.pair_features(),
+            MatchNet::TwoChanClass(_)
+            | MatchNet::TwoChanScore(_)
+            | MatchNet::SiameseDescriptor(_) => PairFeatures::Concat,
+        }
+    }
+
     /// `a, b: [B, 1, 96, 96]` (grey values in [0, 1]) -> output-layer logits `[B, 2]` (class)
     /// or `[B, 1]` (score), before the softmax / sigmoid; for the descriptor network the
     /// descriptors' distances `[B, 1]`.
@@ -1666,9 +1677,11 @@ mod tests {
                         .try_to_vec()
                         .unwrap()
                 };
-                // |fa - fb| and fa * fb are the same numbers in either order (float
-                // subtraction's magnitude and multiplication commute exactly); the
-                // concatenation is not, which is what the check would miss if it were empty.
+                // |fa - fb| and fa * fb are the same numbers in either order (a - b is
+                // exactly -(b - a) under round-to-nearest, and multiplication commutes),
+                // given that the CPU kernels compute each patch's branch output alike
+                // wherever it sits in the batch; the concatenation's scores differ, which
+                // is what keeps the check from being empty.
                 assert_eq!(
                     score(&a, &b) == score(&b, &a),
                     features == PairFeatures::DiffProduct,

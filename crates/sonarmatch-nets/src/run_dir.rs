@@ -34,15 +34,20 @@ use sonarmatch_core::io::{
     read_bytes, read_bytes_limited, write_bytes_atomic, write_json_atomic, MAX_JSON_BYTES,
 };
 
-use crate::model::{Architecture, MatchNet};
+use crate::model::{Architecture, MatchNet, PairFeatures};
 use crate::{Error, Result};
 
-/// The newest run-directory format this build reads (it reads older ones too). Runs with a
-/// weight average are written as version 2, so that builds from before it, which would
-/// resume them without their average, refuse them; every other run stays version 1
-/// ([`PLAIN_FORMAT_VERSION`]), which those builds still read.
-pub const FORMAT_VERSION: u32 = 2;
-/// The format of runs without a weight average.
+/// The newest run-directory format this build reads (it reads older ones too). A run is
+/// written in the oldest format that holds all it is, so that builds from before a setting
+/// existed, which would read it as not set, refuse the runs that have it: version 3 for
+/// a siamese classifier with pair features other than the concatenation (an older build
+/// would load its weights into the paper's head, fc1 has the same shape, and score it as
+/// another network), 2 for a run with a weight average (an older build would resume it
+/// without its average), 1 ([`PLAIN_FORMAT_VERSION`]) for every other run.
+pub const FORMAT_VERSION: u32 = 3;
+/// The format of runs with a weight average and the concatenated pair features.
+pub const WEIGHT_AVERAGE_FORMAT_VERSION: u32 = 2;
+/// The format of runs without a weight average, with the concatenated pair features.
 pub const PLAIN_FORMAT_VERSION: u32 = 1;
 /// The `scorer_kind` that marks a network run for `sonarmatch::load`.
 pub const SCORER_KIND: &str = sonarmatch_core::Family::Network.scorer_kind();
@@ -127,6 +132,12 @@ fn check_decision(d: f32, path: &Path) -> Result<()> {
 }
 /// Burnpack metadata key naming the architecture the weights belong to.
 const ARCHITECTURE_KEY: &str = "sonarmatch_architecture";
+/// Burnpack metadata key naming a siamese classifier's pair features, written only where
+/// they are not the concatenation (weights files written before the setting have none and
+/// are the concatenation's). fc1 has the same shape either way, so without the tag weights
+/// would load under a config.json edited to the other features and score as another
+/// network.
+const PAIR_FEATURES_KEY: &str = "sonarmatch_pair_features";
 
 /// Metrics of one finished epoch (a row of `log.csv`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -268,6 +279,9 @@ pub fn weights_to_bytes(model: &MatchNet, path: &Path) -> Result<Vec<u8>> {
     let mut store = BurnpackStore::from_bytes(None)
         .metadata(ARCHITECTURE_KEY, model.architecture().name())
         .metadata("sonarmatch_version", env!("CARGO_PKG_VERSION"));
+    if model.pair_features() != PairFeatures::Concat {
+        store = store.metadata(PAIR_FEATURES_KEY, model.pair_features().name());
+    }
     model
         .save_into(&mut store)
         .map_err(|e| Error::weights(path, e))?;
@@ -313,6 +327,18 @@ pub fn load_weights_from(model: MatchNet, bytes: Vec<u8>, path: &Path) -> Result
                 "no architecture tag: not a sonarmatch weights file",
             ))
         }
+    }
+    let features = model.pair_features();
+    let saved = reader.metadata().get(PAIR_FEATURES_KEY);
+    if saved.map_or(PairFeatures::Concat.name(), String::as_str) != features.name() {
+        return Err(Error::weights(
+            path,
+            format!(
+                "holds weights trained with pair features {}, but the run's config.json says {}",
+                saved.map_or(PairFeatures::Concat.name(), String::as_str),
+                features.name()
+            ),
+        ));
     }
     let mut model = model;
     let mut store = BurnpackStore::from_bytes(Some(bytes));

@@ -28,7 +28,7 @@ use crate::data::{PairBatcher, PairItem};
 use crate::device::DeviceKind;
 use crate::metrics;
 use crate::model::{
-    Architecture, BatchStatistics, Head, MatchNet, ModelConfig, CONTRASTIVE_MARGIN,
+    Architecture, BatchStatistics, Head, MatchNet, ModelConfig, PairFeatures, CONTRASTIVE_MARGIN,
     DEFAULT_DECISION_DISTANCE,
 };
 use crate::run_dir::{self, CheckpointState, EpochRecord, PLAIN_FORMAT_VERSION, SCORER_KIND};
@@ -488,6 +488,15 @@ impl TrainingConfig {
         crate::model::check_input(self.model.architecture, self.model.input)?;
         crate::model::check_stages(self.model.architecture, self.model.input, self.model.stages)?;
         crate::model::check_pair_features(self.model.architecture, self.model.pair_features)?;
+        if self.test_views.both_orders() && self.model.pair_features == PairFeatures::DiffProduct {
+            return Err(Error::Config(format!(
+                "test views {}: pair features {} score a pair the same in both orders (it \
+                 would score every pair twice for nothing); use {}",
+                self.test_views.name(),
+                self.model.pair_features.name(),
+                TestViews::Mirrored.name()
+            )));
+        }
         if self.test_views.both_orders() && self.model.architecture.head() == Head::Distance {
             return Err(Error::Config(format!(
                 "test views {}: the {} network's distance is the same in both orders (it \
@@ -1130,9 +1139,10 @@ pub fn train(
     let _rng = crate::backend_rng();
     let mut config = config.clone();
     config.data.fingerprint = Some(data_fingerprint(train_set, val_set, config.data.swap_pairs));
-    config.format_version = match config.weight_average {
-        Some(_) => run_dir::FORMAT_VERSION,
-        None => run_dir::PLAIN_FORMAT_VERSION,
+    config.format_version = match (config.model.pair_features, config.weight_average) {
+        (PairFeatures::DiffProduct, _) => run_dir::FORMAT_VERSION,
+        (PairFeatures::Concat, Some(_)) => run_dir::WEIGHT_AVERAGE_FORMAT_VERSION,
+        (PairFeatures::Concat, None) => run_dir::PLAIN_FORMAT_VERSION,
     };
     let config = &config;
     // A learned baseline's directory would lose its config.json to this run.

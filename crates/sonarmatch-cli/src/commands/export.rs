@@ -15,7 +15,9 @@ use sonarmatch::nets::{onnx, Matcher};
 /// `--test-views mirrored` or `--model best` a MatMul that mirrors the patches and the mean
 /// of both views' probabilities, one trained with `--test-views mirrored-both-orders` the
 /// mean of four: each view also with `a` and `b` swapped; a `--input central-surround`
-/// run two MatMuls that crop its fovea and an AveragePool that makes its surround).
+/// run two MatMuls that crop its fovea and an AveragePool that makes its surround, a
+/// `--pair-features diff-product` run a Sub, an Abs and a Mul that make |fa - fb| and
+/// fa * fb of its branch outputs).
 /// Inputs `a` and `b`: float32 [N, 1, 96, 96] holding grey values 0 to 255 (the scaling to
 /// 0-1 is inside the graph); N, the batch size, is dynamic. Output `match_probability`:
 /// float32 [N, 1], the same probability `sonarmatch score` gives.

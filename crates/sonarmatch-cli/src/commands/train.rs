@@ -183,8 +183,9 @@ pub struct Args {
     pub stages: Option<Stages>,
     /// What a siamese classifier's FC layers read of its two branch outputs fa and fb:
     /// concat ([fa, fb], the paper's) or diff-product ([|fa - fb|, fa * fb], element-wise:
-    /// the same for a pair in either order, so its swapped copy trains on the same input
-    /// again; not in the paper). siamese-class and siamese-score only [default: concat].
+    /// the same for a pair in either order, so a swapped copy is its pair's input again,
+    /// in the same batch with --swap-batching siamese-together; not in the paper; both-orders
+    /// test views are refused for it). siamese-class and siamese-score only [default: concat].
     #[arg(long, value_parser = values::pair_features())]
     pub pair_features: Option<PairFeatures>,
     /// The statistics a --batch-norm network normalises with once trained (validation,

@@ -872,23 +872,40 @@ fn diff_product_pair_features_train_a_siamese_classifier_that_ignores_the_order(
         .args(["--model", "siamese-score"])
         .assert()
         .success();
-    assert_eq!(
-        json(&run.join("config.json"))["model"]["pair_features"],
-        "diff-product"
-    );
-    // Each pair's score averaged with that of (b, a) is its score: the same AUC to the bit.
-    let out = fx.path("dp.json");
-    let mut both = std::ffi::OsString::from("both-orders:");
-    both.push(&run);
-    fx.evaluate(&run)
-        .arg("--scorer")
-        .arg(&both)
-        .arg("--json")
-        .arg(&out)
+    let config = json(&run.join("config.json"));
+    assert_eq!(config["model"]["pair_features"], "diff-product");
+    // Builds from before the setting read up to version 2 and would score it as concat.
+    assert_eq!(config["format_version"], 3);
+    // Each pair's score averaged with that of (b, a) is its score, pair by pair; the same
+    // training with the paper's concatenation is not.
+    let both = |run: &std::path::Path| {
+        let mut spec = std::ffi::OsString::from("both-orders:");
+        spec.push(run);
+        spec
+    };
+    let scores = test_scores(&fx, run.as_os_str());
+    assert_eq!(scores, test_scores(&fx, &both(&run)));
+    let concat = fx.path("concat");
+    fx.train(&args[..4], &concat)
+        .args(["--model", "siamese-score"])
         .assert()
         .success();
-    let figures = json(&out);
-    assert_eq!(figures[0]["auc"], figures[1]["auc"], "{figures}");
+    assert_ne!(
+        test_scores(&fx, concat.as_os_str()),
+        test_scores(&fx, &both(&concat))
+    );
+    // Both orders would score every pair twice for nothing.
+    fx.refuses_training(
+        &args,
+        &[
+            "--model",
+            "siamese-score",
+            "--test-views",
+            "mirrored-both-orders",
+        ],
+        "dp-four-views",
+        &["pair features diff-product", "mirrored"],
+    );
     // The networks without a pair of branch outputs for FC layers: refused before training.
     for network in ["two-chan-class", "siamese-descriptor"] {
         fx.refuses_training(
@@ -898,6 +915,19 @@ fn diff_product_pair_features_train_a_siamese_classifier_that_ignores_the_order(
             &["pair features diff-product", network],
         );
     }
+    // fc1 has the same shape either way: a config.json edited to the other features is
+    // refused by the weights' own tag, in both directions.
+    set_in_config(&concat, "/model/pair_features", "diff-product");
+    fx.evaluate(&concat)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("model.bpk"))
+        .stderr(predicate::str::contains("pair features concat"));
+    set_in_config(&run, "/model/pair_features", "concat");
+    fx.evaluate(&run)
+        .assert()
+        .failure()
+        .stderr(predicate::str::contains("pair features diff-product"));
     // Edited into a two-channel run's config.json, refused at load.
     let plain = fx.path("two-chan");
     fx.train(&args[..4], &plain)
