@@ -6,7 +6,7 @@
 # again, so each batch holds 64 pairs twice, at the paper's 678 steps an epoch and each
 # patch through the branch once), seeds 42-44, the committed report's pairs. Paired with
 # the concatenation, apart and together, of bench/results/siamese-together-2026-12-25
-# (docs/results/watertank/siamese-together-3-seeds.json). Binary: commit 2e1d513's tree.
+# (docs/results/watertank/siamese-together-3-seeds.json). Binary: commit beeeacd's tree.
 # Usage: run.sh PAIRS_DIR WORK_DIR BINARY
 set -eu
 P=$1; W=$2; SM=$3
