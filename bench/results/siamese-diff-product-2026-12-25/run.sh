@@ -13,3 +13,6 @@ P=$1; W=$2; SM=$3
 T="$(cd "$(dirname "$0")/../.." && pwd)/train-seeds.sh"
 "$T" "$P" "$W" sst-dp "$SM" "42 43 44" --model siamese-score --pair-features diff-product --swap-batching siamese-together
 "$T" "$P" "$W" sct-dp "$SM" "42 43 44" --model siamese-class --pair-features diff-product --swap-batching siamese-together
+# And siamese-class with diff-product on `best`'s schedule (one epoch, cosine decay, weight
+# average 0.998, batch normalisation with recomputed statistics, scored mirrored).
+"$T" "$P" "$W" sct-dp-best "$SM" "42 43 44" --model siamese-class --pair-features diff-product --batch-norm --epochs 1 --lr-schedule cosine --weight-average 0.998 --test-views mirrored --swap-batching siamese-together
