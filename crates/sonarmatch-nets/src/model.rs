@@ -1633,6 +1633,16 @@ mod tests {
         }
     }
 
+    /// Three uniform random patches `[3, 1, 96, 96]`, drawn from `seed`.
+    fn random_patches(device: &Device, seed: u64) -> Tensor<4> {
+        device.seed(seed);
+        Tensor::<4>::random(
+            [3, 1, INPUT_SIZE, INPUT_SIZE],
+            burn::tensor::Distribution::Uniform(0.0, 1.0),
+            device,
+        )
+    }
+
     #[test]
     fn pair_features_combine_as_written() {
         let device = Device::flex();
@@ -1657,15 +1667,7 @@ mod tests {
     #[test]
     fn a_diff_product_siamese_classifier_scores_both_orders_alike() {
         let device = Device::flex();
-        let patches = |seed: u64| {
-            device.seed(seed);
-            Tensor::<4>::random(
-                [3, 1, INPUT_SIZE, INPUT_SIZE],
-                burn::tensor::Distribution::Uniform(0.0, 1.0),
-                &device,
-            )
-        };
-        let (a, b) = (patches(1), patches(2));
+        let (a, b) = (random_patches(&device, 1), random_patches(&device, 2));
         for architecture in [Architecture::SiameseClass, Architecture::SiameseScore] {
             for features in PairFeatures::ALL {
                 let mut config = ModelConfig::new(architecture);
@@ -1923,15 +1925,7 @@ mod tests {
     #[test]
     fn both_orders_are_forward_on_the_pairs_and_on_their_swaps() {
         let device = Device::flex();
-        let patches = |seed: u64| {
-            device.seed(seed);
-            Tensor::<4>::random(
-                [3, 1, INPUT_SIZE, INPUT_SIZE],
-                burn::tensor::Distribution::Uniform(0.0, 1.0),
-                &device,
-            )
-        };
-        let (a, b) = (patches(1), patches(2));
+        let (a, b) = (random_patches(&device, 1), random_patches(&device, 2));
         for architecture in Architecture::ALL {
             // Without autodiff dropout is off, so the two must agree to rounding.
             let net = ModelConfig::new(architecture).init(&device);

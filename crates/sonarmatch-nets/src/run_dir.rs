@@ -329,13 +329,15 @@ pub fn load_weights_from(model: MatchNet, bytes: Vec<u8>, path: &Path) -> Result
         }
     }
     let features = model.pair_features();
-    let saved = reader.metadata().get(PAIR_FEATURES_KEY);
-    if saved.map_or(PairFeatures::Concat.name(), String::as_str) != features.name() {
+    let saved = reader
+        .metadata()
+        .get(PAIR_FEATURES_KEY)
+        .map_or(PairFeatures::Concat.name(), String::as_str);
+    if saved != features.name() {
         return Err(Error::weights(
             path,
             format!(
-                "holds weights trained with pair features {}, but the run's config.json says {}",
-                saved.map_or(PairFeatures::Concat.name(), String::as_str),
+                "holds weights trained with pair features {saved}, but the run's config.json says {}",
                 features.name()
             ),
         ));
